@@ -1,0 +1,26 @@
+# namo-bt: `make test` builds .venv from nothing and runs the whole suite.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: venv test mission bench-perf clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+mission: $(STAMP)
+	$(VENV)/bin/namo-mission
+
+bench-perf: $(STAMP)
+	$(VENV)/bin/namo-bench perf --out results/perf
+
+clean:
+	rm -rf $(VENV) build *.egg-info

@@ -1,0 +1,34 @@
+# The robot: geometry, limits and sensors. SI units, REP-103 frames (x forward, y left, z up).
+base:
+  radius: 0.30               # [m] footprint radius (Jackal-like)
+  max_linear_speed: 0.5      # [m/s]
+  max_angular_speed: 1.2     # [rad/s]
+  max_linear_accel: 0.8      # [m/s^2]
+  max_angular_accel: 2.5     # [rad/s^2]
+  max_push_force: 200.0      # [N] bound on the force moving the base (it cannot push through walls)
+  lift_travel: 0.25          # [m] prismatic lift stroke
+  load_reach: 0.9            # [m] max robot-centre to MO-centre distance for a load
+  load_bearing_tolerance: 0.5  # [rad] the MO must be within this bearing of the robot's heading
+  load_duration: 4.0         # [s] one load attempt
+  unload_duration: 3.0       # [s]
+localisation:
+  rate: 20.0                 # [Hz] state/pose
+  sigma_xy: 0.02             # [m]
+  sigma_theta: 0.01          # [rad]
+lidar:
+  rate: 10.0                 # [Hz]
+  rays: 360
+  range_min: 0.1             # [m]
+  range_max: 10.0            # [m]
+  sigma: 0.01                # [m]
+  height: 0.2                # [m] scan plane above the floor
+camera:
+  rate: 5.0                  # [Hz]
+  width: 320                 # [px]
+  height: 240                # [px]
+  horizontal_fov: 1.2        # [rad] (about 69 deg)
+  range_max: 6.0             # [m]
+  mount_height: 0.4          # [m]
+  sigma_range_base: 0.02     # [m]  sigma_d = base + per_m * d
+  sigma_range_per_m: 0.01    # [m/m]
+  sigma_bearing: 0.01745     # [rad] sigma_phi = 1 deg

@@ -1,0 +1,1 @@
+"""namo_bt.behaviours."""

@@ -1,0 +1,289 @@
+"""Typed, validated configuration: ``configs/robot.yaml`` and ``configs/estimators.yaml``.
+
+Every section is a frozen dataclass whose fields carry their unit and allowed range. Loading
+checks the whole file: an unknown key, a missing key, a wrong type or an out-of-range value
+raises :class:`ConfigError`, which names the file, the dotted field and the offending value.
+Commands turn it into exit code 2.
+
+Only the standard library and PyYAML are used so that the robot process (``sim/``) can load
+the same ``robot.yaml`` as the executive; two readers of one file never disagree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, TypeVar
+
+import yaml
+
+from namo_bt.resources import config_path
+
+T = TypeVar("T")
+
+
+class ConfigError(ValueError):
+    """A configuration, scenario or tree file is invalid.
+
+    Args:
+        file: the file that was read
+        field: dotted path of the offending field (``"" `` for the whole file)
+        value: the value found there
+        problem: what is wrong, in words
+    """
+
+    def __init__(self, file: str | Path, field: str, value: Any, problem: str):
+        self.file = str(file)
+        self.field = field
+        self.value = value
+        self.problem = problem
+        where = f"{self.file}: {field}" if field else self.file
+        super().__init__(f"{where}: {problem} (got {value!r})")
+
+
+def spec(
+    default: Any = dataclasses.MISSING,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    unit: str = "",
+    doc: str = "",
+) -> Any:
+    """A dataclass field with a range ``[lo, hi]`` (``lo_open`` makes the low end strict)."""
+    meta = {"lo": lo, "hi": hi, "lo_open": lo_open, "unit": unit, "doc": doc}
+    if default is dataclasses.MISSING:
+        return field(metadata=meta)
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: type(default)(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def _check_number(file: str, path: str, value: Any, expect: type, meta: Mapping[str, Any]) -> Any:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(file, path, value, f"expected {expect.__name__}")
+    if expect is int and not isinstance(value, int):
+        raise ConfigError(file, path, value, "expected int")
+    if not math.isfinite(value):
+        raise ConfigError(file, path, value, "must be finite")
+    lo, hi = meta.get("lo"), meta.get("hi")
+    unit = f" {meta['unit']}" if meta.get("unit") else ""
+    if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
+        op = ">" if meta.get("lo_open") else ">="
+        raise ConfigError(file, path, value, f"must be {op} {lo}{unit}")
+    if hi is not None and value > hi:
+        raise ConfigError(file, path, value, f"must be <= {hi}{unit}")
+    return expect(value)
+
+
+def _convert(file: str, path: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return from_mapping(tp, value, file, path)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _convert(file, path, value, inner[0], meta)
+    if origin is typing.Literal:
+        choices = typing.get_args(tp)
+        if value not in choices:
+            raise ConfigError(file, path, value, f"must be one of {list(choices)}")
+        return value
+    if origin in (list, tuple):
+        if not isinstance(value, list):
+            raise ConfigError(file, path, value, "expected a list")
+        (item_tp, *rest) = typing.get_args(tp)
+        items = [_convert(file, f"{path}[{i}]", v, item_tp, meta) for i, v in enumerate(value)]
+        return tuple(items) if origin is tuple else items
+    if tp is float or tp is int:
+        return _check_number(file, path, value, tp, meta)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(file, path, value, "expected true or false")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(file, path, value, "expected a string")
+        return value
+    raise TypeError(f"unsupported config type {tp!r} at {path}")  # a bug in a schema, not input
+
+
+def from_mapping(cls: type[T], data: Any, file: str | Path = "<memory>", prefix: str = "") -> T:
+    """Build dataclass ``cls`` from a mapping, checking keys, types and ranges recursively."""
+    file = str(file)
+    if not isinstance(data, Mapping):
+        raise ConfigError(file, prefix, data, f"expected a mapping for {cls.__name__}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in fields:
+            where = f"{prefix}.{key}" if prefix else str(key)
+            raise ConfigError(file, where, data[key], f"unknown key; known: {sorted(fields)}")
+    kwargs = {}
+    for name, f in fields.items():
+        where = f"{prefix}.{name}" if prefix else name
+        if name not in data:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise ConfigError(file, where, None, "missing required key")
+            continue
+        kwargs[name] = _convert(file, where, data[name], hints[name], f.metadata)
+    obj = cls(**kwargs)
+    check = getattr(obj, "validate", None)
+    if check is not None:
+        check(file, prefix)
+    return obj
+
+
+def read_yaml(path: str | Path) -> Any:
+    """Read a YAML file; unreadable or malformed files raise :class:`ConfigError`."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(path, "", str(path), f"cannot read file: {exc}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(path, "", text[:80], f"malformed YAML: {exc}") from None
+
+
+def load(cls: type[T], path: str | Path) -> T:
+    """Read ``path`` and validate it as ``cls``."""
+    return from_mapping(cls, read_yaml(path), path)
+
+
+# --------------------------------------------------------------------------- robot.yaml
+
+
+@dataclass(frozen=True)
+class BaseConfig:
+    """Differential-drive base and lift."""
+
+    radius: float = spec(0.30, lo=0.05, hi=2.0, lo_open=True, unit="m", doc="footprint radius")
+    max_linear_speed: float = spec(0.5, lo=0.0, hi=5.0, lo_open=True, unit="m/s")
+    max_angular_speed: float = spec(1.2, lo=0.0, hi=10.0, lo_open=True, unit="rad/s")
+    max_linear_accel: float = spec(0.8, lo=0.0, hi=20.0, lo_open=True, unit="m/s^2")
+    max_angular_accel: float = spec(2.5, lo=0.0, hi=50.0, lo_open=True, unit="rad/s^2")
+    max_push_force: float = spec(200.0, lo=0.0, hi=1e5, lo_open=True, unit="N")
+    lift_travel: float = spec(0.25, lo=0.0, hi=2.0, lo_open=True, unit="m")
+    load_reach: float = spec(0.9, lo=0.1, hi=5.0, unit="m", doc="max centre-to-centre distance for load")
+    load_bearing_tolerance: float = spec(0.5, lo=0.0, hi=3.2, unit="rad")
+    load_duration: float = spec(4.0, lo=0.0, hi=120.0, unit="s", doc="time one load attempt takes")
+    unload_duration: float = spec(3.0, lo=0.0, hi=120.0, unit="s")
+
+
+@dataclass(frozen=True)
+class LocalisationConfig:
+    """Localisation estimate: truth plus Gaussian noise of the covariance it reports."""
+
+    rate: float = spec(20.0, lo=1.0, hi=200.0, unit="Hz")
+    sigma_xy: float = spec(0.02, lo=0.0, hi=1.0, unit="m")
+    sigma_theta: float = spec(0.01, lo=0.0, hi=1.0, unit="rad")
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """Planar 360-ray lidar."""
+
+    rate: float = spec(10.0, lo=0.1, hi=100.0, unit="Hz")
+    rays: int = spec(360, lo=8, hi=4096)
+    range_min: float = spec(0.1, lo=0.0, hi=10.0, unit="m")
+    range_max: float = spec(10.0, lo=0.5, hi=100.0, unit="m")
+    sigma: float = spec(0.01, lo=0.0, hi=1.0, unit="m")
+    height: float = spec(0.2, lo=0.0, hi=3.0, unit="m", doc="scan plane above the floor")
+
+    def validate(self, file: str, prefix: str) -> None:
+        if self.range_min >= self.range_max:
+            raise ConfigError(file, f"{prefix}.range_min", self.range_min, "must be < range_max")
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Forward camera used for ArUco marker detection, and its stated noise model."""
+
+    rate: float = spec(5.0, lo=0.1, hi=60.0, unit="Hz")
+    width: int = spec(320, lo=32, hi=4096, unit="px")
+    height: int = spec(240, lo=32, hi=4096, unit="px")
+    horizontal_fov: float = spec(1.2, lo=0.1, hi=3.0, unit="rad")
+    range_max: float = spec(6.0, lo=0.5, hi=50.0, unit="m", doc="detections beyond are dropped")
+    mount_height: float = spec(0.4, lo=0.0, hi=3.0, unit="m")
+    sigma_range_base: float = spec(0.02, lo=0.0, hi=1.0, unit="m", doc="σ_d = base + per_m·d")
+    sigma_range_per_m: float = spec(0.01, lo=0.0, hi=1.0, unit="m/m")
+    sigma_bearing: float = spec(0.01745, lo=0.0, hi=1.0, unit="rad", doc="σ_φ (1° default)")
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """``configs/robot.yaml``: the robot's geometry, limits and sensors."""
+
+    base: BaseConfig = field(default_factory=BaseConfig)
+    localisation: LocalisationConfig = field(default_factory=LocalisationConfig)
+    lidar: LidarConfig = field(default_factory=LidarConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+
+
+# ---------------------------------------------------------------------- estimators.yaml
+
+
+@dataclass(frozen=True)
+class BlockageConfig:
+    """Blockage uncertainty: p(pt_i) = W_i K / A at a fixed waypoint spacing."""
+
+    k: float = spec(1.0, lo=0.0, hi=1e4, unit="", doc="obstacle appearance parameter K")
+    waypoint_spacing: float = spec(0.25, lo=0.01, hi=5.0, unit="m")
+
+
+@dataclass(frozen=True)
+class MoSizeConfig:
+    """Distribution of the MO diameter l_MO ~ N(mu, sigma)."""
+
+    mu: float = spec(0.45, lo=0.0, hi=5.0, lo_open=True, unit="m")
+    sigma: float = spec(0.05, lo=0.0, hi=5.0, unit="m")
+
+
+@dataclass(frozen=True)
+class PriorConfig:
+    """Prior Beta counts of the load success rate (alpha successes, beta failures)."""
+
+    alpha: float = spec(7.0, lo=0.0, hi=1e6, lo_open=True)
+    beta: float = spec(3.0, lo=0.0, hi=1e6, lo_open=True)
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """Mission-level limits."""
+
+    time_limit: float = spec(300.0, lo=1.0, hi=1e5, unit="s", doc="robot-clock time limit")
+    max_decisions: int = spec(20, lo=1, hi=1000)
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """``configs/estimators.yaml``: the NAMOUnc parameters."""
+
+    confidence: float = spec(0.95, lo=0.0, hi=1.0, lo_open=True, doc="T_conf")
+    max_attempts: int = spec(5, lo=1, hi=100, doc="M, load attempts before bypassing")
+    blockage: BlockageConfig = field(default_factory=BlockageConfig)
+    mo_size: MoSizeConfig = field(default_factory=MoSizeConfig)
+    prior: PriorConfig = field(default_factory=PriorConfig)
+    mission: MissionConfig = field(default_factory=MissionConfig)
+
+    def validate(self, file: str, prefix: str) -> None:
+        if self.confidence >= 1.0:
+            raise ConfigError(file, f"{prefix}confidence".lstrip("."), self.confidence, "must be < 1")
+
+
+def load_robot_config(path: str | Path | None = None) -> RobotConfig:
+    """Load ``configs/robot.yaml`` (or ``path``)."""
+    return load(RobotConfig, path or config_path("robot.yaml"))
+
+
+def load_estimator_config(path: str | Path | None = None) -> EstimatorConfig:
+    """Load ``configs/estimators.yaml`` (or ``path``)."""
+    return load(EstimatorConfig, path or config_path("estimators.yaml"))

@@ -1,0 +1,1 @@
+"""The PyBullet robot process (namo-sim): world, robot, sensors, actions, Zenoh server."""
