@@ -1,0 +1,234 @@
+"""Mission trees from ``trees/*.xml`` (BehaviorTree.CPP v4) with py_trees' own parser.
+
+:func:`load_tree` checks the file first (well-formed XML, ``BTCPP_format="4"``, a main tree, only
+known nodes, every node named, no unknown attribute), then hands it to
+``py_trees.parsers.behaviour_tree_xml.parse_behaviour_tree_xml`` with an explicit node registry:
+the BT.CPP control nodes of :mod:`namo_bt.behaviours.btcpp` plus the mission's leaves, with
+their dependencies (robot clock, mission context) injected by ``functools.partial``. Any problem
+is a :class:`TreeError` naming the file, the node and the problem.
+
+:func:`tree_nodes_model` generates the ``<TreeNodesModel>`` that Groot2 needs from the leaves'
+ports; :func:`check_tree_nodes_model` tells whether a file's copy is up to date.
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Any, Mapping
+
+import py_trees
+from py_trees.parsers import behaviour_tree_xml
+
+from namo_bt.behaviours.btcpp import BUILTIN_NODES, Timeout
+from namo_bt.config import ConfigError
+from namo_bt.resources import trees_dir
+
+STRUCTURAL_TAGS = {"BehaviorTree", "SubTree", "TreeNodesModel"}
+
+
+class TreeError(ConfigError):
+    """A tree file is malformed or names something the executive does not know."""
+
+    def __init__(self, file: str | Path, node: str, problem: str, value: Any = None):
+        super().__init__(file, node, value, problem)
+
+
+def node_registry(clock, leaves: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The parser's registry: BT.CPP control nodes (``Timeout`` on ``clock``) plus ``leaves``.
+
+    Args:
+        clock: callable returning the robot clock [s]
+        leaves: tag -> class or ``functools.partial`` of a :class:`PortsMixin` behaviour
+    """
+    registry: dict[str, Any] = dict(BUILTIN_NODES)
+    registry["Timeout"] = functools.partial(Timeout, clock=clock)
+    for tag, entry in (leaves or {}).items():
+        if tag in BUILTIN_NODES:
+            raise ValueError(f"leaf tag {tag!r} shadows a BT.CPP built-in node")
+        registry[tag] = entry
+    return registry
+
+
+def _node_class(entry: Any) -> type:
+    return entry.func if isinstance(entry, functools.partial) else entry
+
+
+def _accepted_attributes(entry: Any) -> set[str]:
+    cls = _node_class(entry)
+    names = set(cls.input_ports()) | set(cls.output_ports()) | {"name"}
+    injected = set(entry.keywords) if isinstance(entry, functools.partial) else set()
+    params = inspect.signature(cls.__init__).parameters
+    names |= {p for p in params if p not in ("self", "name", "child", "children",
+                                               "behaviour_class_name") and p not in injected}
+    return names
+
+
+def _describe(elem: ET.Element, trail: str) -> str:
+    label = elem.get("name") or elem.get("ID")
+    here = f"{elem.tag}[{label}]" if label else elem.tag
+    return f"{trail}/{here}" if trail else here
+
+
+def _check_node(file: Path, elem: ET.Element, trail: str, registry: Mapping[str, Any],
+                tree_ids: set[str]) -> None:
+    where = _describe(elem, trail)
+    if elem.tag == "SubTree":
+        if elem.get("ID") not in tree_ids:
+            raise TreeError(file, where, "SubTree refers to an unknown BehaviorTree ID", elem.get("ID"))
+        if not elem.get("name"):
+            raise TreeError(file, where, "every node must be named (add name=...)")
+        return
+    if elem.tag not in registry:
+        known = sorted(registry)
+        raise TreeError(file, where, f"unknown tree node; known nodes: {known}", elem.tag)
+    if not elem.get("name"):
+        raise TreeError(file, where, "every node must be named (add name=...)")
+    entry = registry[elem.tag]
+    accepted = _accepted_attributes(entry)
+    for key, value in elem.attrib.items():
+        if key not in accepted:
+            raise TreeError(file, f"{where}@{key}", f"unknown attribute; accepted: {sorted(accepted)}",
+                            value)
+    cls = _node_class(entry)
+    children = list(elem)
+    if issubclass(cls, py_trees.decorators.Decorator) and len(children) != 1:
+        raise TreeError(file, where, "a decorator needs exactly one child", len(children))
+    if issubclass(cls, py_trees.composites.Composite) and not children:
+        raise TreeError(file, where, "a control node needs at least one child")
+    if not issubclass(cls, (py_trees.decorators.Decorator, py_trees.composites.Composite)) and children:
+        raise TreeError(file, where, "a leaf cannot have children", len(children))
+    for child in children:
+        _check_node(file, child, where, registry, tree_ids)
+
+
+def check_tree_file(path: str | Path, registry: Mapping[str, Any]) -> ET.Element:
+    """Validate a tree file against ``registry``; return its XML root."""
+    path = Path(path)
+    try:
+        root = ET.parse(path).getroot()
+    except OSError as exc:
+        raise TreeError(path, "", f"cannot read tree file: {exc}") from None
+    except ET.ParseError as exc:
+        raise TreeError(path, "", f"malformed XML: {exc}") from None
+    if root.tag != "root":
+        raise TreeError(path, root.tag, "the document element must be <root>", root.tag)
+    if root.get("BTCPP_format") != "4":
+        raise TreeError(path, "root@BTCPP_format", "must be \"4\"", root.get("BTCPP_format"))
+    trees = root.findall("BehaviorTree")
+    ids = [t.get("ID") for t in trees]
+    if not trees or None in ids:
+        raise TreeError(path, "BehaviorTree", "need at least one <BehaviorTree ID=...>")
+    if len(set(ids)) != len(ids):
+        raise TreeError(path, "BehaviorTree", "duplicate BehaviorTree ID", ids)
+    main = root.get("main_tree_to_execute")
+    if main not in ids:
+        raise TreeError(path, "root@main_tree_to_execute", f"must name one of {ids}", main)
+    for child in root:
+        if child.tag not in ("BehaviorTree", "TreeNodesModel"):
+            raise TreeError(path, child.tag, "unexpected top-level element", child.tag)
+    for tree in trees:
+        body = list(tree)
+        if len(body) != 1:
+            raise TreeError(path, _describe(tree, ""), "a BehaviorTree holds exactly one root node",
+                            len(body))
+        _check_node(path, body[0], _describe(tree, ""), registry, set(ids))
+    return root
+
+
+def load_tree(path: str | Path, registry: Mapping[str, Any],
+              inputs: Mapping[str, str] | None = None) -> py_trees.behaviour.Behaviour:
+    """Check ``path`` and build its main tree with py_trees' parser.
+
+    Args:
+        path: a tree file, or the stem of one in ``trees/`` (``"namounc"``)
+        registry: from :func:`node_registry`
+        inputs: port values for the main tree's attributes (strings, as in XML)
+    """
+    path = resolve_tree_path(path)
+    check_tree_file(path, registry)
+    try:
+        return behaviour_tree_xml.parse_behaviour_tree_xml(
+            str(path), node_registry=dict(registry), input_mappings=dict(inputs or {}))
+    except (ValueError, KeyError, TypeError, RuntimeError, AssertionError,
+            NotImplementedError, behaviour_tree_xml.XMLParserError) as exc:
+        raise TreeError(path, "", f"py_trees parser: {exc}") from None
+
+
+def resolve_tree_path(name: str | Path) -> Path:
+    """A tree name (``namounc``) or file path to an existing file."""
+    path = Path(name)
+    if path.suffix != ".xml" and not path.exists():
+        path = trees_dir() / f"{name}.xml"
+    if not path.is_file():
+        known = sorted(p.stem for p in trees_dir().glob("*.xml"))
+        raise TreeError(path, "", f"no such tree file; shipped trees: {known}", str(name))
+    return path
+
+
+# ------------------------------------------------------------------------ TreeNodesModel
+
+
+def _kind(cls: type) -> str:
+    if issubclass(cls, py_trees.decorators.Decorator):
+        return "Decorator"
+    if issubclass(cls, py_trees.composites.Composite):
+        return "Control"
+    return getattr(cls, "BT_KIND", "Action")
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def tree_nodes_model(registry: Mapping[str, Any]) -> ET.Element:
+    """``<TreeNodesModel>`` for every non-built-in node of ``registry``, ports with types and docs."""
+    model = ET.Element("TreeNodesModel")
+    for tag in sorted(t for t in registry if t not in BUILTIN_NODES):
+        cls = _node_class(registry[tag])
+        node = ET.SubElement(model, _kind(cls), ID=tag)
+        for direction, ports in (("input_port", cls.input_ports()), ("output_port", cls.output_ports())):
+            for port, info in sorted(ports.items()):
+                attrs = {"name": port, "type": _type_name(info.data_type)}
+                if info.has_default:
+                    attrs["default"] = str(info.default_value)
+                elem = ET.SubElement(node, direction, attrs)
+                elem.text = info.description or None
+    return model
+
+
+def _canonical(elem: ET.Element | None) -> str:
+    if elem is None:
+        return ""
+    copy = ET.fromstring(ET.tostring(elem))
+    for e in copy.iter():
+        e.tail = None
+        if e.text is not None and not e.text.strip():
+            e.text = None
+        elif e.text is not None:
+            e.text = e.text.strip()
+    return ET.tostring(copy, encoding="unicode")
+
+
+def check_tree_nodes_model(path: str | Path, registry: Mapping[str, Any]) -> bool:
+    """True when the file's ``<TreeNodesModel>`` equals the one generated from ``registry``."""
+    root = ET.parse(path).getroot()
+    return _canonical(root.find("TreeNodesModel")) == _canonical(tree_nodes_model(registry))
+
+
+def write_tree_nodes_model(path: str | Path, registry: Mapping[str, Any]) -> None:
+    """Replace (or add) the file's ``<TreeNodesModel>`` with the generated one."""
+    path = Path(path)
+    tree = ET.parse(path)
+    root = tree.getroot()
+    old = root.find("TreeNodesModel")
+    if old is not None:
+        root.remove(old)
+    root.append(tree_nodes_model(registry))
+    ET.indent(tree, space="  ")
+    tree.write(path, encoding="unicode", xml_declaration=True)
+    with open(path, "a", encoding="utf-8") as handle:
+        handle.write("\n")
+
