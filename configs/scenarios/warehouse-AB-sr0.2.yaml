@@ -1,0 +1,5 @@
+# warehouse-AB with every MO's TRUE success rate 0.2 and an unbiased prior (10 trials).
+extends: warehouse-AB
+name: warehouse-AB-sr0.2
+prior: {alpha: 2.0, beta: 8.0}
+all_mos: {success_rate: 0.2}

@@ -1,0 +1,477 @@
+"""The wire contract between the executive and the robot process (``namo-sim``).
+
+Key expressions, message codecs and schema versions. Shared by both sides, documented in
+``docs/protocol.md``. Standard library and numpy only: no zenoh import here (the Zenoh
+configuration is built as a plain dict, turned into a ``zenoh.Config`` by the caller with
+``zenoh.Config.from_json5(json.dumps(cfg))``).
+
+Conventions: SI units, REP-103 frames (``map``: x east, y north, z up; ``base_link``: x forward,
+y left), angles in radians CCW, ``stamp`` in seconds of the robot clock, ``seq`` a per-topic
+counter increasing by one per message.
+
+Every decoder raises :class:`DecodeError` for a malformed, non-finite, oversized or wrongly
+versioned payload; a receiver drops such messages and counts them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+#: Version of every payload schema in this module (JSON field ``schema``, scan header field).
+SCHEMA_VERSION = 1
+DEFAULT_ROBOT = "robot0"
+DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
+
+# Size limits (bytes): a payload above its limit is rejected before parsing.
+MAX_COMMAND_BYTES = 1024  # cmd/vel, cancel, sim/step
+MAX_GOAL_BYTES = 4096  # action goals, sim/reset
+MAX_MESSAGE_BYTES = 1 << 20  # everything else (sensing, truth)
+MAX_SCAN_RAYS = 16384
+
+# ------------------------------------------------------------------ key expressions
+
+POSE = "state/pose"
+SCAN = "sensors/scan"
+MARKERS = "sensors/markers"
+CMD_VEL = "cmd/vel"
+SIM_STEP = "sim/step"
+SIM_RESET = "sim/reset"
+SIM_MISSION = "sim/mission"
+SIM_CLOCK = "sim/clock"
+TRUTH_POSE = "truth/pose"
+TRUTH_MOS = "truth/mos"
+TRUTH_COLLISIONS = "truth/collisions"
+DIAGNOSTICS = "diagnostics"
+ALIVE = "alive"
+EXECUTIVE_ALIVE = "executive/alive"
+BT_SNAPSHOT = "bt/snapshot"
+MISSION_EVENTS = "mission/events"
+ACTIONS = ("load", "unload")
+ACTION_STATES = ("running", "succeeded", "failed", "canceled")
+
+
+def prefix(robot: str = DEFAULT_ROBOT) -> str:
+    """``namo/<robot>``; robot ids are plain names (letters, digits, ``_``, ``-``)."""
+    if not robot or any(not (c.isalnum() or c in "_-") for c in robot):
+        raise ValueError(f"bad robot id {robot!r}: use letters, digits, '_' or '-'")
+    return f"namo/{robot}"
+
+
+def key(name: str, robot: str = DEFAULT_ROBOT) -> str:
+    """Full key expression, e.g. ``key(POSE) == "namo/robot0/state/pose"``."""
+    return f"{prefix(robot)}/{name}"
+
+
+def action_key(action: str, part: str, robot: str = DEFAULT_ROBOT) -> str:
+    """``namo/<robot>/actions/<action>/<part>`` with part in goal, cancel, status."""
+    if action not in ACTIONS:
+        raise ValueError(f"unknown action {action!r}; known: {ACTIONS}")
+    if part not in ("goal", "cancel", "status"):
+        raise ValueError(f"unknown action part {part!r}")
+    return f"{prefix(robot)}/actions/{action}/{part}"
+
+
+# -------------------------------------------------------------------- zenoh config
+
+
+def zenoh_config(
+    listen: Sequence[str] | str | None = ("tcp/127.0.0.1:0",),
+    connect: Sequence[str] | str | None = None,
+    mode: str = "peer",
+    lease_ms: int | None = None,
+) -> dict:
+    """A Zenoh JSON5 configuration dict: listeners on loopback, multicast scouting off.
+
+    ``listen`` / ``connect`` are endpoint strings (``tcp/127.0.0.1:7447``). Use as
+    ``zenoh.Config.from_json5(json.dumps(zenoh_config(...)))``.
+    """
+    if isinstance(listen, str):
+        listen = [listen]
+    if isinstance(connect, str):
+        connect = [connect]
+    if mode not in ("peer", "client", "router"):
+        raise ValueError(f"bad zenoh mode {mode!r}")
+    cfg: dict[str, Any] = {
+        "mode": mode,
+        "scouting": {"multicast": {"enabled": False}},
+    }
+    if mode != "client":
+        cfg["listen"] = {"endpoints": list(listen or [])}
+    if connect:
+        cfg["connect"] = {"endpoints": list(connect)}
+    if lease_ms is not None:
+        cfg["transport"] = {"link": {"tx": {"lease": int(lease_ms)}}}
+    return cfg
+
+
+# ------------------------------------------------------------------------- errors
+
+
+class DecodeError(ValueError):
+    """A payload that must be dropped: malformed, non-finite, oversized or wrong version."""
+
+    def __init__(self, reason: str, kind: str = "malformed"):
+        self.reason = reason
+        self.kind = kind  # malformed | nonfinite | oversized | version
+        super().__init__(reason)
+
+
+def _bytes(payload: Any) -> bytes:
+    if isinstance(payload, (bytes, bytearray, memoryview)):
+        return bytes(payload)
+    if isinstance(payload, str):
+        return payload.encode("utf-8")
+    to_bytes = getattr(payload, "to_bytes", None)  # zenoh.ZBytes
+    if to_bytes is not None:
+        return bytes(to_bytes())
+    raise DecodeError(f"payload of type {type(payload).__name__} is not bytes")
+
+
+def _finite(value: Any, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise DecodeError(f"{name} must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise DecodeError(f"{name} must be finite, got {value!r}", "nonfinite")
+    return v
+
+
+def _int(value: Any, name: str, lo: int = 0) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise DecodeError(f"{name} must be an integer, got {value!r}")
+    if value < lo or value >= 1 << 63:
+        raise DecodeError(f"{name} out of range, got {value!r}")
+    return int(value)
+
+
+def _str(value: Any, name: str, max_len: int = 256) -> str:
+    if not isinstance(value, str):
+        raise DecodeError(f"{name} must be a string, got {value!r}")
+    if len(value) > max_len:
+        raise DecodeError(f"{name} longer than {max_len}", "oversized")
+    return value
+
+
+def _reject_constant(token: str) -> float:
+    raise DecodeError(f"non-finite number {token} in JSON", "nonfinite")
+
+
+def decode_json(payload: Any, max_bytes: int = MAX_MESSAGE_BYTES) -> dict:
+    """Parse a JSON object payload; rejects oversized, non-object, NaN/Infinity and bad version."""
+    data = _bytes(payload)
+    if len(data) > max_bytes:
+        raise DecodeError(f"payload of {len(data)} bytes exceeds {max_bytes}", "oversized")
+    try:
+        obj = json.loads(data.decode("utf-8"), parse_constant=_reject_constant)
+    except DecodeError:
+        raise
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise DecodeError(f"not JSON: {exc}") from None
+    if not isinstance(obj, dict):
+        raise DecodeError("payload must be a JSON object")
+    if "schema" in obj and obj["schema"] != SCHEMA_VERSION:
+        raise DecodeError(f"schema {obj['schema']!r} != {SCHEMA_VERSION}", "version")
+    return obj
+
+
+def encode_json(obj: Mapping[str, Any]) -> bytes:
+    """Serialise with ``schema`` added; refuses NaN/Infinity (``allow_nan=False``)."""
+    out = {"schema": SCHEMA_VERSION}
+    out.update(obj)
+    return json.dumps(out, allow_nan=False, separators=(",", ":")).encode("utf-8")
+
+
+def _matrix(value: Any, n: int, name: str) -> list[list[float]]:
+    if not isinstance(value, list) or len(value) != n:
+        raise DecodeError(f"{name} must be a {n}x{n} list")
+    rows = []
+    for i, row in enumerate(value):
+        if not isinstance(row, list) or len(row) != n:
+            raise DecodeError(f"{name} must be a {n}x{n} list")
+        rows.append([_finite(v, f"{name}[{i}]") for v in row])
+    return rows
+
+
+def _need(obj: Mapping[str, Any], *names: str) -> None:
+    for n in names:
+        if n not in obj:
+            raise DecodeError(f"missing field {n!r}")
+
+
+# -------------------------------------------------------------------------- pose
+
+
+@dataclass(frozen=True)
+class Pose:
+    """``state/pose``: localisation estimate in ``map`` (cov over x [m], y [m], theta [rad])."""
+
+    stamp: float
+    seq: int
+    x: float
+    y: float
+    theta: float
+    cov: list = field(default_factory=lambda: [[0.0] * 3 for _ in range(3)])
+
+
+def encode_pose(p: Pose) -> bytes:
+    return encode_json(
+        {"stamp": p.stamp, "seq": p.seq, "x": p.x, "y": p.y, "theta": p.theta, "cov": p.cov}
+    )
+
+
+def decode_pose(payload: Any) -> Pose:
+    o = decode_json(payload)
+    _need(o, "stamp", "seq", "x", "y", "theta", "cov")
+    return Pose(
+        _finite(o["stamp"], "stamp"),
+        _int(o["seq"], "seq"),
+        _finite(o["x"], "x"),
+        _finite(o["y"], "y"),
+        _finite(o["theta"], "theta"),
+        _matrix(o["cov"], 3, "cov"),
+    )
+
+
+# -------------------------------------------------------------------------- scan
+
+SCAN_MAGIC = b"NSCN"
+#: little-endian: magic 4s, version u16, reserved u16, stamp f64, seq u32, angle_min f32,
+#: angle_increment f32, range_min f32, range_max f32, count u32  -> 40 bytes
+SCAN_HEADER = struct.Struct("<4sHHdIffffI")
+assert SCAN_HEADER.size == 40
+
+
+@dataclass(frozen=True)
+class Scan:
+    """``sensors/scan``: ranges [m] from the base_link origin; ray i at angle_min + i*angle_increment.
+
+    A ray with no return within range_max is ``+inf`` (REP-117)."""
+
+    stamp: float
+    seq: int
+    angle_min: float
+    angle_increment: float
+    range_min: float
+    range_max: float
+    ranges: np.ndarray
+
+    def angles(self) -> np.ndarray:
+        return self.angle_min + self.angle_increment * np.arange(len(self.ranges))
+
+
+def encode_scan(s: Scan) -> bytes:
+    r = np.asarray(s.ranges, dtype="<f4")
+    head = SCAN_HEADER.pack(
+        SCAN_MAGIC, SCHEMA_VERSION, 0, float(s.stamp), int(s.seq) & 0xFFFFFFFF,
+        s.angle_min, s.angle_increment, s.range_min, s.range_max, len(r),
+    )
+    return head + r.tobytes()
+
+
+def decode_scan(payload: Any) -> Scan:
+    data = _bytes(payload)
+    if len(data) > SCAN_HEADER.size + 4 * MAX_SCAN_RAYS:
+        raise DecodeError(f"scan of {len(data)} bytes too large", "oversized")
+    if len(data) < SCAN_HEADER.size:
+        raise DecodeError("scan shorter than its header")
+    magic, ver, _res, stamp, seq, amin, ainc, rmin, rmax, count = SCAN_HEADER.unpack_from(data)
+    if magic != SCAN_MAGIC:
+        raise DecodeError(f"bad scan magic {magic!r}")
+    if ver != SCHEMA_VERSION:
+        raise DecodeError(f"scan schema {ver} != {SCHEMA_VERSION}", "version")
+    if len(data) != SCAN_HEADER.size + 4 * count:
+        raise DecodeError(f"scan count {count} does not match {len(data)} bytes")
+    for name, v in (("stamp", stamp), ("angle_min", amin), ("angle_increment", ainc),
+                    ("range_min", rmin), ("range_max", rmax)):
+        if not math.isfinite(v):
+            raise DecodeError(f"scan {name} not finite", "nonfinite")
+    ranges = np.frombuffer(data, dtype="<f4", offset=SCAN_HEADER.size, count=count).astype(float)
+    if np.isnan(ranges).any() or (ranges < 0).any():
+        raise DecodeError("scan has NaN or negative ranges", "nonfinite")
+    return Scan(stamp, seq, amin, ainc, rmin, rmax, ranges)
+
+
+# ----------------------------------------------------------------------- markers
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One MO seen by the camera: its centre's range [m] and bearing [rad] in base_link.
+
+    ``cov`` is 2x2 over (range, bearing)."""
+
+    id: int
+    range: float
+    bearing: float
+    cov: list
+
+
+@dataclass(frozen=True)
+class Markers:
+    stamp: float
+    seq: int
+    detections: list
+
+
+def encode_markers(m: Markers) -> bytes:
+    return encode_json({
+        "stamp": m.stamp, "seq": m.seq,
+        "detections": [
+            {"id": d.id, "range": d.range, "bearing": d.bearing, "cov": d.cov} for d in m.detections
+        ],
+    })
+
+
+def decode_markers(payload: Any) -> Markers:
+    o = decode_json(payload)
+    _need(o, "stamp", "seq", "detections")
+    dets = o["detections"]
+    if not isinstance(dets, list) or len(dets) > 1000:
+        raise DecodeError("detections must be a list (<= 1000)")
+    out = []
+    for i, d in enumerate(dets):
+        if not isinstance(d, dict):
+            raise DecodeError(f"detections[{i}] must be an object")
+        _need(d, "id", "range", "bearing", "cov")
+        rng = _finite(d["range"], "range")
+        if rng < 0:
+            raise DecodeError("range must be >= 0")
+        out.append(Detection(_int(d["id"], "id"), rng, _finite(d["bearing"], "bearing"),
+                             _matrix(d["cov"], 2, "cov")))
+    return Markers(_finite(o["stamp"], "stamp"), _int(o["seq"], "seq"), out)
+
+
+# ----------------------------------------------------------------------- cmd/vel
+
+
+@dataclass(frozen=True)
+class CmdVel:
+    """``cmd/vel``: linear v [m/s] along base_link x, angular w [rad/s] CCW."""
+
+    seq: int
+    v: float
+    w: float
+
+
+def encode_cmd_vel(c: CmdVel) -> bytes:
+    return encode_json({"seq": c.seq, "v": c.v, "w": c.w})
+
+
+def decode_cmd_vel(payload: Any) -> CmdVel:
+    o = decode_json(payload, MAX_COMMAND_BYTES)
+    _need(o, "seq", "v", "w")
+    return CmdVel(_int(o["seq"], "seq"), _finite(o["v"], "v"), _finite(o["w"], "w"))
+
+
+# ----------------------------------------------------------------------- actions
+
+
+def encode_load_goal(marker_id: int) -> bytes:
+    return encode_json({"marker_id": int(marker_id)})
+
+
+def encode_unload_goal(x: float, y: float, theta: float | None = None) -> bytes:
+    d: dict[str, Any] = {"x": x, "y": y}
+    if theta is not None:
+        d["theta"] = theta
+    return encode_json(d)
+
+
+def decode_goal(action: str, payload: Any) -> dict:
+    """Validate a goal: load ``{marker_id}`` or unload ``{x, y[, theta]}`` (map frame)."""
+    o = decode_json(payload, MAX_GOAL_BYTES)
+    if action == "load":
+        _need(o, "marker_id")
+        return {"marker_id": _int(o["marker_id"], "marker_id")}
+    if action == "unload":
+        _need(o, "x", "y")
+        g = {"x": _finite(o["x"], "x"), "y": _finite(o["y"], "y")}
+        if o.get("theta") is not None:
+            g["theta"] = _finite(o["theta"], "theta")
+        return g
+    raise DecodeError(f"unknown action {action!r}")
+
+
+def encode_goal_reply(accepted: bool, goal_id: str | None, reason: str = "") -> bytes:
+    return encode_json({"accepted": bool(accepted), "goal_id": goal_id, "reason": reason})
+
+
+def decode_goal_reply(payload: Any) -> dict:
+    o = decode_json(payload)
+    _need(o, "accepted", "goal_id", "reason")
+    if not isinstance(o["accepted"], bool):
+        raise DecodeError("accepted must be a boolean")
+    return {"accepted": o["accepted"], "goal_id": o["goal_id"], "reason": str(o["reason"])}
+
+
+def decode_cancel(payload: Any) -> dict:
+    """Cancel request ``{goal_id}`` (optional: empty payload cancels the running goal)."""
+    data = _bytes(payload) if payload is not None else b""
+    if not data.strip():
+        return {"goal_id": None}
+    o = decode_json(data, MAX_COMMAND_BYTES)
+    gid = o.get("goal_id")
+    return {"goal_id": None if gid is None else _str(gid, "goal_id")}
+
+
+def encode_status(goal_id: str, state: str, reason: str, stamp: float) -> bytes:
+    if state not in ACTION_STATES:
+        raise ValueError(f"bad action state {state!r}")
+    return encode_json({"goal_id": goal_id, "state": state, "reason": reason, "stamp": stamp})
+
+
+def decode_status(payload: Any) -> dict:
+    o = decode_json(payload)
+    _need(o, "goal_id", "state", "reason", "stamp")
+    if o["state"] not in ACTION_STATES:
+        raise DecodeError(f"bad state {o['state']!r}")
+    return {"goal_id": _str(o["goal_id"], "goal_id"), "state": o["state"],
+            "reason": str(o["reason"]), "stamp": _finite(o["stamp"], "stamp")}
+
+
+# ---------------------------------------------------------------------- sim/step
+
+MAX_STEP_DT = 60.0
+
+
+def encode_step(dt: float) -> bytes:
+    return encode_json({"dt": dt})
+
+
+def decode_step(payload: Any) -> float:
+    """``sim/step`` request ``{dt}``: seconds to advance, 0 <= dt <= 60."""
+    o = decode_json(payload, MAX_COMMAND_BYTES)
+    _need(o, "dt")
+    dt = _finite(o["dt"], "dt")
+    if dt < 0 or dt > MAX_STEP_DT:
+        raise DecodeError(f"dt must be in [0, {MAX_STEP_DT}], got {dt}")
+    return dt
+
+
+def encode_reset(scenario: str, seed: int) -> bytes:
+    return encode_json({"scenario": scenario, "seed": int(seed)})
+
+
+def decode_reset(payload: Any) -> dict:
+    """``sim/reset`` request ``{scenario, seed}`` (scenario name or file path)."""
+    o = decode_json(payload, MAX_GOAL_BYTES)
+    _need(o, "scenario", "seed")
+    return {"scenario": _str(o["scenario"], "scenario", 1024), "seed": _int(o["seed"], "seed")}
+
+
+def error_reply(reason: str, **extra: Any) -> bytes:
+    """Reply payload of a failed query: ``{ok: false, error}``."""
+    d = {"ok": False, "error": reason}
+    d.update(extra)
+    return encode_json(d)
+
+
+def encode_iterable_floats(values: Iterable[float]) -> list[float]:
+    """Plain float list (helper for JSON encoding of numpy arrays)."""
+    return [float(v) for v in values]
