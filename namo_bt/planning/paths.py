@@ -1,0 +1,334 @@
+"""Grid shortest paths and path smoothing for NAMOUnc (paper section 4.2, the bypass detour).
+
+The planner runs ``skimage.graph.MCP_Geometric`` (compiled Dijkstra, 8-connected, diagonal
+steps weighted sqrt(2): octile-exact lengths) on an *inflated* :class:`OccupancyGrid` (the
+robot is a point there), then makes the result independent of the planner's tie-breaking:
+
+1. line-of-sight shortcutting: from each anchor the farthest later vertex of the grid path
+   whose straight segment touches only free cells (exact cell traversal, vectorised);
+2. resampling of the shortcut polyline at a fixed spacing [m] (default
+   ``blockage.waypoint_spacing`` = 0.25 m of ``configs/estimators.yaml``);
+3. poses (x, y, heading) for ``bypass.trajectory_features``.
+
+Start and goal inside an obstacle (e.g. a robot standing at the edge of an MO's belief
+region): they are snapped to the nearest free cell centre within ``snap_radius`` [m]
+(default 0.3 m); with no free cell there, or no connection, the planner returns ``None``
+(the caller prices that option ``inf``) and logs the reason at DEBUG level.
+
+Units: metres [m], radians [rad].
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from skimage.graph import MCP_Geometric
+
+from namo_bt.planning.grid import OccupancyGrid
+
+log = logging.getLogger(__name__)
+
+DEFAULT_SPACING = 0.25  # [m] configs/estimators.yaml blockage.waypoint_spacing
+DEFAULT_SNAP_RADIUS = 0.3  # [m]
+
+
+@dataclass(frozen=True, eq=False)
+class Path:
+    """A planned path.
+
+    Attributes:
+        waypoints: (N, 2) [m] resampled at ``spacing`` (last gap may be shorter); N >= 1
+        poses: (N, 3) [m, m, rad] waypoints with headings along the path (unwrapped, so
+            consecutive differences are the true turns)
+        vertices: (K, 2) [m] the shortcut polyline the waypoints lie on
+        length: length of ``vertices`` [m]
+        grid_length: octile length of the grid path [m] (>= ``length``)
+        start, goal: (2,) [m] the (possibly snapped) end points
+        start_snapped, goal_snapped: whether they were moved to a free cell
+    """
+
+    waypoints: np.ndarray
+    poses: np.ndarray
+    vertices: np.ndarray
+    length: float
+    grid_length: float
+    start: np.ndarray
+    goal: np.ndarray
+    start_snapped: bool = False
+    goal_snapped: bool = False
+
+
+# ---------------------------------------------------------------------- geometry helpers
+
+
+def path_length(points: Any) -> float:
+    """Polyline length [m] of (N, 2) points."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(p) < 2:
+        return 0.0
+    return float(np.hypot(*np.diff(p, axis=0).T).sum())
+
+
+def resample(points: Any, spacing: float = DEFAULT_SPACING) -> np.ndarray:
+    """Points every ``spacing`` [m] of arc length along a polyline, plus its last point."""
+    if not spacing > 0:
+        raise ValueError(f"spacing must be > 0, got {spacing}")
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(p) == 0:
+        raise ValueError("empty polyline")
+    seg = np.hypot(*np.diff(p, axis=0).T) if len(p) > 1 else np.zeros(0)
+    keep = np.concatenate([[True], seg > 1e-12])
+    p = p[keep]
+    s = np.concatenate([[0.0], np.cumsum(seg[seg > 1e-12])])
+    total = s[-1]
+    if total <= 1e-12:
+        return p[:1].copy()
+    stations = np.arange(0.0, total, spacing)
+    if total - stations[-1] > 1e-9 * max(1.0, total):
+        stations = np.append(stations, total)
+    else:
+        stations[-1] = total
+    return np.stack([np.interp(stations, s, p[:, 0]), np.interp(stations, s, p[:, 1])], axis=1)
+
+
+def headings(points: Any) -> np.ndarray:
+    """Heading [rad] at each point: towards the next point (the last repeats), unwrapped."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(p) < 2:
+        return np.zeros(len(p))
+    d = np.diff(p, axis=0)
+    th = np.arctan2(d[:, 1], d[:, 0])
+    return np.unwrap(np.append(th, th[-1]))
+
+
+def poses_from_points(points: Any) -> np.ndarray:
+    """(N, 3) poses (x, y, heading) from (N, 2) points."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    return np.column_stack([p, headings(p)])
+
+
+# ---------------------------------------------------------------------- collision checks
+
+
+def traversed_cells(
+    grid: OccupancyGrid, p0: Any, p1: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cells whose interior each segment p0[i] -> p1[i] crosses (exact, vectorised).
+
+    Every crossing of a grid line splits a segment into pieces, each inside one cell; the
+    midpoints of the pieces give the cells. A segment through a grid vertex does not touch
+    the two cells that only share that vertex.
+
+    Returns (segment index, rows, cols), all (K,) int arrays (cells may be out of bounds).
+    """
+    a = np.asarray(p0, dtype=float).reshape(-1, 2)
+    b = np.asarray(p1, dtype=float).reshape(-1, 2)
+    m = len(a)
+    res = grid.resolution
+    u0 = (a - grid.origin) / res  # continuous cell coordinates (x -> col, y -> row)
+    du = (b - a) / res
+    ts = [np.zeros(m), np.ones(m)]
+    ids = [np.arange(m), np.arange(m)]
+    for axis in (0, 1):
+        lo = np.minimum(u0[:, axis], u0[:, axis] + du[:, axis])
+        hi = np.maximum(u0[:, axis], u0[:, axis] + du[:, axis])
+        kmin = np.floor(lo) + 1.0
+        n = np.maximum(np.ceil(hi) - kmin, 0).astype(np.int64)
+        n[np.abs(du[:, axis]) < 1e-12] = 0
+        total = int(n.sum())
+        if total == 0:
+            continue
+        seg = np.repeat(np.arange(m), n)
+        start = np.cumsum(n) - n
+        k = np.arange(total) - np.repeat(start, n)
+        line = kmin[seg] + k
+        ts.append((line - u0[seg, axis]) / du[seg, axis])
+        ids.append(seg)
+    t = np.concatenate(ts)
+    sid = np.concatenate(ids)
+    order = np.lexsort((t, sid))
+    t, sid = t[order], sid[order]
+    ok = (sid[1:] == sid[:-1]) & (t[1:] - t[:-1] > 1e-9)
+    # a zero-length segment still occupies its cell
+    zero = np.flatnonzero(np.hypot(du[:, 0], du[:, 1]) < 1e-12)
+    mid = 0.5 * (t[1:] + t[:-1])[ok]
+    seg = sid[1:][ok]
+    seg = np.concatenate([seg, zero])
+    mid = np.concatenate([mid, np.zeros(len(zero))])
+    pts = u0[seg] + mid[:, None] * du[seg]
+    cols = np.floor(pts[:, 0]).astype(np.int64)
+    rows = np.floor(pts[:, 1]).astype(np.int64)
+    return seg, rows, cols
+
+
+def segments_free(grid: OccupancyGrid, p0: Any, p1: Any) -> np.ndarray:
+    """bool (M,): segment i crosses only free, in-bounds cells of ``grid``."""
+    a = np.asarray(p0, dtype=float).reshape(-1, 2)
+    seg, rows, cols = traversed_cells(grid, a, p1)
+    inside = grid.in_bounds(rows, cols)
+    blocked = np.ones(len(seg), dtype=bool)
+    blocked[inside] = grid.occupied[rows[inside], cols[inside]]
+    out = np.ones(len(a), dtype=bool)
+    out[seg[blocked]] = False
+    return out
+
+
+def polyline_free(grid: OccupancyGrid, points: Any) -> bool:
+    """Whether every segment of an (N, 2) polyline is collision-free on ``grid``."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(p) == 1:
+        return bool(grid.is_free(p)[0])
+    return bool(segments_free(grid, p[:-1], p[1:]).all())
+
+
+# ---------------------------------------------------------------------- smoothing
+
+
+def corner_indices(cells: np.ndarray) -> np.ndarray:
+    """Indices of an 8-connected cell path where the step direction changes (plus the ends)."""
+    n = len(cells)
+    if n <= 2:
+        return np.arange(n)
+    step = np.diff(cells, axis=0)
+    turn = np.any(step[1:] != step[:-1], axis=1)
+    return np.concatenate([[0], np.flatnonzero(turn) + 1, [n - 1]])
+
+
+def shortcut(grid: OccupancyGrid, points: Any) -> np.ndarray:
+    """Line-of-sight shortcutting of a collision-free polyline on ``grid``.
+
+    Greedy: from the anchor, jump to the farthest later point visible in a straight line
+    (all candidates checked at once); if none is (only when an end point was snapped), step
+    to the next point. Returns the kept points (K, 2).
+    """
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    n = len(p)
+    if n <= 2:
+        return p.copy()
+    keep = [0]
+    i = 0
+    while i < n - 1:
+        cand = np.arange(i + 1, n)
+        free = segments_free(grid, np.repeat(p[i : i + 1], len(cand), axis=0), p[cand])
+        visible = cand[free]
+        j = int(visible[-1]) if len(visible) else i + 1
+        keep.append(j)
+        i = j
+    return p[keep]
+
+
+# ---------------------------------------------------------------------- the planner
+
+
+def snap_to_free(grid: OccupancyGrid, xy: Any, radius: float) -> np.ndarray | None:
+    """The point itself if free, else the nearest free cell centre within ``radius`` [m]."""
+    p = np.asarray(xy, dtype=float).reshape(2)
+    if bool(grid.is_free(p)[0]):
+        return p
+    (r,), (c,) = grid.world_to_cell(p)
+    k = int(math.ceil(radius / grid.resolution)) + 1
+    r0, r1 = max(r - k, 0), min(r + k + 1, grid.shape[0])
+    c0, c1 = max(c - k, 0), min(c + k + 1, grid.shape[1])
+    if r1 <= r0 or c1 <= c0:
+        return None
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    rr, cc = rr.ravel(), cc.ravel()
+    free = ~grid.occupied[rr, cc]
+    if not free.any():
+        return None
+    centres = grid.cell_to_world(rr[free], cc[free])
+    d = np.hypot(*(centres - p).T)
+    best = int(np.argmin(d))
+    if d[best] > radius:
+        return None
+    return centres[best]
+
+
+class GridPlanner:
+    """Shortest paths on one inflated grid; build once per grid, query many times.
+
+    Args:
+        grid: the planning grid (static map inflated by the robot radius, MOs drawn)
+        spacing: waypoint spacing [m]
+        snap_radius: how far [m] an occupied start or goal may be moved to a free cell
+    """
+
+    def __init__(
+        self,
+        grid: OccupancyGrid,
+        spacing: float = DEFAULT_SPACING,
+        snap_radius: float = DEFAULT_SNAP_RADIUS,
+    ):
+        self.grid = grid
+        self.spacing = float(spacing)
+        self.snap_radius = float(snap_radius)
+        self.costs = np.where(grid.occupied, np.inf, 1.0)
+        self._mcp = MCP_Geometric(self.costs, fully_connected=True)
+
+    def cell_path(self, start_cell: tuple[int, int], goal_cell: tuple[int, int]) -> tuple[np.ndarray, float] | None:
+        """8-connected cell path (K, 2) [row, col] and its octile length [cells], or None."""
+        cum, _ = self._mcp.find_costs([start_cell], [goal_cell])
+        cost = float(cum[goal_cell])
+        if not math.isfinite(cost):
+            return None
+        return np.asarray(self._mcp.traceback(goal_cell), dtype=np.int64), cost
+
+    def distances_from(self, xy: Any) -> np.ndarray | None:
+        """Octile geodesic distance [m] from ``xy`` to every cell (inf: unreachable)."""
+        p = snap_to_free(self.grid, xy, self.snap_radius)
+        if p is None:
+            return None
+        (r,), (c,) = self.grid.world_to_cell(p)
+        cum, _ = self._mcp.find_costs([(int(r), int(c))])
+        return cum * self.grid.resolution
+
+    def plan(self, start: Any, goal: Any) -> Path | None:
+        """Shortest smoothed path from ``start`` to ``goal`` (world (x, y) [m]), or None."""
+        grid = self.grid
+        s_in = np.asarray(start, dtype=float).reshape(2)
+        g_in = np.asarray(goal, dtype=float).reshape(2)
+        s = snap_to_free(grid, s_in, self.snap_radius)
+        g = snap_to_free(grid, g_in, self.snap_radius)
+        if s is None or g is None:
+            which = "start" if s is None else "goal"
+            log.debug("no path: %s %s is occupied with no free cell within %.2f m",
+                      which, s_in if s is None else g_in, self.snap_radius)
+            return None
+        (sr,), (sc,) = grid.world_to_cell(s)
+        (gr,), (gc,) = grid.world_to_cell(g)
+        found = self.cell_path((int(sr), int(sc)), (int(gr), int(gc)))
+        if found is None:
+            log.debug("no path: goal %s unreachable from start %s", g, s)
+            return None
+        cells, cost = found
+        pts = grid.cell_to_world(cells[:, 0], cells[:, 1])
+        pts = pts[corner_indices(cells)]
+        pts[0], pts[-1] = s, g
+        vertices = shortcut(grid, pts)
+        waypoints = resample(vertices, self.spacing)
+        return Path(
+            waypoints=waypoints,
+            poses=poses_from_points(waypoints),
+            vertices=vertices,
+            length=path_length(vertices),
+            grid_length=cost * grid.resolution,
+            start=s,
+            goal=g,
+            start_snapped=not np.array_equal(s, s_in),
+            goal_snapped=not np.array_equal(g, g_in),
+        )
+
+
+def plan_path(
+    grid: OccupancyGrid,
+    start: Any,
+    goal: Any,
+    spacing: float = DEFAULT_SPACING,
+    snap_radius: float = DEFAULT_SNAP_RADIUS,
+) -> Path | None:
+    """One query: :class:`GridPlanner` ``(grid, spacing, snap_radius).plan(start, goal)``."""
+    return GridPlanner(grid, spacing, snap_radius).plan(start, goal)

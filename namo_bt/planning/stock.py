@@ -1,0 +1,169 @@
+"""Stock-region search: where to put a removed MO (NAMOUnc paper section 4.3, design section 4).
+
+Removing an MO means carrying it to a *stock region*: free space near the MO, reachable from
+the MO's approach point, off the planned path (so the dropped MO does not block the way it was
+removed from) and out of narrow passages (so it does not create a new blockage). With no such
+place, removal is infeasible and the option costs ``inf``.
+
+Search, on a square window of ``search_radius`` around the MO (all vectorised):
+
+1. candidate drop points: cell centres within ``search_radius`` of the MO that are free on the
+   planning grid (static map inflated by the robot radius, other known MOs drawn, this MO
+   *not* drawn), so the carrying robot fits there and the MO clears the walls;
+2. reachable: finite geodesic (octile, ``MCP_Geometric``) distance from the approach point;
+3. off the path: Euclidean distance to the planned path polyline (distance transform of its
+   rasterised cells) >= ``path_clearance`` (default MO radius + robot radius + 0.15 m);
+4. out of narrow passages: the narrowest chord through the point (ray casting in 4 directions
+   on the static, non-inflated map) >= ``min_width`` (default l_MO + 4 r, the width beyond
+   which the paper's blockage model gives zero blockage probability for an MO there).
+
+Among the candidates the one with the smallest carry distance + distance back to the path is
+chosen (ties by cell order, deterministic).
+
+Units: metres [m], radians [rad].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import cv2
+import numpy as np
+from skimage.graph import MCP_Geometric
+
+from namo_bt.planning.grid import OccupancyGrid
+from namo_bt.planning.paths import snap_to_free, traversed_cells
+from namo_bt.planning.widths import ray_distances
+
+_CHORDS = np.array([0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4])
+
+
+@dataclass(frozen=True)
+class StockPose:
+    """Where to unload an MO.
+
+    Attributes:
+        x, y: drop position of the MO's centre [m]
+        theta: heading [rad] of the carry, from the approach point towards the drop point
+        carry_distance: geodesic distance approach point -> drop point [m]
+        path_distance: Euclidean distance from the drop point to the planned path [m]
+        width: narrowest passage chord through the drop point [m]
+    """
+
+    x: float
+    y: float
+    theta: float
+    carry_distance: float
+    path_distance: float
+    width: float
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.array([self.x, self.y])
+
+
+def narrowest_chord(static_grid: OccupancyGrid, points: Any, max_range: float) -> np.ndarray:
+    """Narrowest of 4 chords (0, 45, 90, 135 deg) through each point (N, 2) [m]."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    n = len(p)
+    if n == 0:
+        return np.zeros(0)
+    ang = np.concatenate([_CHORDS, _CHORDS + np.pi])  # 8 rays = 4 chords
+    o = np.repeat(p, len(ang), axis=0)
+    a = np.tile(ang, n)
+    d = ray_distances(static_grid, o, a, max_range).reshape(n, 2, len(_CHORDS))
+    return (d[:, 0, :] + d[:, 1, :]).min(axis=1)
+
+
+def path_distance_field(window: OccupancyGrid, path_points: Any) -> np.ndarray:
+    """Distance [m] from each window cell centre to the nearest cell the path crosses."""
+    p = np.asarray(path_points, dtype=float).reshape(-1, 2)
+    mask = np.ones(window.shape, dtype=np.uint8)
+    if len(p) >= 2:
+        _, rows, cols = traversed_cells(window, p[:-1], p[1:])
+    else:
+        rows, cols = window.world_to_cell(p)
+    inside = window.in_bounds(rows, cols)
+    if not inside.any():
+        # the path stays outside the window: distance to the nearest waypoint
+        centres = _centres(window)
+        if len(p) == 0:
+            return np.full(window.shape, np.inf)
+        d = np.min(np.hypot(centres[:, None, 0] - p[None, :, 0], centres[:, None, 1] - p[None, :, 1]), axis=1)
+        return d.reshape(window.shape)
+    mask[rows[inside], cols[inside]] = 0
+    dist = cv2.distanceTransform(mask, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return dist.astype(float) * window.resolution
+
+
+def _centres(window: OccupancyGrid) -> np.ndarray:
+    rr, cc = np.mgrid[0 : window.shape[0], 0 : window.shape[1]]
+    return window.cell_to_world(rr.ravel(), cc.ravel())
+
+
+def find_stock_pose(
+    grid: OccupancyGrid,
+    static_grid: OccupancyGrid,
+    mo_xy: Any,
+    approach_xy: Any,
+    path_points: Any,
+    mo_radius: float,
+    robot_radius: float,
+    search_radius: float = 3.0,
+    path_clearance: float | None = None,
+    min_width: float | None = None,
+    snap_radius: float = 0.5,
+    batch: int = 256,
+) -> StockPose | None:
+    """Search a stock pose for the MO at ``mo_xy``; None when removal is infeasible.
+
+    Args:
+        grid: planning grid of the carrying robot (inflated static map + other MOs)
+        static_grid: static map, not inflated (passage widths)
+        mo_xy: MO centre (x, y) [m]
+        approach_xy: where the robot stands to load it (x, y) [m]
+        path_points: (N, 2) [m] the path the robot takes after the removal
+        mo_radius, robot_radius: [m]
+        search_radius: how far from the MO to look [m]
+        path_clearance: minimum drop-point distance to the path [m]
+        min_width: minimum narrowest chord through the drop point [m]
+        snap_radius: how far an occupied approach point may be moved to a free cell [m]
+        batch: candidates whose widths are computed at a time (best first)
+    """
+    mo = np.asarray(mo_xy, dtype=float).reshape(2)
+    if path_clearance is None:
+        path_clearance = mo_radius + robot_radius + 0.15
+    if min_width is None:
+        min_width = 2 * mo_radius + 4 * robot_radius
+    win, _, _ = grid.window(mo, search_radius + 0.5)
+    start = snap_to_free(win, approach_xy, snap_radius)
+    if start is None:
+        return None
+    (sr,), (sc,) = win.world_to_cell(start)
+    costs = np.where(win.occupied, np.inf, 1.0)
+    cum, _ = MCP_Geometric(costs, fully_connected=True).find_costs([(int(sr), int(sc))])
+    carry = cum * win.resolution  # [m], inf where unreachable
+    centres = _centres(win).reshape(win.shape + (2,))
+    near = np.hypot(centres[..., 0] - mo[0], centres[..., 1] - mo[1]) <= search_radius
+    to_path = path_distance_field(win, path_points)
+    ok = near & np.isfinite(carry) & ~win.occupied & (to_path >= path_clearance)
+    rows, cols = np.nonzero(ok)
+    if len(rows) == 0:
+        return None
+    score = carry[rows, cols] + to_path[rows, cols]
+    order = np.argsort(score, kind="stable")
+    pts = centres[rows[order], cols[order]]
+    for i in range(0, len(order), batch):
+        chunk = pts[i : i + batch]
+        width = narrowest_chord(static_grid, chunk, max_range=min_width)
+        good = np.flatnonzero(width >= min_width - 1e-9)
+        if len(good):
+            j = int(good[0])
+            k = order[i + j]
+            x, y = (float(v) for v in chunk[j])
+            theta = math.atan2(y - start[1], x - start[0])
+            return StockPose(x, y, theta, float(carry[rows[k], cols[k]]), float(to_path[rows[k], cols[k]]),
+                             float(width[j]))
+    return None

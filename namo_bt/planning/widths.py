@@ -1,0 +1,70 @@
+"""Passage width along a path by perpendicular ray casting (NAMOUnc paper section 4.4).
+
+The blockage uncertainty needs the width W_i of the passage at each waypoint pt_i: the length
+of the traversal line through pt_i perpendicular to the path (the red dash line of the
+paper's blocking figure). Two rays, left and right of the path heading, are marched on the
+*static, non-inflated* grid until the first occupied (or out-of-map) cell; W_i is the sum of
+the two hit distances, each capped at ``max_range``.
+
+All waypoints and both sides are marched at once (one numpy array of samples). Distances are
+those of the first occupied sample at a step of ``resolution / 4``, so they are within a
+quarter cell of the exact boundary crossing along the ray.
+
+Units: metres [m], radians [rad].
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from namo_bt.planning.grid import OccupancyGrid
+
+DEFAULT_MAX_RANGE = 3.0  # [m] per side; W > 4r + l_MO already gives zero blockage
+
+
+def ray_distances(
+    grid: OccupancyGrid,
+    origins: Any,
+    angles: Any,
+    max_range: float = DEFAULT_MAX_RANGE,
+    step: float | None = None,
+) -> np.ndarray:
+    """Distance [m] from each origin (N, 2) along each angle (N,) to the first occupied cell.
+
+    A ray that starts in an occupied cell has distance 0; one leaving the map stops there
+    (the map edge counts as an obstacle); one that hits nothing returns ``max_range``.
+    """
+    o = np.asarray(origins, dtype=float).reshape(-1, 2)
+    a = np.asarray(angles, dtype=float).reshape(-1)
+    if len(o) != len(a):
+        raise ValueError(f"{len(o)} origins but {len(a)} angles")
+    if len(o) == 0:
+        return np.zeros(0)
+    step = grid.resolution / 4.0 if step is None else float(step)
+    s = np.arange(0.0, max_range + 1e-12, step)  # (S,)
+    d = np.stack([np.cos(a), np.sin(a)], axis=1)  # (N, 2)
+    pts = o[:, None, :] + s[None, :, None] * d[:, None, :]  # (N, S, 2)
+    hit = grid.is_occupied(pts.reshape(-1, 2)).reshape(len(o), len(s))
+    first = np.argmax(hit, axis=1)
+    any_hit = hit[np.arange(len(o)), first]
+    return np.where(any_hit, s[first], max_range)
+
+
+def passage_widths(
+    grid: OccupancyGrid,
+    poses: Any,
+    max_range: float = DEFAULT_MAX_RANGE,
+    step: float | None = None,
+) -> np.ndarray:
+    """Width W_i [m] of the passage at each pose (N, 3) (x, y, heading [rad]).
+
+    Rays are cast at heading +- pi/2 on the static grid; W_i = left + right distance, each
+    capped at ``max_range`` (so W_i <= 2 * max_range).
+    """
+    p = np.asarray(poses, dtype=float).reshape(-1, 3)
+    xy = np.concatenate([p[:, :2], p[:, :2]])
+    ang = np.concatenate([p[:, 2] + np.pi / 2, p[:, 2] - np.pi / 2])
+    d = ray_distances(grid, xy, ang, max_range, step)
+    return d[: len(p)] + d[len(p) :]
