@@ -40,6 +40,10 @@ DEFAULT_SNAP_RADIUS = 0.3  # [m]
 class Path:
     """A planned path.
 
+    Follow ``vertices`` (the collision-free polyline with its true corners); ``waypoints`` and
+    ``poses`` are fixed-spacing samples on it for the bypass-time features and the blockage
+    estimate (each lies in free space, but a chord between two of them may cut a corner).
+
     Attributes:
         waypoints: (N, 2) [m] resampled at ``spacing`` (last gap may be shorter); N >= 1
         poses: (N, 3) [m, m, rad] waypoints with headings along the path (unwrapped, so
@@ -188,22 +192,14 @@ def polyline_free(grid: OccupancyGrid, points: Any) -> bool:
 # ---------------------------------------------------------------------- smoothing
 
 
-def corner_indices(cells: np.ndarray) -> np.ndarray:
-    """Indices of an 8-connected cell path where the step direction changes (plus the ends)."""
-    n = len(cells)
-    if n <= 2:
-        return np.arange(n)
-    step = np.diff(cells, axis=0)
-    turn = np.any(step[1:] != step[:-1], axis=1)
-    return np.concatenate([[0], np.flatnonzero(turn) + 1, [n - 1]])
-
-
-def shortcut(grid: OccupancyGrid, points: Any) -> np.ndarray:
+def shortcut(grid: OccupancyGrid, points: Any, chunk: int = 48) -> np.ndarray:
     """Line-of-sight shortcutting of a collision-free polyline on ``grid``.
 
-    Greedy: from the anchor, jump to the farthest later point visible in a straight line
-    (all candidates checked at once); if none is (only when an end point was snapped), step
-    to the next point. Returns the kept points (K, 2).
+    Greedy: from the anchor, walk forward along the points while the straight segment from
+    the anchor stays free (checked ``chunk`` candidates at a time, vectorised); the last point
+    before the first blocked one becomes the next anchor. If even the next point is not
+    visible (only when an end point was snapped into an obstacle), step to it anyway.
+    Returns the kept points (K, 2).
     """
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     n = len(p)
@@ -212,10 +208,15 @@ def shortcut(grid: OccupancyGrid, points: Any) -> np.ndarray:
     keep = [0]
     i = 0
     while i < n - 1:
-        cand = np.arange(i + 1, n)
-        free = segments_free(grid, np.repeat(p[i : i + 1], len(cand), axis=0), p[cand])
-        visible = cand[free]
-        j = int(visible[-1]) if len(visible) else i + 1
+        j = n - 1
+        pos = i + 1
+        while pos < n:
+            cand = np.arange(pos, min(pos + chunk, n))
+            free = segments_free(grid, np.repeat(p[i : i + 1], len(cand), axis=0), p[cand])
+            if not free.all():
+                j = max(int(cand[np.argmin(free)]) - 1, i + 1)
+                break
+            pos += chunk
         keep.append(j)
         i = j
     return p[keep]
@@ -306,7 +307,6 @@ class GridPlanner:
             return None
         cells, cost = found
         pts = grid.cell_to_world(cells[:, 0], cells[:, 1])
-        pts = pts[corner_indices(cells)]
         pts[0], pts[-1] = s, g
         vertices = shortcut(grid, pts)
         waypoints = resample(vertices, self.spacing)

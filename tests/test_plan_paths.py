@@ -1,0 +1,206 @@
+"""Grid planner: optimal (vs scipy Dijkstra), collision-free, smoothed, resampled, snapping."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from namo_bt.planning.grid import OccupancyGrid, grid_from_map
+from namo_bt.planning.paths import (
+    GridPlanner,
+    path_length,
+    plan_path,
+    polyline_free,
+    resample,
+    segments_free,
+    snap_to_free,
+    traversed_cells,
+)
+
+RES = 0.05
+
+
+def _random_grid(seed: int, shape=(60, 80), density=0.25) -> OccupancyGrid:
+    rng = np.random.default_rng(seed)
+    occ = rng.random(shape) < density * 0.1
+    g = OccupancyGrid(occ, RES, (-1.0, 0.5))
+    # blobs of obstacles: inflate random seeds a little, then a few walls
+    g = g.inflate(RES * rng.uniform(1.0, 3.0))
+    occ = g.occupied.copy()
+    for _ in range(3):
+        r = rng.integers(0, shape[0])
+        c0, c1 = sorted(rng.integers(0, shape[1], 2))
+        occ[r, c0:c1] = True
+    return OccupancyGrid(occ, RES, (-1.0, 0.5))
+
+
+def _reference_dijkstra(occ: np.ndarray, start: tuple[int, int], res: float) -> np.ndarray:
+    """Octile distances [m] from ``start`` on the 8-connected graph of free cells."""
+    h, w = occ.shape
+    idx = np.arange(h * w).reshape(h, w)
+    rows, cols, wts = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = idx[max(0, -dr) : h - max(0, dr), max(0, -dc) : w - max(0, dc)]
+        b = idx[max(0, dr) : h - max(0, -dr) + (0 if dr >= 0 else 0), max(0, dc) : w - max(0, -dc)]
+        fa = ~occ.ravel()[a.ravel()]
+        fb = ~occ.ravel()[b.ravel()]
+        ok = fa & fb
+        rows.append(a.ravel()[ok])
+        cols.append(b.ravel()[ok])
+        wts.append(np.full(ok.sum(), math.hypot(dr, dc) * res))
+    g = coo_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))), shape=(h * w, h * w))
+    d = dijkstra(g.tocsr(), directed=False, indices=idx[start])
+    return d.reshape(h, w)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_paths_optimal_collision_free_and_smoothed(seed):
+    rng = np.random.default_rng(100 + seed)
+    grid = _random_grid(seed)
+    planner = GridPlanner(grid, spacing=0.25)
+    free = np.argwhere(~grid.occupied)
+    labels, _ = ndimage.label(~grid.occupied, structure=np.ones((3, 3)))
+    big = np.bincount(labels[~grid.occupied]).argmax()
+    main = free[labels[tuple(free.T)] == big]
+    s_cell = main[rng.integers(len(main))]
+    ref = _reference_dijkstra(grid.occupied, tuple(s_cell), RES)
+    reach = np.isfinite(ref[tuple(free.T)])
+    goals = list(free[reach][rng.choice(reach.sum(), 4, replace=False)])
+    if (~reach).any():
+        goals.append(free[~reach][rng.integers((~reach).sum())])
+    start = grid.cell_to_world([s_cell[0]], [s_cell[1]])[0]
+    n_found = 0
+    for g_cell in goals:
+        goal = grid.cell_to_world([g_cell[0]], [g_cell[1]])[0]
+        path = planner.plan(start, goal)
+        expect = ref[tuple(g_cell)]
+        if not math.isfinite(expect):
+            assert path is None
+            continue
+        n_found += 1
+        assert path is not None
+        # as short as the reference Dijkstra (octile-exact)
+        assert path.grid_length == pytest.approx(expect, rel=1e-9, abs=1e-9)
+        # smoothing only shortens, never below the straight line
+        assert path.length <= path.grid_length + 1e-9
+        assert path.length >= math.dist(start, goal) - 1e-9
+        # collision-free on the grid (exact cell traversal) and densely sampled
+        assert polyline_free(grid, path.vertices)
+        assert grid.is_free(path.waypoints).all()
+        dense = resample(path.vertices, RES / 10)
+        assert grid.is_free(dense).all()
+        # fixed spacing, end points exact
+        gaps = np.hypot(*np.diff(path.waypoints, axis=0).T)
+        assert gaps.max() <= 0.25 + 1e-9
+        assert len(path.waypoints) == math.ceil(path.length / 0.25 - 1e-9) + 1
+        assert np.allclose(path.waypoints[0], start) and np.allclose(path.waypoints[-1], goal)
+        assert path.poses.shape == (len(path.waypoints), 3)
+    assert n_found == 4
+
+
+def test_straight_line_in_open_space_and_tie_breaking_independent():
+    g = OccupancyGrid(np.zeros((100, 100), bool), RES, (0.0, 0.0))
+    # many octile paths of equal length exist; after smoothing it is the straight line
+    p = plan_path(g, (0.3, 0.4), (4.1, 2.2))
+    assert p.length == pytest.approx(math.dist((0.3, 0.4), (4.1, 2.2)), rel=1e-9)
+    assert len(p.vertices) == 2
+    # headings along the path
+    assert np.allclose(p.poses[:, 2], math.atan2(1.8, 3.8))
+    # mirror symmetry: the transposed problem gives the same length
+    q = plan_path(g, (0.4, 0.3), (2.2, 4.1))
+    assert q.length == pytest.approx(p.length)
+
+
+def test_detour_around_wall_hugs_corner():
+    occ = np.zeros((80, 80), bool)
+    occ[0:60, 40] = True
+    g = OccupancyGrid(occ, RES, (0.0, 0.0))
+    p = plan_path(g, (1.0, 1.0), (3.0, 1.0))
+    # the wall's top is at y = 3.0; the corner cell centre (2.025, 2.975): shortest via it
+    corner = np.array([2.0, 3.0])
+    expect = math.dist((1.0, 1.0), corner) + math.dist(corner, (3.0, 1.0))
+    assert p.length == pytest.approx(expect, abs=2 * RES)
+    assert polyline_free(g, p.vertices)
+    # the heading turns once around the corner: from up-right to down-right
+    assert p.poses[0, 2] > 0 and p.poses[-1, 2] < 0
+
+
+def test_unreachable_and_blocked_endpoints():
+    occ = np.zeros((40, 40), bool)
+    occ[:, 20] = True
+    g = OccupancyGrid(occ, RES, (0.0, 0.0))
+    assert plan_path(g, (0.5, 0.5), (1.5, 0.5)) is None  # other side of a full wall
+    # goal deep in an obstacle block: no free cell within the snap radius
+    occ2 = np.zeros((60, 60), bool)
+    occ2[20:50, 20:50] = True
+    g2 = OccupancyGrid(occ2, RES, (0.0, 0.0))
+    assert plan_path(g2, (0.2, 0.2), (1.75, 1.75), snap_radius=0.3) is None
+    # a start just inside the obstacle is snapped to the nearest free cell
+    p = plan_path(g2, (1.02, 1.51), (0.2, 0.2), snap_radius=0.3)
+    assert p is not None and p.start_snapped and not p.goal_snapped
+    assert g2.is_free(p.start[None])[0] and np.allclose(p.start, [0.975, 1.525])
+    assert polyline_free(g2, p.vertices)
+    # outside the map entirely
+    assert plan_path(g2, (-5.0, -5.0), (0.2, 0.2)) is None
+
+
+def test_snap_to_free():
+    occ = np.zeros((20, 20), bool)
+    occ[5:15, 5:15] = True
+    g = OccupancyGrid(occ, 0.1, (0.0, 0.0))
+    assert np.allclose(snap_to_free(g, (0.3, 0.3), 0.2), (0.3, 0.3))
+    assert np.allclose(snap_to_free(g, (0.55, 1.01), 0.2), (0.45, 1.05))
+    assert snap_to_free(g, (1.0, 1.0), 0.2) is None
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_traversed_cells_match_dense_sampling(seed):
+    rng = np.random.default_rng(seed)
+    g = OccupancyGrid(np.zeros((30, 30), bool), 0.1, (-0.5, 0.2))
+    p0 = rng.uniform([-0.5, 0.2], [2.5, 3.2], (40, 2))
+    p1 = rng.uniform([-0.5, 0.2], [2.5, 3.2], (40, 2))
+    p1[:5] = p0[:5] + [[0.3, 0.0]] * 5  # axis-aligned
+    p1[5] = p0[5]  # zero length
+    seg, rows, cols = traversed_cells(g, p0, p1)
+    for i in range(len(p0)):
+        got = set(zip(rows[seg == i].tolist(), cols[seg == i].tolist()))
+        t = np.linspace(0.0, 1.0, 20001)
+        pts = p0[i] + t[:, None] * (p1[i] - p0[i])
+        r, c = g.world_to_cell(pts)
+        assert got == set(zip(r.tolist(), c.tolist())), i
+
+
+def test_segments_free_through_vertex_between_diagonal_obstacles():
+    occ = np.zeros((4, 4), bool)
+    occ[0, 1] = occ[1, 0] = True
+    g = OccupancyGrid(occ, 1.0, (0.0, 0.0))
+    # the diagonal from (0.5, 0.5) to (1.5, 1.5) only touches the vertex (1, 1)
+    assert segments_free(g, [[0.5, 0.5]], [[1.5, 1.5]])[0]
+    assert not segments_free(g, [[0.5, 0.5]], [[1.6, 1.5]])[0]
+
+
+def test_resample_spacing_and_length():
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.6]])
+    r = resample(pts, 0.25)
+    assert len(r) == 8 and np.allclose(r[-1], [1.0, 0.6])
+    assert path_length(r) <= path_length(pts) + 1e-12
+    assert np.allclose(resample(pts[:1], 0.25), pts[:1])
+
+
+def test_warehouse_corner_to_corner():
+    world = pytest.importorskip("namo_bt.world")
+    grid = grid_from_map(world.rasterise("warehouse", 0.05)).inflate(0.3)
+    free = np.argwhere(~grid.occupied)
+    s = free[np.argmin(free.sum(axis=1))]
+    g = free[np.argmax(free.sum(axis=1))]
+    start = grid.cell_to_world([s[0]], [s[1]])[0]
+    goal = grid.cell_to_world([g[0]], [g[1]])[0]
+    p = plan_path(grid, start, goal)
+    assert p is not None and polyline_free(grid, p.vertices)
+    ref = _reference_dijkstra(grid.occupied, tuple(s), 0.05)[tuple(g)]
+    assert p.grid_length == pytest.approx(ref, rel=1e-9)
