@@ -119,15 +119,17 @@ def poses_from_points(points: Any) -> np.ndarray:
 
 
 def traversed_cells(
-    grid: OccupancyGrid, p0: Any, p1: Any
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    grid: OccupancyGrid, p0: Any, p1: Any, return_t: bool = False
+) -> tuple[np.ndarray, ...]:
     """Cells whose interior each segment p0[i] -> p1[i] crosses (exact, vectorised).
 
     Every crossing of a grid line splits a segment into pieces, each inside one cell; the
     midpoints of the pieces give the cells. A segment through a grid vertex does not touch
     the two cells that only share that vertex.
 
-    Returns (segment index, rows, cols), all (K,) int arrays (cells may be out of bounds).
+    Returns (segment index, rows, cols), all (K,) int arrays (cells may be out of bounds),
+    ordered by segment then along it; with ``return_t`` also the segment parameter t in
+    [0, 1] (K,) where each piece enters its cell.
     """
     a = np.asarray(p0, dtype=float).reshape(-1, 2)
     b = np.asarray(p1, dtype=float).reshape(-1, 2)
@@ -160,12 +162,16 @@ def traversed_cells(
     # a zero-length segment still occupies its cell
     zero = np.flatnonzero(np.hypot(du[:, 0], du[:, 1]) < 1e-12)
     mid = 0.5 * (t[1:] + t[:-1])[ok]
+    enter = t[:-1][ok]
     seg = sid[1:][ok]
     seg = np.concatenate([seg, zero])
     mid = np.concatenate([mid, np.zeros(len(zero))])
+    enter = np.concatenate([enter, np.zeros(len(zero))])
     pts = u0[seg] + mid[:, None] * du[seg]
     cols = np.floor(pts[:, 0]).astype(np.int64)
     rows = np.floor(pts[:, 1]).astype(np.int64)
+    if return_t:
+        return seg, rows, cols, enter
     return seg, rows, cols
 
 

@@ -6,9 +6,10 @@ paper's blocking figure). Two rays, left and right of the path heading, are marc
 *static, non-inflated* grid until the first occupied (or out-of-map) cell; W_i is the sum of
 the two hit distances, each capped at ``max_range``.
 
-All waypoints and both sides are marched at once (one numpy array of samples). Distances are
-those of the first occupied sample at a step of ``resolution / 4``, so they are within a
-quarter cell of the exact boundary crossing along the ray.
+All waypoints and both sides are cast at once: the exact grid traversal of every ray
+(:func:`namo_bt.planning.paths.traversed_cells`, one vectorised call) gives where each ray
+enters each cell; the distance is the entry into the first occupied (or out-of-map) cell, so a
+ray grazing a cell corner is caught, as a sampled march would not.
 
 Units: metres [m], radians [rad].
 """
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from namo_bt.planning.grid import OccupancyGrid
+from namo_bt.planning.paths import traversed_cells
 
 DEFAULT_MAX_RANGE = 3.0  # [m] per side; W > 4r + l_MO already gives zero blockage
 
@@ -29,11 +31,11 @@ def ray_distances(
     origins: Any,
     angles: Any,
     max_range: float = DEFAULT_MAX_RANGE,
-    step: float | None = None,
 ) -> np.ndarray:
     """Distance [m] from each origin (N, 2) along each angle (N,) to the first occupied cell.
 
-    A ray that starts in an occupied cell has distance 0; one leaving the map stops there
+    Exact on the grid: the entry distance into the first occupied cell the ray crosses. A
+    ray that starts in an occupied cell has distance 0; one leaving the map stops at the edge
     (the map edge counts as an obstacle); one that hits nothing returns ``max_range``.
     """
     o = np.asarray(origins, dtype=float).reshape(-1, 2)
@@ -42,21 +44,20 @@ def ray_distances(
         raise ValueError(f"{len(o)} origins but {len(a)} angles")
     if len(o) == 0:
         return np.zeros(0)
-    step = grid.resolution / 4.0 if step is None else float(step)
-    s = np.arange(0.0, max_range + 1e-12, step)  # (S,)
-    d = np.stack([np.cos(a), np.sin(a)], axis=1)  # (N, 2)
-    pts = o[:, None, :] + s[None, :, None] * d[:, None, :]  # (N, S, 2)
-    hit = grid.is_occupied(pts.reshape(-1, 2)).reshape(len(o), len(s))
-    first = np.argmax(hit, axis=1)
-    any_hit = hit[np.arange(len(o)), first]
-    return np.where(any_hit, s[first], max_range)
+    end = o + max_range * np.stack([np.cos(a), np.sin(a)], axis=1)
+    seg, rows, cols, t = traversed_cells(grid, o, end, return_t=True)
+    inside = grid.in_bounds(rows, cols)
+    blocked = np.ones(len(seg), dtype=bool)
+    blocked[inside] = grid.occupied[rows[inside], cols[inside]]
+    dist = np.full(len(o), float(max_range))
+    np.minimum.at(dist, seg[blocked], t[blocked] * max_range)
+    return dist
 
 
 def passage_widths(
     grid: OccupancyGrid,
     poses: Any,
     max_range: float = DEFAULT_MAX_RANGE,
-    step: float | None = None,
 ) -> np.ndarray:
     """Width W_i [m] of the passage at each pose (N, 3) (x, y, heading [rad]).
 
@@ -66,5 +67,5 @@ def passage_widths(
     p = np.asarray(poses, dtype=float).reshape(-1, 3)
     xy = np.concatenate([p[:, :2], p[:, :2]])
     ang = np.concatenate([p[:, 2] + np.pi / 2, p[:, 2] - np.pi / 2])
-    d = ray_distances(grid, xy, ang, max_range, step)
+    d = ray_distances(grid, xy, ang, max_range)
     return d[: len(p)] + d[len(p) :]
