@@ -15,7 +15,10 @@ Search, on a square window of ``search_radius`` around the MO (all vectorised):
    rasterised cells) >= ``path_clearance`` (default MO radius + robot radius + 0.15 m);
 4. out of narrow passages: the narrowest chord through the point (ray casting in 4 directions
    on the static, non-inflated map) >= ``min_width`` (default l_MO + 4 r, the width beyond
-   which the paper's blockage model gives zero blockage probability for an MO there).
+   which the paper's blockage model gives zero blockage probability for an MO there), and the
+   clearance to the static map (Euclidean distance transform) >= ``wall_clearance`` (default
+   MO radius + robot diameter), so that the dropped MO leaves a robot-wide gap on every side
+   and cannot close a passage (a junction of narrow aisles has long chords but no such room).
 
 Among the candidates the one with the smallest carry distance + distance back to the path is
 chosen (ties by cell order, deterministic).
@@ -50,6 +53,7 @@ class StockPose:
         carry_distance: geodesic distance approach point -> drop point [m]
         path_distance: Euclidean distance from the drop point to the planned path [m]
         width: narrowest passage chord through the drop point [m]
+        clearance: distance from the drop point to the static map [m]
     """
 
     x: float
@@ -58,6 +62,7 @@ class StockPose:
     carry_distance: float
     path_distance: float
     width: float
+    clearance: float
 
     @property
     def xy(self) -> np.ndarray:
@@ -98,6 +103,19 @@ def path_distance_field(window: OccupancyGrid, path_points: Any) -> np.ndarray:
     return dist.astype(float) * window.resolution
 
 
+def clearance_field(static_grid: OccupancyGrid, r0: int, c0: int, shape: tuple[int, int], pad: int) -> np.ndarray:
+    """Distance [m] from the cells [r0, r0+shape[0]) x [c0, c0+shape[1]) of ``static_grid`` to
+    its nearest occupied cell (the map edge counts as occupied), looking ``pad`` cells beyond.
+
+    Centre-to-centre distance minus half a cell (to the obstacle cell's near side, roughly).
+    """
+    padded = np.pad(static_grid.occupied, pad + 1, constant_values=True)
+    big = padded[r0 + 1 : r0 + shape[0] + 2 * pad + 1, c0 + 1 : c0 + shape[1] + 2 * pad + 1]
+    dist = cv2.distanceTransform((~big).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    out = dist[pad : pad + shape[0], pad : pad + shape[1]].astype(float)
+    return np.maximum(out - 0.5, 0.0) * static_grid.resolution
+
+
 def _centres(window: OccupancyGrid) -> np.ndarray:
     rr, cc = np.mgrid[0 : window.shape[0], 0 : window.shape[1]]
     return window.cell_to_world(rr.ravel(), cc.ravel())
@@ -114,6 +132,7 @@ def find_stock_pose(
     search_radius: float = 3.0,
     path_clearance: float | None = None,
     min_width: float | None = None,
+    wall_clearance: float | None = None,
     snap_radius: float = 0.5,
     batch: int = 256,
 ) -> StockPose | None:
@@ -129,6 +148,7 @@ def find_stock_pose(
         search_radius: how far from the MO to look [m]
         path_clearance: minimum drop-point distance to the path [m]
         min_width: minimum narrowest chord through the drop point [m]
+        wall_clearance: minimum distance from the drop point to the static map [m]
         snap_radius: how far an occupied approach point may be moved to a free cell [m]
         batch: candidates whose widths are computed at a time (best first)
     """
@@ -137,7 +157,13 @@ def find_stock_pose(
         path_clearance = mo_radius + robot_radius + 0.15
     if min_width is None:
         min_width = 2 * mo_radius + 4 * robot_radius
-    win, _, _ = grid.window(mo, search_radius + 0.5)
+    if wall_clearance is None:
+        wall_clearance = mo_radius + 2 * robot_radius
+    if static_grid.shape != grid.shape or static_grid.origin != grid.origin:
+        raise ValueError("grid and static_grid must have the same geometry")
+    win, r_off, c_off = grid.window(mo, search_radius + 0.5)
+    pad = int(math.ceil(wall_clearance / grid.resolution)) + 2
+    clear = clearance_field(static_grid, r_off, c_off, win.shape, pad)
     start = snap_to_free(win, approach_xy, snap_radius)
     if start is None:
         return None
@@ -148,7 +174,7 @@ def find_stock_pose(
     centres = _centres(win).reshape(win.shape + (2,))
     near = np.hypot(centres[..., 0] - mo[0], centres[..., 1] - mo[1]) <= search_radius
     to_path = path_distance_field(win, path_points)
-    ok = near & np.isfinite(carry) & ~win.occupied & (to_path >= path_clearance)
+    ok = near & np.isfinite(carry) & ~win.occupied & (to_path >= path_clearance) & (clear >= wall_clearance)
     rows, cols = np.nonzero(ok)
     if len(rows) == 0:
         return None
@@ -164,6 +190,7 @@ def find_stock_pose(
             k = order[i + j]
             x, y = (float(v) for v in chunk[j])
             theta = math.atan2(y - start[1], x - start[0])
-            return StockPose(x, y, theta, float(carry[rows[k], cols[k]]), float(to_path[rows[k], cols[k]]),
-                             float(width[j]))
+            rk, ck = rows[k], cols[k]
+            return StockPose(x, y, theta, float(carry[rk, ck]), float(to_path[rk, ck]), float(width[j]),
+                             float(clear[rk, ck]))
     return None
