@@ -14,8 +14,8 @@ i.e. ``clip(4r/(W - l) - 1, 0, 1)`` for ``l < W`` and 0 otherwise. With ``l ~ N(
 
 which is ``Φ((W - μ)/σ) - Φ((W - 2r - μ)/σ)`` for the constant part plus a smooth integral over
 ``[W - 4r, W - 2r]``, done by Gauss-Legendre quadrature (the paper samples; sampling is kept
-here only as a test reference, ``rng=...``). The Gaussian is integrated over the whole real line
-as in the paper (the mass below ``l = 0`` is ``Φ(-μ/σ)``, 1e-19 for the default MO sizes).
+here only as a test reference, ``rng=...``). A diameter cannot be negative: the Gaussian's mass
+below 0, ``Φ(-μ/σ)`` (1e-19 for the default MO sizes), counts as a zero-size MO.
 
 A trajectory of waypoints with passage widths ``W_i`` is blocked with probability::
 
@@ -54,7 +54,7 @@ def _array(name: str, value: object, *, allow_inf: bool = False) -> np.ndarray:
 def _given_size(l_mo: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:
     """Eq. 7 without checks (any real ``l``; ``W - l > 0`` where it matters)."""
     gap = width - l_mo
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         p = np.clip(4.0 * r / np.where(gap > 0.0, gap, 1.0) - 1.0, 0.0, 1.0)
     return np.where(gap > 0.0, p, 0.0)
 
@@ -79,13 +79,18 @@ def blockage_given_size(l_mo, width, robot_radius: float):
 
 
 def _corridor(width: np.ndarray, r: float, mu: float, sigma: float) -> np.ndarray:
-    """Eq. 8 by closed form + Gauss-Legendre, for finite widths (no checks)."""
+    """Eq. 8 by closed form + Gauss-Legendre, for finite widths (no checks).
+
+    The diameter is ``max(l, 0)`` with ``l ~ N(μ, σ)``: the mass ``Φ(-μ/σ)`` below 0 counts as a
+    zero-size MO (negligible for real MO sizes, but keeps eq. 7 in its physical domain)."""
     if sigma == 0.0:
         return _given_size(np.asarray(mu), width, r)
-    # constant part: l in (W - 2r, W) where p = 1
-    const = ndtr((width - mu) / sigma) - ndtr((width - 2.0 * r - mu) / sigma)
-    # smooth part: ∫_{W-4r}^{W-2r} (4r/(W-l) - 1) N(l; μ, σ) dl, on the window holding the mass
-    a = np.maximum(width - 4.0 * r, mu - _TAIL * sigma)
+    below_zero = ndtr(-mu / sigma)
+    clamp = below_zero * _given_size(np.zeros_like(width), width, r)
+    # constant part: l in (max(W - 2r, 0), W) where p = 1
+    const = ndtr((width - mu) / sigma) - ndtr((np.maximum(width - 2.0 * r, 0.0) - mu) / sigma)
+    # smooth part: ∫ (4r/(W-l) - 1) N(l; μ, σ) dl over [W-4r, W-2r] ∩ [0, ∞) ∩ [μ-8σ, μ+8σ]
+    a = np.maximum(np.maximum(width - 4.0 * r, 0.0), mu - _TAIL * sigma)
     b = np.minimum(width - 2.0 * r, mu + _TAIL * sigma)
     live = b > a
     a = np.where(live, a, 0.0)
@@ -93,15 +98,16 @@ def _corridor(width: np.ndarray, r: float, mu: float, sigma: float) -> np.ndarra
     half = 0.5 * (b - a)
     nodes = (0.5 * (a + b))[..., None] + half[..., None] * _GL_X  # (..., n)
     gap = width[..., None] - nodes
-    f = 4.0 * r / np.where(gap > 0.0, gap, 1.0) - 1.0
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        f = np.clip(4.0 * r / np.where(gap > 0.0, gap, 1.0) - 1.0, 0.0, 1.0)
     z = (nodes - mu) / sigma
     pdf = np.exp(-0.5 * z * z) / (sigma * np.sqrt(2.0 * np.pi))
     smooth = half * np.sum(_GL_W * f * pdf, axis=-1)
-    return np.clip(const + np.where(live, smooth, 0.0), 0.0, 1.0)
+    return np.clip(clamp + const + np.where(live, smooth, 0.0), 0.0, 1.0)
 
 
 def _monte_carlo(width: np.ndarray, r: float, mu: float, sigma: float, rng, n_samples: int) -> np.ndarray:
-    l_samples = rng.normal(mu, sigma, size=n_samples)
+    l_samples = np.maximum(rng.normal(mu, sigma, size=n_samples), 0.0)
     flat = width.reshape(-1)
     out = np.array([float(np.mean(_given_size(l_samples, w, r))) for w in flat])
     return out.reshape(width.shape)

@@ -162,9 +162,9 @@ class Ellipse:
         y = self._local(points)
         a, b = self.semi_axes
         axes = np.array([a, b])
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
             q = np.where(axes > 0.0, y / np.where(axes > 0.0, axes, 1.0), np.where(y > 0.0, np.inf, 0.0))
-        inside = np.sum(q * q, axis=1) <= 1.0
+            inside = np.sum(q * q, axis=1) <= 1.0
         a2 = axes * axes
         lo = np.zeros(len(y))
         hi = a * np.hypot(y[:, 0], y[:, 1])
@@ -172,9 +172,9 @@ class Ellipse:
         for _ in range(_BISECTION_STEPS):
             t = 0.5 * (lo + hi)
             denom = t[:, None] + a2
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
                 r = np.where(denom > 0.0, ay / denom, 0.0)
-            f = np.sum(r * r, axis=1) - 1.0
+                f = np.sum(r * r, axis=1) - 1.0
             lo = np.where(f > 0.0, t, lo)
             hi = np.where(f > 0.0, hi, t)
         t = 0.5 * (lo + hi)

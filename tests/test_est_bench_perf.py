@@ -1,0 +1,54 @@
+"""``namo-bench``: the perf subcommand's estimator section and the pending subcommands."""
+
+import json
+
+import pytest
+
+from namo_bt.bench import cli, perf
+
+
+@pytest.mark.parametrize("command, issue", sorted(cli.PENDING.items()))
+def test_pending_subcommands_exit_2_naming_their_issue(command, issue, capsys):
+    assert cli.main([command, "--out", "/nonexistent"]) == 2
+    err = capsys.readouterr().err
+    assert f"namo-bench: subcommand {command} arrives with issue {issue}" in err
+
+
+def test_bad_arguments_exit_2(capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["nonsense"])
+    assert exc.value.code == 2
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["perf", "--trials", "0"])
+    assert exc.value.code == 2
+    assert cli.main(["perf", "--sections", "nope"]) == 2
+    assert "unknown" in capsys.readouterr().err
+
+
+def test_run_perf_writes_summary(tmp_path, monkeypatch):
+    # a small GP keeps this test fast; the command itself uses 1500 training points
+    small = lambda trials=None, seed=0: perf.perf_estimators(trials=trials, seed=seed, n_train=150)
+    monkeypatch.setitem(perf.SECTIONS, "estimators", small)
+    lines = []
+    summary = perf.run_perf(tmp_path, trials=5, echo=lines.append)
+    written = json.loads((tmp_path / "summary.json").read_text())
+    assert written == json.loads(json.dumps(summary))
+    est = written["estimators"]
+    for key in ("trajectory_blockage_200_ms", "removal_cost_interval_ms", "gp_predict_100_ms"):
+        assert est[key]["n"] == 5
+        assert 0.0 < est[key]["p50"] <= est[key]["p99"]
+    assert est["gp_predict_100_ms"]["n_train"] == 150
+    assert written["machine"]["cpu_count"] >= 1 and written["machine"]["python"]
+    # keys this build cannot measure are absent, not faked
+    for key in ("decision_cycle_ms", "planner_query_ms", "sim_rtf", "step_rtt_ms"):
+        assert key not in written
+    table = "\n".join(lines)
+    assert "estimators.gp_predict_100_ms" in table and "summary.json" in table
+
+
+def test_cli_perf(tmp_path, monkeypatch, capsys):
+    small = lambda trials=None, seed=0: perf.perf_estimators(trials=trials, seed=seed, n_train=150)
+    monkeypatch.setitem(perf.SECTIONS, "estimators", small)
+    assert cli.main(["perf", "--out", str(tmp_path / "p"), "--trials", "3", "--sections", "estimators"]) == 0
+    assert (tmp_path / "p" / "summary.json").exists()
+    assert "removal_cost_interval_ms" in capsys.readouterr().out
