@@ -204,3 +204,41 @@ def test_warehouse_corner_to_corner():
     assert p is not None and polyline_free(grid, p.vertices)
     ref = _reference_dijkstra(grid.occupied, tuple(s), 0.05)[tuple(g)]
     assert p.grid_length == pytest.approx(ref, rel=1e-9)
+
+
+def test_bypass_avoids_dilated_belief_region():
+    from namo_bt.estimators.observation import belief_ellipse
+    from namo_bt.planning.grid import planning_grid
+
+    occ = np.zeros((80, 160), bool)
+    occ[:8, :] = occ[72:, :] = True  # walls: a 3.2 m wide hall along x
+    static = OccupancyGrid(occ, RES, (0.0, 0.0))
+    e = belief_ellipse([4.0, 2.0], [[0.04, 0.0], [0.0, 0.01]])
+    grid = planning_grid(static, 0.3, [e], 0.25)
+    p = plan_path(grid, (1.0, 2.0), (7.0, 2.0))
+    assert p is not None and polyline_free(grid, p.vertices)
+    dense = resample(p.vertices, RES / 5)
+    assert e.distance(dense).min() >= 0.55 - RES  # Minkowski margin mo_r + robot_r, within a cell
+    assert p.length > 6.0 + 0.3  # a real detour
+    # without the region the path is the straight line
+    free = plan_path(planning_grid(static, 0.3), (1.0, 2.0), (7.0, 2.0))
+    assert free.length == pytest.approx(6.0)
+    assert static.free_area == pytest.approx((~occ).sum() * RES**2)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_smoothed_length_independent_of_orientation(seed):
+    # transposing the problem changes the planner's tie-breaking, not the smoothed path much
+    grid = _random_grid(seed, shape=(70, 70))
+    rng = np.random.default_rng(seed)
+    free = np.argwhere(~grid.occupied)
+    for _ in range(3):
+        a, b = free[rng.choice(len(free), 2, replace=False)]
+        pa, pb = grid.cell_to_world([a[0]], [a[1]])[0], grid.cell_to_world([b[0]], [b[1]])[0]
+        p = plan_path(grid, pa, pb)
+        gt = OccupancyGrid(grid.occupied.T, RES, (grid.origin[1], grid.origin[0]))
+        q = plan_path(gt, pa[::-1], pb[::-1])
+        assert (p is None) == (q is None)
+        if p is not None:
+            assert p.grid_length == pytest.approx(q.grid_length)
+            assert abs(p.length - q.length) <= 0.03 * p.length + 2 * RES

@@ -90,3 +90,20 @@ def test_warehouse_path_widths_match_brute_force():
     ref = _brute_widths(static, poses, 3.0)
     assert np.all(np.abs(got - ref) <= static.resolution)
     assert got.min() >= 2 * 0.3  # the robot fits everywhere on its own path
+
+
+def test_blockage_widths_only_unexplored_waypoints():
+    from namo_bt.planning.explored import ExploredMap
+    from namo_bt.planning.widths import blockage_widths
+
+    occ = np.zeros((60, 200), bool)
+    occ[:10, :] = occ[30:, :] = True  # a 1.0 m corridor along x
+    g = OccupancyGrid(occ, 0.05, (0.0, 0.0))
+    poses = np.column_stack([np.arange(0.5, 9.5, 0.25), np.full(36, 1.0), np.zeros(36)])
+    assert len(blockage_widths(g, poses)) == 36
+    m = ExploredMap(g, 1.2, 3.0)
+    m.update((0.2, 1.0, 0.0))
+    w = blockage_widths(g, poses, m)
+    n_seen = int(m.is_explored(poses[:, :2]).sum())
+    assert 0 < n_seen < 36 and len(w) == 36 - n_seen
+    assert np.allclose(w, 1.0, atol=0.05)

@@ -103,6 +103,11 @@ class OccupancyGrid:
     def is_free(self, xy: Any) -> np.ndarray:
         return ~self.is_occupied(xy)
 
+    @property
+    def free_area(self) -> float:
+        """Area of the free cells [m^2] (the paper's A in p(pt_i) = W_i K / A)."""
+        return float((~self.occupied).sum()) * self.resolution**2
+
     def window(self, center: Any, half_size: float) -> tuple["OccupancyGrid", int, int]:
         """The sub-grid of cells within ``half_size`` [m] (square) of ``center`` (x, y).
 
@@ -222,6 +227,26 @@ def draw_regions(
         rs, cs, inside = region_mask(grid, region, float(m))
         occ[rs, cs] |= inside
     return grid.with_occupied(occ)
+
+
+def planning_grid(
+    static: OccupancyGrid,
+    robot_radius: float,
+    regions: Iterable[Any] = (),
+    mo_radius: float | Sequence[float] = 0.0,
+    inflated: OccupancyGrid | None = None,
+) -> OccupancyGrid:
+    """The planning map of design section 4: ``static`` inflated by ``robot_radius`` [m] plus each
+    known MO's belief region dilated by ``mo_radius + robot_radius`` [m] (per region or scalar).
+
+    Pass ``inflated`` (``static.inflate(robot_radius)``, computed once) to skip the inflation.
+    """
+    base = inflated if inflated is not None else inflate(static, robot_radius)
+    regions = list(regions)
+    if not regions:
+        return base
+    margins = np.broadcast_to(np.asarray(mo_radius, dtype=float), (len(regions),)) + robot_radius
+    return draw_regions(base, regions, margins)
 
 
 # ---------------------------------------------------------------------- map_server I/O

@@ -69,3 +69,22 @@ def passage_widths(
     ang = np.concatenate([p[:, 2] + np.pi / 2, p[:, 2] - np.pi / 2])
     d = ray_distances(grid, xy, ang, max_range)
     return d[: len(p)] + d[len(p) :]
+
+
+def blockage_widths(
+    static_grid: OccupancyGrid,
+    poses: Any,
+    explored: Any = None,
+    max_range: float = DEFAULT_MAX_RANGE,
+) -> np.ndarray:
+    """Widths [m] at the waypoints that count for the blockage estimate (design section 4).
+
+    Only waypoints in *unexplored* cells contribute (an unseen MO can only be there):
+    ``explored`` is a :class:`namo_bt.planning.explored.ExploredMap` (anything with
+    ``is_explored(points)``) or None (nothing explored yet). Feed the result to
+    ``blockage.trajectory_blockage(widths, ...)``.
+    """
+    p = np.asarray(poses, dtype=float).reshape(-1, 3)
+    if explored is not None:
+        p = p[~np.asarray(explored.is_explored(p[:, :2]), dtype=bool)]
+    return passage_widths(static_grid, p, max_range)
