@@ -114,3 +114,12 @@ def test_plan_removal_unreachable_mo():
     stock = StockPose(4.0, 2.0, 0.0, 1.0, 1.0, 2.0, 1.0)
     plan = plan_removal(grid, (0.5, 1.5), (4.0, 1.5), stock, (0.5, 1.5), LinearModel(), 4.0, 3.0, 0.6)
     assert not plan.feasible and plan.to_mo is None
+
+
+def test_durations_default_to_robot_config():
+    base = load_robot_config().base
+    legs = [_leg([[0, 0], [1, 0]])]
+    t = removal_time(legs, LinearModel())
+    lo, hi = _by_hand(legs[0])
+    assert t.lo == pytest.approx(lo + base.load_duration + base.unload_duration)
+    assert t.hi == pytest.approx(hi + base.load_duration + base.unload_duration)

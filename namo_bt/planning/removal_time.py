@@ -52,11 +52,21 @@ def leg_interval(
     return Interval(max(m - n_sigma * s, 0.0), max(m + n_sigma * s, 0.0))
 
 
+def _base_durations(load_duration: float | None, unload_duration: float | None) -> tuple[float, float]:
+    if load_duration is None or unload_duration is None:
+        from namo_bt.config import load_robot_config
+
+        base = load_robot_config().base
+        load_duration = base.load_duration if load_duration is None else load_duration
+        unload_duration = base.unload_duration if unload_duration is None else unload_duration
+    return float(load_duration), float(unload_duration)
+
+
 def removal_time(
     legs: Sequence[Any],
     model: Any,
-    load_duration: float,
-    unload_duration: float,
+    load_duration: float | None = None,
+    unload_duration: float | None = None,
     features: Callable[[Any], Sequence[float]] = trajectory_features,
     n_sigma: float = N_SIGMA,
 ) -> Interval:
@@ -65,16 +75,27 @@ def removal_time(
     Args:
         legs: the navigation legs' poses (N, 3), in order (to the MO, carry, return); ``None``
             for a leg without a path
-        model: bypass-time model, ``predict(X) -> (mean, std)``
-        load_duration, unload_duration: one load attempt and the unload [s]
+        model: bypass-time model, ``predict(X) -> (mean, std)``; one call for all moving legs
+        load_duration, unload_duration: one load attempt and the unload [s]; None: from
+            ``configs/robot.yaml`` base section
     """
-    total = Interval(float(load_duration), float(load_duration)) + float(unload_duration)
+    load_duration, unload_duration = _base_durations(load_duration, unload_duration)
+    total = Interval(load_duration, load_duration) + unload_duration
+    rows = []
     for leg in legs:
-        part = leg_interval(leg, model, features, n_sigma)
-        if math.isinf(part.hi):
+        if leg is None:
             return INFEASIBLE
-        total = total + part
-    return total
+        p = np.asarray(leg, dtype=float).reshape(-1, 3)
+        if len(p) >= 2:  # a single pose is no motion: 0 s
+            rows.append(np.asarray(features(p), dtype=float).reshape(-1))
+    if not rows:
+        return total
+    mean, std = model.predict(np.vstack(rows))
+    mean = np.asarray(mean, dtype=float).reshape(-1)
+    std = np.asarray(std, dtype=float).reshape(-1)
+    lo = np.maximum(mean - n_sigma * std, 0.0)
+    hi = np.maximum(mean + n_sigma * std, 0.0)
+    return total + Interval(float(lo.sum()), float(hi.sum()))
 
 
 def approach_point(mo_xy: Any, from_xy: Any, standoff: float) -> np.ndarray:
@@ -112,9 +133,9 @@ def plan_removal(
     stock: StockPose | None,
     rejoin_xy: Any,
     model: Any,
-    load_duration: float,
-    unload_duration: float,
-    standoff: float,
+    load_duration: float | None = None,
+    unload_duration: float | None = None,
+    standoff: float = 0.65,
     carry_grid: OccupancyGrid | GridPlanner | None = None,
     features: Callable[[Any], Sequence[float]] = trajectory_features,
 ) -> RemovalPlan:
@@ -127,7 +148,7 @@ def plan_removal(
         stock: the stock pose (:func:`namo_bt.planning.stock.find_stock_pose`), None: infeasible
         rejoin_xy: the point of the path where the robot resumes after the removal [m]
         model: bypass-time model
-        load_duration, unload_duration: [s] (robot.yaml base.load_duration / unload_duration)
+        load_duration, unload_duration: [s]; None: robot.yaml base.load_duration / unload_duration
         standoff: robot-centre to MO-centre distance while holding it [m]
         carry_grid: grid for the carry leg (e.g. inflated by the carried footprint); default grid
     """
