@@ -30,7 +30,7 @@ def test_run_perf_writes_summary(tmp_path, monkeypatch):
     small = lambda trials=None, seed=0: perf.perf_estimators(trials=trials, seed=seed, n_train=150)
     monkeypatch.setitem(perf.SECTIONS, "estimators", small)
     lines = []
-    summary = perf.run_perf(tmp_path, trials=5, echo=lines.append)
+    summary = perf.run_perf(tmp_path, ["estimators"], trials=5, echo=lines.append)
     written = json.loads((tmp_path / "summary.json").read_text())
     assert written == json.loads(json.dumps(summary))
     est = written["estimators"]
@@ -44,6 +44,12 @@ def test_run_perf_writes_summary(tmp_path, monkeypatch):
         assert key not in written
     table = "\n".join(lines)
     assert "estimators.gp_predict_100_ms" in table and "summary.json" in table
+
+
+def test_sections_registered():
+    assert {"estimators", "planner"} <= set(perf.SECTIONS)
+    with pytest.raises(ValueError, match="unknown perf section"):
+        perf.run_perf("/nonexistent", ["nope"])
 
 
 def test_cli_perf(tmp_path, monkeypatch, capsys):

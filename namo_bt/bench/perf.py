@@ -2,9 +2,9 @@
 
 Each measured thing is a function returning a plain dict that is merged into ``summary.json``.
 Sections group them; a section is a function ``fn(trials, seed) -> dict`` registered in
-:data:`SECTIONS`. This build has the ``estimators`` section (issue 2); the planner query
-(``planner_query_ms``), the decision cycle (``decision_cycle_ms``) and the robot process
-(``sim_rtf``, ``step_rtt_ms``) arrive with their issues and register here. Keys that cannot be
+:data:`SECTIONS`. This build has the ``estimators`` section (issue 2) and the ``planner``
+section (``planner_query_ms``, issue 4); the decision cycle (``decision_cycle_ms``) and the robot
+process (``sim_rtf``, ``step_rtt_ms``) arrive with their issues and register here. Keys that cannot be
 measured in a build are absent, never filled with placeholders.
 
 Timings are wall-clock ``time.perf_counter_ns`` per call after a warm-up, reported as the median
@@ -29,6 +29,7 @@ __all__ = [
     "perf_removal_cost_interval",
     "perf_gp_predict",
     "perf_estimators",
+    "perf_planner",
     "SECTIONS",
     "TARGETS_MS",
     "machine_info",
@@ -41,6 +42,7 @@ TARGETS_MS = {
     "estimators.trajectory_blockage_200_ms": 1.0,
     "estimators.removal_cost_interval_ms": 0.1,
     "estimators.gp_predict_100_ms": 10.0,
+    "planner_query_ms": 25.0,  # issue 4
 }
 
 
@@ -137,7 +139,15 @@ def perf_estimators(trials: int | None = None, seed: int = 0, n_train: int = 150
     }
 
 
-SECTIONS: dict[str, Callable[..., dict]] = {"estimators": perf_estimators}
+def perf_planner(trials: int | None = None, seed: int = 0) -> dict:
+    """The planner section (issue 4): ``{"planner_query_ms": {p50, p99, n, ...}}``, one
+    corner-to-corner query on the warehouse grid, from :mod:`namo_bt.bench.perf_planning`."""
+    from namo_bt.bench.perf_planning import planner_query_times
+
+    return {"planner_query_ms": planner_query_times(n=50 if trials is None else trials)}
+
+
+SECTIONS: dict[str, Callable[..., dict]] = {"estimators": perf_estimators, "planner": perf_planner}
 
 
 def machine_info() -> dict:

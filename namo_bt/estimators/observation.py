@@ -116,12 +116,13 @@ def fuse(mean, cov, obs_mean, obs_cov) -> tuple[np.ndarray, np.ndarray]:
     return x_new, 0.5 * (p_new + p_new.T)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Ellipse:
     """A belief ellipse: ``center`` (2,) [m], ``semi_axes`` ``(a, b)`` [m] with ``a >= b >= 0``
     (major first), ``angle`` [rad] of the major axis from the x axis, in ``(-π/2, π/2]``.
 
-    Zero semi-axes are allowed: ``b = 0`` is a segment, ``a = b = 0`` a point.
+    Zero semi-axes are allowed: ``b = 0`` is a segment, ``a = b = 0`` a point. Immutable
+    (``center`` is a read-only array); compared by identity.
     """
 
     center: np.ndarray
