@@ -242,3 +242,19 @@ def test_smoothed_length_independent_of_orientation(seed):
         if p is not None:
             assert p.grid_length == pytest.approx(q.grid_length)
             assert abs(p.length - q.length) <= 0.03 * p.length + 2 * RES
+
+
+def test_same_cell_and_off_centre_endpoints_stay_collision_free():
+    g = OccupancyGrid(np.zeros((10, 10), bool), 0.1, (0.0, 0.0))
+    p = plan_path(g, (0.31, 0.32), (0.38, 0.36))
+    assert np.allclose(p.waypoints[[0, -1]], [[0.31, 0.32], [0.38, 0.36]])
+    assert p.length == pytest.approx(math.dist((0.31, 0.32), (0.38, 0.36)))
+    # start in the corner of its cell, next to an obstacle cell diagonal to the path
+    occ = np.zeros((10, 10), bool)
+    occ[3, 4] = True  # cell x 0.4..0.5, y 0.3..0.4
+    g2 = OccupancyGrid(occ, 0.1, (0.0, 0.0))
+    for start in [(0.301, 0.399), (0.399, 0.301), (0.35, 0.35)]:
+        q = plan_path(g2, start, (0.95, 0.95))
+        assert q is not None and polyline_free(g2, q.vertices), start
+        q = plan_path(g2, (0.95, 0.95), start)
+        assert q is not None and polyline_free(g2, q.vertices), start

@@ -1,1 +1,12 @@
-"""namo_bt.planning."""
+"""namo_bt.planning: occupancy grid and the planning side of NAMOUnc (design section 4).
+
+Modules (import them directly; this package imports nothing, to stay light):
+
+- ``grid``: :class:`~namo_bt.planning.grid.OccupancyGrid`, map_server I/O, exact inflation,
+  MO belief regions (Minkowski-dilated ellipses), ``planning_grid``;
+- ``paths``: MCP_Geometric shortest paths, line-of-sight shortcutting, fixed-spacing poses;
+- ``widths``: passage widths by perpendicular ray casting;
+- ``explored``: the camera's explored map;
+- ``stock``: stock-region search;
+- ``removal_time``: T_MO as an interval.
+"""

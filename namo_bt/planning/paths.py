@@ -204,7 +204,8 @@ def shortcut(grid: OccupancyGrid, points: Any, chunk: int = 48) -> np.ndarray:
     Greedy: from the anchor, walk forward along the points while the straight segment from
     the anchor stays free (checked ``chunk`` candidates at a time, vectorised); the last point
     before the first blocked one becomes the next anchor. If even the next point is not
-    visible (only when an end point was snapped into an obstacle), step to it anyway.
+    visible (not for :class:`GridPlanner` paths, whose consecutive points are always joined
+    by free segments), step to it anyway.
     Returns the kept points (K, 2).
     """
     p = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -312,8 +313,8 @@ class GridPlanner:
             log.debug("no path: goal %s unreachable from start %s", g, s)
             return None
         cells, cost = found
-        pts = grid.cell_to_world(cells[:, 0], cells[:, 1])
-        pts[0], pts[-1] = s, g
+        # exact end points joined to their cells' centres (a segment inside one cell is free)
+        pts = np.vstack([s, grid.cell_to_world(cells[:, 0], cells[:, 1]), g])
         vertices = shortcut(grid, pts)
         waypoints = resample(vertices, self.spacing)
         return Path(
