@@ -1,4 +1,4 @@
-"""Blockage uncertainty (paper eqs. 7-10)."""
+"""Blockage uncertainty (paper eqs. 6-10)."""
 
 import math
 

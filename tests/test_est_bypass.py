@@ -1,4 +1,4 @@
-"""Bypass cost model uncertainty (paper eqs. 3-4): features, GLR, the two baselines."""
+"""Bypass cost model uncertainty (paper eqs. 2-3): features, GLR, the two baselines."""
 
 import json
 import math

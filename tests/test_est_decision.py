@@ -1,4 +1,4 @@
-"""Laplace criterion (paper eq. 11) and the decision."""
+"""Laplace criterion (paper eq. 13) and the decision."""
 
 import math
 

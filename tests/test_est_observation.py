@@ -1,4 +1,4 @@
-"""Observation uncertainty (paper eqs. 1-2, Kalman fusion, the belief ellipse)."""
+"""Observation uncertainty (paper section 4.1 and eq. 1, Kalman fusion, the belief ellipse)."""
 
 import math
 

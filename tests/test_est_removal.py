@@ -1,4 +1,4 @@
-"""Removal action uncertainty (paper eqs. 5-6)."""
+"""Removal action uncertainty (paper eqs. 4-5)."""
 
 import math
 

@@ -60,7 +60,8 @@ def _given_size(l_mo: np.ndarray, width: np.ndarray, r: float) -> np.ndarray:
 
 
 def blockage_given_size(l_mo, width, robot_radius: float):
-    """``p(b | l_MO, W, r)`` (paper eq. 7), vectorised over broadcastable ``l_mo`` and ``width``.
+    """``p(b | l_MO, W, r)`` (paper eq. 7, the closed form of the offset marginal of eq. 6),
+    vectorised over broadcastable ``l_mo`` and ``width``.
 
     Args:
         l_mo: MO diameter(s) [m] >= 0.

@@ -1,9 +1,9 @@
 """Bypass cost model uncertainty: trajectory features and navigation-time regressors.
 
 Paper section 4.2. A trajectory of ``N`` waypoints ``pt_i = (p_i, α_i)`` is described by
-``X = {F_l, F_s, F_v}`` (eq. 3): its length, its smoothness and the variance of its heading
+``X = {F_l, F_s, F_v}`` (eq. 2): its length, its smoothness and the variance of its heading
 changes. A Gaussian-process regressor ("GLR", Williams & Rasmussen) predicts the navigation time
-and its standard deviation, ``T_by, σ_by = GLR(X)`` (eq. 4), and the 95% time interval is
+and its standard deviation, ``T_by, σ_by = GLR(X)`` (eq. 3), and the 95% time interval is
 ``[C_nav^by] = [T_by - 2σ_by, T_by + 2σ_by]`` (±2σ covers 95.45% of a Gaussian).
 
 The paper's two baselines share the interface: :class:`AverageSpeedModel` (the speed of the
@@ -60,7 +60,7 @@ def _poses(poses) -> np.ndarray:
 
 
 def trajectory_features(poses) -> tuple[float, float, float]:
-    """The features ``X = {F_l, F_s, F_v}`` of a trajectory (paper eq. 3).
+    """The features ``X = {F_l, F_s, F_v}`` of a trajectory (paper eq. 2).
 
     Args:
         poses: (N, 3) waypoints ``(x [m], y [m], α [rad])`` in path order.
@@ -189,7 +189,7 @@ class _Model:
 
 
 class BypassTimeModel(_Model):
-    """The GLR bypass-time model: scikit-learn Gaussian-process regression (paper eq. 4).
+    """The GLR bypass-time model: scikit-learn Gaussian-process regression (paper eq. 3).
 
     Kernel ``C · RBF(ℓ_1, ℓ_2, ℓ_3) + White(σ_n²)`` on standardised features (zero mean, unit
     variance per feature) with ``normalize_y=True``; the hyperparameters maximise the log marginal
@@ -274,7 +274,7 @@ class BypassTimeModel(_Model):
 
     # -- prediction --------------------------------------------------------------------------
     def predict(self, X) -> tuple[np.ndarray, np.ndarray]:
-        """Mean ``T_by`` [s] and standard deviation ``σ_by`` [s] for ``X`` (n, 3) or (3,) (eq. 4).
+        """Mean ``T_by`` [s] and standard deviation ``σ_by`` [s] for ``X`` (n, 3) or (3,) (eq. 3).
 
         Same numbers as ``GaussianProcessRegressor.predict(X, return_std=True)``:
         ``μ = k*ᵀ α``, ``σ² = k(x, x) + σ_n² - |L⁻¹ k*|²``, both un-normalised.

@@ -1,10 +1,10 @@
 """Decision making with uncertainty intervals: the Laplace criterion (paper section 4.5).
 
 Each option's cost ``[C]`` (``[C_by] = [C_nav^by] + [C_blocked^by]``,
-``[C_re] = [C_MO] + [C_nav^re] + [C_blocked^re]``, eqs. 9-10) is taken as uniformly
+``[C_re] = [C_MO] + [C_nav^re] + [C_blocked^re]``, eqs. 11-12) is taken as uniformly
 distributed over its interval, so its expected cost is the midpoint::
 
-    U = ∫_{min[C]}^{max[C]} x p(x) dx = (max[C] + min[C]) / 2                            (eq. 11)
+    U = ∫_{min[C]}^{max[C]} x p(x) dx = (max[C] + min[C]) / 2                            (eq. 13)
 
 and the option with the smaller ``U`` is chosen.
 """
@@ -30,7 +30,7 @@ def _as_interval(name: str, value: object) -> Interval:
 
 
 def laplace_utility(interval: Interval) -> float:
-    """Laplace utility ``U = (min[C] + max[C]) / 2`` [s] of a cost interval (paper eq. 11).
+    """Laplace utility ``U = (min[C] + max[C]) / 2`` [s] of a cost interval (paper eq. 13).
 
     An infinite high end gives ``inf`` (an option with no way). Accepts an :class:`Interval`
     or a ``(lo, hi)`` pair.

@@ -2,7 +2,7 @@
 
 Every uncertain cost in the paper is a closed interval of time [s]: the bypass navigation time
 ``[C_nav^by] = [T_by - 2σ, T_by + 2σ]``, the removal cost ``[C_MO]``, the blockage cost
-``[C_blocked] = p(b|T, r) × [C_MO]`` and the option sums ``[C_by]``, ``[C_re]`` (paper eqs. 9-10).
+``[C_blocked] = p(b|T, r) × [C_MO]`` and the option sums ``[C_by]``, ``[C_re]`` (paper eqs. 11-12).
 Intervals add endpoint-wise and scale by a non-negative number (a probability, a count).
 An infinite end (``inf``) means "no way" (no path, no stock region).
 
@@ -70,8 +70,8 @@ class Interval:
     ``lo <= hi`` is enforced, NaN is rejected, infinite ends are allowed. Arithmetic:
 
     - ``a + b`` with ``b`` an :class:`Interval` is ``[a.lo + b.lo, a.hi + b.hi]``; with ``b`` a
-      number it is the shift ``[a.lo + b, a.hi + b]`` (paper eqs. 9-10: sums of costs);
-    - ``k * a`` and ``a * k`` with ``k >= 0`` is ``[k a.lo, k a.hi]`` (paper eq. 7:
+      number it is the shift ``[a.lo + b, a.hi + b]`` (paper eqs. 11-12: sums of costs);
+    - ``k * a`` and ``a * k`` with ``k >= 0`` is ``[k a.lo, k a.hi]`` (paper eq. 10:
       ``p(b|T, r) × [C_MO]``), using ``0 × inf = 0``; a negative or NaN ``k`` raises ``ValueError``.
 
     ``lo, hi = interval`` unpacks; ``x in interval`` tests membership; :meth:`to_list` gives the
@@ -96,7 +96,7 @@ class Interval:
 
     @property
     def mid(self) -> float:
-        """Midpoint ``(lo + hi) / 2`` (the Laplace utility, paper eq. 11); ``inf`` if ``hi`` is.
+        """Midpoint ``(lo + hi) / 2`` (the Laplace utility, paper eq. 13); ``inf`` if ``hi`` is.
 
         Raises ``ValueError`` for ``(-inf, inf)``, whose midpoint is undefined.
         """

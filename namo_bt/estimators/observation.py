@@ -3,8 +3,8 @@
 Paper section 4.1. From the robot pose ``X_r = (x_r, y_r, θ_r)`` [m, m, rad] with covariance
 ``Σ_r`` and a measurement ``Y = (d, φ)`` [m, rad] with covariance ``Σ_Y``::
 
-    X_MO = (x_r + d cos(θ_r + φ),  y_r + d sin(θ_r + φ))                       (eq. 1)
-    Σ_MO = J_r Σ_r J_rᵀ + J_y Σ_Y J_yᵀ,  J_r = ∂X_MO/∂X_r,  J_y = ∂X_MO/∂Y       (eq. 2)
+    X_MO = (x_r + d cos(θ_r + φ),  y_r + d sin(θ_r + φ))                 (section 4.1, inline)
+    Σ_MO = J_r Σ_r J_rᵀ + J_y Σ_Y J_yᵀ,  J_r = ∂X_MO/∂X_r,  J_y = ∂X_MO/∂Y       (eq. 1)
 
 Repeated observations are fused by a Kalman update, and the belief region at confidence
 ``T_conf`` is the ellipse ``(x - μ)ᵀ Σ⁻¹ (x - μ) <= χ²₂(T_conf)``. For planning the region is
@@ -59,7 +59,8 @@ def check_covariance(name: str, value: object, n: int) -> np.ndarray:
 
 
 def observe(robot_pose, robot_cov, measurement, measurement_cov) -> tuple[np.ndarray, np.ndarray]:
-    """MO position and covariance from one range-bearing measurement (paper eqs. 1-2).
+    """MO position and covariance from one range-bearing measurement (paper section 4.1:
+    ``X_MO`` and eq. 1).
 
     Args:
         robot_pose: ``(x_r, y_r, θ_r)`` [m, m, rad], the localisation estimate.

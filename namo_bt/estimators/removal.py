@@ -3,11 +3,11 @@
 For a success rate ``p_a`` and at most ``M`` load attempts of ``T_MO`` [s] each, after which the
 robot gives up and bypasses at cost ``C_by`` [s]::
 
-    C_MO = T_MO Σ_{i=1}^{M} i p_a (1 - p_a)^{i-1} + (M T_MO + C_by)(1 - p_a)^M          (eq. 5)
+    C_MO = T_MO Σ_{i=1}^{M} i p_a (1 - p_a)^{i-1} + (M T_MO + C_by)(1 - p_a)^M          (eq. 4)
 
 The success rate is uncertain: ``p_a^t ~ Beta(α + s, β + f)`` after ``s`` successes and ``f``
 failures, and at confidence ``T_conf`` it lies in
-``[Beta.ppf((1 - T_conf)/2), Beta.ppf((1 + T_conf)/2)]`` (eq. 6). ``C_MO`` decreases in
+``[Beta.ppf((1 - T_conf)/2), Beta.ppf((1 + T_conf)/2)]`` (eq. 5). ``C_MO`` decreases in
 ``p_a`` and increases in ``T_MO`` and ``C_by``, so the cost interval's low end takes the high SR
 bound with the low ``T_MO`` and ``C_by``, and its high end the opposite.
 
@@ -47,7 +47,7 @@ def expected_attempts(p_success: float, max_attempts: int) -> float:
     """Expected number of load attempts ``E[min(G, M)] = Σ_{i=0}^{M-1} (1 - p)^i`` with ``G`` the
     geometric trial of the first success (dimensionless).
 
-    It equals ``Σ_{i=1}^{M} i p (1-p)^{i-1} + M (1-p)^M``, the ``T_MO`` coefficient of eq. 5; the
+    It equals ``Σ_{i=1}^{M} i p (1-p)^{i-1} + M (1-p)^M``, the ``T_MO`` coefficient of eq. 4; the
     sum form is exact at ``p = 0`` (``M``) where the closed form ``(1 - (1-p)^M)/p`` is 0/0.
     """
     p = check_probability("p_success", p_success)
@@ -86,7 +86,7 @@ def expected_removal_cost(
     *,
     give_up_cost: float | None = GIVE_UP_COST,
 ) -> float:
-    """Expected removal cost ``C_MO`` [s] (paper eq. 5).
+    """Expected removal cost ``C_MO`` [s] (paper eq. 4).
 
     ``C_MO = T_MO Σ_{i=1}^{M} i p (1-p)^{i-1} + (M T_MO + C_by)(1-p)^M``, computed as the
     equivalent ``T_MO Σ_{i=0}^{M-1} (1-p)^i + C_by (1-p)^M``.
@@ -121,7 +121,7 @@ def _sr_bounds(a: float, b: float, conf: float) -> tuple[float, float]:
 
 
 def success_interval(alpha: float, beta: float, confidence: float = 0.95) -> Interval:
-    """Success-rate interval ``[Beta.ppf((1-T_conf)/2), Beta.ppf((1+T_conf)/2)]`` (paper eq. 6).
+    """Success-rate interval ``[Beta.ppf((1-T_conf)/2), Beta.ppf((1+T_conf)/2)]`` (paper eq. 5).
 
     Args:
         alpha, beta: Beta counts > 0 (successes and failures, prior included).
@@ -154,10 +154,10 @@ def removal_cost_interval(
     *,
     give_up_cost: float | None = GIVE_UP_COST,
 ) -> Interval:
-    """Removal cost interval ``[C_MO]`` [s] (paper eqs. 5-6).
+    """Removal cost interval ``[C_MO]`` [s] (paper eqs. 4-5).
 
     ``lo = C_MO(T_MO.lo, p_hi, M, C_by.lo)`` and ``hi = C_MO(T_MO.hi, p_lo, M, C_by.hi)`` where
-    ``[p_lo, p_hi]`` is :func:`success_interval` ``(alpha, beta, confidence)``: eq. 5 decreases
+    ``[p_lo, p_hi]`` is :func:`success_interval` ``(alpha, beta, confidence)``: eq. 4 decreases
     in ``p`` and increases in ``T_MO`` and ``C_by``, so these corners are the extremes.
 
     Args:
@@ -197,8 +197,8 @@ class SuccessBelief:
         object.__setattr__(self, "beta", b)
 
     def update(self, success: bool) -> "SuccessBelief":
-        """The posterior after one attempt: ``Beta(α + 1, β)`` on success, ``Beta(α, β + 1)`` on
-        failure."""
+        """The posterior after one attempt (section 4.3, ``Beta(α + s, β + f)``): ``Beta(α + 1, β)``
+        on success, ``Beta(α, β + 1)`` on failure."""
         if not isinstance(success, bool):
             raise ValueError(f"success must be a bool, got {success!r}")
         return SuccessBelief(self.alpha + 1.0, self.beta) if success else SuccessBelief(self.alpha, self.beta + 1.0)
@@ -209,5 +209,5 @@ class SuccessBelief:
         return self.alpha / (self.alpha + self.beta)
 
     def interval(self, confidence: float = 0.95) -> Interval:
-        """The SR interval of eq. 6 for this belief."""
+        """The SR interval of eq. 5 for this belief."""
         return success_interval(self.alpha, self.beta, confidence)
