@@ -1,0 +1,499 @@
+"""The simulator: PyBullet world, robot, sensors and actions, advanced tick by tick.
+
+No transport here: outputs go to an ``emit(name, payload_bytes)`` callback (``name`` is a key
+relative to ``namo/<robot>``). :mod:`sim.server` wires it to Zenoh and owns the clock.
+
+Physics runs at ``PHYSICS_HZ`` (100 Hz, dt = 10 ms; the robot clock is ``tick * dt`` so stamps
+are exact multiples of 10 ms). Rates: pose and truth 20 Hz (localisation.rate), lidar 10 Hz,
+camera 5 Hz, diagnostics 1 Hz, each published at the tick it falls due.
+
+Gravity: PyBullet's gravity is zero; the weight of each MO on the floor is applied as an
+external force every tick, so the robot's drive constraint (whose ``maxForce`` bounds every
+row, vertical too) needs no force to hold the robot up, and ``base.max_push_force`` is exactly
+the horizontal force it can exert. MOs weigh 40 kg (scenario ``mass``) on friction 0.8: the
+robot cannot shove them (314 N > 200 N); removing one needs ``load``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import sys
+from typing import Callable
+
+import numpy as np
+
+from namo_bt import protocol as P
+from namo_bt.config import RobotConfig
+from namo_bt.world import Mission, Scenario, World, draw_mission, load_scenario, load_world
+
+from sim import world_builder
+from sim.actions import ActionServer, LoadOutcomes
+from sim.assets_gen import ROBOT_URDF
+from sim.sensors import Camera, Lidar, localisation
+
+PHYSICS_HZ = 100
+DT = 1.0 / PHYSICS_HZ
+GRAVITY = 9.81
+WATCHDOG = 0.5  # [s] robot clock
+WINDUP_XY = 0.05  # [m] max lead of the drive target over the actual pose
+WINDUP_TH = 0.1  # [rad]
+CARRY_GAP = 0.03  # [m] between the robot's front and a carried MO
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError):
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _wrap(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+class Counters:
+    """Dropped / rejected input, published on ``diagnostics``."""
+
+    def __init__(self) -> None:
+        self.cmd_vel = {"accepted": 0, "malformed": 0, "nonfinite": 0, "oversized": 0,
+                        "version": 0, "stale": 0, "clamped": 0}
+        self.goals = {"accepted": 0, "rejected": 0, "malformed": 0, "nonfinite": 0,
+                      "oversized": 0, "version": 0}
+        self.queries = {"malformed": 0, "errors": 0}
+
+    def as_dict(self) -> dict:
+        return {"cmd_vel": dict(self.cmd_vel), "goals": dict(self.goals), "queries": dict(self.queries)}
+
+
+class Simulator:
+    def __init__(self, robot_cfg: RobotConfig, gui: bool = False,
+                 emit: Callable[[str, bytes], None] | None = None):
+        import pybullet
+        from pybullet_utils import bullet_client
+
+        self.cfg = robot_cfg
+        self.gui = gui
+        with _quiet_stdout():  # pybullet prints banners on fd 1; keep stdout for the ready line
+            self.pb = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self.emit = emit or (lambda name, data: None)
+        self.lidar = Lidar(robot_cfg)
+        self.camera = Camera(robot_cfg)
+        self.counters = Counters()
+        self.scenario: Scenario | None = None
+        self.world: World | None = None
+        self.mission: Mission | None = None
+        p = int(round(PHYSICS_HZ / robot_cfg.localisation.rate))
+        self.period = {
+            "pose": max(1, p),
+            "scan": max(1, int(round(PHYSICS_HZ / robot_cfg.lidar.rate))),
+            "camera": max(1, int(round(PHYSICS_HZ / robot_cfg.camera.rate))),
+            "diagnostics": PHYSICS_HZ,
+        }
+
+    # ------------------------------------------------------------------ reset
+
+    def reset(self, scenario: str | Scenario, seed: int) -> Mission:
+        """Load ``scenario`` (name, file or object) with ``seed``; raises ConfigError on bad files."""
+        sc = load_scenario(scenario) if not isinstance(scenario, Scenario) else scenario
+        world = load_world(sc.world)
+        mission = draw_mission(sc, seed, world)
+        pb = self.pb
+        pb.resetSimulation()
+        pb.setGravity(0, 0, 0)
+        pb.setTimeStep(DT)
+        pb.setPhysicsEngineParameter(numSolverIterations=50, deterministicOverlappingPairs=1)
+        if hasattr(pb, "configureDebugVisualizer"):
+            pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0)
+        self.scene = world_builder.build(pb, world, mission, floor_visual=self.gui)
+        sx, sy, sth = mission.start
+        self.robot = pb.loadURDF(str(ROBOT_URDF), [sx, sy, 0.0], pb.getQuaternionFromEuler([0, 0, sth]),
+                                 flags=pb.URDF_USE_INERTIA_FROM_FILE)
+        self.lift_joint = 0
+        pb.changeDynamics(self.robot, -1, lateralFriction=0.0, linearDamping=0.0, angularDamping=0.0)
+        for j in range(pb.getNumJoints(self.robot)):
+            pb.setJointMotorControl2(self.robot, j, pb.POSITION_CONTROL, targetPosition=0.0, force=2000)
+        self.drive = pb.createConstraint(self.robot, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
+                                         [sx, sy, 0.0], childFrameOrientation=pb.getQuaternionFromEuler([0, 0, sth]))
+        pb.changeConstraint(self.drive, [sx, sy, 0.0], pb.getQuaternionFromEuler([0, 0, sth]),
+                            maxForce=self.cfg.base.max_push_force)
+        self.scenario, self.world, self.mission, self.seed = sc, world, mission, int(seed)
+        self.tick = 0
+        self.target = [sx, sy, sth]
+        self.v = self.w = 0.0  # commanded profile after limits
+        self.cmd = (0.0, 0.0)
+        self.last_cmd_stamp = -math.inf
+        self.last_cmd_seq = -1
+        self.rng_loc = np.random.default_rng([self.seed, 10])
+        self.rng_lidar = np.random.default_rng([self.seed, 11])
+        self.rng_cam = np.random.default_rng([self.seed, 12])
+        self.outcomes = LoadOutcomes(self.seed)
+        self.actions = ActionServer()
+        self.carried: int | None = None  # marker id
+        self.carry_constraint: int | None = None
+        self.contacts_now: set = set()
+        self.collisions = {"walls": 0, "mos": 0, "total": 0}
+        self.seqs = {k: 0 for k in ("pose", "scan", "markers", "truth", "clock", "diagnostics")}
+        self.distance = 0.0
+        self._last_xy = (sx, sy)
+        self.counters = Counters()
+        self.camera.frames = self.camera.skipped = self.camera.pixels = 0
+        self._publish_due(force=True)
+        return mission
+
+    @property
+    def stamp(self) -> float:
+        return round(self.tick * DT, 9)
+
+    # ------------------------------------------------------------------- input
+
+    def on_cmd_vel(self, payload) -> None:
+        """Validate and apply a ``cmd/vel`` payload; bad ones are dropped and counted."""
+        try:
+            c = P.decode_cmd_vel(payload)
+        except P.DecodeError as exc:
+            self.counters.cmd_vel[exc.kind] = self.counters.cmd_vel.get(exc.kind, 0) + 1
+            return
+        if c.seq <= self.last_cmd_seq:
+            self.counters.cmd_vel["stale"] += 1
+            return
+        b = self.cfg.base
+        v = min(max(c.v, -b.max_linear_speed), b.max_linear_speed)
+        w = min(max(c.w, -b.max_angular_speed), b.max_angular_speed)
+        if v != c.v or w != c.w:
+            self.counters.cmd_vel["clamped"] += 1
+        self.counters.cmd_vel["accepted"] += 1
+        self.last_cmd_seq = c.seq
+        self.cmd = (v, w)
+        self.last_cmd_stamp = self.stamp
+
+    # ----------------------------------------------------------------- truth
+
+    def true_pose(self) -> tuple[float, float, float]:
+        pos, orn = self.pb.getBasePositionAndOrientation(self.robot)
+        yaw = self.pb.getEulerFromQuaternion(orn)[2]
+        return pos[0], pos[1], yaw
+
+    def mo_pose(self, marker_id: int) -> tuple[float, float, float, float]:
+        pos, orn = self.pb.getBasePositionAndOrientation(self.scene.mos[marker_id].body)
+        return pos[0], pos[1], pos[2], self.pb.getEulerFromQuaternion(orn)[2]
+
+    # ------------------------------------------------------------------- step
+
+    def step(self, dt: float) -> float:
+        """Advance ``dt`` seconds (rounded to whole physics ticks); returns the new stamp."""
+        n = int(round(dt / DT))
+        for _ in range(n):
+            self._tick()
+        return self.stamp
+
+    def _tick(self) -> None:
+        pb = self.pb
+        for mid, mo in self.scene.mos.items():
+            if mid != self.carried:
+                pos, _ = pb.getBasePositionAndOrientation(mo.body)
+                pb.applyExternalForce(mo.body, -1, [0, 0, -mo.mass * GRAVITY], pos, pb.WORLD_FRAME)
+        self._drive()
+        pb.stepSimulation()
+        self.tick += 1
+        x, y, _ = self.true_pose()
+        self.distance += math.hypot(x - self._last_xy[0], y - self._last_xy[1])
+        self._last_xy = (x, y)
+        self._contacts()
+        self._actions()
+        self._publish_due()
+
+    def _drive(self) -> None:
+        b = self.cfg.base
+        watchdog = self.stamp - self.last_cmd_stamp > WATCHDOG
+        v_c, w_c = (0.0, 0.0) if (watchdog or self.actions.busy()) else self.cmd
+        dv = min(max(v_c - self.v, -b.max_linear_accel * DT), b.max_linear_accel * DT)
+        dw = min(max(w_c - self.w, -b.max_angular_accel * DT), b.max_angular_accel * DT)
+        self.v += dv
+        self.w += dw
+        if abs(self.v) < 1e-9:
+            self.v = 0.0
+        if abs(self.w) < 1e-9:
+            self.w = 0.0
+        tx, ty, tth = self.target
+        mid = tth + 0.5 * self.w * DT
+        tx += self.v * math.cos(mid) * DT
+        ty += self.v * math.sin(mid) * DT
+        tth = _wrap(tth + self.w * DT)
+        # anti wind-up: when the base is blocked, the target stays close to the actual pose
+        x, y, th = self.true_pose()
+        ex, ey = tx - x, ty - y
+        e = math.hypot(ex, ey)
+        if e > WINDUP_XY:
+            tx, ty = x + ex * WINDUP_XY / e, y + ey * WINDUP_XY / e
+        eth = _wrap(tth - th)
+        if abs(eth) > WINDUP_TH:
+            tth = _wrap(th + math.copysign(WINDUP_TH, eth))
+        self.target = [tx, ty, tth]
+        self.pb.changeConstraint(self.drive, [tx, ty, 0.0], self.pb.getQuaternionFromEuler([0, 0, tth]),
+                                 maxForce=b.max_push_force)
+
+    def _contacts(self) -> None:
+        pb = self.pb
+        now = set()
+        carried_body = self.scene.mos[self.carried].body if self.carried is not None else None
+        bodies = [self.robot] + ([carried_body] if carried_body is not None else [])
+        mo_bodies = {m.body: mid for mid, m in self.scene.mos.items()}
+        for who in bodies:
+            for c in pb.getContactPoints(bodyA=who):
+                other = c[2]
+                if other in (self.robot, carried_body, self.scene.floor):
+                    continue
+                if other in self.scene.static:
+                    now.add((who, "walls", other))
+                elif other in mo_bodies:
+                    now.add((who, "mos", other))
+        for key in now - self.contacts_now:  # onsets only
+            self.collisions[key[1]] += 1
+            self.collisions["total"] += 1
+        self.contacts_now = now
+
+    # ----------------------------------------------------------------- actions
+
+    def _status(self, g) -> None:
+        self.emit(f"actions/{g.action}/status", P.encode_status(g.goal_id, g.state, g.reason, self.stamp))
+
+    def goal(self, action: str, payload) -> bytes:
+        """Handle a goal request; returns the reply payload."""
+        try:
+            params = P.decode_goal(action, payload)
+        except P.DecodeError as exc:
+            self.counters.goals[exc.kind] = self.counters.goals.get(exc.kind, 0) + 1
+            return P.encode_goal_reply(False, None, f"bad goal: {exc.reason}")
+        reason = self._check_goal(action, params)
+        if reason:
+            self.counters.goals["rejected"] += 1
+            return P.encode_goal_reply(False, None, reason)
+        dur = self.cfg.base.load_duration if action == "load" else self.cfg.base.unload_duration
+        g = self.actions.start(action, params, self.stamp, dur)
+        self.counters.goals["accepted"] += 1
+        self._status(g)
+        if dur <= 0:
+            self._actions()
+        return P.encode_goal_reply(True, g.goal_id, "")
+
+    def _check_goal(self, action: str, params: dict) -> str:
+        b = self.cfg.base
+        if self.actions.busy():
+            return f"busy: goal {self.actions.current.goal_id} is running"
+        x, y, th = self.true_pose()
+        if action == "load":
+            if self.carried is not None:
+                return f"already carrying marker {self.carried}"
+            mid = params["marker_id"]
+            if mid not in self.scene.mos:
+                return f"marker {mid} is not within reach"
+            mx, my, _, _ = self.mo_pose(mid)
+            d = math.hypot(mx - x, my - y)
+            bearing = _wrap(math.atan2(my - y, mx - x) - th)
+            if d > b.load_reach:
+                return f"marker {mid} is not within reach: {d:.2f} m > load_reach {b.load_reach} m"
+            if abs(bearing) > b.load_bearing_tolerance:
+                return (f"marker {mid} is not in front: bearing {bearing:.2f} rad, tolerance "
+                        f"{b.load_bearing_tolerance} rad")
+            return ""
+        if self.carried is None:
+            return "nothing carried"
+        size = self.scene.mos[self.carried].size
+        ux, uy = params["x"], params["y"]
+        d = math.hypot(ux - x, uy - y)
+        if d < b.radius + size / 2:
+            return f"unload pose overlaps the robot: {d:.2f} m < {b.radius + size / 2:.2f} m"
+        if d > b.load_reach + size / 2:
+            return f"unload pose out of reach: {d:.2f} m > {b.load_reach + size / 2:.2f} m"
+        clear = float(self.world.clearance(np.array([[ux, uy]]))[0])
+        if clear < size / 2:
+            return f"unload pose too close to a static obstacle: clearance {clear:.2f} m < {size / 2:.2f} m"
+        b2 = self.world.bounds
+        if not (b2.x_min < ux < b2.x_max and b2.y_min < uy < b2.y_max):
+            return "unload pose outside the world"
+        for mid, mo in self.scene.mos.items():
+            if mid == self.carried:
+                continue
+            mx, my, _, _ = self.mo_pose(mid)
+            need = (mo.size + size) / 2 * math.sqrt(2)
+            if math.hypot(mx - ux, my - uy) < need:
+                return f"unload pose overlaps marker {mid}"
+        return ""
+
+    def cancel(self, action: str, payload) -> bytes:
+        try:
+            req = P.decode_cancel(payload)
+        except P.DecodeError as exc:
+            self.counters.queries["malformed"] += 1
+            return P.encode_goal_reply(False, None, f"bad cancel: {exc.reason}")
+        g = self.actions.current
+        if g is not None and g.action != action:
+            return P.encode_goal_reply(False, req["goal_id"], f"running goal {g.goal_id} is not a {action}")
+        ok, gid, reason = self.actions.cancel(req["goal_id"])
+        if ok:
+            self._status(self.actions.history[-1])
+        return P.encode_goal_reply(ok, gid, reason)
+
+    def _actions(self) -> None:
+        g = self.actions.due(self.stamp)
+        if g is None:
+            return
+        if g.action == "load":
+            mid = g.params["marker_id"]
+            if self.outcomes.draw(self.scene.mos[mid].truth.success_rate):
+                self._attach(mid)
+                self.actions.finish("succeeded", "")
+            else:
+                self.actions.finish("failed", "load attempt failed (MO slipped)")
+        else:
+            self._place(g.params)
+            self.actions.finish("succeeded", "")
+        self._status(g)
+
+    def _carry_offset(self, size: float) -> tuple[list, float]:
+        b = self.cfg.base
+        return [b.radius + CARRY_GAP + size / 2, 0.0, size / 2 + b.lift_travel + 0.02], size
+
+    def _attach(self, mid: int) -> None:
+        pb = self.pb
+        mo = self.scene.mos[mid]
+        off, _ = self._carry_offset(mo.size)
+        x, y, th = self.true_pose()
+        c, s = math.cos(th), math.sin(th)
+        pos = [x + c * off[0] - s * off[1], y + s * off[0] + c * off[1], off[2]]
+        pb.resetBasePositionAndOrientation(mo.body, pos, pb.getQuaternionFromEuler([0, 0, th]))
+        pb.resetBaseVelocity(mo.body, [0, 0, 0], [0, 0, 0])
+        pb.setCollisionFilterPair(self.robot, mo.body, -1, -1, 0)
+        pb.setCollisionFilterPair(self.robot, mo.body, 0, -1, 0)
+        self.carry_constraint = pb.createConstraint(self.robot, -1, mo.body, -1, pb.JOINT_FIXED, [0, 0, 0],
+                                                    off, [0, 0, 0])
+        pb.changeConstraint(self.carry_constraint, maxForce=20000)
+        pb.setJointMotorControl2(self.robot, self.lift_joint, pb.POSITION_CONTROL,
+                                 targetPosition=self.cfg.base.lift_travel, force=2000)
+        self.carried = mid
+
+    def _place(self, params: dict) -> None:
+        pb = self.pb
+        mid = self.carried
+        mo = self.scene.mos[mid]
+        pb.removeConstraint(self.carry_constraint)
+        self.carry_constraint = None
+        th = params.get("theta", self.true_pose()[2])
+        pb.resetBasePositionAndOrientation(mo.body, [params["x"], params["y"], mo.size / 2 + 1e-4],
+                                           pb.getQuaternionFromEuler([0, 0, th]))
+        pb.resetBaseVelocity(mo.body, [0, 0, 0], [0, 0, 0])
+        pb.setCollisionFilterPair(self.robot, mo.body, -1, -1, 1)
+        pb.setCollisionFilterPair(self.robot, mo.body, 0, -1, 1)
+        pb.setJointMotorControl2(self.robot, self.lift_joint, pb.POSITION_CONTROL, targetPosition=0.0, force=2000)
+        self.carried = None
+
+    # ---------------------------------------------------------------- sensing
+
+    def _publish_due(self, force: bool = False) -> None:
+        t = self.tick
+        per = self.period
+        if force or t % per["pose"] == 0:
+            self._pub_pose()
+            self._pub_truth()
+            self.emit(P.SIM_CLOCK, P.encode_json({"stamp": self.stamp}))
+        if force or t % per["scan"] == 0:
+            self._pub_scan()
+        if force or t % per["camera"] == 0:
+            self._pub_markers()
+        if force or t % per["diagnostics"] == 0:
+            self.publish_diagnostics()
+
+    def _next(self, name: str) -> int:
+        s = self.seqs[name]
+        self.seqs[name] = s + 1
+        return s
+
+    def _pub_pose(self) -> None:
+        x, y, th = self.true_pose()
+        ex, ey, eth, cov = localisation(self.rng_loc, self.cfg, x, y, th)
+        self.emit(P.POSE, P.encode_pose(P.Pose(self.stamp, self._next("pose"), ex, ey, eth, cov)))
+
+    def _pub_scan(self) -> None:
+        x, y, th = self.true_pose()
+        r = self.lidar.scan(self.pb, self.rng_lidar, x, y, th)
+        lc = self.cfg.lidar
+        self.emit(P.SCAN, P.encode_scan(P.Scan(self.stamp, self._next("scan"), self.lidar.angle_min,
+                                               self.lidar.angle_increment, lc.range_min, lc.range_max, r)))
+
+    def visible_detections(self) -> list:
+        x, y, th = self.true_pose()
+        spheres, sizes = [], {}
+        for mid, mo in self.scene.mos.items():
+            if mid == self.carried:
+                continue
+            mx, my, mz, _ = self.mo_pose(mid)
+            spheres.append((mx, my, mz, mo.size * math.sqrt(3) / 2))
+            sizes[mid] = mo.size
+        win = self.camera.window(x, y, th, spheres) if spheres else None
+        if win is None:
+            self.camera.skipped += 1
+            return []
+        rgb, depth, offset = self.camera.render(self.pb, x, y, th, win)
+        found = self.camera.detect(rgb, depth, sizes, offset)
+        dets = []
+        for mid in sorted(found):
+            rng_m, bearing = found[mid]
+            if rng_m > self.cfg.camera.range_max:
+                continue
+            r, b, cov = self.camera.noisy(self.rng_cam, rng_m, bearing)
+            dets.append(P.Detection(mid, r, b, cov))
+        return dets
+
+    def _pub_markers(self) -> None:
+        dets = self.visible_detections()
+        self.emit(P.MARKERS, P.encode_markers(P.Markers(self.stamp, self._next("markers"), dets)))
+
+    def _pub_truth(self) -> None:
+        x, y, th = self.true_pose()
+        lin, ang = self.pb.getBaseVelocity(self.robot)
+        seq = self._next("truth")
+        self.emit(P.TRUTH_POSE, P.encode_json({
+            "stamp": self.stamp, "seq": seq, "x": x, "y": y, "theta": th,
+            "v": lin[0] * math.cos(th) + lin[1] * math.sin(th), "w": ang[2],
+            "distance": self.distance, "carrying": self.carried}))
+        mos = []
+        for mid, mo in sorted(self.scene.mos.items()):
+            mx, my, mz, myaw = self.mo_pose(mid)
+            mos.append({"marker_id": mid, "region": mo.truth.region, "x": mx, "y": my, "z": mz,
+                        "yaw": myaw, "size": mo.size, "success_rate": mo.truth.success_rate,
+                        "carried": mid == self.carried})
+        self.emit(P.TRUTH_MOS, P.encode_json({"stamp": self.stamp, "seq": seq, "mos": mos}))
+        self.emit(P.TRUTH_COLLISIONS, P.encode_json({
+            "stamp": self.stamp, "seq": seq, **self.collisions,
+            "in_contact": sorted({k[1] for k in self.contacts_now})}))
+
+    def publish_diagnostics(self) -> None:
+        self.emit(P.DIAGNOSTICS, P.encode_json({
+            "stamp": self.stamp, "seq": self._next("diagnostics"), **self.counters.as_dict(),
+            "camera": {"frames": self.camera.frames, "skipped": self.camera.skipped,
+                       "pixels": self.camera.pixels},
+            "last_cmd_age": (self.stamp - self.last_cmd_stamp) if math.isfinite(self.last_cmd_stamp) else None,
+            "watchdog": self.stamp - self.last_cmd_stamp > WATCHDOG,
+            "loads": self.outcomes.draws}))
+
+    def mission_reply(self) -> dict:
+        d = self.mission.to_dict()
+        return {"ok": True, "stamp": self.stamp, **d}
+
+    def close(self) -> None:
+        try:
+            self.pb.disconnect()
+        except Exception:
+            pass

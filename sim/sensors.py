@@ -1,0 +1,227 @@
+"""Sensors: localisation estimate, 360-ray lidar, forward camera with ArUco detection.
+
+- Localisation: truth + N(0, diag(sigma_xy^2, sigma_xy^2, sigma_theta^2)), the covariance it
+  reports (``localisation`` of robot.yaml).
+- Lidar: ``rayTestBatch`` in the plane z = ``lidar.height``; rays start just outside the
+  robot's footprint, ranges are measured from the base_link origin, + N(0, sigma^2); no
+  return within ``range_max`` is ``+inf``.
+- Camera: 320x240 ER_TINY_RENDERER image (pinhole, horizontal FOV ``camera.horizontal_fov``,
+  square pixels) from ``CAMERA_X`` ahead of the base centre at ``camera.mount_height``,
+  looking along the heading, pitched down by ``CAMERA_PITCH``. The detector is OpenCV's ``ArucoDetector`` (DICT_4X4_50,
+  subpixel corner refinement) on the rendered grey image; each detected face's pose comes from
+  ``solvePnP(SOLVEPNP_IPPE_SQUARE)``, refined with the rendered depth at the marker's
+  corners (an RGB-D camera, like the paper's stereo camera); the MO centre is the face centre
+  pushed half an edge along the inward normal, averaged over the faces seen. Then the stated
+  noise model is added: range + N(0, σ_d²) with σ_d = sigma_range_base + sigma_range_per_m·d,
+  bearing + N(0, σ_φ²), and reported as cov = diag(σ_d², σ_φ²). Detections beyond
+  ``camera.range_max`` are dropped.
+- Only the pixel window of the 320x240 image that holds the MOs' projected bounding spheres
+  (plus a margin) is rendered, with the off-axis frustum of exactly those pixels; the render
+  is skipped when no MO's bounding sphere is in the view within range. Markers exist only on
+  MOs, so the detector sees the same thing as on the whole image, at a fraction of the cost.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from namo_bt.config import RobotConfig
+
+from sim.assets_gen import ARUCO_DICT, MARKER_FRACTION
+
+CAMERA_X = 0.31  # [m] camera ahead of the base centre (base_link x)
+CAMERA_PITCH = 0.25  # [rad] optical axis tilted down (sees a 0.45 m MO face whole from 1 m)
+NEAR, FAR_MARGIN = 0.05, 1.0
+WINDOW_MARGIN = 6  # [px] around the projected bounding spheres
+
+
+def localisation(rng: np.random.Generator, cfg: RobotConfig, x: float, y: float, th: float):
+    lc = cfg.localisation
+    n = rng.normal(0.0, 1.0, 3) * [lc.sigma_xy, lc.sigma_xy, lc.sigma_theta]
+    est_th = math.atan2(math.sin(th + n[2]), math.cos(th + n[2]))
+    cov = [[lc.sigma_xy ** 2, 0.0, 0.0], [0.0, lc.sigma_xy ** 2, 0.0], [0.0, 0.0, lc.sigma_theta ** 2]]
+    return x + float(n[0]), y + float(n[1]), est_th, cov
+
+
+class Lidar:
+    def __init__(self, cfg: RobotConfig):
+        lc = cfg.lidar
+        self.cfg = lc
+        self.n = lc.rays
+        self.angle_min = -math.pi
+        self.angle_increment = 2 * math.pi / lc.rays
+        a = self.angle_min + self.angle_increment * np.arange(lc.rays)
+        self.cos, self.sin = np.cos(a), np.sin(a)
+        self.r0 = cfg.base.radius + 0.02
+
+    def scan(self, pb, rng: np.random.Generator, x: float, y: float, th: float) -> np.ndarray:
+        c, s = math.cos(th), math.sin(th)
+        dx = c * self.cos - s * self.sin
+        dy = s * self.cos + c * self.sin
+        h = self.cfg.height
+        R = self.cfg.range_max
+        start = np.stack([x + self.r0 * dx, y + self.r0 * dy, np.full(self.n, h)], 1)
+        end = np.stack([x + R * dx, y + R * dy, np.full(self.n, h)], 1)
+        res = pb.rayTestBatch(start.tolist(), end.tolist(), numThreads=1)
+        frac = np.array([r[2] if r[0] >= 0 else np.inf for r in res])
+        rng_m = self.r0 + frac * (R - self.r0)
+        noise = rng.normal(0.0, self.cfg.sigma, self.n) if self.cfg.sigma > 0 else 0.0
+        out = np.where(np.isfinite(rng_m), np.maximum(rng_m + noise, self.cfg.range_min), np.inf)
+        out[out > R] = np.inf
+        return out.astype(np.float32)
+
+
+class Camera:
+    def __init__(self, cfg: RobotConfig):
+        cc = cfg.camera
+        self.cfg = cc
+        self.w, self.h = cc.width, cc.height
+        self.fx = (self.w / 2) / math.tan(cc.horizontal_fov / 2)
+        self.fovy = 2 * math.atan((self.h / 2) / self.fx)
+        self.cx, self.cy = (self.w - 1) / 2, (self.h - 1) / 2  # pixel centres at integer coordinates
+        self.K = np.array([[self.fx, 0, self.cx], [0, self.fx, self.cy], [0, 0, 1]], float)
+        self.far = cc.range_max + FAR_MARGIN
+        d = cv2.aruco.getPredefinedDictionary(ARUCO_DICT)
+        params = cv2.aruco.DetectorParameters()
+        params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+        self.detector = cv2.aruco.ArucoDetector(d, params)
+        self.frames = 0
+        self.skipped = 0
+        self.pixels = 0
+
+    def eye(self, x: float, y: float, th: float) -> tuple[float, float, float]:
+        return x + CAMERA_X * math.cos(th), y + CAMERA_X * math.sin(th), self.cfg.mount_height
+
+    def to_optical(self, x: float, y: float, th: float, px: float, py: float, pz: float):
+        """A map point in the camera's optical frame (x right, y down, z forward)."""
+        ex, ey, ez = self.eye(x, y, th)
+        c, s = math.cos(th), math.sin(th)
+        dx, dy, dz = px - ex, py - ey, pz - ez
+        fwd, lat = c * dx + s * dy, -s * dx + c * dy
+        cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
+        return -lat, -(sp * fwd + cp * dz), cp * fwd - sp * dz
+
+    def window(self, x: float, y: float, th: float, spheres) -> tuple[int, int, int, int] | None:
+        """Pixel window (u0, v0, u1, v1) of the full image that holds every bounding sphere
+        (x, y, z, radius) in view within range, or None when none is in view."""
+        box = None
+        for (px, py, pz, r) in spheres:
+            X, Y, Z = self.to_optical(x, y, th, px, py, pz)
+            if Z + r < NEAR or Z - r > self.cfg.range_max:
+                continue
+            if Z - r <= NEAR * 2:
+                b = (0, 0, self.w, self.h)
+            else:
+                k = self.fx / (Z - r)  # conservative pixel scale for the sphere's extent
+                u, v = self.cx + self.fx * X / Z, self.cy + self.fx * Y / Z
+                b = (u - k * r - WINDOW_MARGIN, v - k * r - WINDOW_MARGIN,
+                     u + k * r + WINDOW_MARGIN, v + k * r + WINDOW_MARGIN)
+            box = b if box is None else (min(box[0], b[0]), min(box[1], b[1]), max(box[2], b[2]), max(box[3], b[3]))
+        if box is None:
+            return None
+        u0, v0 = max(0, int(math.floor(box[0]))), max(0, int(math.floor(box[1])))
+        u1, v1 = min(self.w, int(math.ceil(box[2]))), min(self.h, int(math.ceil(box[3])))
+        if u1 - u0 < 8 or v1 - v0 < 8:
+            return None
+        return u0, v0, u1, v1
+
+    def render(self, pb, x: float, y: float, th: float, window=None):
+        """Render the pixel window (default: the whole image) of the 320x240 camera.
+
+        A window is rendered with the off-axis frustum of exactly those pixels of the full
+        image (same pixel grid), so the crop costs what its area costs."""
+        u0, v0, u1, v1 = window or (0, 0, self.w, self.h)
+        ex, ey, ez = self.eye(x, y, th)
+        cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
+        c, s = math.cos(th), math.sin(th)
+        view = pb.computeViewMatrix([ex, ey, ez], [ex + c * cp, ey + s * cp, ez - sp], [c * sp, s * sp, cp])
+        k = NEAR / self.fx
+        proj = pb.computeProjectionMatrix(k * (u0 - self.w / 2), k * (u1 - self.w / 2),
+                                          k * (self.h / 2 - v1), k * (self.h / 2 - v0), NEAR, self.far)
+        w, h = u1 - u0, v1 - v0
+        _, _, rgb, depth, _ = pb.getCameraImage(
+            w, h, view, proj, renderer=pb.ER_TINY_RENDERER, flags=pb.ER_NO_SEGMENTATION_MASK, shadow=0)
+        rgb = np.asarray(rgb, np.uint8).reshape(h, w, 4)
+        depth = np.asarray(depth, np.float32).reshape(h, w)
+        self.frames += 1
+        self.pixels += w * h
+        return rgb, depth, (u0, v0)
+
+    def _metric_depth(self, d: np.ndarray) -> np.ndarray:
+        return self.far * NEAR / (self.far - (self.far - NEAR) * d)
+
+    def detect(self, rgb: np.ndarray, depth: np.ndarray, sizes: dict[int, float],
+               offset: tuple[int, int] = (0, 0)) -> dict[int, tuple[float, float]]:
+        """Marker id -> (range, bearing) of the MO centre in base_link, noise-free estimate.
+
+        ``rgb`` / ``depth`` are the rendered window whose top-left pixel is ``offset`` in the
+        full image."""
+        gray = cv2.cvtColor(rgb[:, :, :3], cv2.COLOR_RGB2GRAY)
+        corners, ids, _ = self.detector.detectMarkers(gray)
+        if ids is None:
+            return {}
+        centres: dict[int, list[np.ndarray]] = {}
+        for c, mid in zip(corners, ids.ravel()):
+            mid = int(mid)
+            if mid not in sizes:
+                continue
+            size = sizes[mid]
+            L = size * MARKER_FRACTION
+            obj = np.array([[-L / 2, L / 2, 0], [L / 2, L / 2, 0], [L / 2, -L / 2, 0], [-L / 2, -L / 2, 0]],
+                           np.float32)
+            img_pts = c.reshape(4, 2).astype(np.float32) + np.array(offset, np.float32)
+            ok, rvec, tvec = cv2.solvePnP(obj, img_pts, self.K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
+            if not ok:
+                continue
+            R, _ = cv2.Rodrigues(rvec)
+            normal = R[:, 2]  # out of the face, towards the camera
+            centre_face = tvec.ravel()
+            pts3 = self._backproject(img_pts, depth, offset)
+            if pts3 is not None:
+                n = np.cross(pts3[2] - pts3[0], pts3[3] - pts3[1])
+                nn = np.linalg.norm(n)
+                if nn > 1e-9:
+                    n = n / nn
+                    if np.dot(n, centre_face) > 0:
+                        n = -n
+                    normal = n
+                    centre_face = pts3.mean(axis=0)
+            centre = centre_face - normal * size / 2
+            # optical frame (x right, y down, z forward) -> base_link (x forward, y left)
+            xb = CAMERA_X - math.sin(CAMERA_PITCH) * centre[1] + math.cos(CAMERA_PITCH) * centre[2]
+            yb = -centre[0]
+            centres.setdefault(mid, []).append(np.array([xb, yb]))
+        out = {}
+        for mid, cs in centres.items():
+            m = np.mean(cs, axis=0)
+            out[mid] = (float(math.hypot(m[0], m[1])), float(math.atan2(m[1], m[0])))
+        return out
+
+    def _backproject(self, pts: np.ndarray, depth: np.ndarray, offset=(0, 0)) -> np.ndarray | None:
+        """3D optical-frame points of image points, from the depth buffer (None if off-image)."""
+        centre = pts.mean(axis=0)
+        out = []
+        for p in pts:
+            q = p + 0.15 * (centre - p)  # just inside the marker, still on the face
+            u, v = int(round(q[0])), int(round(q[1]))
+            lu, lv = u - offset[0], v - offset[1]
+            if not (0 <= lu < depth.shape[1] and 0 <= lv < depth.shape[0]):
+                return None
+            z = float(self._metric_depth(depth[lv, lu]))
+            if not math.isfinite(z) or z <= NEAR or z >= self.far - 1e-3:
+                return None
+            out.append([(u - self.cx) * z / self.fx, (v - self.cy) * z / self.fx, z])
+        return np.array(out)
+
+    def noisy(self, rng: np.random.Generator, rng_m: float, bearing: float):
+        cc = self.cfg
+        sd = cc.sigma_range_base + cc.sigma_range_per_m * rng_m
+        sb = cc.sigma_bearing
+        r = max(0.0, rng_m + float(rng.normal(0.0, sd)))
+        b = bearing + float(rng.normal(0.0, sb))
+        b = math.atan2(math.sin(b), math.cos(b))
+        cov = [[sd * sd, 0.0], [0.0, sb * sb]]
+        return r, b, cov

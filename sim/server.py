@@ -1,0 +1,268 @@
+"""``namo-sim``: the PyBullet robot process served over Zenoh.
+
+The main thread owns PyBullet. Zenoh callbacks (their own threads) only put requests on one
+FIFO queue, in arrival order; a query callback then waits for the main loop's answer and
+replies (any exception becomes an ``{ok: false, error}`` reply, never a silent empty answer).
+
+Clocks: ``lockstep`` advances only on ``sim/step {dt}``; ``realtime --rtf X`` advances the
+robot clock at X times the wall clock (``sim/step`` is then refused).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import queue
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from namo_bt import protocol as P
+from namo_bt.config import ConfigError, load_robot_config
+
+QUERY_TIMEOUT = 120.0  # [s wall] a query waits at most this long for the main loop
+
+
+@dataclass
+class Request:
+    kind: str
+    arg: Any
+    payload: bytes | None
+    done: threading.Event = field(default_factory=threading.Event)
+    reply: bytes = b""
+
+
+def _payload(sample_or_query) -> bytes | None:
+    p = getattr(sample_or_query, "payload", None)
+    if p is None:
+        return None
+    return bytes(p.to_bytes())
+
+
+class Server:
+    def __init__(self, args: argparse.Namespace):
+        import zenoh
+
+        from sim.engine import Simulator
+
+        self.args = args
+        self.robot = args.robot
+        self.q: queue.Queue[Request] = queue.Queue()
+        self.stop = threading.Event()
+        self.lockstep = args.clock == "lockstep"
+        self.sim = Simulator(load_robot_config(args.robot_config), gui=args.gui, emit=self._emit)
+        self.sim.reset(args.scenario, args.seed)  # ConfigError -> exit 2 before any Zenoh
+        cfg = P.zenoh_config(listen=[args.listen], connect=args.connect or None, mode=args.mode,
+                             lease_ms=args.lease_ms)
+        self.session = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+        s = self.session
+        k = lambda name: P.key(name, self.robot)  # noqa: E731
+        self.pubs: dict[str, Any] = {}
+        self.subs = [s.declare_subscriber(k(P.CMD_VEL), self._on_cmd)]
+        self.queryables = [
+            s.declare_queryable(k(P.SIM_STEP), self._query_cb("step", None)),
+            s.declare_queryable(k(P.SIM_RESET), self._query_cb("reset", None)),
+            s.declare_queryable(k(P.SIM_MISSION), self._query_cb("mission", None)),
+        ]
+        for action in P.ACTIONS:
+            self.queryables.append(s.declare_queryable(P.action_key(action, "goal", self.robot),
+                                                       self._query_cb("goal", action)))
+            self.queryables.append(s.declare_queryable(P.action_key(action, "cancel", self.robot),
+                                                       self._query_cb("cancel", action)))
+        self.token = s.liveliness().declare_token(k(P.ALIVE))
+
+    # ------------------------------------------------------------ zenoh side
+
+    def _emit(self, name: str, data: bytes) -> None:
+        pubs = getattr(self, "pubs", None)
+        if pubs is None:  # during the first reset, before the session exists
+            return
+        pub = pubs.get(name)
+        if pub is None:
+            pub = pubs[name] = self.session.declare_publisher(P.key(name, self.robot))
+        pub.put(data)
+
+    def _on_cmd(self, sample) -> None:
+        try:
+            self.q.put(Request("cmd", None, _payload(sample)))
+        except Exception:  # never let a callback raise
+            pass
+
+    def _query_cb(self, kind: str, arg: Any):
+        def cb(query) -> None:
+            try:
+                req = Request(kind, arg, _payload(query))
+                self.q.put(req)
+                if req.done.wait(QUERY_TIMEOUT):
+                    reply = req.reply
+                else:
+                    reply = P.error_reply("timeout: the simulator did not answer")
+            except Exception as exc:  # pragma: no cover - defensive
+                reply = P.error_reply(f"internal error: {type(exc).__name__}: {exc}")
+            try:
+                query.reply(query.key_expr, reply)
+            except Exception:
+                pass
+        return cb
+
+    # ------------------------------------------------------------- main loop
+
+    def _handle(self, req: Request) -> None:
+        sim = self.sim
+        try:
+            if req.kind == "cmd":
+                sim.on_cmd_vel(req.payload if req.payload is not None else b"")
+                return
+            if req.kind == "step":
+                if not self.lockstep:
+                    req.reply = P.error_reply("sim/step refused: the clock is realtime")
+                    return
+                try:
+                    dt = P.decode_step(req.payload or b"")
+                except P.DecodeError as exc:
+                    sim.counters.queries["malformed"] += 1
+                    req.reply = P.error_reply(f"bad step: {exc.reason}")
+                    return
+                stamp = sim.step(dt)
+                req.reply = P.encode_json({"ok": True, "stamp": stamp})
+            elif req.kind == "reset":
+                try:
+                    r = P.decode_reset(req.payload or b"")
+                except P.DecodeError as exc:
+                    sim.counters.queries["malformed"] += 1
+                    req.reply = P.error_reply(f"bad reset: {exc.reason}")
+                    return
+                try:
+                    sim.reset(r["scenario"], r["seed"])
+                except ConfigError as exc:
+                    # keep the running scenario: rebuild it so the world is consistent
+                    sim.reset(sim.scenario, sim.seed)
+                    req.reply = P.error_reply(str(exc))
+                    return
+                self.t_wall0, self.t_sim0 = time.monotonic(), sim.stamp
+                req.reply = P.encode_json(sim.mission_reply())
+            elif req.kind == "mission":
+                req.reply = P.encode_json(sim.mission_reply())
+            elif req.kind == "goal":
+                req.reply = sim.goal(req.arg, req.payload if req.payload is not None else b"")
+            elif req.kind == "cancel":
+                req.reply = sim.cancel(req.arg, req.payload)
+        except Exception as exc:
+            sim.counters.queries["errors"] += 1
+            req.reply = P.error_reply(f"internal error: {type(exc).__name__}: {exc}")
+        finally:
+            req.done.set()
+
+    def run(self) -> None:
+        print(f"namo-sim ready: robot={self.robot} listen={self.args.listen} "
+              f"scenario={self.sim.scenario.name} seed={self.sim.seed} clock={self.args.clock}"
+              + (f" rtf={self.args.rtf}" if not self.lockstep else ""), flush=True)
+        if self.lockstep:
+            while not self.stop.is_set():
+                try:
+                    req = self.q.get(timeout=0.1)
+                except queue.Empty:
+                    continue
+                self._handle(req)
+        else:
+            self._run_realtime()
+
+    def _run_realtime(self) -> None:
+        from sim.engine import DT
+
+        rtf = self.args.rtf
+        self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
+        while not self.stop.is_set():
+            while True:
+                try:
+                    self._handle(self.q.get_nowait())
+                except queue.Empty:
+                    break
+            due = self.t_sim0 + (time.monotonic() - self.t_wall0) * rtf
+            n = 0
+            while self.sim.stamp + DT <= due + 1e-9 and n < 50:
+                self.sim._tick()
+                n += 1
+            if n == 50:  # cannot keep up: do not accumulate a backlog
+                self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
+            wait = (self.sim.stamp + DT - due) / rtf
+            if wait > 0:
+                time.sleep(min(wait, 0.05))
+
+    def close(self) -> None:
+        for req in list(self.q.queue):  # answer queries still waiting
+            req.reply = P.error_reply("shutting down")
+            req.done.set()
+        for obj in [self.token, *self.subs, *self.queryables, *self.pubs.values()]:
+            try:
+                obj.undeclare()
+            except Exception:
+                pass
+        try:
+            self.session.close()
+        except Exception:
+            pass
+        self.sim.close()
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="namo-sim", description="namo-bt PyBullet robot process over Zenoh")
+    ap.add_argument("--scenario", default="room", help="scenario name (configs/scenarios) or YAML file")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep")
+    ap.add_argument("--rtf", type=float, default=1.0, help="real-time factor of the realtime clock")
+    ap.add_argument("--listen", default=P.DEFAULT_LISTEN, help="Zenoh endpoint to listen on")
+    ap.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to connect to (repeatable)")
+    ap.add_argument("--mode", choices=["peer", "router"], default="peer")
+    ap.add_argument("--robot", default=P.DEFAULT_ROBOT, help="robot id: keys are namo/<robot>/...")
+    ap.add_argument("--robot-config", default=None, help="robot.yaml (default: configs/robot.yaml)")
+    ap.add_argument("--lease-ms", type=int, default=None, help="Zenoh link lease [ms]")
+    ap.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    a = ap.parse_args(argv)
+    if a.seed < 0:
+        ap.error("--seed must be >= 0")
+    if not (math.isfinite(a.rtf) and 0 < a.rtf <= 1000):
+        ap.error("--rtf must be in (0, 1000]")
+    try:
+        P.prefix(a.robot)
+    except ValueError as exc:
+        ap.error(str(exc))
+    return a
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.gui:
+        import os
+
+        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            print("namo-sim: warning: --gui without a display; running headless", file=sys.stderr)
+            args.gui = False
+    server = None
+    try:
+        server = Server(args)
+    except ConfigError as exc:
+        print(f"namo-sim: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # e.g. an endpoint that cannot be opened
+        print(f"namo-sim: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+
+    def on_signal(signum, frame):
+        server.stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        server.run()
+    finally:
+        server.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

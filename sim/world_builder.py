@@ -1,0 +1,80 @@
+"""Build the PyBullet scene from a :class:`namo_bt.world.World` and a :class:`Mission`.
+
+Static boxes (walls, shelves, furniture) are mass-0 ``GEOM_BOX`` bodies standing on a floor
+box whose top is z = 0. MOs are dynamic cubes: ``GEOM_BOX`` collision, textured OBJ visual
+(``sim/assets/mo_cube.obj``) carrying the MO's ArUco marker on all six faces.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from namo_bt.world import Mission, MoTruth, World
+
+from sim.assets_gen import MO_OBJ, marker_texture
+
+COLOURS = {"wall": [0.75, 0.75, 0.72, 1], "shelf": [0.9, 0.75, 0.15, 1], "furniture": [0.55, 0.4, 0.25, 1]}
+MO_FRICTION = 0.8
+FLOOR_FRICTION = 1.0
+
+
+@dataclass
+class MoBody:
+    truth: MoTruth
+    body: int
+    size: float
+    mass: float
+
+
+@dataclass
+class Scene:
+    floor: int
+    static: dict  # body id -> box name
+    mos: dict  # marker id -> MoBody
+
+
+def build(pb, world: World, mission: Mission, floor_visual: bool = False) -> Scene:
+    """Create floor, static boxes and MOs in the (freshly reset) client ``pb``.
+
+    The floor has no visual shape unless ``floor_visual`` (GUI): the software renderer's cost
+    is mostly the floor's fill, and the camera needs only MOs and what occludes them."""
+    b = world.bounds
+    hx, hy = (b.x_max - b.x_min) / 2 + 1.0, (b.y_max - b.y_min) / 2 + 1.0
+    cx, cy = (b.x_max + b.x_min) / 2, (b.y_max + b.y_min) / 2
+    floor = pb.createMultiBody(
+        0,
+        pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[hx, hy, 0.05]),
+        pb.createVisualShape(pb.GEOM_BOX, halfExtents=[hx, hy, 0.05], rgbaColor=[0.62, 0.6, 0.56, 1])
+        if floor_visual else -1,
+        [cx, cy, -0.05],
+    )
+    pb.changeDynamics(floor, -1, lateralFriction=FLOOR_FRICTION)
+    static = {}
+    for box in world.boxes:
+        he = [box.sx / 2, box.sy / 2, box.sz / 2]
+        body = pb.createMultiBody(
+            0,
+            pb.createCollisionShape(pb.GEOM_BOX, halfExtents=he),
+            pb.createVisualShape(pb.GEOM_BOX, halfExtents=he, rgbaColor=COLOURS[box.kind]),
+            [box.x, box.y, box.sz / 2],
+            pb.getQuaternionFromEuler([0, 0, box.yaw]),
+        )
+        static[body] = box.name
+    mos = {}
+    for m in mission.mos:
+        body = spawn_mo(pb, m)
+        mos[m.marker_id] = MoBody(m, body, m.size, m.mass)
+    return Scene(floor, static, mos)
+
+
+def spawn_mo(pb, m: MoTruth) -> int:
+    s = m.size
+    vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(MO_OBJ), meshScale=[s, s, s])
+    col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[s / 2] * 3)
+    body = pb.createMultiBody(m.mass, col, vis, [m.x, m.y, s / 2 + 1e-4],
+                              pb.getQuaternionFromEuler([0, 0, m.yaw]))
+    tex = pb.loadTexture(str(marker_texture(m.marker_id)))
+    pb.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1])
+    pb.changeDynamics(body, -1, lateralFriction=MO_FRICTION, spinningFriction=0.02,
+                      rollingFriction=0.0, linearDamping=0.1, angularDamping=0.1)
+    return body
