@@ -258,3 +258,29 @@ def test_same_cell_and_off_centre_endpoints_stay_collision_free():
         assert q is not None and polyline_free(g2, q.vertices), start
         q = plan_path(g2, (0.95, 0.95), start)
         assert q is not None and polyline_free(g2, q.vertices), start
+
+
+_PROP_GRID = OccupancyGrid(np.random.default_rng(9).random((20, 20)) < 0.15, 0.1, (0.0, 0.0))
+
+
+def _prop_segments():
+    from hypothesis import strategies as st
+
+    coord = st.floats(0.0, 1.999, allow_nan=False)
+    return st.tuples(coord, coord, coord, coord)
+
+
+try:
+    from hypothesis import given, settings
+
+    @settings(max_examples=60, deadline=None)
+    @given(_prop_segments())
+    def test_segments_free_symmetric_and_conservative(seg):
+        a, b = np.array(seg[:2]), np.array(seg[2:])
+        f_ab = segments_free(_PROP_GRID, [a], [b])[0]
+        assert f_ab == segments_free(_PROP_GRID, [b], [a])[0]
+        if f_ab:  # no dense sample of a free segment is in an occupied cell
+            t = np.linspace(0.0, 1.0, 4001)
+            assert _PROP_GRID.is_free(a + t[:, None] * (b - a)).all()
+except ImportError:  # pragma: no cover - hypothesis is a test extra
+    pass

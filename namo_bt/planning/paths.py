@@ -156,7 +156,7 @@ def traversed_cells(
         ids.append(seg)
     t = np.concatenate(ts)
     sid = np.concatenate(ids)
-    order = np.lexsort((t, sid))
+    order = np.argsort(sid * 2.0 + t, kind="stable")  # by segment, then t in [0, 1]
     t, sid = t[order], sid[order]
     ok = (sid[1:] == sid[:-1]) & (t[1:] - t[:-1] > 1e-9)
     # a zero-length segment still occupies its cell
