@@ -259,6 +259,8 @@ def snap_to_free(grid: OccupancyGrid, xy: Any, radius: float) -> np.ndarray | No
 class GridPlanner:
     """Shortest paths on one inflated grid; build once per grid, query many times.
 
+    Not thread-safe (the MCP search state is reused): one planner per thread.
+
     Args:
         grid: the planning grid (static map inflated by the robot radius, MOs drawn)
         spacing: waypoint spacing [m]
