@@ -121,6 +121,9 @@ def test_gp_save_load_identical_without_refit(gp, tmp_path):
     m2, s2 = loaded.predict(Xq)
     assert np.array_equal(m1, m2) and np.array_equal(s1, s2)
     assert isinstance(bypass.load_model(path), bypass.BypassTimeModel)
+    into = bypass.BypassTimeModel()
+    assert into.load(path) is into  # loading into an instance works too
+    assert np.array_equal(into.predict(Xq)[0], m1)
 
 
 def test_gp_errors():
@@ -151,6 +154,7 @@ def test_trapezoid_model_hand_values_and_fit(tmp_path):
     mean, std = m.predict([[10.0, 0, 0], [1.0, 0, 0]])
     assert mean == pytest.approx([12.0, 2 * math.sqrt(2.0)])
     assert std == pytest.approx([0.0, 0.0])
+    assert bypass.TrapezoidModel(v_max=1.0, a=0.5).accel == 0.5
     two = bypass.TrapezoidModel(v_max=1.0, accel=0.5, phases=2)
     assert two.predict([[10.0, 0, 0]])[0] == pytest.approx([2 * (5.0 + 2.0)])
     # fit recovers v_max and a from noise-free data

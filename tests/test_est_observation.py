@@ -182,6 +182,7 @@ def test_degenerate_ellipses():
     assert segment.distance(pts) == pytest.approx([0.0, 0.3, 0.3, math.hypot(0.3, 0.1)])
     assert segment.contains(pts, 0.3).tolist() == [True, True, True, False]
     assert point.contains(np.zeros((0, 2))).shape == (0,)
+    assert point.contains([1.0, 1.0]).tolist() == [True]  # a single point (2,)
 
 
 def test_boundary_lies_at_margin():
@@ -204,7 +205,8 @@ def test_boundary_lies_at_margin():
         (lambda: observation.belief_ellipse([0, 0], np.eye(2), 0.0), "confidence"),
         (lambda: observation.belief_ellipse([0, 0], np.eye(3)), "cov"),
         (lambda: Ellipse(np.zeros(2), (1.0, 0.5), 0.0).contains([[0, 0]], -0.1), "margin"),
-        (lambda: Ellipse(np.zeros(2), (1.0, 0.5), 0.0).contains([0, 0]), "points"),
+        (lambda: Ellipse(np.zeros(2), (1.0, 0.5), 0.0).contains([0, 0, 0]), "points"),
+        (lambda: Ellipse(np.zeros(2), (1.0, 0.5), 0.0).contains([[0, np.inf]]), "points"),
         (lambda: Ellipse(np.zeros(2), (0.5, 1.0), 0.0), "semi_axes"),
     ],
 )

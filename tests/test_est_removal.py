@@ -116,9 +116,11 @@ def test_success_interval_is_probability(a, b, conf):
 def test_success_belief_update():
     prior = removal.SuccessBelief(7, 3)
     assert prior.mean == pytest.approx(0.7)
+    snapshot = prior.copy()
     after = prior.update(True).update(False).update(False)
+    assert after is prior  # in place, and returned for chaining
     assert (after.alpha, after.beta) == (8.0, 5.0)
-    assert (prior.alpha, prior.beta) == (7.0, 3.0)  # immutable: update returns a new belief
+    assert (snapshot.alpha, snapshot.beta) == (7.0, 3.0)
     assert after.interval(0.95) == removal.success_interval(8, 5, 0.95)
     with pytest.raises(ValueError, match="success"):
         prior.update(1)  # type: ignore[arg-type]

@@ -38,6 +38,7 @@ __all__ = ["blockage_given_size", "corridor_blockage", "trajectory_blockage", "b
 _GL_NODES = 32  # Gauss-Legendre nodes over at most ±8σ of the Gaussian: error < 1e-12
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(_GL_NODES)
 _TAIL = 8.0  # the Gaussian beyond ±8σ carries < 1.3e-15 of the mass
+MC_SAMPLES = 100_000  # draws of the Monte Carlo reference (standard error <= 0.0016)
 
 
 def _array(name: str, value: object, *, allow_inf: bool = False) -> np.ndarray:
@@ -118,7 +119,7 @@ def _size_params(mu: object, sigma: object) -> tuple[float, float]:
     return check_real("mu", mu, lo=0.0), check_real("sigma", sigma, lo=0.0)
 
 
-def corridor_blockage(width, robot_radius: float, mu: float, sigma: float, rng=None, n_samples: int = 20000):
+def corridor_blockage(width, robot_radius: float, mu: float, sigma: float, rng=None, n_samples: int = MC_SAMPLES):
     """``p(b | W, r)`` (paper eq. 8): eq. 7 averaged over the MO diameter ``l ~ N(μ, σ)``.
 
     Args:
@@ -158,7 +159,8 @@ def trajectory_blockage(widths, robot_radius: float, mu: float, sigma: float, k:
         mu, sigma: MO diameter distribution [m].
         k: ``K`` >= 0, the obstacle appearance parameter (dimensionless per waypoint).
         free_area: ``A`` [m²] > 0, the free area of the map.
-        rng: as in :func:`corridor_blockage` (Monte Carlo reference when given).
+        rng: as in :func:`corridor_blockage` (Monte Carlo reference with ``MC_SAMPLES`` draws,
+            one sample set shared by all waypoints).
 
     ``p(pt_i)`` is clipped to [0, 1]; the product is evaluated as ``-expm1(Σ log1p(-p_i))``.
     """
@@ -171,7 +173,7 @@ def trajectory_blockage(widths, robot_radius: float, mu: float, sigma: float, k:
         return 0.0
     finite = np.isfinite(w)
     w_f = np.where(finite, w, 0.0)
-    p_b = _corridor(w_f, r, mu, sigma) if rng is None else _monte_carlo(w_f, r, mu, sigma, rng, 20000)
+    p_b = _corridor(w_f, r, mu, sigma) if rng is None else _monte_carlo(w_f, r, mu, sigma, rng, MC_SAMPLES)
     p_pt = np.clip(w_f * (k / area), 0.0, 1.0)
     p_i = np.where(finite, p_b * p_pt, 0.0)
     with np.errstate(divide="ignore"):

@@ -14,6 +14,7 @@ never a pickle.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from pathlib import Path
@@ -149,6 +150,17 @@ def _interval_from(mean: np.ndarray, std: np.ndarray, n_sigma: float) -> Interva
     return Interval(max(0.0, float(mean[0] - n_sigma * std[0])), float(mean[0] + n_sigma * std[0]))
 
 
+class _class_or_instance:
+    """Method decorator: the function receives ``(cls, instance_or_None, *args)``."""
+
+    def __init__(self, fn):
+        self.fn = fn
+        self.__doc__ = fn.__doc__
+
+    def __get__(self, obj, cls=None):
+        return functools.partial(self.fn, cls if cls is not None else type(obj), obj)
+
+
 class _Model:
     """Shared interface: ``fit(X, y)``, ``predict(X) -> (mean, std)``, ``interval``, save/load."""
 
@@ -178,14 +190,18 @@ class _Model:
         """Write the model as plain JSON (no pickle)."""
         Path(path).write_text(json.dumps(self.to_dict(), indent=1), encoding="utf-8")
 
-    @classmethod
-    def load(cls, path: str | Path):
-        """Read a model written by :meth:`save`."""
+    @_class_or_instance
+    def load(cls, self, path: str | Path):
+        """Read a model written by :meth:`save`: ``Model.load(path)`` returns a new model,
+        ``model.load(path)`` loads into ``model`` and returns it."""
         data = json.loads(Path(path).read_text(encoding="utf-8"))
         model = load_model(data)
         if not isinstance(model, cls):
             raise ValueError(f"{path}: holds a {model.kind} model, not {cls.kind}")
-        return model
+        if self is None:
+            return model
+        self.__dict__.update(model.__dict__)
+        return self
 
 
 class BypassTimeModel(_Model):
@@ -390,13 +406,18 @@ class TrapezoidModel(_Model):
     squares on the training set when ``fit`` is called with them unset. ``std`` is 0.
 
     Args:
-        v_max, accel: the profile's limits (``None``: fitted).
+        v_max, accel: the profile's limits [m/s], [m/s²] (``None``: fitted); ``a`` is an alias of
+            ``accel``.
         phases: number of accelerate-cruise-brake legs ``n`` (1 in the paper's description).
     """
 
     kind = "trapezoid"
 
-    def __init__(self, v_max: float | None = None, accel: float | None = None, phases: int = 1):
+    def __init__(self, v_max: float | None = None, accel: float | None = None, phases: int = 1, *, a: float | None = None):
+        if a is not None:
+            if accel is not None:
+                raise ValueError("give accel or its alias a, not both")
+            accel = a
         self.v_max = None if v_max is None else check_real("v_max", v_max, lo=0.0, lo_open=True)
         self.accel = None if accel is None else check_real("accel", accel, lo=0.0, lo_open=True)
         if isinstance(phases, bool) or not isinstance(phases, int) or phases < 1:

@@ -143,6 +143,8 @@ class Ellipse:
 
     def _local(self, points) -> np.ndarray:
         pts = np.asarray(points, dtype=float)
+        if pts.shape == (2,):
+            pts = pts[None, :]  # one point
         if pts.ndim != 2 or pts.shape[1] != 2:
             raise ValueError(f"points must have shape (N, 2), got {pts.shape}")
         if not np.all(np.isfinite(pts)):
@@ -153,7 +155,8 @@ class Ellipse:
         return np.abs(np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]]))
 
     def distance(self, points) -> np.ndarray:
-        """Euclidean distance [m] from each point (N, 2) to the filled ellipse (0 inside).
+        """Euclidean distance [m] from each point (N, 2) to the filled ellipse (0 inside); a
+        single point (2,) is taken as (1, 2).
 
         Exact up to float rounding: the closest boundary point of an outside point ``y`` (in the
         ellipse frame, first quadrant) is ``x_i = a_i² y_i / (t + a_i²)`` where ``t > 0`` solves

@@ -21,6 +21,7 @@ import math
 import numbers
 from dataclasses import dataclass
 
+import numpy as np
 from scipy.special import betaincinv
 
 from namo_bt.estimators.interval import Interval, check_confidence, check_probability, check_real
@@ -180,28 +181,35 @@ def removal_cost_interval(
     return Interval(lo, max(lo, hi))
 
 
-@dataclass(frozen=True)
+@dataclass
 class SuccessBelief:
     """Beta belief ``p_a^t ~ Beta(α + s, β + f)`` on a load action's success rate (section 4.3).
 
-    Immutable: :meth:`update` returns a new belief (safe to keep old ones in reports and on a
-    blackboard). ``alpha`` and ``beta`` are the counts including the prior, both > 0.
+    ``alpha`` and ``beta`` are the counts including the prior, both > 0. :meth:`update` changes
+    the belief in place and returns it (so both ``b.update(ok)`` and ``b = b.update(ok)`` work);
+    :meth:`copy` keeps a snapshot.
     """
 
     alpha: float
     beta: float
 
     def __post_init__(self) -> None:
-        a, b = _beta_params(self.alpha, self.beta)
-        object.__setattr__(self, "alpha", a)
-        object.__setattr__(self, "beta", b)
+        self.alpha, self.beta = _beta_params(self.alpha, self.beta)
 
     def update(self, success: bool) -> "SuccessBelief":
-        """The posterior after one attempt (section 4.3, ``Beta(α + s, β + f)``): ``Beta(α + 1, β)``
-        on success, ``Beta(α, β + 1)`` on failure."""
-        if not isinstance(success, bool):
+        """The posterior after one attempt (section 4.3, ``Beta(α + s, β + f)``): ``α += 1`` on
+        success, ``β += 1`` on failure. Mutates and returns ``self``."""
+        if not isinstance(success, (bool, np.bool_)):
             raise ValueError(f"success must be a bool, got {success!r}")
-        return SuccessBelief(self.alpha + 1.0, self.beta) if success else SuccessBelief(self.alpha, self.beta + 1.0)
+        if success:
+            self.alpha += 1.0
+        else:
+            self.beta += 1.0
+        return self
+
+    def copy(self) -> "SuccessBelief":
+        """An independent copy."""
+        return SuccessBelief(self.alpha, self.beta)
 
     @property
     def mean(self) -> float:
