@@ -281,6 +281,11 @@ try:
         assert f_ab == segments_free(_PROP_GRID, [b], [a])[0]
         if f_ab:  # no dense sample of a free segment is in an occupied cell
             t = np.linspace(0.0, 1.0, 4001)
-            assert _PROP_GRID.is_free(a + t[:, None] * (b - a)).all()
+            pts = a + t[:, None] * (b - a)
+            # samples on a grid line are ambiguous (a segment through a vertex touches the
+            # diagonal cells with zero length; the planner's 8-connected graph allows that)
+            u = pts / _PROP_GRID.resolution
+            on_line = (np.abs(u - np.round(u)) < 1e-9).any(axis=1)
+            assert _PROP_GRID.is_free(pts[~on_line]).all()
 except ImportError:  # pragma: no cover - hypothesis is a test extra
     pass
