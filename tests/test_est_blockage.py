@@ -24,6 +24,14 @@ def marginalise_offset(l_mo, width, r, n=200001):
     return float(blocked.mean())
 
 
+@settings(max_examples=100, deadline=None)
+@given(st.floats(0, 5), st.floats(0, 5), st.floats(0, 2))
+def test_given_size_is_a_probability(l_mo, width, r):
+    p = blockage.blockage_given_size(l_mo, width, r)
+    assert 0.0 <= p <= 1.0
+    assert 0.0 <= blockage.corridor_blockage(width, r, 0.45, 0.05) <= 1.0
+
+
 def test_given_size_hand_values():
     # W = 2 m, r = 0.3 m: 4r = 1.2, 2r = 0.6
     assert blockage.blockage_given_size(0.5, 2.0, R) == 0.0  # gap 1.5 > 4r

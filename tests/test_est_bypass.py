@@ -107,6 +107,27 @@ def test_gp_intervals_cover_about_95_percent(gp):
         gp.interval(Xq[:2])
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.floats(0, 100), st.floats(0, math.pi), st.floats(0, 2.5)), min_size=1, max_size=20))
+def test_every_model_interval_is_ordered(rows):
+    rng = np.random.default_rng(1)
+    X, y = synthetic(40, rng)
+    models = [_SMALL_GP(X, y), bypass.AverageSpeedModel().fit(X, y), bypass.TrapezoidModel().fit(X, y)]
+    Xq = np.array(rows)
+    for model in models:
+        lo, hi = model.intervals(Xq)
+        assert np.all(0.0 <= lo) and np.all(lo <= hi)
+
+
+_GP_CACHE = {}
+
+
+def _SMALL_GP(X, y):
+    if "gp" not in _GP_CACHE:
+        _GP_CACHE["gp"] = bypass.BypassTimeModel(n_restarts_optimizer=0).fit(X, y)
+    return _GP_CACHE["gp"]
+
+
 def test_gp_save_load_identical_without_refit(gp, tmp_path):
     path = tmp_path / "gp.json"
     gp.save(path)
