@@ -35,7 +35,7 @@ from namo_bt.estimators.interval import Interval, check_probability, check_real
 
 __all__ = ["blockage_given_size", "corridor_blockage", "trajectory_blockage", "blockage_cost"]
 
-_GL_NODES = 32  # Gauss-Legendre nodes over at most ±8σ of the Gaussian: error < 1e-12
+_GL_NODES = 32  # Gauss-Legendre nodes over at most ±8σ of the Gaussian: |error| < 1e-11 vs adaptive quad
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(_GL_NODES)
 _TAIL = 8.0  # the Gaussian beyond ±8σ carries < 1.3e-15 of the mass
 MC_SAMPLES = 100_000  # draws of the Monte Carlo reference (standard error <= 0.0016)
