@@ -4,8 +4,9 @@ No transport here: outputs go to an ``emit(name, payload_bytes)`` callback (``na
 relative to ``namo/<robot>``). :mod:`sim.server` wires it to Zenoh and owns the clock.
 
 Physics runs at ``PHYSICS_HZ`` (100 Hz, dt = 10 ms; the robot clock is ``tick * dt`` so stamps
-are exact multiples of 10 ms). Rates: pose and truth 20 Hz (localisation.rate), lidar 10 Hz,
-camera 5 Hz, diagnostics 1 Hz, each published at the tick it falls due.
+are exact multiples of 10 ms). Rates: state/pose and truth/pose 20 Hz (localisation.rate), lidar
+10 Hz, camera 5 Hz, truth/mos and sim/clock 10 Hz, truth/collisions 10 Hz and at every change
+of contact, diagnostics 1 Hz, each published at the tick it falls due.
 
 Gravity: PyBullet's gravity is zero; the weight of each MO on the floor is applied as an
 external force every tick, so the robot's drive constraint (whose ``maxForce`` bounds every
@@ -17,6 +18,7 @@ robot cannot shove them (314 N > 200 N); removing one needs ``load``.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import sys
@@ -42,6 +44,24 @@ WINDUP_TH = 0.1  # [rad]
 CARRY_GAP = 0.03  # [m] between the robot's front and a carried MO
 
 
+class _Client:
+    """pybullet bound to one physics client (like pybullet_utils.BulletClient, with the bound
+    functions cached: BulletClient builds a partial on every attribute access)."""
+
+    def __init__(self, module, client: int):
+        self._module, self._client = module, client
+
+    def __getattr__(self, name: str):
+        attr = getattr(self._module, name)
+        if callable(attr) and name not in ("getQuaternionFromEuler", "getEulerFromQuaternion"):
+            attr = functools.partial(attr, physicsClientId=self._client)
+        setattr(self, name, attr)
+        return attr
+
+    def disconnect(self) -> None:
+        self._module.disconnect(physicsClientId=self._client)
+
+
 @contextlib.contextmanager
 def _quiet_stdout():
     try:
@@ -57,6 +77,24 @@ def _quiet_stdout():
     finally:
         os.dup2(saved, 1)
         os.close(saved)
+
+
+_UNIT = np.array([[sx, sy, sz] for sx in (-0.5, 0.5) for sy in (-0.5, 0.5) for sz in (-0.5, 0.5)])
+
+
+def _cube_corners(x: float, y: float, z: float, yaw: float, size: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    p = _UNIT * size
+    return np.stack([x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1], z + p[:, 2]], 1)
+
+
+def _mean_polar(ests: list) -> tuple[float, float]:
+    if len(ests) == 1:
+        return ests[0]
+    xs = [r * math.cos(b) for r, b in ests]
+    ys = [r * math.sin(b) for r, b in ests]
+    mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+    return math.hypot(mx, my), math.atan2(my, mx)
 
 
 def _wrap(a: float) -> float:
@@ -81,12 +119,11 @@ class Simulator:
     def __init__(self, robot_cfg: RobotConfig, gui: bool = False,
                  emit: Callable[[str, bytes], None] | None = None):
         import pybullet
-        from pybullet_utils import bullet_client
 
         self.cfg = robot_cfg
         self.gui = gui
         with _quiet_stdout():  # pybullet prints banners on fd 1; keep stdout for the ready line
-            self.pb = bullet_client.BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+            self.pb = _Client(pybullet, pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT))
         self.emit = emit or (lambda name, data: None)
         self.lidar = Lidar(robot_cfg)
         self.camera = Camera(robot_cfg)
@@ -100,6 +137,7 @@ class Simulator:
             "scan": max(1, int(round(PHYSICS_HZ / robot_cfg.lidar.rate))),
             "camera": max(1, int(round(PHYSICS_HZ / robot_cfg.camera.rate))),
             "diagnostics": PHYSICS_HZ,
+            "truth": PHYSICS_HZ // 10,  # truth/mos, truth/collisions, sim/clock: 10 Hz
         }
 
     # ------------------------------------------------------------------ reset
@@ -144,7 +182,8 @@ class Simulator:
         self.carry_constraint: int | None = None
         self.contacts_now: set = set()
         self.collisions = {"walls": 0, "mos": 0, "total": 0}
-        self.seqs = {k: 0 for k in ("pose", "scan", "markers", "truth", "clock", "diagnostics")}
+        self.seqs = {k: 0 for k in ("pose", "scan", "markers", "truth", "mos", "collisions", "diagnostics")}
+        self.collisions_changed = False
         self.distance = 0.0
         self._last_xy = (sx, sy)
         self.counters = Counters()
@@ -262,6 +301,8 @@ class Simulator:
         for key in now - self.contacts_now:  # onsets only
             self.collisions[key[1]] += 1
             self.collisions["total"] += 1
+        if now != self.contacts_now:
+            self.collisions_changed = True
         self.contacts_now = now
 
     # ----------------------------------------------------------------- actions
@@ -406,8 +447,12 @@ class Simulator:
         per = self.period
         if force or t % per["pose"] == 0:
             self._pub_pose()
-            self._pub_truth()
+            self._pub_truth_pose()
+        if force or t % per["truth"] == 0:
+            self._pub_truth_world()
             self.emit(P.SIM_CLOCK, P.encode_json({"stamp": self.stamp}))
+        elif self.collisions_changed:
+            self._pub_collisions()
         if force or t % per["scan"] == 0:
             self._pub_scan()
         if force or t % per["camera"] == 0:
@@ -426,8 +471,7 @@ class Simulator:
         self.emit(P.POSE, P.encode_pose(P.Pose(self.stamp, self._next("pose"), ex, ey, eth, cov)))
 
     def _pub_scan(self) -> None:
-        x, y, th = self.true_pose()
-        r = self.lidar.scan(self.pb, self.rng_lidar, x, y, th)
+        r = self.lidar.scan(self.pb, self.rng_lidar, self.robot)
         lc = self.cfg.lidar
         self.emit(P.SCAN, P.encode_scan(P.Scan(self.stamp, self._next("scan"), self.lidar.angle_min,
                                                self.lidar.angle_increment, lc.range_min, lc.range_max, r)))
@@ -438,15 +482,19 @@ class Simulator:
         for mid, mo in self.scene.mos.items():
             if mid == self.carried:
                 continue
-            mx, my, mz, _ = self.mo_pose(mid)
-            spheres.append((mx, my, mz, mo.size * math.sqrt(3) / 2))
+            mx, my, mz, myaw = self.mo_pose(mid)
+            spheres.append(_cube_corners(mx, my, mz, myaw, mo.size))
             sizes[mid] = mo.size
-        win = self.camera.window(x, y, th, spheres) if spheres else None
-        if win is None:
+        wins = self.camera.windows(x, y, th, spheres) if spheres else []
+        if not wins:
             self.camera.skipped += 1
             return []
-        rgb, depth, offset = self.camera.render(self.pb, x, y, th, win)
-        found = self.camera.detect(rgb, depth, sizes, offset)
+        found = {}
+        for win in wins:
+            rgb, depth, offset = self.camera.render(self.pb, x, y, th, win)
+            for mid, est in self.camera.detect(rgb, depth, sizes, offset).items():
+                found.setdefault(mid, []).append(est)
+        found = {mid: _mean_polar(ests) for mid, ests in found.items()}
         dets = []
         for mid in sorted(found):
             rng_m, bearing = found[mid]
@@ -460,24 +508,29 @@ class Simulator:
         dets = self.visible_detections()
         self.emit(P.MARKERS, P.encode_markers(P.Markers(self.stamp, self._next("markers"), dets)))
 
-    def _pub_truth(self) -> None:
+    def _pub_truth_pose(self) -> None:
         x, y, th = self.true_pose()
         lin, ang = self.pb.getBaseVelocity(self.robot)
-        seq = self._next("truth")
         self.emit(P.TRUTH_POSE, P.encode_json({
-            "stamp": self.stamp, "seq": seq, "x": x, "y": y, "theta": th,
+            "stamp": self.stamp, "seq": self._next("truth"), "x": x, "y": y, "theta": th,
             "v": lin[0] * math.cos(th) + lin[1] * math.sin(th), "w": ang[2],
             "distance": self.distance, "carrying": self.carried}))
+
+    def _pub_collisions(self) -> None:
+        self.collisions_changed = False
+        self.emit(P.TRUTH_COLLISIONS, P.encode_json({
+            "stamp": self.stamp, "seq": self._next("collisions"), **self.collisions,
+            "in_contact": sorted({k[1] for k in self.contacts_now})}))
+
+    def _pub_truth_world(self) -> None:
         mos = []
         for mid, mo in sorted(self.scene.mos.items()):
             mx, my, mz, myaw = self.mo_pose(mid)
             mos.append({"marker_id": mid, "region": mo.truth.region, "x": mx, "y": my, "z": mz,
                         "yaw": myaw, "size": mo.size, "success_rate": mo.truth.success_rate,
                         "carried": mid == self.carried})
-        self.emit(P.TRUTH_MOS, P.encode_json({"stamp": self.stamp, "seq": seq, "mos": mos}))
-        self.emit(P.TRUTH_COLLISIONS, P.encode_json({
-            "stamp": self.stamp, "seq": seq, **self.collisions,
-            "in_contact": sorted({k[1] for k in self.contacts_now})}))
+        self.emit(P.TRUTH_MOS, P.encode_json({"stamp": self.stamp, "seq": self._next("mos"), "mos": mos}))
+        self._pub_collisions()
 
     def publish_diagnostics(self) -> None:
         self.emit(P.DIAGNOSTICS, P.encode_json({

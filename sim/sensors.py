@@ -15,9 +15,9 @@
   noise model is added: range + N(0, σ_d²) with σ_d = sigma_range_base + sigma_range_per_m·d,
   bearing + N(0, σ_φ²), and reported as cov = diag(σ_d², σ_φ²). Detections beyond
   ``camera.range_max`` are dropped.
-- Only the pixel window of the 320x240 image that holds the MOs' projected bounding spheres
-  (plus a margin) is rendered, with the off-axis frustum of exactly those pixels; the render
-  is skipped when no MO's bounding sphere is in the view within range. Markers exist only on
+- Only the pixel window of the 320x240 image that holds each MO
+  (the projection of its 8 corners, plus a margin) is rendered, with the off-axis frustum of exactly those pixels; the render
+  is skipped when no MO is in the view within range. Markers exist only on
   MOs, so the detector sees the same thing as on the whole image, at a fraction of the cost.
 """
 
@@ -56,17 +56,19 @@ class Lidar:
         a = self.angle_min + self.angle_increment * np.arange(lc.rays)
         self.cos, self.sin = np.cos(a), np.sin(a)
         self.r0 = cfg.base.radius + 0.02
+        self._rays = None
 
-    def scan(self, pb, rng: np.random.Generator, x: float, y: float, th: float) -> np.ndarray:
-        c, s = math.cos(th), math.sin(th)
-        dx = c * self.cos - s * self.sin
-        dy = s * self.cos + c * self.sin
-        h = self.cfg.height
+    def scan(self, pb, rng: np.random.Generator, robot: int) -> np.ndarray:
+        """One scan; rays are given in the robot's base frame (``parentObjectUniqueId``), so
+        the ray lists are built once."""
+        if self._rays is None:
+            h, R = self.cfg.height, self.cfg.range_max
+            self._rays = (np.stack([self.r0 * self.cos, self.r0 * self.sin, np.full(self.n, h)], 1).tolist(),
+                          np.stack([R * self.cos, R * self.sin, np.full(self.n, h)], 1).tolist())
         R = self.cfg.range_max
-        start = np.stack([x + self.r0 * dx, y + self.r0 * dy, np.full(self.n, h)], 1)
-        end = np.stack([x + R * dx, y + R * dy, np.full(self.n, h)], 1)
-        res = pb.rayTestBatch(start.tolist(), end.tolist(), numThreads=1)
-        frac = np.array([r[2] if r[0] >= 0 else np.inf for r in res])
+        res = pb.rayTestBatch(self._rays[0], self._rays[1], parentObjectUniqueId=robot,
+                              parentLinkIndex=-1, numThreads=1)
+        frac = np.fromiter((r[2] if r[0] >= 0 else np.inf for r in res), float, self.n)
         rng_m = self.r0 + frac * (R - self.r0)
         noise = rng.normal(0.0, self.cfg.sigma, self.n) if self.cfg.sigma > 0 else 0.0
         out = np.where(np.isfinite(rng_m), np.maximum(rng_m + noise, self.cfg.range_min), np.inf)
@@ -104,29 +106,47 @@ class Camera:
         cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
         return -lat, -(sp * fwd + cp * dz), cp * fwd - sp * dz
 
-    def window(self, x: float, y: float, th: float, spheres) -> tuple[int, int, int, int] | None:
-        """Pixel window (u0, v0, u1, v1) of the full image that holds every bounding sphere
-        (x, y, z, radius) in view within range, or None when none is in view."""
-        box = None
-        for (px, py, pz, r) in spheres:
-            X, Y, Z = self.to_optical(x, y, th, px, py, pz)
-            if Z + r < NEAR or Z - r > self.cfg.range_max:
+    def windows(self, x: float, y: float, th: float, objects) -> list[tuple[int, int, int, int]]:
+        """Pixel windows (u0, v0, u1, v1) of the full image holding each object in view within
+        range (an object is an (N, 3) array of its corners in the map frame, e.g. a cube's 8),
+        plus a margin; overlapping windows are merged. Empty when nothing is in view."""
+        boxes = []
+        ex, ey, ez = self.eye(x, y, th)
+        c, s = math.cos(th), math.sin(th)
+        cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
+        for pts in objects:
+            d = np.asarray(pts, float) - [ex, ey, ez]
+            fwd, lat = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+            X, Y, Z = -lat, -(sp * fwd + cp * d[:, 2]), cp * fwd - sp * d[:, 2]
+            if Z.max() < NEAR or Z.min() > self.cfg.range_max:
                 continue
-            if Z - r <= NEAR * 2:
-                b = (0, 0, self.w, self.h)
+            th_u, th_v = (self.cx + 1) / self.fx, (self.cy + 1) / self.fx  # side planes of the frustum
+            if (X > Z * th_u).all() or (X < -Z * th_u).all() or (Y > Z * th_v).all() or (Y < -Z * th_v).all():
+                continue
+            if Z.min() <= NEAR * 2:
+                b = [0, 0, self.w, self.h]
             else:
-                k = self.fx / (Z - r)  # conservative pixel scale for the sphere's extent
                 u, v = self.cx + self.fx * X / Z, self.cy + self.fx * Y / Z
-                b = (u - k * r - WINDOW_MARGIN, v - k * r - WINDOW_MARGIN,
-                     u + k * r + WINDOW_MARGIN, v + k * r + WINDOW_MARGIN)
-            box = b if box is None else (min(box[0], b[0]), min(box[1], b[1]), max(box[2], b[2]), max(box[3], b[3]))
-        if box is None:
-            return None
-        u0, v0 = max(0, int(math.floor(box[0]))), max(0, int(math.floor(box[1])))
-        u1, v1 = min(self.w, int(math.ceil(box[2]))), min(self.h, int(math.ceil(box[3])))
-        if u1 - u0 < 8 or v1 - v0 < 8:
-            return None
-        return u0, v0, u1, v1
+                b = [max(0, int(math.floor(u.min() - WINDOW_MARGIN))),
+                     max(0, int(math.floor(v.min() - WINDOW_MARGIN))),
+                     min(self.w, int(math.ceil(u.max() + WINDOW_MARGIN))),
+                     min(self.h, int(math.ceil(v.max() + WINDOW_MARGIN)))]
+            if b[2] - b[0] >= 8 and b[3] - b[1] >= 8:
+                boxes.append(b)
+        merged = True
+        while merged and len(boxes) > 1:
+            merged = False
+            for i in range(len(boxes)):
+                for j in range(i + 1, len(boxes)):
+                    a, b = boxes[i], boxes[j]
+                    if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
+                        boxes[i] = [min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])]
+                        del boxes[j]
+                        merged = True
+                        break
+                if merged:
+                    break
+        return [tuple(b) for b in boxes]
 
     def render(self, pb, x: float, y: float, th: float, window=None):
         """Render the pixel window (default: the whole image) of the 320x240 camera.
