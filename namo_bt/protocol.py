@@ -440,18 +440,30 @@ def decode_status(payload: Any) -> dict:
 MAX_STEP_DT = 60.0
 
 
-def encode_step(dt: float) -> bytes:
-    return encode_json({"dt": dt})
+def encode_step(dt: float, cmd_seq: int | None = None) -> bytes:
+    """``sim/step`` request. ``cmd_seq``: the seq of the last ``cmd/vel`` sent before this step;
+    the robot process then applies that command before stepping (Zenoh may deliver a put after
+    a later query: without ``cmd_seq`` a lockstep run is repeatable only if it never races)."""
+    d: dict[str, Any] = {"dt": dt}
+    if cmd_seq is not None:
+        d["cmd_seq"] = int(cmd_seq)
+    return encode_json(d)
 
 
-def decode_step(payload: Any) -> float:
-    """``sim/step`` request ``{dt}``: seconds to advance, 0 <= dt <= 60."""
+def decode_step_request(payload: Any) -> tuple[float, int | None]:
+    """``sim/step`` request ``{dt[, cmd_seq]}``: seconds to advance, 0 <= dt <= 60."""
     o = decode_json(payload, MAX_COMMAND_BYTES)
     _need(o, "dt")
     dt = _finite(o["dt"], "dt")
     if dt < 0 or dt > MAX_STEP_DT:
         raise DecodeError(f"dt must be in [0, {MAX_STEP_DT}], got {dt}")
-    return dt
+    cmd_seq = o.get("cmd_seq")
+    return dt, (None if cmd_seq is None else _int(cmd_seq, "cmd_seq"))
+
+
+def decode_step(payload: Any) -> float:
+    """The ``dt`` of a ``sim/step`` request."""
+    return decode_step_request(payload)[0]
 
 
 def encode_reset(scenario: str, seed: int) -> bytes:

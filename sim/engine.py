@@ -42,6 +42,7 @@ WATCHDOG = 0.5  # [s] robot clock
 WINDUP_XY = 0.05  # [m] max lead of the drive target over the actual pose
 WINDUP_TH = 0.1  # [rad]
 CARRY_GAP = 0.03  # [m] between the robot's front and a carried MO
+DRIVE_ERP = 0.9  # error reduction of the drive constraint: the base lags its target by ~v*dt/erp
 
 
 class _Client:
@@ -109,7 +110,7 @@ class Counters:
                         "version": 0, "stale": 0, "clamped": 0}
         self.goals = {"accepted": 0, "rejected": 0, "malformed": 0, "nonfinite": 0,
                       "oversized": 0, "version": 0}
-        self.queries = {"malformed": 0, "errors": 0}
+        self.queries = {"malformed": 0, "errors": 0, "cmd_wait_timeouts": 0}
 
     def as_dict(self) -> dict:
         return {"cmd_vel": dict(self.cmd_vel), "goals": dict(self.goals), "queries": dict(self.queries)}
@@ -165,7 +166,7 @@ class Simulator:
         self.drive = pb.createConstraint(self.robot, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
                                          [sx, sy, 0.0], childFrameOrientation=pb.getQuaternionFromEuler([0, 0, sth]))
         pb.changeConstraint(self.drive, [sx, sy, 0.0], pb.getQuaternionFromEuler([0, 0, sth]),
-                            maxForce=self.cfg.base.max_push_force)
+                            maxForce=self.cfg.base.max_push_force, erp=DRIVE_ERP)
         self.scenario, self.world, self.mission, self.seed = sc, world, mission, int(seed)
         self.tick = 0
         self.target = [sx, sy, sth]
@@ -173,6 +174,7 @@ class Simulator:
         self.cmd = (0.0, 0.0)
         self.last_cmd_stamp = -math.inf
         self.last_cmd_seq = -1
+        self.cmd_seq_seen = -1  # highest decodable cmd/vel seq received (accepted or stale)
         self.rng_loc = np.random.default_rng([self.seed, 10])
         self.rng_lidar = np.random.default_rng([self.seed, 11])
         self.rng_cam = np.random.default_rng([self.seed, 12])
@@ -204,6 +206,7 @@ class Simulator:
         except P.DecodeError as exc:
             self.counters.cmd_vel[exc.kind] = self.counters.cmd_vel.get(exc.kind, 0) + 1
             return
+        self.cmd_seq_seen = max(self.cmd_seq_seen, c.seq)
         if c.seq <= self.last_cmd_seq:
             self.counters.cmd_vel["stale"] += 1
             return
@@ -281,7 +284,7 @@ class Simulator:
             tth = _wrap(th + math.copysign(WINDUP_TH, eth))
         self.target = [tx, ty, tth]
         self.pb.changeConstraint(self.drive, [tx, ty, 0.0], self.pb.getQuaternionFromEuler([0, 0, tth]),
-                                 maxForce=b.max_push_force)
+                                 maxForce=b.max_push_force, erp=DRIVE_ERP)
 
     def _contacts(self) -> None:
         pb = self.pb
@@ -443,22 +446,26 @@ class Simulator:
     # ---------------------------------------------------------------- sensing
 
     def _publish_due(self, force: bool = False) -> None:
+        """Publish what falls due at this tick; truth/pose goes last, so a client that has the
+        truth/pose of a stamp has everything published before it at that stamp."""
         t = self.tick
         per = self.period
-        if force or t % per["pose"] == 0:
+        pose_due = force or t % per["pose"] == 0
+        if pose_due:
             self._pub_pose()
-            self._pub_truth_pose()
+        if force or t % per["scan"] == 0:
+            self._pub_scan()
+        if force or t % per["camera"] == 0:
+            self._pub_markers()
         if force or t % per["truth"] == 0:
             self._pub_truth_world()
             self.emit(P.SIM_CLOCK, P.encode_json({"stamp": self.stamp}))
         elif self.collisions_changed:
             self._pub_collisions()
-        if force or t % per["scan"] == 0:
-            self._pub_scan()
-        if force or t % per["camera"] == 0:
-            self._pub_markers()
         if force or t % per["diagnostics"] == 0:
             self.publish_diagnostics()
+        if pose_due:
+            self._pub_truth_pose()
 
     def _next(self, name: str) -> int:
         s = self.seqs[name]

@@ -24,7 +24,10 @@ from typing import Any
 from namo_bt import protocol as P
 from namo_bt.config import ConfigError, load_robot_config
 
+import os
+TRACE = bool(os.environ.get("NAMO_SIM_TRACE"))
 QUERY_TIMEOUT = 120.0  # [s wall] a query waits at most this long for the main loop
+CMD_WAIT = 1.0  # [s wall] a step with cmd_seq waits at most this long for that cmd/vel
 
 
 @dataclass
@@ -52,6 +55,7 @@ class Server:
         self.args = args
         self.robot = args.robot
         self.q: queue.Queue[Request] = queue.Queue()
+        self.deferred: list[Request] = []
         self.stop = threading.Event()
         self.lockstep = args.clock == "lockstep"
         self.sim = Simulator(load_robot_config(args.robot_config), gui=args.gui, emit=self._emit)
@@ -83,7 +87,12 @@ class Server:
             return
         pub = pubs.get(name)
         if pub is None:
-            pub = pubs[name] = self.session.declare_publisher(P.key(name, self.robot))
+            import zenoh
+
+            # action status and diagnostics must not be dropped under load; sensing may be
+            cc = (zenoh.CongestionControl.BLOCK if name.startswith("actions/") or name == P.DIAGNOSTICS
+                  else zenoh.CongestionControl.DROP)
+            pub = pubs[name] = self.session.declare_publisher(P.key(name, self.robot), congestion_control=cc)
         pub.put(data)
 
     def _on_cmd(self, sample) -> None:
@@ -113,6 +122,8 @@ class Server:
 
     def _handle(self, req: Request) -> None:
         sim = self.sim
+        if TRACE:
+            print(f"trace {req.kind} {sim.stamp:.2f} {req.payload[:40] if req.payload else b''}", file=sys.stderr, flush=True)
         try:
             if req.kind == "cmd":
                 sim.on_cmd_vel(req.payload if req.payload is not None else b"")
@@ -122,11 +133,13 @@ class Server:
                     req.reply = P.error_reply("sim/step refused: the clock is realtime")
                     return
                 try:
-                    dt = P.decode_step(req.payload or b"")
+                    dt, cmd_seq = P.decode_step_request(req.payload or b"")
                 except P.DecodeError as exc:
                     sim.counters.queries["malformed"] += 1
                     req.reply = P.error_reply(f"bad step: {exc.reason}")
                     return
+                if cmd_seq is not None and sim.cmd_seq_seen < cmd_seq:
+                    self._await_cmd(cmd_seq)
                 stamp = sim.step(dt)
                 req.reply = P.encode_json({"ok": True, "stamp": stamp})
             elif req.kind == "reset":
@@ -157,16 +170,37 @@ class Server:
         finally:
             req.done.set()
 
+    def _await_cmd(self, cmd_seq: int) -> None:
+        """Apply cmd/vel messages still in flight up to ``cmd_seq`` (bounded wait); other
+        requests that arrive meanwhile are handled after the step, in their order."""
+        deadline = time.monotonic() + CMD_WAIT
+        while self.sim.cmd_seq_seen < cmd_seq:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                self.sim.counters.queries["cmd_wait_timeouts"] += 1
+                return
+            try:
+                req = self.q.get(timeout=left)
+            except queue.Empty:
+                continue
+            if req.kind == "cmd":
+                self._handle(req)
+            else:
+                self.deferred.append(req)
+
     def run(self) -> None:
         print(f"namo-sim ready: robot={self.robot} listen={self.args.listen} "
               f"scenario={self.sim.scenario.name} seed={self.sim.seed} clock={self.args.clock}"
               + (f" rtf={self.args.rtf}" if not self.lockstep else ""), flush=True)
         if self.lockstep:
             while not self.stop.is_set():
-                try:
-                    req = self.q.get(timeout=0.1)
-                except queue.Empty:
-                    continue
+                if self.deferred:
+                    req = self.deferred.pop(0)
+                else:
+                    try:
+                        req = self.q.get(timeout=0.1)
+                    except queue.Empty:
+                        continue
                 self._handle(req)
         else:
             self._run_realtime()
@@ -194,7 +228,7 @@ class Server:
                 time.sleep(min(wait, 0.05))
 
     def close(self) -> None:
-        for req in list(self.q.queue):  # answer queries still waiting
+        for req in self.deferred + list(self.q.queue):  # answer queries still waiting
             req.reply = P.error_reply("shutting down")
             req.done.set()
         for obj in [self.token, *self.subs, *self.queryables, *self.pubs.values()]:
