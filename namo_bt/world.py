@@ -210,10 +210,11 @@ class Scenario:
     source: str = ""
 
     def validate(self, file: str, prefix: str) -> None:
-        ids = [m.marker_id for m in self.mos]
+        seen: set[int] = set()
         for i, m in enumerate(self.mos):
-            if ids.count(m.marker_id) > 1:
+            if m.marker_id in seen:
                 raise ConfigError(file, f"mos[{i}].marker_id", m.marker_id, "duplicate marker id")
+            seen.add(m.marker_id)
 
 
 @dataclass(frozen=True)
