@@ -56,14 +56,21 @@ def _node_class(entry: Any) -> type:
     return entry.func if isinstance(entry, functools.partial) else entry
 
 
+_NOT_ATTRIBUTES = ("self", "name", "child", "children", "behaviour_class_name", "context", "clock")
+
+
+def _parameters(cls: type) -> dict[str, inspect.Parameter]:
+    """Constructor parameters that XML attributes set (BT.CPP treats them as input ports)."""
+    params = inspect.signature(cls.__init__).parameters
+    return {n: p for n, p in params.items() if n not in _NOT_ATTRIBUTES
+            and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)}
+
+
 def _accepted_attributes(entry: Any) -> set[str]:
     cls = _node_class(entry)
-    names = set(cls.input_ports()) | set(cls.output_ports()) | {"name"}
     injected = set(entry.keywords) if isinstance(entry, functools.partial) else set()
-    params = inspect.signature(cls.__init__).parameters
-    names |= {p for p in params if p not in ("self", "name", "child", "children",
-                                               "behaviour_class_name") and p not in injected}
-    return names
+    names = set(cls.input_ports()) | set(cls.output_ports()) | {"name"}
+    return names | {p for p in _parameters(cls) if p not in injected}
 
 
 def _describe(elem: ET.Element, trail: str) -> str:
@@ -189,6 +196,11 @@ def tree_nodes_model(registry: Mapping[str, Any]) -> ET.Element:
     for tag in sorted(t for t in registry if t not in BUILTIN_NODES):
         cls = _node_class(registry[tag])
         node = ET.SubElement(model, _kind(cls), ID=tag)
+        for param, info in sorted(_parameters(cls).items()):
+            attrs = {"name": param, "type": _type_name(info.annotation)}
+            if info.default is not inspect.Parameter.empty:
+                attrs["default"] = str(info.default)
+            ET.SubElement(node, "input_port", attrs).text = "node parameter"
         for direction, ports in (("input_port", cls.input_ports()), ("output_port", cls.output_ports())):
             for port, info in sorted(ports.items()):
                 attrs = {"name": port, "type": _type_name(info.data_type)}
@@ -221,7 +233,7 @@ def check_tree_nodes_model(path: str | Path, registry: Mapping[str, Any]) -> boo
 def write_tree_nodes_model(path: str | Path, registry: Mapping[str, Any]) -> None:
     """Replace (or add) the file's ``<TreeNodesModel>`` with the generated one."""
     path = Path(path)
-    tree = ET.parse(path)
+    tree = ET.parse(path, parser=ET.XMLParser(target=ET.TreeBuilder(insert_comments=True)))
     root = tree.getroot()
     old = root.find("TreeNodesModel")
     if old is not None:

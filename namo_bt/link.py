@@ -1,0 +1,363 @@
+"""The executive's Zenoh client of one robot process (``namo-sim`` or a real robot driver).
+
+It opens one Zenoh session in client mode, connected to the given endpoint (the robot process
+or a Zenoh router; a router brokers between clients, not between peers), keeps the
+latest pose, scan and marker detections with their stamps, publishes ``cmd/vel``, runs action
+goals (send, poll status, cancel), steps the lockstep clock and watches the robot's liveliness
+token. Zenoh callbacks run on Zenoh's threads: every cache write holds one lock, and
+:meth:`RobotLink.snapshot` hands the tree one consistent copy per tick.
+
+Malformed, non-finite, oversized, stale or duplicate messages are dropped and counted in
+:attr:`RobotLink.dropped` (by key and reason); a callback never raises.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import zenoh
+
+from namo_bt import protocol as P
+
+log = logging.getLogger("namo_bt.link")
+
+
+class LinkError(RuntimeError):
+    """The robot process did not answer, refused a request, or is gone."""
+
+
+@dataclass(frozen=True)
+class GoalHandle:
+    """An accepted (or refused) action goal.
+
+    Args:
+        action: ``load`` or ``unload``
+        goal_id: the robot's id for the goal (None when refused)
+        accepted: whether the robot took the goal
+        reason: the robot's reason for a refusal
+    """
+
+    action: str
+    goal_id: str | None
+    accepted: bool
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """One consistent view of the robot, taken once per tick.
+
+    Args:
+        clock: robot clock [s] (latest ``sim/clock`` or sensing stamp)
+        pose: latest ``state/pose`` (None before the first)
+        scan: latest ``sensors/scan``
+        markers: every marker message received since the previous snapshot, oldest first
+        alive: the robot's liveliness token is present
+        statuses: latest action status per goal id
+    """
+
+    clock: float
+    pose: P.Pose | None
+    scan: P.Scan | None
+    markers: tuple
+    alive: bool
+    statuses: dict = field(default_factory=dict)
+
+
+class _Stream:
+    """Drops repeated or reordered messages by ``seq`` (and ``stamp`` going backwards)."""
+
+    def __init__(self):
+        self.seq = -1
+        self.stamp = float("-inf")
+
+    def accept(self, seq: int, stamp: float) -> str | None:
+        if seq <= self.seq:
+            return "duplicate" if seq == self.seq else "reordered"
+        if stamp < self.stamp:
+            return "stale"
+        self.seq, self.stamp = seq, stamp
+        return None
+
+
+class RobotLink:
+    """Zenoh client of the robot process.
+
+    Args:
+        connect: endpoint of the robot process or a Zenoh router (``tcp/127.0.0.1:7447``)
+        robot: robot id, the key prefix is ``namo/<robot>``
+        lease_ms: Zenoh lease; a hung peer is noticed after it [ms]
+        query_timeout: how long a goal, cancel, reset or step query may take [s]
+        zenoh_overrides: extra Zenoh configuration merged into the generated one
+            (TLS, credentials; see ``configs/zenoh/``)
+    """
+
+    def __init__(self, connect: str, robot: str = P.DEFAULT_ROBOT, lease_ms: int | None = 1000,
+                 query_timeout: float = 5.0, zenoh_overrides: dict | None = None):
+        self.robot = robot
+        self.query_timeout = query_timeout
+        cfg = P.zenoh_config(listen=[], connect=[connect], mode="client", lease_ms=lease_ms)
+        if zenoh_overrides:
+            cfg = _merge(cfg, zenoh_overrides)
+        self._lock = threading.Lock()
+        self._clock_cv = threading.Condition(self._lock)
+        self._pose: P.Pose | None = None
+        self._scan: P.Scan | None = None
+        self._markers: collections.deque = collections.deque(maxlen=256)
+        self._statuses: dict[str, dict] = {}
+        self._clock = 0.0
+        self._alive = False
+        self._lost_at: float | None = None
+        self._streams = collections.defaultdict(_Stream)
+        self.dropped: collections.Counter = collections.Counter()
+        self.received: collections.Counter = collections.Counter()
+        self._cmd_seq = 0
+        try:
+            self.session = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+        except Exception as exc:  # zenoh raises its own ZError for a bad endpoint
+            raise LinkError(f"cannot open Zenoh session to {connect}: {exc}") from None
+        k = lambda name: P.key(name, robot)  # noqa: E731
+        self._subs = [
+            self.session.declare_subscriber(k(P.POSE), self._guard(P.POSE, self._on_pose)),
+            self.session.declare_subscriber(k(P.SCAN), self._guard(P.SCAN, self._on_scan)),
+            self.session.declare_subscriber(k(P.MARKERS), self._guard(P.MARKERS, self._on_markers)),
+            self.session.declare_subscriber(k(P.SIM_CLOCK), self._guard(P.SIM_CLOCK, self._on_clock)),
+        ]
+        for action in P.ACTIONS:
+            self._subs.append(self.session.declare_subscriber(
+                P.action_key(action, "status", robot), self._guard("status", self._on_status)))
+        self._cmd_pub = self.session.declare_publisher(k(P.CMD_VEL))
+        self._alive_sub = self.session.liveliness().declare_subscriber(
+            k(P.ALIVE), self._on_liveliness, history=True)
+        self._token = self.session.liveliness().declare_token(k(P.EXECUTIVE_ALIVE))
+
+    # ------------------------------------------------------------------ callbacks
+
+    def _guard(self, name: str, handler: Callable[[bytes], None]):
+        def callback(sample: zenoh.Sample) -> None:
+            try:
+                handler(sample.payload.to_bytes())
+                self.received[name] += 1
+            except P.DecodeError as exc:
+                self.dropped[(name, exc.kind)] += 1
+                log.debug("dropped %s: %s", name, exc.reason)
+            except Exception as exc:  # a callback must never raise into Zenoh
+                self.dropped[(name, "error")] += 1
+                log.warning("dropped %s: unexpected %s: %s", name, type(exc).__name__, exc)
+        return callback
+
+    def _admit(self, name: str, seq: int, stamp: float) -> None:
+        """Called with the lock held: drop repeats, then wake a waiting :meth:`step`."""
+        reason = self._streams[name].accept(seq, stamp)
+        if reason is not None:
+            raise P.DecodeError(f"{name} seq {seq}: {reason}", reason)
+        self._clock_cv.notify_all()
+
+    def _on_pose(self, data: bytes) -> None:
+        pose = P.decode_pose(data)
+        with self._lock:
+            self._admit(P.POSE, pose.seq, pose.stamp)
+            self._pose = pose
+            self._clock = max(self._clock, pose.stamp)
+
+    def _on_scan(self, data: bytes) -> None:
+        scan = P.decode_scan(data)
+        with self._lock:
+            self._admit(P.SCAN, scan.seq, scan.stamp)
+            self._scan = scan
+
+    def _on_markers(self, data: bytes) -> None:
+        markers = P.decode_markers(data)
+        with self._lock:
+            self._admit(P.MARKERS, markers.seq, markers.stamp)
+            self._markers.append(markers)
+
+    def _on_clock(self, data: bytes) -> None:
+        stamp = P.decode_json(data).get("stamp")
+        if isinstance(stamp, bool) or not isinstance(stamp, (int, float)) or stamp != stamp:
+            raise P.DecodeError(f"clock stamp {stamp!r}")
+        with self._clock_cv:
+            self._clock = max(self._clock, float(stamp))
+            self._clock_cv.notify_all()
+
+    def _on_status(self, data: bytes) -> None:
+        status = P.decode_status(data)
+        with self._lock:
+            self._statuses[status["goal_id"]] = status
+
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
+        with self._lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._alive, self._lost_at = True, None
+            else:
+                self._alive, self._lost_at = False, time.monotonic()
+            self._clock_cv.notify_all()
+
+    # --------------------------------------------------------------------- reading
+
+    @property
+    def alive(self) -> bool:
+        """The robot's liveliness token is present."""
+        with self._lock:
+            return self._alive
+
+    def snapshot(self) -> Sensing:
+        """A consistent copy of the cache; marker messages are handed out once."""
+        with self._lock:
+            markers = tuple(self._markers)
+            self._markers.clear()
+            return Sensing(self._clock, self._pose, self._scan, markers, self._alive,
+                           dict(self._statuses))
+
+    def clock(self) -> float:
+        """The robot clock [s] as last heard."""
+        with self._lock:
+            return self._clock
+
+    def wait_ready(self, timeout: float = 10.0, step: float | None = None) -> bool:
+        """Wait (wall clock, bounded) until the robot is alive and a pose arrived.
+
+        A lockstep robot publishes only when stepped: pass ``step`` [s] to advance it by that
+        much while waiting for the first pose.
+        """
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self._lock:
+                alive, pose = self._alive, self._pose
+            if alive and pose is not None:
+                return True
+            if alive and step is not None:
+                self.step(step)
+            else:
+                time.sleep(0.01)
+        return False
+
+    # -------------------------------------------------------------------- commands
+
+    def cmd_vel(self, v: float, w: float) -> None:
+        """Publish a velocity command: v [m/s] forward, w [rad/s] counter-clockwise."""
+        self._cmd_seq += 1
+        self._cmd_pub.put(P.encode_cmd_vel(P.CmdVel(self._cmd_seq, float(v), float(w))))
+
+    def stop(self) -> None:
+        """Command zero velocity."""
+        self.cmd_vel(0.0, 0.0)
+
+    def _query(self, key_expr: str, payload: bytes) -> dict:
+        try:
+            replies = list(self.session.get(key_expr, payload=payload, timeout=self.query_timeout))
+        except Exception as exc:
+            raise LinkError(f"{key_expr}: query failed: {exc}") from None
+        for reply in replies:
+            if reply.ok is not None:
+                try:
+                    answer = P.decode_json(reply.ok.payload.to_bytes())
+                except P.DecodeError as exc:
+                    self.dropped[(key_expr, exc.kind)] += 1
+                    continue
+                if answer.get("ok") is False:
+                    raise LinkError(f"{key_expr}: {answer.get('error', 'refused')}")
+                return answer
+        raise LinkError(f"{key_expr}: no reply within {self.query_timeout} s (robot gone?)")
+
+    def send_goal(self, action: str, payload: bytes) -> GoalHandle:
+        """Start an action; the robot answers at once whether it accepted the goal."""
+        answer = self._query(P.action_key(action, "goal", self.robot), payload)
+        reply = P.decode_goal_reply(P.encode_json(answer))
+        return GoalHandle(action, reply["goal_id"], reply["accepted"], reply["reason"])
+
+    def load(self, marker_id: int) -> GoalHandle:
+        """Start a load attempt on the MO carrying ``marker_id``."""
+        return self.send_goal("load", P.encode_load_goal(marker_id))
+
+    def unload(self, x: float, y: float, theta: float | None = None) -> GoalHandle:
+        """Start putting the carried MO down at (x, y) [m] in the map frame."""
+        return self.send_goal("unload", P.encode_unload_goal(x, y, theta))
+
+    def goal_status(self, handle: GoalHandle) -> dict | None:
+        """Latest status of ``handle`` (``{state, reason, stamp}``) or None before the first."""
+        with self._lock:
+            return self._statuses.get(handle.goal_id)
+
+    def cancel(self, handle: GoalHandle) -> None:
+        """Cancel a running goal (no error when it already finished)."""
+        if handle.goal_id is None:
+            return
+        payload = json.dumps({"goal_id": handle.goal_id}).encode()
+        try:
+            self._query(P.action_key(handle.action, "cancel", self.robot), payload)
+        except LinkError as exc:
+            log.warning("cancel of %s failed: %s", handle.goal_id, exc)
+
+    def step(self, dt: float) -> float:
+        """Advance a lockstep robot by ``dt`` [s]; return once its sensing for that step arrived.
+
+        The request carries the seq of the last ``cmd/vel`` sent, so the robot applies that
+        command before stepping (a put may arrive after a later query). The reply names the last
+        seq the robot published on each sensing key during the step (``last``); waiting for
+        those makes the next snapshot hold exactly that step's sensing, whatever order Zenoh's
+        callback threads run in, so seeded runs repeat.
+        """
+        answer = self._query(P.key(P.SIM_STEP, self.robot), P.encode_step(dt, self._cmd_seq or None))
+        stamp = answer.get("stamp")
+        if isinstance(stamp, bool) or not isinstance(stamp, (int, float)):
+            raise LinkError(f"sim/step reply without stamp: {answer}")
+        last = answer.get("last") if isinstance(answer.get("last"), dict) else {}
+        deadline = time.monotonic() + self.query_timeout
+        with self._clock_cv:
+            while self._alive and not self._step_complete(stamp, last):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise LinkError(f"sensing for t={stamp} did not arrive")
+                self._clock_cv.wait(min(left, 0.05))
+            self._clock = max(self._clock, float(stamp))
+        return float(stamp)
+
+    def _step_complete(self, stamp: float, last: dict) -> bool:
+        if last:
+            return all(self._streams[name].seq >= seq for name, seq in last.items()
+                       if name in (P.POSE, P.SCAN, P.MARKERS) and isinstance(seq, int) and seq >= 0)
+        return self._clock >= stamp
+
+    def reset(self, scenario: str, seed: int) -> dict:
+        """Load another scenario or seed in the robot process; returns its mission description."""
+        with self._lock:  # before the query: the robot publishes its new state before replying
+            self._pose, self._scan = None, None
+            self._markers.clear()
+            self._statuses.clear()
+            self._streams.clear()
+            self._clock = 0.0
+        answer = self._query(P.key(P.SIM_RESET, self.robot), P.encode_reset(scenario, seed))
+        with self._lock:
+            self._clock = max(self._clock, float(answer.get("stamp", 0.0)))
+        return answer
+
+    def close(self) -> None:
+        """Stop the robot, withdraw the executive's token and close the session."""
+        try:
+            self.stop()
+        finally:
+            try:
+                self._token.undeclare()
+            except Exception:  # the session may already be closed
+                pass
+            self.session.close()
+
+    def __enter__(self) -> "RobotLink":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def _merge(base: dict, extra: dict) -> dict:
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out

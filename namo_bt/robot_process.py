@@ -1,0 +1,132 @@
+"""Start and stop a ``namo-sim`` robot process on loopback (the embedded default of the commands).
+
+``namo-mission`` without ``--connect``, every ``namo-bench`` worker and the scenario tests start
+their own robot process with :func:`start_robot_process`: a child on a free 127.0.0.1 port,
+waited for (bounded) until it prints its ready line, stopped with SIGTERM (then SIGKILL) at the
+end. Its output goes to a log file so that a failure can be read afterwards.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+READY_MARK = "namo-sim ready"
+
+
+class RobotProcessError(RuntimeError):
+    """The robot process did not start, or died while starting."""
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class RobotProcess:
+    """A running ``namo-sim`` child.
+
+    Args:
+        proc: the child process
+        endpoint: where it listens (``tcp/127.0.0.1:PORT``)
+        log_path: the file holding its stdout and stderr
+    """
+
+    def __init__(self, proc: subprocess.Popen, endpoint: str, log_path: Path):
+        self.proc = proc
+        self.endpoint = endpoint
+        self.log_path = log_path
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def running(self) -> bool:
+        """True while the child has not exited."""
+        return self.proc.poll() is None
+
+    def log_tail(self, lines: int = 20) -> str:
+        """The last lines of the child's output."""
+        try:
+            return "\n".join(self.log_path.read_text(errors="replace").splitlines()[-lines:])
+        except OSError:
+            return ""
+
+    def stop(self, timeout: float = 5.0) -> int | None:
+        """SIGTERM, wait up to ``timeout`` [s], then SIGKILL; returns the exit code."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout)
+        return self.proc.returncode
+
+    def __enter__(self) -> "RobotProcess":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def sim_command() -> list[str]:
+    """The command that runs ``namo-sim`` with this interpreter."""
+    script = Path(sys.executable).with_name("namo-sim")
+    if script.exists():
+        return [str(script)]
+    return [sys.executable, "-c", "import sys; from sim.server import main; sys.exit(main())"]
+
+
+def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", rtf: float | None = None,
+                        robot: str = "robot0", gui: bool = False, extra_args: list[str] | None = None,
+                        log_dir: str | Path | None = None, timeout: float = 60.0) -> RobotProcess:
+    """Start ``namo-sim`` on a free loopback port and wait for its ready line.
+
+    Args:
+        scenario: scenario name or file
+        seed: seed of the scenario draw and of every random process in the robot
+        clock: ``lockstep`` or ``realtime``
+        rtf: real-time factor in realtime mode
+        robot: robot id
+        gui: open PyBullet's window
+        extra_args: more ``namo-sim`` flags
+        log_dir: where the child's log goes (a temporary folder by default)
+        timeout: wall-clock bound on the start [s]
+    """
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    cmd = sim_command() + ["--scenario", str(scenario), "--seed", str(seed), "--clock", clock,
+                           "--listen", endpoint, "--robot", robot]
+    if rtf is not None:
+        cmd += ["--rtf", str(rtf)]
+    if gui:
+        cmd.append("--gui")
+    cmd += list(extra_args or [])
+    log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="namo-sim-"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    log_path = log_dir / f"namo-sim-{port}.log"
+    log = open(log_path, "w", encoding="utf-8")
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                            env=env, start_new_session=True)
+    log.close()
+    child = RobotProcess(proc, endpoint, log_path)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if READY_MARK in log_path.read_text(errors="replace"):
+            return child
+        if proc.poll() is not None:
+            raise RobotProcessError(
+                f"namo-sim exited with code {proc.returncode} while starting:\n{child.log_tail()}")
+        time.sleep(0.05)
+    child.stop()
+    raise RobotProcessError(f"namo-sim not ready after {timeout:.0f} s:\n{child.log_tail()}")

@@ -1,0 +1,105 @@
+"""The executive's robot link against a real namo-sim process over Zenoh."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import pytest
+import zenoh
+
+from namo_bt import protocol as P
+from namo_bt.link import LinkError, RobotLink
+from namo_bt.robot_process import start_robot_process
+
+
+@pytest.fixture(scope="module")
+def robot():
+    # router mode, so that a third session's messages reach the executive's session through it
+    with start_robot_process("warehouse-AB", seed=3, extra_args=["--mode", "router"]) as proc:
+        yield proc
+
+
+@pytest.fixture()
+def link(robot):
+    with RobotLink(robot.endpoint) as link:
+        assert link.wait_ready(20.0, step=0.1), robot.log_tail()
+        link.reset("warehouse-AB", 3)
+        link.step(0.1)
+        yield link
+
+
+@pytest.fixture()
+def intruder(robot):
+    """A second, plain Zenoh session that publishes onto the executive's keys."""
+    cfg = P.zenoh_config(listen=[], connect=[robot.endpoint], mode="client")
+    session = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+    time.sleep(0.5)  # let the router learn the new session before it publishes
+    yield session
+    session.close()
+
+
+def _settle(link: RobotLink, seconds: float = 0.3) -> None:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        time.sleep(0.02)
+
+
+def test_step_advances_the_robot_clock_and_delivers_that_steps_sensing(link):
+    t0 = link.clock()
+    stamp = link.step(0.5)
+    assert stamp == pytest.approx(t0 + 0.5)
+    s = link.snapshot()
+    assert s.alive
+    assert s.clock == pytest.approx(stamp)
+    assert s.pose.stamp == pytest.approx(stamp)
+    assert s.scan is not None and len(s.scan.ranges) == 360
+
+
+def test_commands_move_the_robot_in_its_heading(link):
+    s0 = link.snapshot().pose
+    for _ in range(30):
+        link.cmd_vel(0.4, 0.0)
+        link.step(0.1)
+    s1 = link.snapshot().pose
+    moved = math.hypot(s1.x - s0.x, s1.y - s0.y)
+    heading = math.atan2(s1.y - s0.y, s1.x - s0.x)
+    assert 0.8 < moved < 1.25, moved  # 3 s at 0.4 m/s with a 0.8 m/s^2 ramp: about 1.1 m
+    assert abs(math.remainder(heading - s0.theta, 2 * math.pi)) < 0.15
+
+
+def test_malformed_and_replayed_messages_are_dropped_and_counted(link, intruder):
+    link.step(0.1)
+    before = link.snapshot().pose
+    key = P.key(P.POSE)
+    garbage = [b"\xff\xfe not json", b"[1, 2]", b'{"stamp": 1}',
+               json.dumps({"stamp": 1.0, "seq": 10**9, "x": float("nan"), "y": 0, "theta": 0,
+                           "cov": [[0] * 3] * 3}).encode(),
+               P.encode_pose(P.Pose(before.stamp, before.seq, 99.0, 99.0, 0.0,
+                                    [[0.0] * 3 for _ in range(3)]))]  # a replay of the last seq
+    for payload in garbage:
+        intruder.put(key, payload)
+    intruder.put(P.key(P.SCAN), b"NSCN short")
+    intruder.put(P.key(P.MARKERS), b'{"stamp": 0, "seq": 1, "detections": "many"}')
+    _settle(link)
+    after = link.snapshot().pose
+    assert (after.x, after.y, after.seq) == (before.x, before.y, before.seq)
+    assert sum(v for (k, _), v in link.dropped.items() if k == P.POSE) >= len(garbage)
+    assert link.dropped[(P.SCAN, "malformed")] >= 1
+    assert link.dropped[(P.MARKERS, "malformed")] >= 1
+    link.step(0.1)  # and the link still works
+    assert link.snapshot().pose.stamp > before.stamp
+
+
+def test_a_refused_goal_comes_back_with_its_reason(link):
+    handle = link.load(49)  # no MO carries marker 49 in this scenario
+    assert not handle.accepted
+    assert handle.reason
+
+
+def test_a_dead_endpoint_is_an_error_not_a_hang():
+    t0 = time.monotonic()
+    with pytest.raises(LinkError, match="cannot open"):
+        RobotLink("tcp/127.0.0.1:9")
+    assert time.monotonic() - t0 < 5.0
