@@ -1,0 +1,70 @@
+"""ApproachMO: drive to the loading pose in front of an MO and face it.
+
+XML::
+
+    <ApproachMO name="approach" target="{target_mo}"/>
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+from py_trees.ports import PortInformation
+
+from namo_bt.behaviours.base import DriveLeaf
+from namo_bt.behaviours.costs import standoff
+from namo_bt.estimators.observation import Ellipse
+from namo_bt.planning.paths import GridPlanner
+from namo_bt.planning.removal_time import approach_point
+
+
+class ApproachMO(DriveLeaf, register=False):
+    """Plan to the point at the loading stand-off from the MO's estimated centre, on the robot's
+    side, follow it, then turn in place to face the MO.
+
+    The approach is planned on the map without the target's belief region but with a disc just
+    inside the stand-off around its centre, so the path ends in front of the MO, not through it.
+
+    Args:
+        name: node name
+        context: the mission context
+    """
+
+    INPUT_PORTS = {"target": PortInformation(int, required=True, description="MO to approach")}
+    OUTPUT_PORTS = {}
+
+    def initialise(self) -> None:
+        """Plan the approach."""
+        k = self.ctx.knowledge
+        self.track = k.tracks[self.get_input("target")]
+        here = np.array(self.ctx.pose_tuple()[:2])
+        off = standoff(k)
+        self.stand = approach_point(self.track.mean, here, off)
+        grid = k.planning_grid(exclude=[self.track.marker_id])
+        grid = grid.with_regions([Ellipse(self.track.mean, (0.0, 0.0), 0.0)], off - 0.1)
+        with self.ctx.deliberate():
+            path = GridPlanner(grid, spacing=k.estimators.blockage.waypoint_spacing).plan(here, self.stand)
+        self.path = path
+        self.facing = False
+        if path is not None:
+            self.start_drive(path.vertices)
+
+    def update(self) -> Status:
+        """Drive, then face the MO."""
+        if self.path is None:
+            self.feedback_message = f"no path to MO {self.track.marker_id}"
+            return Status.FAILURE
+        if not self.facing:
+            cmd = self.drive()
+            if cmd is None:
+                self.feedback_message = "stuck on the way to the MO"
+                return Status.FAILURE
+            if not cmd.arrived:
+                self.feedback_message = f"{cmd.remaining:.1f} m to MO {self.track.marker_id}"
+                return Status.RUNNING
+            self.facing = True
+        if self.face(self.track.mean):
+            self.feedback_message = f"in front of MO {self.track.marker_id}"
+            return Status.SUCCESS
+        self.feedback_message = f"turning to MO {self.track.marker_id}"
+        return Status.RUNNING

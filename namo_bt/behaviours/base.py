@@ -1,0 +1,158 @@
+"""Bases of the mission leaves: context injection, path driving, and robot actions.
+
+- :class:`MissionLeaf`: a py_trees behaviour with ports whose :class:`MissionContext` is
+  injected by the node registry.
+- :class:`DriveLeaf`: follows a path with :class:`namo_bt.control.PurePursuit`, sends
+  ``cmd/vel`` each tick, fails when no progress is made for ``stuck_time`` of robot time, and
+  stops the robot when it ends or is interrupted.
+- :class:`ActionLeaf`: the non-blocking action pattern: ``initialise`` sends the goal,
+  ``update`` polls its status, ``terminate(INVALID)`` cancels it; a goal that never reports
+  fails after ``timeout`` of robot time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+from py_trees.ports import PortInformation, PortsMixin
+
+from namo_bt.behaviours.context import MissionContext
+from namo_bt.control import FollowCommand, PurePursuit, wrap_angle
+from namo_bt.link import GoalHandle, LinkError
+
+
+class MissionLeaf(PortsMixin, py_trees.behaviour.Behaviour, register=False):
+    """A leaf with ports and the mission context.
+
+    Args:
+        name: node name
+        context: the mission's shared state (injected, not an XML attribute)
+    """
+
+    def __init__(self, name: str, context: MissionContext, behaviour_class_name: str | None = None):
+        super().__init__(name=name, behaviour_class_name=behaviour_class_name)
+        self.ctx = context
+
+    def emit(self, kind: str, **fields) -> None:
+        """Record a mission event from this node."""
+        self.ctx.emit(kind, node=self.name, **fields)
+
+
+class DriveLeaf(MissionLeaf):
+    """Base of the leaves that drive along a path.
+
+    Args:
+        name: node name
+        context: the mission context
+    """
+
+    STUCK_TIME = 15.0  # [s] robot time without 0.05 m of progress
+    FACE_TOLERANCE = 0.05  # [rad]
+
+    def start_drive(self, waypoints: np.ndarray) -> None:
+        """Begin following ``waypoints`` (N, 2) [m]."""
+        self.follower = PurePursuit(np.asarray(waypoints, dtype=float), self.ctx.follower)
+        self._best = -1.0
+        self._best_at = self.ctx.clock
+
+    def drive(self) -> FollowCommand | None:
+        """Send this tick's command; None when the robot made no progress for too long."""
+        cmd = self.follower.command(self.ctx.pose_tuple(), self.ctx.dt)
+        if cmd.progress > self._best + 0.05:
+            self._best, self._best_at = cmd.progress, self.ctx.clock
+        elif self.ctx.clock - self._best_at > self.STUCK_TIME:
+            self.ctx.link.stop()
+            return None
+        self.ctx.link.cmd_vel(cmd.v, cmd.w)
+        return cmd
+
+    def face(self, target_xy) -> bool:
+        """Turn in place towards ``target_xy``; True once facing it within tolerance."""
+        x, y, th = self.ctx.pose_tuple()
+        err = wrap_angle(math.atan2(target_xy[1] - y, target_xy[0] - x) - th)
+        if abs(err) <= self.FACE_TOLERANCE:
+            self.ctx.link.stop()
+            return True
+        base = self.ctx.robot.base
+        # proportional turn, slow enough to stop within one tick at the angular acceleration
+        w = math.copysign(min(base.max_angular_speed, 1.5 * abs(err),
+                              math.sqrt(2 * base.max_angular_accel * abs(err))), err)
+        self.ctx.link.cmd_vel(0.0, w)
+        return False
+
+    def terminate(self, new_status: Status) -> None:
+        """Stop the robot whenever driving ends or is interrupted."""
+        self.ctx.link.stop()
+
+
+class ActionLeaf(MissionLeaf):
+    """Base of the leaves that run one robot action (load, unload).
+
+    Args:
+        name: node name
+        context: the mission context
+        timeout: robot-clock time after which a goal that never finished fails [s]
+    """
+
+    ACTION = ""
+
+    def __init__(self, name: str, context: MissionContext, timeout: float = 30.0,
+                 behaviour_class_name: str | None = None):
+        super().__init__(name=name, context=context, behaviour_class_name=behaviour_class_name)
+        self.timeout = float(timeout)
+        self.handle: GoalHandle | None = None
+        self.refused = ""
+
+    def send(self) -> GoalHandle:  # pragma: no cover - every subclass defines it
+        """Send the goal; subclasses say which."""
+        raise TypeError(f"{type(self).__name__} must define send()")
+
+    def initialise(self) -> None:
+        """Send the goal and start the robot-clock deadline."""
+        self.ctx.link.stop()
+        self.deadline = self.ctx.clock + self.timeout
+        self.refused = ""
+        try:
+            self.handle = self.send()
+        except (LinkError, ValueError) as exc:
+            self.handle, self.refused = None, str(exc)
+            return
+        if not self.handle.accepted:
+            self.refused = self.handle.reason or "refused"
+        self.feedback_message = f"{self.ACTION} goal sent"
+
+    def update(self) -> Status:
+        """Poll the goal's status."""
+        if self.handle is None or self.refused:
+            self.feedback_message = f"{self.ACTION} refused: {self.refused}"
+            return self.finished(False, self.refused)
+        status = self.ctx.link.goal_status(self.handle)
+        state = status["state"] if status else "pending"
+        if state in ("pending", "running"):
+            if self.ctx.clock >= self.deadline:
+                self.ctx.link.cancel(self.handle)
+                self.feedback_message = f"{self.ACTION} timed out after {self.timeout:.0f} s"
+                return self.finished(False, "timeout")
+            self.feedback_message = f"{self.ACTION} {state}"
+            return Status.RUNNING
+        ok = state == "succeeded"
+        self.feedback_message = f"{self.ACTION} {state}: {status.get('reason', '')}".rstrip(": ")
+        return self.finished(ok, status.get("reason", state))
+
+    def finished(self, ok: bool, reason: str) -> Status:
+        """Hook when the goal ended (subclasses record the outcome); returns the status."""
+        return Status.SUCCESS if ok else Status.FAILURE
+
+    def terminate(self, new_status: Status) -> None:
+        """Cancel a goal that is still running when the node is interrupted."""
+        if new_status == Status.INVALID and self.handle is not None and self.handle.accepted:
+            status = self.ctx.link.goal_status(self.handle)
+            if status is None or status["state"] == "running":
+                self.ctx.link.cancel(self.handle)
+        self.handle = None
+
+
+NO_PORTS: dict[str, PortInformation] = {}

@@ -1,0 +1,97 @@
+"""CarryToStock: back out with the lifted MO, then carry it to a stock region.
+
+XML::
+
+    <CarryToStock name="carry" target="{target_mo}" path="{path}"/>
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from py_trees.common import Status
+from py_trees.ports import PortInformation
+
+from namo_bt.behaviours.base import DriveLeaf
+from namo_bt.behaviours.costs import BACKOUT, carried_radius, standoff
+from namo_bt.planning.paths import GridPlanner
+from namo_bt.planning.removal_time import drop_standpoint
+from namo_bt.planning.stock import find_stock_pose
+
+
+class CarryToStock(DriveLeaf, register=False):
+    """Carry the loaded MO off the way (paper section 4.3, design section 4).
+
+    The robot first reverses ``BACKOUT`` metres straight away from where the MO stood (turning
+    in place with the MO in front sweeps a disc, which the aisle may not have room for), then
+    searches a stock region (free, reachable, off the path to the goal, out of narrow passages)
+    for the loaded robot's swept disc, drives to the unload stand and faces the drop point.
+    Writes the drop point to the context for the unload. Fails when there is no stock region.
+
+    Args:
+        name: node name
+        context: the mission context
+    """
+
+    INPUT_PORTS = {"target": PortInformation(int, required=True, description="MO being carried")}
+    OUTPUT_PORTS = {}
+    REVERSE_SPEED = 0.2  # [m/s]
+
+    def initialise(self) -> None:
+        """Start backing out."""
+        k = self.ctx.knowledge
+        self.track = k.tracks[self.get_input("target")]
+        self.origin = np.array(self.ctx.pose_tuple()[:2])
+        self.phase = "backout"
+        self.path = None
+
+    def _plan(self) -> bool:
+        k = self.ctx.knowledge
+        here = np.array(self.ctx.pose_tuple()[:2])
+        spacing = k.estimators.blockage.waypoint_spacing
+        with self.ctx.deliberate():
+            through = GridPlanner(k.planning_grid(), spacing=spacing).plan(self.track.mean, self.ctx.goal)
+            carry_grid = k.planning_grid(extra_radius=carried_radius(k) - k.robot_radius)
+            route = through.waypoints if through is not None else np.empty((0, 2))
+            stock = find_stock_pose(carry_grid, k.static, self.track.mean, here, route,
+                                    k.mo_radius, k.robot_radius)
+            if stock is None:
+                return False
+            self.stock = stock
+            self.stand = drop_standpoint(stock, standoff(k))
+            self.path = GridPlanner(carry_grid, spacing=spacing, snap_radius=0.5).plan(here, self.stand)
+        self.ctx.stock = stock
+        self.emit("stock", mo=self.track.marker_id, x=stock.x, y=stock.y, ok=self.path is not None)
+        if self.path is None:
+            return False
+        self.start_drive(self.path.vertices)
+        return True
+
+    def update(self) -> Status:
+        """Back out, plan, drive, face the drop point."""
+        if self.phase == "backout":
+            moved = float(np.hypot(*(np.array(self.ctx.pose_tuple()[:2]) - self.origin)))
+            if moved < BACKOUT:
+                self.ctx.link.cmd_vel(-self.REVERSE_SPEED, 0.0)
+                self.feedback_message = f"backing out {moved:.2f}/{BACKOUT:.2f} m"
+                return Status.RUNNING
+            self.ctx.link.stop()
+            if not self._plan():
+                self.feedback_message = f"no stock region for MO {self.track.marker_id}"
+                return Status.FAILURE
+            self.phase = "carry"
+        if self.phase == "carry":
+            cmd = self.drive()
+            if cmd is None:
+                self.feedback_message = "stuck while carrying"
+                return Status.FAILURE
+            if not cmd.arrived:
+                self.feedback_message = f"carrying MO {self.track.marker_id}: {cmd.remaining:.1f} m to go"
+                return Status.RUNNING
+            self.phase = "face"
+        if self.face((self.stock.x, self.stock.y)):
+            self.feedback_message = f"at the stock region ({self.stock.x:.2f}, {self.stock.y:.2f})"
+            return Status.SUCCESS
+        self.feedback_message = "turning to the drop point"
+        return Status.RUNNING

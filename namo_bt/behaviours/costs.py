@@ -1,0 +1,278 @@
+"""The options at a blockage and their NAMOUnc cost intervals (paper section 4.5, design section 4).
+
+Options:
+
+- ``bypass``: the detour to the goal that avoids every known MO,
+  ``[C_by] = [C_nav^by] + [C_blocked^by]``;
+- ``remove:<id>``, for each known MO whose removal opens a shorter way to the goal (this is how
+  the robot returns to an MO it bypassed earlier),
+  ``[C_re] = [C_MO] + [C_nav^re] + [C_blocked^re]``.
+
+``[C_nav]`` is the GLR bypass-time interval ``[T - 2σ, T + 2σ]`` of the path's features;
+``[C_MO]`` is the expected removal cost over at most M load attempts with the Beta success
+interval (its failure term uses ``[C_by]``, or the mission time limit when no detour exists);
+T_MO = approach + load + carry to the stock region + unload + return (``plan_removal``);
+``[C_blocked] = p(b|T, r) · [C_MO]`` with ``p(b|T, r)`` over the path's waypoints that lie in
+unexplored cells. Options with no path or no stock region cost ``[inf, inf]``.
+
+Two switches give the paper's ablations: ``action_uncertainty=False`` prices a removal as
+T_MO alone (the load assumed to succeed: point SR, no interval, no retry cost) and
+``blockage_uncertainty=False`` drops the blockage terms.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from namo_bt.estimators import blockage, removal
+from namo_bt.estimators.interval import Interval
+from namo_bt.knowledge import Knowledge, MoTrack
+from namo_bt.planning.paths import GridPlanner, Path
+from namo_bt.planning.removal_time import (INFEASIBLE, approach_point, drop_standpoint, leg_interval,
+                                           removal_time)
+from namo_bt.planning.stock import find_stock_pose
+from namo_bt.planning.widths import passage_widths
+
+BYPASS = "bypass"
+REMOVE = "remove:"
+LOAD_GAP = 0.08  # [m] between the robot's front and the MO's face when loading
+BACKOUT = 0.7  # [m] reversed with the MO before turning, to clear the aisle it was in
+
+
+def removal_option(marker_id: int) -> str:
+    """Option name of removing the MO with ``marker_id``."""
+    return f"{REMOVE}{marker_id}"
+
+
+def option_target(option: str) -> int | None:
+    """The marker id a removal option names, None for ``bypass``."""
+    return int(option[len(REMOVE):]) if option.startswith(REMOVE) else None
+
+
+@dataclass
+class OptionEstimate:
+    """One option's cost interval and how it was made up (all [s])."""
+
+    name: str
+    cost: Interval
+    nav: Interval
+    p_block: float = 0.0
+    blocked: Interval = field(default_factory=lambda: Interval(0.0, 0.0))
+    c_mo: Interval | None = None
+    t_mo: Interval | None = None
+    success: Interval | None = None
+    path: Path | None = None
+    removal: Any = None
+
+    def to_dict(self) -> dict:
+        d = {"cost": self.cost.to_list(), "nav": self.nav.to_list(), "p_block": self.p_block,
+             "blocked": self.blocked.to_list()}
+        for key in ("c_mo", "t_mo", "success"):
+            value = getattr(self, key)
+            if value is not None:
+                d[key] = value.to_list()
+        return d
+
+
+@dataclass(frozen=True)
+class CostSettings:
+    """What the estimate needs besides the world model.
+
+    Args:
+        model: bypass-time model (``predict(X) -> (mean, std)``)
+        max_attempts: M
+        confidence: T_conf
+        time_limit: the cost of giving up when no detour exists [s]
+        action_uncertainty: price removal with the Beta interval and M attempts
+        blockage_uncertainty: add the blockage terms
+    """
+
+    model: Any
+    max_attempts: int
+    confidence: float
+    time_limit: float
+    action_uncertainty: bool = True
+    blockage_uncertainty: bool = True
+
+
+def standoff(k: Knowledge) -> float:
+    """Robot-centre to MO-centre distance when loading or carrying [m]."""
+    return k.robot_radius + 0.5 * k.estimators.mo_size.mu + LOAD_GAP
+
+
+def path_poses(path: Path, heading: float) -> np.ndarray:
+    """The path's poses with the robot's current heading first, so an initial turn counts."""
+    poses = np.asarray(path.poses, dtype=float).copy()
+    first = np.array([[poses[0, 0], poses[0, 1], heading]])
+    if len(poses) > 1:
+        # unwrap the current heading next to the path's first heading
+        first[0, 2] = poses[0, 2] + math.remainder(heading - poses[0, 2], 2 * math.pi)
+    return np.vstack([first, poses])
+
+
+def path_blockage(k: Knowledge, path: Path | None) -> float:
+    """p(b|T, r) over the path's waypoints in unexplored cells."""
+    if path is None or len(path.waypoints) == 0:
+        return 0.0
+    pts = np.asarray(path.waypoints, dtype=float)
+    unexplored = ~k.explored.is_explored(pts)
+    if not unexplored.any():
+        return 0.0
+    widths = passage_widths(k.static, path.poses, max_range=5.0)[unexplored]
+    size = k.estimators.mo_size
+    return float(blockage.trajectory_blockage(widths, k.robot_radius, size.mu, size.sigma,
+                                              k.estimators.blockage.k, k.free_area))
+
+
+def _blocked(p_block: float, c_mo: Interval) -> Interval:
+    if p_block <= 0.0:
+        return Interval(0.0, 0.0)
+    return blockage.blockage_cost(p_block, c_mo)
+
+
+def removal_cost(t_mo: Interval, track: MoTrack, c_bypass: Interval, s: CostSettings) -> tuple[Interval, Interval]:
+    """``([C_MO], success interval)`` for one MO."""
+    if not math.isfinite(t_mo.hi):
+        return INFEASIBLE, track.belief.interval(s.confidence)
+    if not s.action_uncertainty:
+        p = track.belief.mean
+        return t_mo, Interval(p, p)
+    c_mo = removal.removal_cost_interval(t_mo, track.belief.alpha, track.belief.beta,
+                                         s.max_attempts, c_bypass, s.confidence,
+                                         give_up_cost=s.time_limit)
+    return c_mo, track.belief.interval(s.confidence)
+
+
+def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple[float, float],
+                     blocking_id: int | None, s: CostSettings) -> dict[str, OptionEstimate]:
+    """Every option at this blockage with its cost interval (see the module docstring)."""
+    here = np.array(pose[:2], dtype=float)
+    heading = float(pose[2])
+    by_planner = GridPlanner(k.planning_grid(), spacing=k.estimators.blockage.waypoint_spacing)
+    by_path = by_planner.plan(here, goal)
+    if by_path is None:
+        by_nav = INFEASIBLE
+    else:
+        by_nav = leg_interval(path_poses(by_path, heading), s.model)
+    by_p = path_blockage(k, by_path) if s.blockage_uncertainty else 0.0
+
+    options: dict[str, OptionEstimate] = {}
+    removals: dict[int, OptionEstimate] = {}
+    for track in k.obstacles():
+        est = _removal_estimate(k, track, here, heading, goal, by_path, by_nav, s)
+        if est is not None:
+            removals[track.marker_id] = est
+
+    # The blockage term prices meeting an unseen MO like the MO at hand (paper eq. 7).
+    ref = removals.get(blocking_id) if blocking_id is not None else None
+    c_ref = ref.c_mo if ref is not None and ref.c_mo is not None and ref.c_mo.is_finite else None
+    if c_ref is None:
+        finite = [e.c_mo for e in removals.values() if e.c_mo is not None and e.c_mo.is_finite]
+        c_ref = min(finite, key=lambda iv: iv.mid) if finite else Interval(s.time_limit, s.time_limit)
+    by_blocked = _blocked(by_p, c_ref)
+    options[BYPASS] = OptionEstimate(BYPASS, by_nav + by_blocked, by_nav, by_p, by_blocked,
+                                     path=by_path)
+    for mid, est in sorted(removals.items()):
+        est.blocked = _blocked(est.p_block, c_ref)
+        est.cost = est.c_mo + est.nav + est.blocked
+        options[est.name] = est
+    return options
+
+
+def _removal_estimate(k: Knowledge, track: MoTrack, here: np.ndarray, heading: float,
+                      goal: tuple[float, float], by_path: Path | None, by_nav: Interval,
+                      s: CostSettings) -> OptionEstimate | None:
+    """The removal option of one MO, or None when removing it opens no shorter way."""
+    spacing = k.estimators.blockage.waypoint_spacing
+    grid = k.planning_grid(exclude=[track.marker_id])
+    planner = GridPlanner(grid, spacing=spacing)
+    re_path = planner.plan(here, goal)
+    if re_path is None:
+        return None
+    if by_path is not None and re_path.length >= by_path.length - 0.5 * spacing:
+        return None
+    name = removal_option(track.marker_id)
+    plan = plan_removal_legs(k, track, here, goal, planner, s.model)
+    c_mo, success = removal_cost(plan.t_mo, track, by_nav, s)
+    after = plan.after
+    nav = INFEASIBLE if after is None else leg_interval(after.poses, s.model)
+    p_block = path_blockage(k, after) if s.blockage_uncertainty else 0.0
+    return OptionEstimate(name, INFEASIBLE, nav, p_block, Interval(0.0, 0.0), c_mo, plan.t_mo,
+                          success, path=after, removal=plan)
+
+
+@dataclass(frozen=True)
+class RemovalLegs:
+    """How one MO would be removed.
+
+    Args:
+        approach: where the robot stands to load, facing the MO [m]
+        backout: where it reverses to with the MO before turning (clear of the aisle) [m]
+        stock: where the MO is put down (None: no stock region, removal infeasible)
+        stand: where the robot stands to unload [m]
+        to_mo, carry: the planned legs (None: no path)
+        after: the path from the unload stand to the goal once the MO is gone
+        t_mo: T_MO, one removal [s]
+    """
+
+    approach: np.ndarray
+    backout: np.ndarray
+    stock: Any
+    stand: np.ndarray | None
+    to_mo: Path | None
+    carry: Path | None
+    after: Path | None
+    t_mo: Interval
+
+
+def carried_radius(k: Knowledge) -> float:
+    """Radius swept by the robot turning in place with an MO held in front [m]."""
+    return standoff(k) + k.mo_radius
+
+
+def backout_time(k: Knowledge) -> float:
+    """Time to reverse ``BACKOUT`` metres from rest to rest at the robot's limits [s]."""
+    b = k.robot.base
+    ramp = b.max_linear_speed / b.max_linear_accel
+    if BACKOUT <= b.max_linear_speed * ramp:
+        return 2.0 * math.sqrt(BACKOUT / b.max_linear_accel)
+    return BACKOUT / b.max_linear_speed + ramp
+
+
+def plan_removal_legs(k: Knowledge, track: MoTrack, here: np.ndarray, goal, planner: GridPlanner,
+                      model: Any) -> RemovalLegs:
+    """Approach, load, back out, carry to a stock region, unload; priced as T_MO.
+
+    ``planner`` plans on the grid without this MO. The carry leg is planned for the disc the
+    robot sweeps when it turns with the MO held in front (:func:`carried_radius`), from the
+    back-out point, so a stock region is only found where the loaded robot can go.
+    """
+    spacing = k.estimators.blockage.waypoint_spacing
+    off = standoff(k)
+    approach = approach_point(track.mean, here, off)
+    away = approach - np.asarray(track.mean, dtype=float)
+    away = away / max(float(np.hypot(*away)), 1e-9)
+    backout = approach + BACKOUT * away
+    to_mo = planner.plan(here, approach)
+    through = planner.plan(approach, goal)
+    none = RemovalLegs(approach, backout, None, None, to_mo, None, None, INFEASIBLE)
+    if to_mo is None or through is None:
+        return none
+    carry_grid = k.planning_grid(exclude=[track.marker_id],
+                                 extra_radius=carried_radius(k) - k.robot_radius)
+    stock = find_stock_pose(carry_grid, k.static, track.mean, backout, through.waypoints,
+                            k.mo_radius, k.robot_radius)
+    if stock is None:
+        return none
+    stand = drop_standpoint(stock, off)
+    carry = GridPlanner(carry_grid, spacing=spacing, snap_radius=0.5).plan(backout, stand)
+    after = planner.plan(stand, goal)
+    if carry is None or after is None:
+        return RemovalLegs(approach, backout, stock, stand, to_mo, carry, after, INFEASIBLE)
+    t_mo = removal_time([to_mo.poses, carry.poses], model,
+                        k.robot.base.load_duration + backout_time(k), k.robot.base.unload_duration)
+    return RemovalLegs(approach, backout, stock, stand, to_mo, carry, after, t_mo)

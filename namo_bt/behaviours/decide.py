@@ -1,0 +1,70 @@
+"""Decide: choose among the options by the Laplace criterion (or a baseline's rule).
+
+XML::
+
+    <Decide name="decide" options="{options}" blocking_mo="{blocking_mo}" choice="{choice}"
+            strategy="laplace"/>
+"""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+from py_trees.ports import PortInformation
+
+from namo_bt.behaviours.base import MissionLeaf
+from namo_bt.behaviours.costs import BYPASS, removal_option
+from namo_bt.estimators import decision
+
+STRATEGIES = ("laplace", "random", "remove_blocking", "bypass")
+
+
+class Decide(MissionLeaf, register=False):
+    """Pick an option and record the decision with its intervals and utilities.
+
+    ``laplace`` (NAMOUnc, paper eq. 11): the smallest interval midpoint; ``random``: bypass or
+    remove the blocking MO with probability 0.5 each (seeded); ``remove_blocking``: always remove
+    the blocking MO (priority removal); ``bypass``: always bypass (priority bypass).
+
+    Args:
+        name: node name
+        context: the mission context
+        strategy: one of laplace, random, remove_blocking, bypass
+    """
+
+    INPUT_PORTS = {
+        "options": PortInformation(dict, required=False, default_value={},
+                                   description="option name -> cost Interval [s]"),
+        "blocking_mo": PortInformation(int, required=True, description="the blocking MO"),
+    }
+    OUTPUT_PORTS = {"choice": PortInformation(str, required=True,
+                                              description="'bypass' or 'remove:<marker id>'")}
+
+    def __init__(self, name: str, context, strategy: str = "laplace", behaviour_class_name=None):
+        super().__init__(name=name, context=context, behaviour_class_name=behaviour_class_name)
+        if strategy not in STRATEGIES:
+            raise ValueError(f"Decide '{name}': strategy={strategy!r}; known: {list(STRATEGIES)}")
+        self.strategy = strategy
+
+    def update(self) -> Status:
+        """Decide once and record it."""
+        options = self.get_input("options")
+        blocking = self.get_input("blocking_mo")
+        with self.ctx.deliberate():
+            utilities = {n: decision.laplace_utility(iv) for n, iv in options.items()}
+            if self.strategy == "laplace":
+                choice = decision.decide(options)
+            elif self.strategy == "random":
+                choice = BYPASS if self.ctx.rng.random() < 0.5 else removal_option(blocking)
+            elif self.strategy == "remove_blocking":
+                choice = removal_option(blocking)
+            else:
+                choice = BYPASS
+        self._set_output("choice", choice)
+        record = {"stamp": self.ctx.clock, "mo": blocking,
+                  "options": {n: iv.to_list() for n, iv in options.items()},
+                  "utilities": utilities, "choice": choice, "strategy": self.strategy}
+        self.ctx.stats.decisions.append(record)
+        self.emit("decision", **record)
+        self.feedback_message = f"{choice} (" + ", ".join(
+            f"{n}: U={u:.1f}" for n, u in utilities.items()) + ")"
+        return Status.SUCCESS

@@ -1,0 +1,50 @@
+"""EstimateOptions: the cost interval of every option at this blockage (paper section 4).
+
+XML::
+
+    <EstimateOptions name="estimate" blocking_mo="{blocking_mo}" options="{options}"/>
+"""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+from py_trees.ports import PortInformation
+
+from namo_bt.behaviours.base import MissionLeaf
+from namo_bt.behaviours.costs import estimate_options
+
+
+class EstimateOptions(MissionLeaf, register=False):
+    """Bypass and removal intervals with observation, model, action and blockage uncertainty.
+
+    Writes ``options`` (name -> Interval) and keeps the full estimates (paths, removal legs) in
+    the context for the leaves that carry the choice out. Fails only when no option is finite.
+
+    Args:
+        name: node name
+        context: the mission context
+    """
+
+    INPUT_PORTS = {"blocking_mo": PortInformation(int, required=True,
+                                                  description="marker id of the blocking MO")}
+    OUTPUT_PORTS = {"options": PortInformation(dict, required=True,
+                                               description="option name -> cost Interval [s]")}
+
+    def update(self) -> Status:
+        """Estimate once (the robot stands still meanwhile)."""
+        self.ctx.link.stop()
+        blocking = self.get_input("blocking_mo")
+        with self.ctx.deliberate() as watch:
+            estimates = estimate_options(self.ctx.knowledge, self.ctx.pose_tuple(), self.ctx.goal,
+                                         blocking, self.ctx.costs)
+        self.ctx.estimates = estimates
+        self._set_output("options", {n: e.cost for n, e in estimates.items()})
+        self.emit("estimate", mo=blocking, compute_ms=1e3 * watch.elapsed,
+                  options={n: e.to_dict() for n, e in estimates.items()})
+        finite = [n for n, e in estimates.items() if e.cost.is_finite]
+        self.feedback_message = "; ".join(
+            f"{n} [{e.cost.lo:.1f}, {e.cost.hi:.1f}] s" for n, e in estimates.items())
+        if not finite:
+            self.feedback_message = "no way: every option costs inf"
+            return Status.FAILURE
+        return Status.SUCCESS

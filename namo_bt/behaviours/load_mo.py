@@ -1,0 +1,49 @@
+"""LoadMO: one load attempt on an MO; the Beta belief of its success rate is updated after it.
+
+XML::
+
+    <LoadMO name="load" target="{target_mo}" timeout="30.0"/>
+"""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+from py_trees.ports import PortInformation
+
+from namo_bt.behaviours.base import ActionLeaf
+from namo_bt.knowledge import CARRIED
+
+
+class LoadMO(ActionLeaf, register=False):
+    """Send ``load {marker_id}``; succeed when the MO is lifted.
+
+    Every finished attempt updates the MO's ``SuccessBelief`` (Beta(α+1, β) or Beta(α, β+1)),
+    except a refusal (out of reach, nothing there): that was no attempt at loading.
+
+    Args:
+        name: node name
+        context: the mission context
+        timeout: robot time after which an attempt that never reports fails [s]
+    """
+
+    ACTION = "load"
+    INPUT_PORTS = {"target": PortInformation(int, required=True, description="MO to load")}
+    OUTPUT_PORTS = {}
+
+    def send(self):
+        """Send the load goal."""
+        self.track = self.ctx.knowledge.tracks[self.get_input("target")]
+        return self.ctx.link.load(self.track.marker_id)
+
+    def finished(self, ok: bool, reason: str) -> Status:
+        """Record the attempt and its outcome."""
+        attempted = not self.refused and reason != "canceled"
+        if attempted:
+            self.track.belief = self.track.belief.update(ok)
+            self.track.attempts += 1
+            self.ctx.stats.load_attempts += 1
+        if ok:
+            self.track.state = CARRIED
+        self.emit("load", mo=self.track.marker_id, success=ok, reason=reason, attempted=attempted,
+                  alpha=self.track.belief.alpha, beta=self.track.belief.beta, stamp=self.ctx.clock)
+        return Status.SUCCESS if ok else Status.FAILURE

@@ -1,0 +1,51 @@
+"""PlanPath: plan the path to the goal around every known MO (also the bypass and the replan).
+
+XML::
+
+    <PlanPath name="plan_to_goal" path="{path}"/>
+    <PlanPath name="bypass" path="{path}" bypass="{blocking_mo}"/>
+"""
+
+from __future__ import annotations
+
+from py_trees.common import Status
+from py_trees.ports import PortInformation
+
+from namo_bt.behaviours.base import MissionLeaf
+from namo_bt.knowledge import BYPASSED, SEEN
+from namo_bt.planning.paths import GridPlanner
+
+
+class PlanPath(MissionLeaf, register=False):
+    """Plan from the current pose to the goal on the static map plus the known MOs' regions.
+
+    With ``bypass`` wired to an MO id, that MO is marked bypassed first (it stays an obstacle,
+    and a later blockage may still choose to remove it). Fails when no path exists.
+
+    Args:
+        name: node name
+        context: the mission context
+    """
+
+    INPUT_PORTS = {"bypass": PortInformation(int, required=False, default_value=-1,
+                                             description="MO being bypassed (-1: none)")}
+    OUTPUT_PORTS = {"path": PortInformation(object, required=True,
+                                            description="planning.paths.Path in the map frame")}
+
+    def update(self) -> Status:
+        """Plan once; succeed with the path or fail."""
+        k = self.ctx.knowledge
+        bypassed = self.get_input("bypass")
+        if bypassed in k.tracks and k.tracks[bypassed].state == SEEN:
+            k.tracks[bypassed].state = BYPASSED
+        with self.ctx.deliberate():
+            planner = GridPlanner(k.planning_grid(), spacing=k.estimators.blockage.waypoint_spacing)
+            path = planner.plan(self.ctx.pose_tuple()[:2], self.ctx.goal)
+        if path is None:
+            self.feedback_message = "no path to the goal around the known MOs"
+            self.emit("plan", ok=False)
+            return Status.FAILURE
+        self._set_output("path", path)
+        self.feedback_message = f"path of {path.length:.1f} m, {len(path.waypoints)} waypoints"
+        self.emit("plan", ok=True, length=path.length, vertices=path.vertices.tolist())
+        return Status.SUCCESS

@@ -1,0 +1,27 @@
+"""The mission leaves by their XML tag, for the tree parser's node registry."""
+
+from __future__ import annotations
+
+import functools
+
+from namo_bt.behaviours.approach_mo import ApproachMO
+from namo_bt.behaviours.at_goal import AtGoal
+from namo_bt.behaviours.carry_to_stock import CarryToStock
+from namo_bt.behaviours.decide import Decide
+from namo_bt.behaviours.detect_mos import DetectMOs
+from namo_bt.behaviours.estimate_options import EstimateOptions
+from namo_bt.behaviours.follow_path import FollowPath
+from namo_bt.behaviours.is_removal import IsRemoval
+from namo_bt.behaviours.load_mo import LoadMO
+from namo_bt.behaviours.plan_path import PlanPath
+from namo_bt.behaviours.unload_mo import UnloadMO
+from namo_bt.behaviours.wait_for_robot import WaitForRobot
+
+LEAVES = {cls.__name__: cls for cls in (
+    WaitForRobot, PlanPath, FollowPath, DetectMOs, EstimateOptions, Decide, IsRemoval,
+    ApproachMO, LoadMO, CarryToStock, UnloadMO, AtGoal)}
+
+
+def mission_leaves(context) -> dict:
+    """tag -> ``functools.partial(Leaf, context=context)``."""
+    return {tag: functools.partial(cls, context=context) for tag, cls in LEAVES.items()}

@@ -1,0 +1,132 @@
+"""``namo-mission`` (run one mission) and ``namo-watch`` (the live tree from another terminal)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from namo_bt import protocol as P
+from namo_bt.config import ConfigError
+
+EXIT_BAD_INPUT = 2
+
+
+def mission_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="namo-mission",
+        description="Run one NAMO mission: the behaviour tree drives the robot to its goal, "
+                    "deciding at each movable-obstacle blockage whether to bypass or remove it.",
+        epilog="Exit codes: 0 goal reached, 1 mission failed (time limit, no way), "
+               "2 bad input, 3 robot process lost.")
+    ap.add_argument("--scenario", default="warehouse-ABE", help="scenario name or YAML file (default: %(default)s)")
+    ap.add_argument("--strategy", default="namounc", help="namounc, namounc_no_action_unc, "
+                    "namounc_no_blockage_unc, priority_bypass, priority_removal, random_choice")
+    ap.add_argument("--seed", type=int, default=0, help="start/goal draw and every random process")
+    ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/<time>-<scenario>-<strategy>)")
+    ap.add_argument("--connect", default=None, metavar="ENDPOINT",
+                    help="attach to a running robot process or Zenoh router instead of starting one")
+    ap.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep")
+    ap.add_argument("--rtf", type=float, default=1.0, help="real-time factor of the realtime clock")
+    ap.add_argument("--gui", action="store_true", help="show PyBullet's window (needs a display)")
+    ap.add_argument("--tree", default=None, help="tree file overriding the strategy's trees/*.xml")
+    ap.add_argument("--robot-config", default=None, help="robot.yaml (default configs/robot.yaml)")
+    ap.add_argument("--estimator-config", default=None, help="estimators.yaml (default configs/estimators.yaml)")
+    ap.add_argument("--quiet", action="store_true", help="no progress lines")
+    return ap
+
+
+def _interrupt(signum, frame) -> None:
+    """SIGTERM ends a mission like Ctrl-C: the tree is stopped and the robot process too."""
+    raise KeyboardInterrupt
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``namo-mission``."""
+    args = mission_parser().parse_args(argv)
+    from namo_bt.mission import MissionOptions, run_mission
+    from namo_bt.robot_process import RobotProcessError
+
+    opts = MissionOptions(scenario=args.scenario, strategy=args.strategy, seed=args.seed, out=args.out,
+                          connect=args.connect, clock=args.clock, rtf=args.rtf, gui=args.gui,
+                          tree=args.tree, quiet=args.quiet, robot_config=args.robot_config,
+                          estimator_config=args.estimator_config)
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        result = run_mission(opts)
+    except ConfigError as err:
+        print(f"namo-mission: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except RobotProcessError as err:
+        print(f"namo-mission: the robot process did not start: {err}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("namo-mission: interrupted; robot stopped", file=sys.stderr)
+        return 130
+    r = result.report
+    verdict = "GOAL REACHED" if r["success"] else f"FAILED ({r['reason']})"
+    print(f"\nnamo-mission: {verdict}: {r['scenario']} / {r['strategy']} / seed {r['seed']}\n"
+          f"  mission time {r['mission_time']:.1f} s (robot clock), deliberation "
+          f"{r['deliberation_time']:.2f} s (wall), distance {r['distance']:.1f} m, "
+          f"{len(r['decisions'])} decisions, {r['load_attempts']} load attempts, "
+          f"{r['collisions']} contacts\n  run directory: {result.out}")
+    return result.exit_code
+
+
+def watch_main(argv: list[str] | None = None) -> int:
+    """Entry point of ``namo-watch``: print the live tree and the decisions of a running mission."""
+    ap = argparse.ArgumentParser(prog="namo-watch", description="Live view of a mission's tree "
+                                 "(bt/snapshot) and decisions (mission/events).")
+    ap.add_argument("--connect", default=P.DEFAULT_LISTEN, help="endpoint of the robot process or router")
+    ap.add_argument("--robot", default=P.DEFAULT_ROBOT)
+    ap.add_argument("--once", action="store_true", help="exit after the first snapshot")
+    ap.add_argument("--timeout", type=float, default=None, help="give up after this many seconds")
+    args = ap.parse_args(argv)
+    import zenoh
+
+    cfg = P.zenoh_config(listen=[], connect=[args.connect], mode="client")
+    done = threading.Event()
+    lock = threading.Lock()
+
+    def on_snapshot(sample) -> None:
+        try:
+            snap = P.decode_json(sample.payload.to_bytes())
+            lines = [f"--- t={float(snap['stamp']):.2f} s  tick {snap['tick']} ---"]
+            for n in snap["nodes"]:
+                mark = {"SUCCESS": "✓", "FAILURE": "✕", "RUNNING": "*", "INVALID": "-"}.get(n["status"], "?")
+                fb = f"  [{n['feedback']}]" if n.get("feedback") else ""
+                lines.append(f"{'    ' * int(n.get('depth', 0))}{mark} {n['node']}{fb}")
+        except (P.DecodeError, KeyError, TypeError, ValueError):
+            return
+        with lock:
+            print("\n".join(lines), flush=True)
+        if args.once:
+            done.set()
+
+    def on_event(sample) -> None:
+        try:
+            e = json.loads(sample.payload.to_bytes())
+        except ValueError:
+            return
+        if isinstance(e, dict) and e.get("event") in ("decision", "load", "unload", "mission_end"):
+            with lock:
+                print(f">>> {json.dumps(e)}", flush=True)
+
+    try:
+        session = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+    except Exception as exc:
+        print(f"namo-watch: cannot connect to {args.connect}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    subs = [session.declare_subscriber(P.key(P.BT_SNAPSHOT, args.robot), on_snapshot),
+            session.declare_subscriber(P.key(P.MISSION_EVENTS, args.robot), on_event)]
+    try:
+        done.wait(args.timeout)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        del subs
+        session.close()
+    return 0

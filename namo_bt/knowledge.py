@@ -1,0 +1,150 @@
+"""What the executive knows of the world: the prior static map, the MOs seen so far, the explored map.
+
+Only sensing reaches it: marker detections (range, bearing and their covariance) with the pose
+estimate they were taken at become MO tracks by :func:`namo_bt.estimators.observation.observe`
+and :func:`~namo_bt.estimators.observation.fuse`; each track's 95% belief ellipse, dilated by
+the MO radius plus the robot radius, is drawn into the planning grid (design section 4). The
+camera's view cones mark the explored map for the blockage estimate.
+
+An MO's radius is the circumscribed radius of a cube with the mean MO diameter l_MO
+(``mo_size.mu`` of ``configs/estimators.yaml``): mu / sqrt(2) [m], since a cube's yaw is unknown.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Iterable
+
+import numpy as np
+
+from namo_bt.config import EstimatorConfig, RobotConfig
+from namo_bt.estimators import observation
+from namo_bt.estimators.removal import SuccessBelief
+from namo_bt.planning.explored import ExploredMap
+from namo_bt.planning.grid import OccupancyGrid
+
+SEEN, BYPASSED, CARRIED, REMOVED = "seen", "bypassed", "carried", "removed"
+
+
+@dataclass
+class MoTrack:
+    """One MO as the executive believes it to be.
+
+    Args:
+        marker_id: the ArUco id on its faces
+        mean: fused position (2,) in the map frame [m]
+        cov: its covariance (2, 2) [m²]
+        belief: Beta belief of the load success rate
+        n_obs: observations fused
+        last_seen: robot-clock stamp of the last observation [s]
+        state: ``seen``, ``bypassed``, ``carried`` or ``removed`` (put down off the path)
+    """
+
+    marker_id: int
+    mean: np.ndarray
+    cov: np.ndarray
+    belief: SuccessBelief
+    n_obs: int = 1
+    last_seen: float = 0.0
+    state: str = SEEN
+    attempts: int = 0
+
+    def ellipse(self, confidence: float) -> observation.Ellipse:
+        """The belief region at ``confidence`` (before dilation)."""
+        return observation.belief_ellipse(self.mean, self.cov, confidence)
+
+    def to_dict(self, confidence: float) -> dict:
+        e = self.ellipse(confidence)
+        return {"marker_id": self.marker_id, "x": float(self.mean[0]), "y": float(self.mean[1]),
+                "cov": self.cov.tolist(), "semi_axes": [float(v) for v in e.semi_axes],
+                "angle": float(e.angle), "n_obs": self.n_obs, "state": self.state,
+                "alpha": self.belief.alpha, "beta": self.belief.beta}
+
+
+@dataclass
+class Knowledge:
+    """The executive's world model.
+
+    Args:
+        static: the prior static occupancy grid (not inflated)
+        robot: robot configuration
+        estimators: NAMOUnc parameters
+        prior: Beta(alpha, beta) prior of a newly seen MO's success rate
+    """
+
+    static: OccupancyGrid
+    robot: RobotConfig
+    estimators: EstimatorConfig
+    prior: tuple[float, float]
+    tracks: dict[int, MoTrack] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.robot_radius = self.robot.base.radius
+        self.mo_radius = self.estimators.mo_size.mu / math.sqrt(2.0)
+        self.inflated = self.static.inflate(self.robot_radius)
+        self.explored = ExploredMap.from_config(self.static, self.robot)
+        cells = (~self.static.occupied).sum()
+        self.free_area = float(cells) * self.static.resolution ** 2  # A of p(pt_i) [m²]
+
+    # ------------------------------------------------------------------ sensing
+
+    def observe(self, pose, detections: Iterable, stamp: float) -> list[int]:
+        """Fuse detections taken at ``pose`` (a ``protocol.Pose``); returns the ids updated."""
+        robot_pose = np.array([pose.x, pose.y, pose.theta])
+        robot_cov = np.asarray(pose.cov, dtype=float)
+        updated = []
+        for det in detections:
+            mean, cov = observation.observe(robot_pose, robot_cov, (det.range, det.bearing),
+                                            np.asarray(det.cov, dtype=float))
+            track = self.tracks.get(det.id)
+            if track is None:
+                self.tracks[det.id] = MoTrack(det.id, mean, cov, SuccessBelief(*self.prior),
+                                              last_seen=stamp)
+            elif track.state != CARRIED:
+                track.mean, track.cov = observation.fuse(track.mean, track.cov, mean, cov)
+                track.n_obs += 1
+                track.last_seen = stamp
+            updated.append(det.id)
+        return updated
+
+    def look(self, pose) -> None:
+        """Mark the camera's current view explored."""
+        self.explored.update((pose.x, pose.y, pose.theta))
+
+    # ----------------------------------------------------------------- planning
+
+    def obstacles(self, exclude: Iterable[int] = ()) -> list[MoTrack]:
+        """Tracks that are obstacles on the floor (not carried), less ``exclude``."""
+        skip = set(exclude)
+        return [t for t in self.tracks.values() if t.state != CARRIED and t.marker_id not in skip]
+
+    def planning_grid(self, exclude: Iterable[int] = (), extra_radius: float = 0.0) -> OccupancyGrid:
+        """Static map inflated by the robot radius with the known MOs' dilated belief regions.
+
+        ``extra_radius`` [m] grows the robot (a carried MO enlarges the footprint).
+        """
+        base = self.inflated if extra_radius <= 0 else self.static.inflate(self.robot_radius + extra_radius)
+        tracks = self.obstacles(exclude)
+        regions = [t.ellipse(self.estimators.confidence) for t in tracks]
+        return base.with_regions(regions, self.mo_radius + self.robot_radius + extra_radius)
+
+    def blocking(self, points: np.ndarray, candidates: Iterable[int] | None = None,
+                 margin_slack: float = 0.0) -> int | None:
+        """The first MO (along ``points``) whose dilated belief region meets the path, or None.
+
+        ``margin_slack`` [m] shrinks the dilation, so that a path planned on the grid (exact to
+        a cell) around a region is not reported as meeting it.
+        """
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        if len(points) == 0:
+            return None
+        first, best = None, len(points)
+        margin = self.mo_radius + self.robot_radius - margin_slack
+        for track in self.obstacles():
+            if candidates is not None and track.marker_id not in candidates:
+                continue
+            hit = np.flatnonzero(track.ellipse(self.estimators.confidence).contains(points, margin))
+            if len(hit) and hit[0] < best:
+                first, best = track.marker_id, int(hit[0])
+        return first

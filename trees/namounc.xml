@@ -1,0 +1,86 @@
+<?xml version='1.0' encoding='utf-8'?>
+<root BTCPP_format="4" main_tree_to_execute="NAMOUnc">
+  <!-- NAMOUnc (Zhang et al.): navigate, detect, estimate the four uncertainties as cost intervals, decide by the Laplace criterion, then remove the chosen MO (at most M load attempts) or bypass. The ablations without action or blockage uncertainty are this tree with a configuration switch (strategies namounc_no_action_unc, namounc_no_blockage_unc). The TreeNodesModel at the end is generated from the leaves' ports (namo_bt.trees.write_tree_nodes_model) so that Groot2 opens the file. -->
+  <BehaviorTree ID="NAMOUnc">
+    <Sequence name="mission">
+      <WaitForRobot name="wait_for_robot" timeout="30.0" />
+      <PlanPath name="plan_to_goal" path="{path}" />
+      <RetryUntilSuccessful name="until_goal_reached" num_attempts="{max_decisions}">
+        <Sequence name="leg">
+          <Fallback name="navigate_or_handle_blockage">
+            <Parallel name="navigate" success_count="1" failure_count="1">
+              <FollowPath name="follow_path" path="{path}" />
+              <DetectMOs name="detect_mos" path="{path}" blocking_mo="{blocking_mo}" />
+            </Parallel>
+            <Sequence name="on_blockage">
+              <EstimateOptions name="estimate" blocking_mo="{blocking_mo}" options="{options}" />
+              <Decide name="decide" options="{options}" blocking_mo="{blocking_mo}" choice="{choice}" strategy="laplace" />
+              <Fallback name="remove_or_bypass">
+                <Sequence name="remove">
+                  <IsRemoval name="removal_chosen" choice="{choice}" target="{target_mo}" />
+                  <RetryUntilSuccessful name="load_attempts" num_attempts="{max_attempts}">
+                    <Sequence name="approach_and_load">
+                      <ApproachMO name="approach" target="{target_mo}" />
+                      <LoadMO name="load" target="{target_mo}" />
+                    </Sequence>
+                  </RetryUntilSuccessful>
+                  <CarryToStock name="carry" target="{target_mo}" />
+                  <UnloadMO name="unload" target="{target_mo}" />
+                  <PlanPath name="replan" path="{path}" />
+                </Sequence>
+                <PlanPath name="bypass" path="{path}" bypass="{blocking_mo}" />
+              </Fallback>
+            </Sequence>
+          </Fallback>
+          <AtGoal name="goal_reached" />
+        </Sequence>
+      </RetryUntilSuccessful>
+    </Sequence>
+  </BehaviorTree>
+  <TreeNodesModel>
+    <Action ID="ApproachMO">
+      <input_port name="target" type="int">MO to approach</input_port>
+    </Action>
+    <Condition ID="AtGoal" />
+    <Action ID="CarryToStock">
+      <input_port name="target" type="int">MO being carried</input_port>
+    </Action>
+    <Action ID="Decide">
+      <input_port name="strategy" type="str" default="laplace">node parameter</input_port>
+      <input_port name="blocking_mo" type="int">the blocking MO</input_port>
+      <input_port name="options" type="dict" default="{}">option name -&gt; cost Interval [s]</input_port>
+      <output_port name="choice" type="str">'bypass' or 'remove:&lt;marker id&gt;'</output_port>
+    </Action>
+    <Action ID="DetectMOs">
+      <input_port name="horizon" type="float" default="2.0">node parameter</input_port>
+      <input_port name="path" type="object">planning.paths.Path being followed</input_port>
+      <output_port name="blocking_mo" type="int" default="-1">marker id of the blocking MO</output_port>
+    </Action>
+    <Action ID="EstimateOptions">
+      <input_port name="blocking_mo" type="int">marker id of the blocking MO</input_port>
+      <output_port name="options" type="dict">option name -&gt; cost Interval [s]</output_port>
+    </Action>
+    <Action ID="FollowPath">
+      <input_port name="path" type="object">planning.paths.Path to follow</input_port>
+    </Action>
+    <Condition ID="IsRemoval">
+      <input_port name="choice" type="str">the decision</input_port>
+      <output_port name="target" type="int" default="-1">marker id of the MO to remove</output_port>
+    </Condition>
+    <Action ID="LoadMO">
+      <input_port name="timeout" type="float" default="30.0">node parameter</input_port>
+      <input_port name="target" type="int">MO to load</input_port>
+    </Action>
+    <Action ID="PlanPath">
+      <input_port name="bypass" type="int" default="-1">MO being bypassed (-1: none)</input_port>
+      <output_port name="path" type="object">planning.paths.Path in the map frame</output_port>
+    </Action>
+    <Action ID="UnloadMO">
+      <input_port name="timeout" type="float" default="30.0">node parameter</input_port>
+      <input_port name="target" type="int">MO being carried</input_port>
+    </Action>
+    <Action ID="WaitForRobot">
+      <input_port name="timeout" type="float" default="10.0">node parameter</input_port>
+    </Action>
+  </TreeNodesModel>
+</root>
