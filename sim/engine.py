@@ -41,7 +41,9 @@ GRAVITY = 9.81
 WATCHDOG = 0.5  # [s] robot clock
 WINDUP_XY = 0.05  # [m] max lead of the drive target over the actual pose
 WINDUP_TH = 0.1  # [rad]
-CARRY_GAP = 0.03  # [m] between the robot's front and a carried MO
+CARRY_GAP = 0.03  # [m] between the top of the base and a carried MO (before lifting)
+CARRY_X = -0.08  # [m] a carried MO's centre along base_link x
+BASE_TOP = 0.27  # [m] top of the base's collision cylinder
 DRIVE_ERP = 0.9  # error reduction of the drive constraint: the base lags its target by ~v*dt/erp
 
 
@@ -407,8 +409,10 @@ class Simulator:
         self._status(g)
 
     def _carry_offset(self, size: float) -> tuple[list, float]:
+        """Carry pose in base_link: on the lift above the base, raised by lift_travel, a little
+        behind the centre so that it neither hides the forward camera nor the lidar plane."""
         b = self.cfg.base
-        return [b.radius + CARRY_GAP + size / 2, 0.0, size / 2 + b.lift_travel + 0.02], size
+        return [CARRY_X, 0.0, BASE_TOP + CARRY_GAP + b.lift_travel + size / 2], size
 
     def _attach(self, mid: int) -> None:
         pb = self.pb

@@ -140,8 +140,14 @@ class Server:
                     return
                 if cmd_seq is not None and sim.cmd_seq_seen < cmd_seq:
                     self._await_cmd(cmd_seq)
+                before = dict(sim.seqs)
                 stamp = sim.step(dt)
-                req.reply = P.encode_json({"ok": True, "stamp": stamp})
+                # the last seq published during this step on each sensing key: a client waits
+                # for these, so its next read holds exactly this step's sensing whatever order
+                # its callbacks ran in
+                keys = {"pose": P.POSE, "scan": P.SCAN, "markers": P.MARKERS}
+                last = {key: sim.seqs[n] - 1 for n, key in keys.items() if sim.seqs[n] > before[n]}
+                req.reply = P.encode_json({"ok": True, "stamp": stamp, "last": last})
             elif req.kind == "reset":
                 try:
                     r = P.decode_reset(req.payload or b"")
