@@ -337,6 +337,10 @@ def load_scenario(name_or_path: str | Path, check_world: bool = True) -> Scenari
         if isinstance(mos, list):
             data["mos"] = [_merge(m, all_mos) if isinstance(m, dict) else m for m in mos]
     sc = replace(from_mapping(Scenario, data, path), source=str(path))
+    wp = Path(sc.world)
+    if (wp.suffix in (".yaml", ".yml") or "/" in sc.world) and not wp.is_absolute() and not wp.exists():
+        if (path.parent / wp).exists():  # a world file next to the scenario file
+            sc = replace(sc, world=str(path.parent / wp))
     if check_world:
         try:
             world = load_world(sc.world)

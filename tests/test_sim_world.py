@@ -200,6 +200,16 @@ def test_scenario_extends_and_all_mos(tmp_path):
     assert exc.value.field == "extends"
 
 
+def test_world_file_next_to_the_scenario(tmp_path):
+    w = yaml.safe_load(open(load_world("room").source))
+    w["name"] = "my-room"
+    _write(tmp_path, "my-room.yaml", w)
+    p = _write(tmp_path, "s.yaml", {**GOOD, "world": "my-room.yaml"})
+    sc = load_scenario(p)
+    assert load_world(sc.world).name == "my-room"
+    assert draw_mission(sc, 0).world == "my-room"
+
+
 def test_bad_world_names_field(tmp_path):
     w = yaml.safe_load(open(load_world("room").source))
     w["boxes"][0]["sx"] = -1
