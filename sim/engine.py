@@ -36,6 +36,7 @@ from sim.assets_gen import ROBOT_URDF
 from sim.sensors import Camera, Lidar, localisation
 
 PHYSICS_HZ = 100
+SOLVER_ITERATIONS = 10  # contacts and the drive constraint converge well within this at 100 Hz
 DT = 1.0 / PHYSICS_HZ
 GRAVITY = 9.81
 WATCHDOG = 0.5  # [s] robot clock
@@ -154,7 +155,7 @@ class Simulator:
         pb.resetSimulation()
         pb.setGravity(0, 0, 0)
         pb.setTimeStep(DT)
-        pb.setPhysicsEngineParameter(numSolverIterations=50, deterministicOverlappingPairs=1)
+        pb.setPhysicsEngineParameter(numSolverIterations=SOLVER_ITERATIONS, deterministicOverlappingPairs=1)
         if hasattr(pb, "configureDebugVisualizer"):
             pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0)
         self.scene = world_builder.build(pb, world, mission, floor_visual=self.gui)
