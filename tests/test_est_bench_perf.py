@@ -34,10 +34,11 @@ def test_run_perf_writes_summary(tmp_path, monkeypatch):
     written = json.loads((tmp_path / "summary.json").read_text())
     assert written == json.loads(json.dumps(summary))
     est = written["estimators"]
-    for key in ("trajectory_blockage_200_ms", "removal_cost_interval_ms", "gp_predict_100_ms"):
+    for key in ("trajectory_blockage_200_ms", "removal_cost_interval_ms", "gp_predict_100_ms", "gp_predict_100_1thread_ms"):
         assert est[key]["n"] == 5
-        assert 0.0 < est[key]["p50"] <= est[key]["p99"]
+        assert 0.0 < est[key]["min"] <= est[key]["p50"] <= est[key]["p99"]
     assert est["gp_predict_100_ms"]["n_train"] == 150
+    assert est["gp_predict_100_1thread_ms"]["blas_threads"] == 1
     assert written["machine"]["cpu_count"] >= 1 and written["machine"]["python"]
     # keys this build cannot measure are absent, not faked
     for key in ("decision_cycle_ms", "planner_query_ms", "sim_rtf", "step_rtt_ms"):

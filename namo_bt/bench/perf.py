@@ -13,6 +13,7 @@ Timings are wall-clock ``time.perf_counter_ns`` per call after a warm-up, report
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import platform
@@ -42,12 +43,14 @@ TARGETS_MS = {
     "estimators.trajectory_blockage_200_ms": 1.0,
     "estimators.removal_cost_interval_ms": 0.1,
     "estimators.gp_predict_100_ms": 10.0,
+    "estimators.gp_predict_100_1thread_ms": 10.0,
     "planner_query_ms": 25.0,  # issue 4
 }
 
 
 def time_calls(fn: Callable[[], object], trials: int, warmup: int = 10) -> dict:
-    """Call ``fn`` ``warmup`` times untimed, then ``trials`` times timed; ``{p50, p99, n}`` [ms]."""
+    """Call ``fn`` ``warmup`` times untimed, then ``trials`` times timed; ``{p50, p99, min, n}``
+    [ms]."""
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
     for _ in range(warmup):
@@ -59,7 +62,12 @@ def time_calls(fn: Callable[[], object], trials: int, warmup: int = 10) -> dict:
         fn()
         ns[i] = clock() - t0
     ms = ns * 1e-6
-    return {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)), "n": int(trials)}
+    return {
+        "p50": float(np.percentile(ms, 50)),
+        "p99": float(np.percentile(ms, 99)),
+        "min": float(np.min(ms)),  # the uncontended cost when other processes share the CPUs
+        "n": int(trials),
+    }
 
 
 def _estimator_params():
@@ -110,31 +118,47 @@ def synthetic_trajectories(n: int, rng: np.random.Generator) -> tuple[np.ndarray
     return X, np.maximum(y, 0.0)
 
 
-def perf_gp_predict(trials: int = 300, seed: int = 0, n_train: int = 1500, n_query: int = 100) -> dict:
-    """``BypassTimeModel.predict`` of ``n_query`` batched queries with ``n_train`` training
-    points of 3 features (fit once, untimed; the fit time is reported as ``fit_s``)."""
+@functools.lru_cache(maxsize=4)
+def _fitted_gp(seed: int, n_train: int, n_query: int):
     from namo_bt.estimators import bypass
 
-    rng = np.random.default_rng(seed)
-    X, y = synthetic_trajectories(n_train + n_query, rng)
+    X, y = synthetic_trajectories(n_train + n_query, np.random.default_rng(seed))
     t0 = time.perf_counter()
     model = bypass.BypassTimeModel(random_state=seed).fit(X[:n_train], y[:n_train])
-    fit_s = time.perf_counter() - t0
-    queries = X[n_train:]
-    out = time_calls(lambda: model.predict(queries), trials)
+    return model, X[n_train:], time.perf_counter() - t0
+
+
+def perf_gp_predict(trials: int = 300, seed: int = 0, n_train: int = 1500, n_query: int = 100, blas_threads: int | None = None) -> dict:
+    """``BypassTimeModel.predict`` of ``n_query`` batched queries with ``n_train`` training
+    points of 3 features (fit once, untimed; the fit time is reported as ``fit_s``).
+
+    ``blas_threads`` limits the BLAS thread pool for the timed loop (``threadpoolctl``, the
+    scikit-learn dependency); ``None`` leaves the library default (all cores)."""
+    model, queries, fit_s = _fitted_gp(seed, n_train, n_query)
+    if blas_threads is None:
+        out = time_calls(lambda: model.predict(queries), trials)
+    else:
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(blas_threads, user_api="blas"):
+            out = time_calls(lambda: model.predict(queries), trials)
+        out["blas_threads"] = blas_threads
     out.update({"n_train": n_train, "n_query": n_query, "fit_s": round(fit_s, 3)})
     return out
 
 
 def perf_estimators(trials: int | None = None, seed: int = 0, n_train: int = 1500) -> dict:
     """The estimator section: ``{"estimators": {trajectory_blockage_200_ms, removal_cost_interval_ms,
-    gp_predict_100_ms}}``, each ``{p50, p99, n}`` [ms]."""
+    gp_predict_100_ms, gp_predict_100_1thread_ms}}``, each ``{p50, p99, min, n}`` [ms]."""
     kw = {} if trials is None else {"trials": trials}
     return {
         "estimators": {
             "trajectory_blockage_200_ms": perf_trajectory_blockage(seed=seed, **kw),
             "removal_cost_interval_ms": perf_removal_cost_interval(seed=seed, **kw),
             "gp_predict_100_ms": perf_gp_predict(seed=seed, n_train=n_train, **kw),
+            # the same with one BLAS thread: what the executive gets while the robot process
+            # keeps the other core busy (OpenBLAS threads spin when the CPUs are oversubscribed)
+            "gp_predict_100_1thread_ms": perf_gp_predict(seed=seed, n_train=n_train, blas_threads=1, **kw),
         }
     }
 
@@ -165,6 +189,8 @@ def machine_info() -> dict:
         "scipy": scipy.__version__,
         "scikit-learn": sklearn.__version__,
     }
+    if hasattr(os, "getloadavg"):
+        info["load_avg_1min"] = round(os.getloadavg()[0], 2)  # > cpu_count: timings are contended
     try:
         from threadpoolctl import threadpool_info
 
@@ -195,7 +221,7 @@ def _rows(summary: dict, prefix: str = "") -> list[tuple[str, dict]]:
 
 def format_table(summary: dict) -> str:
     """A fixed-width text table of every timing in ``summary`` with its target."""
-    lines = [f"{'measure':44s} {'p50 ms':>10s} {'p99 ms':>10s} {'target':>9s}  ok"]
+    lines = [f"{'measure':44s} {'p50 ms':>10s} {'p99 ms':>10s} {'min ms':>10s} {'target':>9s}  ok"]
     for name, v in _rows(summary):
         if "value" in v:
             lines.append(f"{name:44s} {v['value']:>10.4g}")
@@ -203,7 +229,8 @@ def format_table(summary: dict) -> str:
         target = TARGETS_MS.get(name)
         ok = "" if target is None else ("yes" if v["p50"] <= target else "NO")
         t = "" if target is None else f"<= {target:g}"
-        lines.append(f"{name:44s} {v['p50']:>10.4f} {v['p99']:>10.4f} {t:>9s}  {ok}")
+        low = f"{v['min']:>10.4f}" if "min" in v else f"{'':>10s}"
+        lines.append(f"{name:44s} {v['p50']:>10.4f} {v['p99']:>10.4f} {low} {t:>9s}  {ok}")
     return "\n".join(lines)
 
 
@@ -226,7 +253,9 @@ def run_perf(out_dir: str | Path, sections: list[str] | None = None, *, trials: 
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     if echo is not None:
         m = summary["machine"]
-        echo(f"namo-bench perf: {m['cpu_count']} CPUs, {m['platform']}, Python {m['python']}")
+        load = summary["machine"].get("load_avg_1min")
+        busy = f", load average {load:.2f}" if load is not None else ""
+        echo(f"namo-bench perf: {m['cpu_count']} CPUs, {m['platform']}, Python {m['python']}{busy}")
         echo(format_table(summary))
         echo(f"wrote {out / 'summary.json'}")
     return summary
