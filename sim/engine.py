@@ -32,7 +32,7 @@ from namo_bt.world import Mission, Scenario, World, draw_mission, load_scenario,
 
 from sim import world_builder
 from sim.actions import ActionServer, LoadOutcomes
-from sim.assets_gen import ROBOT_URDF
+from sim.assets_gen import MARKER_FRACTION, ROBOT_URDF
 from sim.sensors import Camera, Lidar, localisation
 
 PHYSICS_HZ = 100
@@ -90,6 +90,23 @@ def _cube_corners(x: float, y: float, z: float, yaw: float, size: float) -> np.n
     c, s = math.cos(yaw), math.sin(yaw)
     p = _UNIT * size
     return np.stack([x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1], z + p[:, 2]], 1)
+
+
+_FACES = [((1, 0, 0), (0, 1, 0), (0, 0, 1)), ((-1, 0, 0), (0, 1, 0), (0, 0, 1)),
+          ((0, 1, 0), (1, 0, 0), (0, 0, 1)), ((0, -1, 0), (1, 0, 0), (0, 0, 1)),
+          ((0, 0, 1), (1, 0, 0), (0, 1, 0)), ((0, 0, -1), (1, 0, 0), (0, 1, 0))]
+_QUAD = [(-1, -1), (1, -1), (1, 1), (-1, 1)]
+_UNIT_QUADS = np.array([[np.multiply(n, 0.5) + 0.5 * MARKER_FRACTION * (a * np.array(u) + b * np.array(v))
+                         for a, b in _QUAD] for n, u, v in _FACES])  # (6, 4, 3) for a unit cube
+_UNIT_NORMALS = np.array([f[0] for f in _FACES], float)
+
+
+def _cube_geometry(x: float, y: float, z: float, yaw: float, size: float):
+    """(8 corners, 6 marker quads, 6 outward normals) of an upright cube, map frame."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    quads = (_UNIT_QUADS * size) @ rot.T + [x, y, z]
+    return _cube_corners(x, y, z, yaw, size), quads, _UNIT_NORMALS @ rot.T
 
 
 def _mean_polar(ests: list) -> tuple[float, float]:
@@ -495,7 +512,7 @@ class Simulator:
             if mid == self.carried:
                 continue
             mx, my, mz, myaw = self.mo_pose(mid)
-            spheres.append(_cube_corners(mx, my, mz, myaw, mo.size))
+            spheres.append(_cube_geometry(mx, my, mz, myaw, mo.size))
             sizes[mid] = mo.size
         wins = self.camera.windows(x, y, th, spheres) if spheres else []
         if not wins:

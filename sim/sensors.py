@@ -106,19 +106,43 @@ class Camera:
         cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
         return -lat, -(sp * fwd + cp * dz), cp * fwd - sp * dz
 
-    def windows(self, x: float, y: float, th: float, objects) -> list[tuple[int, int, int, int]]:
-        """Pixel windows (u0, v0, u1, v1) of the full image holding each object in view within
-        range (an object is an (N, 3) array of its corners in the map frame, e.g. a cube's 8),
-        plus a margin; overlapping windows are merged. Empty when nothing is in view."""
-        boxes = []
+    def _optical(self, x: float, y: float, th: float, pts: np.ndarray):
         ex, ey, ez = self.eye(x, y, th)
         c, s = math.cos(th), math.sin(th)
         cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
-        for pts in objects:
-            d = np.asarray(pts, float) - [ex, ey, ez]
-            fwd, lat = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
-            X, Y, Z = -lat, -(sp * fwd + cp * d[:, 2]), cp * fwd - sp * d[:, 2]
+        d = np.asarray(pts, float) - [ex, ey, ez]
+        fwd, lat = c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
+        return -lat, -(sp * fwd + cp * d[..., 2]), cp * fwd - sp * d[..., 2]
+
+    def marker_may_fit(self, x: float, y: float, th: float, quads: np.ndarray, normals: np.ndarray) -> bool:
+        """Can any marker be detected at all: a face turned towards the camera whose marker's
+        four corners all project inside the image? (quads (F, 4, 3), outward normals (F, 3).)
+        ArUco needs a marker's whole quad in the image, so rendering is useless otherwise."""
+        ex, ey, ez = self.eye(x, y, th)
+        centres = quads.mean(axis=1)
+        facing = np.einsum("fk,fk->f", normals, centres - [ex, ey, ez]) < 0
+        if not facing.any():
+            return False
+        X, Y, Z = self._optical(x, y, th, quads[facing])
+        ok = (Z > NEAR).all(axis=1)
+        Zs = np.where(Z > NEAR, Z, 1.0)
+        u, v = self.cx + self.fx * X / Zs, self.cy + self.fx * Y / Zs
+        ok &= (u >= 0).all(axis=1) & (u <= self.w - 1).all(axis=1) & (v >= 0).all(axis=1) & (v <= self.h - 1).all(axis=1)
+        return bool(ok.any())
+
+    def windows(self, x: float, y: float, th: float, objects) -> list[tuple[int, int, int, int]]:
+        """Pixel windows (u0, v0, u1, v1) of the full image holding each object in view within
+        range, plus a margin; overlapping windows are merged. An object is an (N, 3) array of
+        its corners in the map frame (a cube's 8), or a tuple (corners, marker quads, face
+        normals), then skipped when no marker can fit in the image (:meth:`marker_may_fit`).
+        Empty when nothing is in view."""
+        boxes = []
+        for obj in objects:
+            pts, quads, normals = obj if isinstance(obj, tuple) else (obj, None, None)
+            X, Y, Z = self._optical(x, y, th, pts)
             if Z.max() < NEAR or Z.min() > self.cfg.range_max:
+                continue
+            if quads is not None and not self.marker_may_fit(x, y, th, quads, normals):
                 continue
             th_u, th_v = (self.cx + 1) / self.fx, (self.cy + 1) / self.fx  # side planes of the frustum
             if (X > Z * th_u).all() or (X < -Z * th_u).all() or (Y > Z * th_v).all() or (Y < -Z * th_v).all():

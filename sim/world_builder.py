@@ -1,7 +1,8 @@
 """Build the PyBullet scene from a :class:`namo_bt.world.World` and a :class:`Mission`.
 
-Static boxes (walls, shelves, furniture) are mass-0 ``GEOM_BOX`` bodies standing on a floor
-box whose top is z = 0. MOs are dynamic cubes: ``GEOM_BOX`` collision, textured OBJ visual
+Static boxes (walls, shelves, furniture) are mass-0 bodies standing on a floor box whose top
+is z = 0: a ``GEOM_BOX`` visual each, and together one static triangle-mesh collision body
+with exactly their geometry. MOs are dynamic cubes: ``GEOM_BOX`` collision, textured OBJ visual
 (``sim/assets/mo_cube.obj``) carrying the MO's ArUco marker on all six faces.
 """
 
@@ -50,21 +51,41 @@ def build(pb, world: World, mission: Mission, floor_visual: bool = False) -> Sce
     )
     pb.changeDynamics(floor, -1, lateralFriction=FLOOR_FRICTION)
     static = {}
-    for box in world.boxes:
+    for box in world.boxes:  # visuals: one box each
         he = [box.sx / 2, box.sy / 2, box.sz / 2]
-        body = pb.createMultiBody(
-            0,
-            pb.createCollisionShape(pb.GEOM_BOX, halfExtents=he),
-            pb.createVisualShape(pb.GEOM_BOX, halfExtents=he, rgbaColor=COLOURS[box.kind]),
-            [box.x, box.y, box.sz / 2],
-            pb.getQuaternionFromEuler([0, 0, box.yaw]),
-        )
-        static[body] = box.name
+        pb.createMultiBody(0, -1, pb.createVisualShape(pb.GEOM_BOX, halfExtents=he, rgbaColor=COLOURS[box.kind]),
+                           [box.x, box.y, box.sz / 2], pb.getQuaternionFromEuler([0, 0, box.yaw]))
+    # collision: every static box in ONE static triangle mesh (same geometry); a ray test
+    # against a BVH mesh costs half of one against many box shapes, and the lidar is the
+    # biggest cost of a simulated second after the camera
+    verts, idx = static_mesh(world)
+    body = pb.createMultiBody(0, pb.createCollisionShape(pb.GEOM_MESH, vertices=verts, indices=idx,
+                                                          flags=pb.GEOM_FORCE_CONCAVE_TRIMESH), -1, [0, 0, 0])
+    pb.changeDynamics(body, -1, lateralFriction=0.5)
+    static[body] = "static"
     mos = {}
     for m in mission.mos:
         body = spawn_mo(pb, m)
         mos[m.marker_id] = MoBody(m, body, m.size, m.mass)
     return Scene(floor, static, mos)
+
+
+_BOX_FACES = [(0, 2, 1), (0, 3, 2), (4, 5, 6), (4, 6, 7), (0, 1, 5), (0, 5, 4),
+              (1, 2, 6), (1, 6, 5), (2, 3, 7), (2, 7, 6), (3, 0, 4), (3, 4, 7)]
+
+
+def static_mesh(world: World) -> tuple[list, list]:
+    """Vertices and triangle indices of all static boxes (outward-facing triangles)."""
+    verts: list = []
+    idx: list = []
+    for b in world.boxes:
+        base = len(verts)
+        c = b.corners()  # counter-clockwise seen from above
+        for z in (0.0, b.sz):
+            verts.extend([float(p[0]), float(p[1]), float(z)] for p in c)
+        for f in _BOX_FACES:
+            idx.extend(base + i for i in f)
+    return verts, idx
 
 
 def spawn_mo(pb, m: MoTruth) -> int:
