@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import json
 import math
 import os
 import sys
@@ -225,6 +226,7 @@ class Simulator:
             c = P.decode_cmd_vel(payload)
         except P.DecodeError as exc:
             self.counters.cmd_vel[exc.kind] = self.counters.cmd_vel.get(exc.kind, 0) + 1
+            self._note_seq(payload)
             return
         self.cmd_seq_seen = max(self.cmd_seq_seen, c.seq)
         if c.seq <= self.last_cmd_seq:
@@ -239,6 +241,16 @@ class Simulator:
         self.last_cmd_seq = c.seq
         self.cmd = (v, w)
         self.last_cmd_stamp = self.stamp
+
+    def _note_seq(self, payload) -> None:
+        """A dropped command still counts as arrived for ``sim/step``'s ``cmd_seq`` wait."""
+        try:
+            if len(payload) <= P.MAX_COMMAND_BYTES:
+                seq = json.loads(payload).get("seq")
+                if isinstance(seq, int) and not isinstance(seq, bool):
+                    self.cmd_seq_seen = max(self.cmd_seq_seen, seq)
+        except Exception:
+            pass
 
     # ----------------------------------------------------------------- truth
 

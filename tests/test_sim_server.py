@@ -451,3 +451,14 @@ def test_realtime_clock_and_clean_sigterm():
         c.close()
     finally:
         proc.close()
+
+
+def test_bench_measure_reports_rtf_and_step_rtt():
+    """sim.bench.measure (wired into namo-bench perf): the numbers exist; >= 20x is a benchmark,
+    not a timed test."""
+    from sim.bench import measure
+
+    r = measure(2.0)
+    assert r["sim_seconds"] == pytest.approx(2.0)
+    assert r["sim_rtf"] > 0 and r["step_rtt_ms"]["p50"] > 0
+    assert r["step_rtt_ms"]["p99"] >= r["step_rtt_ms"]["p50"]
