@@ -21,6 +21,7 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -53,7 +54,8 @@ class SimProcess:
         self.robot = robot
         cmd = namo_sim_command() + ["--scenario", scenario, "--seed", str(seed), "--clock", clock,
                                     "--listen", self.endpoint, "--robot", robot] + list(extra or [])
-        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        self.stderr = tempfile.TemporaryFile(mode="w+")  # a file, not a pipe: it never fills up
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.stderr, text=True,
                                      env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.ready_line = self._wait_ready(ready_timeout)
 
@@ -71,9 +73,14 @@ class SimProcess:
         threading.Thread(target=reader, daemon=True).start()
         if not done.wait(timeout) or not found:
             self.close()
-            err = self.proc.stderr.read() if self.proc.stderr else ""
+            err = self.stderr_text()
             raise RuntimeError(f"namo-sim not ready within {timeout} s: {err[-2000:]}")
         return found[0]
+
+    def stderr_text(self) -> str:
+        self.stderr.flush()
+        self.stderr.seek(0)
+        return self.stderr.read()
 
     def close(self, timeout: float = 10.0) -> int | None:
         if self.proc.poll() is None:
