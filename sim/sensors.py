@@ -17,8 +17,11 @@
   ``camera.range_max`` are dropped.
 - Only the pixel window of the 320x240 image that holds each MO
   (the projection of its 8 corners, plus a margin) is rendered, with the off-axis frustum of exactly those pixels; the render
-  is skipped when no MO is in the view within range. Markers exist only on
-  MOs, so the detector sees the same thing as on the whole image, at a fraction of the cost.
+  is skipped when no MO is in the view within range or when no marker of an MO can lie wholly
+  inside the image (ArUco cannot detect a cut marker). Markers exist only on MOs, so the
+  detector sees the same thing as on the whole image, at a fraction of the cost. An MO whose
+  marker spans more than ``BIN_MARKER_PX`` pixels is rendered with 2x2 binning (its marker is
+  then still over 32 rendered pixels wide, corner accuracy ~1 px of the full image).
 """
 
 from __future__ import annotations
@@ -35,7 +38,8 @@ from sim.assets_gen import ARUCO_DICT, MARKER_FRACTION
 CAMERA_X = 0.31  # [m] camera ahead of the base centre (base_link x)
 CAMERA_PITCH = 0.25  # [rad] optical axis tilted down (sees a 0.45 m MO face whole from 1 m)
 NEAR, FAR_MARGIN = 0.05, 1.0
-WINDOW_MARGIN = 6  # [px] around the projected bounding spheres
+WINDOW_MARGIN = 6  # [px] around an MO's projection
+BIN_MARKER_PX = 64  # [px] a marker larger than this is rendered with 2x2 binning (>= 32 px left)
 
 
 def localisation(rng: np.random.Generator, cfg: RobotConfig, x: float, y: float, th: float):
@@ -114,36 +118,45 @@ class Camera:
         fwd, lat = c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
         return -lat, -(sp * fwd + cp * d[..., 2]), cp * fwd - sp * d[..., 2]
 
-    def marker_may_fit(self, x: float, y: float, th: float, quads: np.ndarray, normals: np.ndarray) -> bool:
+    def marker_may_fit(self, x: float, y: float, th: float, quads: np.ndarray, normals: np.ndarray) -> float:
         """Can any marker be detected at all: a face turned towards the camera whose marker's
         four corners all project inside the image? (quads (F, 4, 3), outward normals (F, 3).)
-        ArUco needs a marker's whole quad in the image, so rendering is useless otherwise."""
+        ArUco needs a marker's whole quad in the image, so rendering is useless otherwise.
+        Returns the shortest projected side [px] of the largest such marker, 0 if none."""
         ex, ey, ez = self.eye(x, y, th)
         centres = quads.mean(axis=1)
         facing = np.einsum("fk,fk->f", normals, centres - [ex, ey, ez]) < 0
         if not facing.any():
-            return False
+            return 0.0
         X, Y, Z = self._optical(x, y, th, quads[facing])
         ok = (Z > NEAR).all(axis=1)
         Zs = np.where(Z > NEAR, Z, 1.0)
         u, v = self.cx + self.fx * X / Zs, self.cy + self.fx * Y / Zs
         ok &= (u >= 0).all(axis=1) & (u <= self.w - 1).all(axis=1) & (v >= 0).all(axis=1) & (v <= self.h - 1).all(axis=1)
-        return bool(ok.any())
+        if not ok.any():
+            return 0.0
+        side = np.hypot(np.diff(u, axis=1, append=u[:, :1]), np.diff(v, axis=1, append=v[:, :1])).min(axis=1)
+        return float(side[ok].max())
 
     def windows(self, x: float, y: float, th: float, objects) -> list[tuple[int, int, int, int]]:
-        """Pixel windows (u0, v0, u1, v1) of the full image holding each object in view within
-        range, plus a margin; overlapping windows are merged. An object is an (N, 3) array of
-        its corners in the map frame (a cube's 8), or a tuple (corners, marker quads, face
-        normals), then skipped when no marker can fit in the image (:meth:`marker_may_fit`).
-        Empty when nothing is in view."""
+        """Pixel windows (u0, v0, u1, v1, scale) of the full image holding each object in view
+        within range, plus a margin; overlapping windows are merged. An object is an (N, 3)
+        array of its corners in the map frame (a cube's 8), or a tuple (corners, marker quads,
+        face normals), then skipped when no marker can fit in the image
+        (:meth:`marker_may_fit`), and rendered with 2x2 binning (scale 2) when its marker's
+        sides span more than ``BIN_MARKER_PX`` pixels. Empty when nothing is in view."""
         boxes = []
         for obj in objects:
             pts, quads, normals = obj if isinstance(obj, tuple) else (obj, None, None)
             X, Y, Z = self._optical(x, y, th, pts)
             if Z.max() < NEAR or Z.min() > self.cfg.range_max:
                 continue
-            if quads is not None and not self.marker_may_fit(x, y, th, quads, normals):
-                continue
+            scale = 1
+            if quads is not None:
+                side = self.marker_may_fit(x, y, th, quads, normals)
+                if side <= 0:
+                    continue
+                scale = 2 if side > BIN_MARKER_PX else 1
             th_u, th_v = (self.cx + 1) / self.fx, (self.cy + 1) / self.fx  # side planes of the frustum
             if (X > Z * th_u).all() or (X < -Z * th_u).all() or (Y > Z * th_v).all() or (Y < -Z * th_v).all():
                 continue
@@ -156,7 +169,7 @@ class Camera:
                      min(self.w, int(math.ceil(u.max() + WINDOW_MARGIN))),
                      min(self.h, int(math.ceil(v.max() + WINDOW_MARGIN)))]
             if b[2] - b[0] >= 8 and b[3] - b[1] >= 8:
-                boxes.append(b)
+                boxes.append(b + [scale])
         merged = True
         while merged and len(boxes) > 1:
             merged = False
@@ -164,7 +177,8 @@ class Camera:
                 for j in range(i + 1, len(boxes)):
                     a, b = boxes[i], boxes[j]
                     if a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]:
-                        boxes[i] = [min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])]
+                        boxes[i] = [min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]),
+                                    min(a[4], b[4])]
                         del boxes[j]
                         merged = True
                         break
@@ -173,11 +187,16 @@ class Camera:
         return [tuple(b) for b in boxes]
 
     def render(self, pb, x: float, y: float, th: float, window=None):
-        """Render the pixel window (default: the whole image) of the 320x240 camera.
+        """Render the pixel window (u0, v0, u1, v1[, scale]) (default: the whole image) of the
+        320x240 camera; returns (rgb, depth, (u0, v0, scale)).
 
         A window is rendered with the off-axis frustum of exactly those pixels of the full
-        image (same pixel grid), so the crop costs what its area costs."""
-        u0, v0, u1, v1 = window or (0, 0, self.w, self.h)
+        image (same pixel grid), so the crop costs what its area costs; with scale 2 each
+        rendered pixel covers 2x2 pixels of the full image (binning)."""
+        u0, v0, u1, v1, *rest = window or (0, 0, self.w, self.h)
+        scale = rest[0] if rest else 1
+        w, h = -(-(u1 - u0) // scale), -(-(v1 - v0) // scale)
+        u1, v1 = u0 + w * scale, v0 + h * scale
         ex, ey, ez = self.eye(x, y, th)
         cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
         c, s = math.cos(th), math.sin(th)
@@ -185,14 +204,13 @@ class Camera:
         k = NEAR / self.fx
         proj = pb.computeProjectionMatrix(k * (u0 - self.w / 2), k * (u1 - self.w / 2),
                                           k * (self.h / 2 - v1), k * (self.h / 2 - v0), NEAR, self.far)
-        w, h = u1 - u0, v1 - v0
         _, _, rgb, depth, _ = pb.getCameraImage(
             w, h, view, proj, renderer=pb.ER_TINY_RENDERER, flags=pb.ER_NO_SEGMENTATION_MASK, shadow=0)
         rgb = np.asarray(rgb, np.uint8).reshape(h, w, 4)
         depth = np.asarray(depth, np.float32).reshape(h, w)
         self.frames += 1
         self.pixels += w * h
-        return rgb, depth, (u0, v0)
+        return rgb, depth, (u0, v0, scale)
 
     def _metric_depth(self, d: np.ndarray) -> np.ndarray:
         return self.far * NEAR / (self.far - (self.far - NEAR) * d)
@@ -216,7 +234,8 @@ class Camera:
             L = size * MARKER_FRACTION
             obj = np.array([[-L / 2, L / 2, 0], [L / 2, L / 2, 0], [L / 2, -L / 2, 0], [-L / 2, -L / 2, 0]],
                            np.float32)
-            img_pts = c.reshape(4, 2).astype(np.float32) + np.array(offset, np.float32)
+            sc = offset[2] if len(offset) > 2 else 1
+            img_pts = (c.reshape(4, 2).astype(np.float32) + 0.5) * sc - 0.5 + np.array(offset[:2], np.float32)
             ok, rvec, tvec = cv2.solvePnP(obj, img_pts, self.K, None, flags=cv2.SOLVEPNP_IPPE_SQUARE)
             if not ok:
                 continue
@@ -244,16 +263,18 @@ class Camera:
             out[mid] = (float(math.hypot(m[0], m[1])), float(math.atan2(m[1], m[0])))
         return out
 
-    def _backproject(self, pts: np.ndarray, depth: np.ndarray, offset=(0, 0)) -> np.ndarray | None:
+    def _backproject(self, pts: np.ndarray, depth: np.ndarray, offset=(0, 0, 1)) -> np.ndarray | None:
         """3D optical-frame points of image points, from the depth buffer (None if off-image)."""
         centre = pts.mean(axis=0)
         out = []
         for p in pts:
             q = p + 0.15 * (centre - p)  # just inside the marker, still on the face
-            u, v = int(round(q[0])), int(round(q[1]))
-            lu, lv = u - offset[0], v - offset[1]
+            sc = offset[2] if len(offset) > 2 else 1
+            lu = int(round((q[0] - offset[0] + 0.5) / sc - 0.5))
+            lv = int(round((q[1] - offset[1] + 0.5) / sc - 0.5))
             if not (0 <= lu < depth.shape[1] and 0 <= lv < depth.shape[0]):
                 return None
+            u, v = offset[0] + (lu + 0.5) * sc - 0.5, offset[1] + (lv + 0.5) * sc - 0.5  # sample centre
             z = float(self._metric_depth(depth[lv, lu]))
             if not math.isfinite(z) or z <= NEAR or z >= self.far - 1e-3:
                 return None
