@@ -46,3 +46,18 @@ def marker_texture(marker_id: int) -> Path:
             cv2.aruco.generateImageMarker(d, int(marker_id), MARKER_PX)
         cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_GRAY2BGR))
     return path
+
+
+def robot_urdf(radius: float, lift_travel: float) -> Path:
+    """``assets/robot.urdf`` with its base radius and lift stroke set from robot.yaml (the
+    shipped file has 0.30 m and 0.25 m; another value gets a generated copy)."""
+    if abs(radius - 0.30) < 1e-9 and abs(lift_travel - 0.25) < 1e-9:
+        return ROBOT_URDF
+    path = _texture_dir() / f"robot_r{radius:.4f}_l{lift_travel:.4f}.urdf"
+    if not path.exists():
+        text = ROBOT_URDF.read_text()
+        text = text.replace('radius="0.30"', f'radius="{radius:.4f}"')
+        text = text.replace('upper="0.25"', f'upper="{lift_travel:.4f}"')
+        text = text.replace('<origin xyz="0.32 0 0.06"/>', f'<origin xyz="{radius + 0.02:.4f} 0 0.06"/>')
+        path.write_text(text)
+    return path

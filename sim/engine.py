@@ -33,7 +33,7 @@ from namo_bt.world import Mission, Scenario, World, draw_mission, load_scenario,
 
 from sim import world_builder
 from sim.actions import ActionServer, LoadOutcomes
-from sim.assets_gen import MARKER_FRACTION, ROBOT_URDF
+from sim.assets_gen import MARKER_FRACTION, robot_urdf
 from sim.sensors import Camera, Lidar, localisation
 
 PHYSICS_HZ = 100
@@ -178,7 +178,7 @@ class Simulator:
             pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0)
         self.scene = world_builder.build(pb, world, mission, floor_visual=self.gui)
         sx, sy, sth = mission.start
-        self.robot = pb.loadURDF(str(ROBOT_URDF), [sx, sy, 0.0], pb.getQuaternionFromEuler([0, 0, sth]),
+        self.robot = pb.loadURDF(str(robot_urdf(self.cfg.base.radius, self.cfg.base.lift_travel)), [sx, sy, 0.0], pb.getQuaternionFromEuler([0, 0, sth]),
                                  flags=pb.URDF_USE_INERTIA_FROM_FILE)
         self.lift_joint = 0
         pb.changeDynamics(self.robot, -1, lateralFriction=0.0, linearDamping=0.0, angularDamping=0.0)
