@@ -22,7 +22,7 @@ from namo_bt.config import EstimatorConfig, RobotConfig
 from namo_bt.estimators import observation
 from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.planning.explored import ExploredMap
-from namo_bt.planning.grid import OccupancyGrid
+from namo_bt.planning.grid import OccupancyGrid, region_mask
 
 SEEN, BYPASSED, CARRIED, REMOVED = "seen", "bypassed", "carried", "removed"
 
@@ -39,6 +39,8 @@ class MoTrack:
         n_obs: observations fused
         last_seen: robot-clock stamp of the last observation [s]
         state: ``seen``, ``bypassed``, ``carried`` or ``removed`` (put down off the path)
+        attempts: load attempts made on it
+        moved_at: robot-clock stamp of its last pick-up or put-down [s]
     """
 
     marker_id: int
@@ -49,6 +51,11 @@ class MoTrack:
     last_seen: float = 0.0
     state: str = SEEN
     attempts: int = 0
+    moved_at: float = -math.inf
+
+    def moved(self, stamp: float) -> None:
+        """The MO was picked up or put down at ``stamp``: older observations no longer apply."""
+        self.moved_at = stamp
 
     def ellipse(self, confidence: float) -> observation.Ellipse:
         """The belief region at ``confidence`` (before dilation)."""
@@ -82,7 +89,9 @@ class Knowledge:
     def __post_init__(self) -> None:
         self.robot_radius = self.robot.base.radius
         self.mo_radius = self.estimators.mo_size.mu / math.sqrt(2.0)
-        self.inflated = self.static.inflate(self.robot_radius)
+        self._inflations: dict[float, OccupancyGrid] = {}
+        self._regions: dict[tuple, tuple] = {}
+        self.inflated = self._inflated_by(self.robot_radius)
         self.explored = ExploredMap.from_config(self.static, self.robot)
         cells = (~self.static.occupied).sum()
         self.free_area = float(cells) * self.static.resolution ** 2  # A of p(pt_i) [m²]
@@ -101,7 +110,7 @@ class Knowledge:
             if track is None:
                 self.tracks[det.id] = MoTrack(det.id, mean, cov, SuccessBelief(*self.prior),
                                               last_seen=stamp)
-            elif track.state != CARRIED:
+            elif track.state != CARRIED and stamp > track.moved_at:
                 track.mean, track.cov = observation.fuse(track.mean, track.cov, mean, cov)
                 track.n_obs += 1
                 track.last_seen = stamp
@@ -124,10 +133,31 @@ class Knowledge:
 
         ``extra_radius`` [m] grows the robot (a carried MO enlarges the footprint).
         """
-        base = self.inflated if extra_radius <= 0 else self.static.inflate(self.robot_radius + extra_radius)
-        tracks = self.obstacles(exclude)
-        regions = [t.ellipse(self.estimators.confidence) for t in tracks]
-        return base.with_regions(regions, self.mo_radius + self.robot_radius + extra_radius)
+        base = self.inflated if extra_radius <= 0 else self._inflated_by(self.robot_radius + extra_radius)
+        margin = self.mo_radius + self.robot_radius + extra_radius
+        occupied = base.occupied.copy()
+        for track in self.obstacles(exclude):
+            rows, cols, inside = self._region_mask(track, margin)
+            occupied[rows, cols] |= inside
+        return base.with_occupied(occupied)
+
+    def _region_mask(self, track: MoTrack, margin: float):
+        """The cells of one track's dilated belief region, computed once per belief and margin."""
+        key = (track.marker_id, round(margin, 4), track.mean.tobytes(), track.cov.tobytes())
+        mask = self._regions.get(key)
+        if mask is None:
+            if len(self._regions) > 256:
+                self._regions.clear()
+            mask = region_mask(self.inflated, track.ellipse(self.estimators.confidence), margin)
+            self._regions[key] = mask
+        return mask
+
+    def _inflated_by(self, radius: float) -> OccupancyGrid:
+        """The static map inflated by ``radius`` [m], computed once per radius."""
+        key = round(radius, 4)
+        if key not in self._inflations:
+            self._inflations[key] = self.static.inflate(radius)
+        return self._inflations[key]
 
     def blocking(self, points: np.ndarray, candidates: Iterable[int] | None = None,
                  margin_slack: float = 0.0) -> int | None:

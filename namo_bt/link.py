@@ -112,6 +112,7 @@ class RobotLink:
         self._markers: collections.deque = collections.deque(maxlen=256)
         self._statuses: dict[str, dict] = {}
         self._clock = 0.0
+        self._lockstep = False
         self._alive = False
         self._lost_at: float | None = None
         self._streams = collections.defaultdict(_Stream)
@@ -183,7 +184,10 @@ class RobotLink:
         if isinstance(stamp, bool) or not isinstance(stamp, (int, float)) or stamp != stamp:
             raise P.DecodeError(f"clock stamp {stamp!r}")
         with self._clock_cv:
-            self._clock = max(self._clock, float(stamp))
+            # In lockstep the step replies drive the clock: a sim/clock message still in flight
+            # from before a reset must not carry the old run's time into the new one.
+            if not self._lockstep:
+                self._clock = max(self._clock, float(stamp))
             self._clock_cv.notify_all()
 
     def _on_status(self, data: bytes) -> None:
@@ -304,11 +308,12 @@ class RobotLink:
         those makes the next snapshot hold exactly that step's sensing, whatever order Zenoh's
         callback threads run in, so seeded runs repeat.
         """
+        self._lockstep = True
         answer = self._query(P.key(P.SIM_STEP, self.robot), P.encode_step(dt, self._cmd_seq or None))
         stamp = answer.get("stamp")
         if isinstance(stamp, bool) or not isinstance(stamp, (int, float)):
             raise LinkError(f"sim/step reply without stamp: {answer}")
-        last = answer.get("last") if isinstance(answer.get("last"), dict) else {}
+        last = answer.get("last") if isinstance(answer.get("last"), dict) else None
         deadline = time.monotonic() + self.query_timeout
         with self._clock_cv:
             while self._alive and not self._step_complete(stamp, last):
@@ -319,8 +324,8 @@ class RobotLink:
             self._clock = max(self._clock, float(stamp))
         return float(stamp)
 
-    def _step_complete(self, stamp: float, last: dict) -> bool:
-        if last:
+    def _step_complete(self, stamp: float, last: dict | None) -> bool:
+        if last is not None:
             return all(self._streams[name].seq >= seq for name, seq in last.items()
                        if name in (P.POSE, P.SCAN, P.MARKERS) and isinstance(seq, int) and seq >= 0)
         return self._clock >= stamp
@@ -335,7 +340,7 @@ class RobotLink:
             self._clock = 0.0
         answer = self._query(P.key(P.SIM_RESET, self.robot), P.encode_reset(scenario, seed))
         with self._lock:
-            self._clock = max(self._clock, float(answer.get("stamp", 0.0)))
+            self._clock = float(answer.get("stamp", 0.0))
         return answer
 
     def close(self) -> None:

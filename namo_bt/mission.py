@@ -19,7 +19,7 @@ import shutil
 import subprocess
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import Any, Callable
@@ -30,7 +30,7 @@ from py_trees.common import Status
 
 from namo_bt import protocol as P
 from namo_bt import world as W
-from namo_bt.behaviours.context import CONTROL_DT, MissionContext
+from namo_bt.behaviours.context import MissionContext
 from namo_bt.behaviours.costs import CostSettings
 from namo_bt.behaviours.registry import mission_leaves
 from namo_bt.config import ConfigError, load_estimator_config, load_robot_config

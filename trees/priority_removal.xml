@@ -24,7 +24,9 @@
                     </Sequence>
                   </RetryUntilSuccessful>
                   <CarryToStock name="carry" target="{target_mo}" />
-                  <UnloadMO name="unload" target="{target_mo}" />
+                  <RetryUntilSuccessful name="unload_attempts" num_attempts="3">
+                    <UnloadMO name="unload" target="{target_mo}" />
+                  </RetryUntilSuccessful>
                   <PlanPath name="replan" path="{path}" />
                 </Sequence>
                 <PlanPath name="bypass" path="{path}" bypass="{blocking_mo}" />

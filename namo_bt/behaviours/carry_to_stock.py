@@ -1,4 +1,4 @@
-"""CarryToStock: back out with the lifted MO, then carry it to a stock region.
+"""CarryToStock: carry the lifted MO to a stock region (backing out of a tight spot first).
 
 XML::
 
@@ -7,14 +7,13 @@ XML::
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import DriveLeaf
-from namo_bt.behaviours.costs import BACKOUT, carried_radius, standoff
+from namo_bt.behaviours.costs import BACKOUT_MAX, BACKOUT_MIN, carried_radius, unload_standoff
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.removal_time import drop_standpoint
 from namo_bt.planning.stock import find_stock_pose
@@ -23,10 +22,11 @@ from namo_bt.planning.stock import find_stock_pose
 class CarryToStock(DriveLeaf, register=False):
     """Carry the loaded MO off the way (paper section 4.3, design section 4).
 
-    The robot first reverses ``BACKOUT`` metres straight away from where the MO stood (turning
-    in place with the MO in front sweeps a disc, which the aisle may not have room for), then
-    searches a stock region (free, reachable, off the path to the goal, out of narrow passages)
-    for the loaded robot's swept disc, drives to the unload stand and faces the drop point.
+    The MO rides on the lift, so the loaded footprint is a slightly larger disc; where the robot
+    stands too close to walls for that disc (an aisle mouth), it first reverses straight away
+    from where the MO stood until the disc is free (at most ``BACKOUT_MAX``). It then searches a
+    stock region (free, reachable, off the path to the goal, out of narrow passages) for the
+    loaded footprint, drives to the unload stand and faces the drop point.
     Writes the drop point to the context for the unload. Fails when there is no stock region.
 
     Args:
@@ -45,6 +45,7 @@ class CarryToStock(DriveLeaf, register=False):
         self.origin = np.array(self.ctx.pose_tuple()[:2])
         self.phase = "backout"
         self.path = None
+        self.carry_grid = k.planning_grid(extra_radius=carried_radius(k) - k.robot_radius)
 
     def _plan(self) -> bool:
         k = self.ctx.knowledge
@@ -52,14 +53,14 @@ class CarryToStock(DriveLeaf, register=False):
         spacing = k.estimators.blockage.waypoint_spacing
         with self.ctx.deliberate():
             through = GridPlanner(k.planning_grid(), spacing=spacing).plan(self.track.mean, self.ctx.goal)
-            carry_grid = k.planning_grid(extra_radius=carried_radius(k) - k.robot_radius)
+            carry_grid = self.carry_grid
             route = through.waypoints if through is not None else np.empty((0, 2))
             stock = find_stock_pose(carry_grid, k.static, self.track.mean, here, route,
                                     k.mo_radius, k.robot_radius)
             if stock is None:
                 return False
             self.stock = stock
-            self.stand = drop_standpoint(stock, standoff(k))
+            self.stand = drop_standpoint(stock, unload_standoff(k))
             self.path = GridPlanner(carry_grid, spacing=spacing, snap_radius=0.5).plan(here, self.stand)
         self.ctx.stock = stock
         self.emit("stock", mo=self.track.marker_id, x=stock.x, y=stock.y, ok=self.path is not None)
@@ -71,10 +72,12 @@ class CarryToStock(DriveLeaf, register=False):
     def update(self) -> Status:
         """Back out, plan, drive, face the drop point."""
         if self.phase == "backout":
-            moved = float(np.hypot(*(np.array(self.ctx.pose_tuple()[:2]) - self.origin)))
-            if moved < BACKOUT:
+            here = np.array(self.ctx.pose_tuple()[:2])
+            moved = float(np.hypot(*(here - self.origin)))
+            clear = bool(self.carry_grid.is_free(here[None, :])[0])
+            if moved < BACKOUT_MIN or (moved < BACKOUT_MAX and not clear):
                 self.ctx.link.cmd_vel(-self.REVERSE_SPEED, 0.0)
-                self.feedback_message = f"backing out {moved:.2f}/{BACKOUT:.2f} m"
+                self.feedback_message = f"backing out with MO {self.track.marker_id}: {moved:.2f} m"
                 return Status.RUNNING
             self.ctx.link.stop()
             if not self._plan():

@@ -31,7 +31,7 @@ import numpy as np
 from namo_bt.estimators import blockage, removal
 from namo_bt.estimators.interval import Interval
 from namo_bt.knowledge import Knowledge, MoTrack
-from namo_bt.planning.paths import GridPlanner, Path
+from namo_bt.planning.paths import GridPlanner, Path, RoutesTo
 from namo_bt.planning.removal_time import (INFEASIBLE, approach_point, drop_standpoint, leg_interval,
                                            removal_time)
 from namo_bt.planning.stock import find_stock_pose
@@ -40,7 +40,7 @@ from namo_bt.planning.widths import passage_widths
 BYPASS = "bypass"
 REMOVE = "remove:"
 LOAD_GAP = 0.08  # [m] between the robot's front and the MO's face when loading
-BACKOUT = 0.7  # [m] reversed with the MO before turning, to clear the aisle it was in
+BACKOUT_MIN, BACKOUT_MAX = 0.0, 1.5  # [m] reversed with the MO out of a tight spot (backout_point)
 
 
 def removal_option(marker_id: int) -> str:
@@ -104,6 +104,12 @@ def standoff(k: Knowledge) -> float:
     return k.robot_radius + 0.5 * k.estimators.mo_size.mu + LOAD_GAP
 
 
+def unload_standoff(k: Knowledge) -> float:
+    """Robot-centre to drop-point distance when unloading [m]: mid-way in the robot's accepted
+    band [radius + size/2, load_reach + size/2]."""
+    return 0.5 * k.estimators.mo_size.mu + 0.5 * (k.robot_radius + k.robot.base.load_reach)
+
+
 def path_poses(path: Path, heading: float) -> np.ndarray:
     """The path's poses with the robot's current heading first, so an initial turn counts."""
     poses = np.asarray(path.poses, dtype=float).copy()
@@ -152,15 +158,12 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     """Every option at this blockage with its cost interval (see the module docstring)."""
     here = np.array(pose[:2], dtype=float)
     heading = float(pose[2])
-    by_planner = GridPlanner(k.planning_grid(), spacing=k.estimators.blockage.waypoint_spacing)
-    by_path = by_planner.plan(here, goal)
-    if by_path is None:
-        by_nav = INFEASIBLE
-    else:
-        by_nav = leg_interval(path_poses(by_path, heading), s.model)
+    spacing = k.estimators.blockage.waypoint_spacing
+    routes = GridPlanner(k.planning_grid(), spacing=spacing).routes_to(goal)
+    by_path = routes.path_from(here) if routes is not None else None
+    by_nav = INFEASIBLE if by_path is None else leg_interval(path_poses(by_path, heading), s.model)
     by_p = path_blockage(k, by_path) if s.blockage_uncertainty else 0.0
 
-    options: dict[str, OptionEstimate] = {}
     removals: dict[int, OptionEstimate] = {}
     for track in k.obstacles():
         est = _removal_estimate(k, track, here, heading, goal, by_path, by_nav, s)
@@ -174,9 +177,9 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
         finite = [e.c_mo for e in removals.values() if e.c_mo is not None and e.c_mo.is_finite]
         c_ref = min(finite, key=lambda iv: iv.mid) if finite else Interval(s.time_limit, s.time_limit)
     by_blocked = _blocked(by_p, c_ref)
-    options[BYPASS] = OptionEstimate(BYPASS, by_nav + by_blocked, by_nav, by_p, by_blocked,
-                                     path=by_path)
-    for mid, est in sorted(removals.items()):
+    options = {BYPASS: OptionEstimate(BYPASS, by_nav + by_blocked, by_nav, by_p, by_blocked,
+                                      path=by_path)}
+    for _, est in sorted(removals.items()):
         est.blocked = _blocked(est.p_block, c_ref)
         est.cost = est.c_mo + est.nav + est.blocked
         options[est.name] = est
@@ -188,21 +191,20 @@ def _removal_estimate(k: Knowledge, track: MoTrack, here: np.ndarray, heading: f
                       s: CostSettings) -> OptionEstimate | None:
     """The removal option of one MO, or None when removing it opens no shorter way."""
     spacing = k.estimators.blockage.waypoint_spacing
-    grid = k.planning_grid(exclude=[track.marker_id])
-    planner = GridPlanner(grid, spacing=spacing)
-    re_path = planner.plan(here, goal)
-    if re_path is None:
+    planner = GridPlanner(k.planning_grid(exclude=[track.marker_id]), spacing=spacing)
+    routes = planner.routes_to(goal)
+    if routes is None:
         return None
-    if by_path is not None and re_path.length >= by_path.length - 0.5 * spacing:
+    # cheap test first: the geodesic distance from here without this MO
+    if by_path is not None and routes.distance(here) >= by_path.grid_length - 0.5 * spacing:
         return None
-    name = removal_option(track.marker_id)
-    plan = plan_removal_legs(k, track, here, goal, planner, s.model)
+    plan = plan_removal_legs(k, track, here, routes, planner, s.model)
     c_mo, success = removal_cost(plan.t_mo, track, by_nav, s)
     after = plan.after
     nav = INFEASIBLE if after is None else leg_interval(after.poses, s.model)
     p_block = path_blockage(k, after) if s.blockage_uncertainty else 0.0
-    return OptionEstimate(name, INFEASIBLE, nav, p_block, Interval(0.0, 0.0), c_mo, plan.t_mo,
-                          success, path=after, removal=plan)
+    return OptionEstimate(removal_option(track.marker_id), INFEASIBLE, nav, p_block,
+                          Interval(0.0, 0.0), c_mo, plan.t_mo, success, path=after, removal=plan)
 
 
 @dataclass(frozen=True)
@@ -230,49 +232,59 @@ class RemovalLegs:
 
 
 def carried_radius(k: Knowledge) -> float:
-    """Radius swept by the robot turning in place with an MO held in front [m]."""
-    return standoff(k) + k.mo_radius
+    """Footprint radius of the robot carrying an MO on its lift [m] (plus a 5 cm margin)."""
+    return max(k.robot_radius, abs(k.robot.base.carry_offset) + k.mo_radius) + 0.05
 
 
-def backout_time(k: Knowledge) -> float:
-    """Time to reverse ``BACKOUT`` metres from rest to rest at the robot's limits [s]."""
+def backout_point(k: Knowledge, mo_xy, approach: np.ndarray, carry_grid) -> np.ndarray:
+    """Where the loaded robot may turn: straight back from the MO until its loaded footprint is
+    free (at least ``BACKOUT_MIN``, at most ``BACKOUT_MAX`` metres) [m]."""
+    away = approach - np.asarray(mo_xy, dtype=float)
+    away = away / max(float(np.hypot(*away)), 1e-9)
+    steps = np.arange(BACKOUT_MIN, BACKOUT_MAX + 1e-9, 0.05)
+    candidates = approach + steps[:, None] * away
+    free = np.flatnonzero(carry_grid.is_free(candidates))
+    return candidates[free[0]] if len(free) else candidates[-1]
+
+
+def backout_time(k: Knowledge, distance: float) -> float:
+    """Time to reverse ``distance`` metres from rest to rest at the robot's limits [s]."""
     b = k.robot.base
-    ramp = b.max_linear_speed / b.max_linear_accel
-    if BACKOUT <= b.max_linear_speed * ramp:
-        return 2.0 * math.sqrt(BACKOUT / b.max_linear_accel)
-    return BACKOUT / b.max_linear_speed + ramp
+    v, a = min(b.max_linear_speed, 0.2), b.max_linear_accel  # CarryToStock reverses at 0.2 m/s
+    if distance <= v * v / a:
+        return 2.0 * math.sqrt(distance / a)
+    return distance / v + v / a
 
 
-def plan_removal_legs(k: Knowledge, track: MoTrack, here: np.ndarray, goal, planner: GridPlanner,
-                      model: Any) -> RemovalLegs:
+def plan_removal_legs(k: Knowledge, track: MoTrack, here: np.ndarray, routes: RoutesTo,
+                      planner: GridPlanner, model: Any) -> RemovalLegs:
     """Approach, load, back out, carry to a stock region, unload; priced as T_MO.
 
-    ``planner`` plans on the grid without this MO. The carry leg is planned for the disc the
-    robot sweeps when it turns with the MO held in front (:func:`carried_radius`), from the
-    back-out point, so a stock region is only found where the loaded robot can go.
+    ``planner`` plans on the grid without this MO and ``routes`` leads to the goal on it. The
+    carry leg is planned for the loaded footprint (:func:`carried_radius`) from the back-out
+    point, so a stock region is only found where the loaded robot can go.
     """
     spacing = k.estimators.blockage.waypoint_spacing
     off = standoff(k)
     approach = approach_point(track.mean, here, off)
-    away = approach - np.asarray(track.mean, dtype=float)
-    away = away / max(float(np.hypot(*away)), 1e-9)
-    backout = approach + BACKOUT * away
+    carry_grid = k.planning_grid(exclude=[track.marker_id],
+                                 extra_radius=carried_radius(k) - k.robot_radius)
+    backout = backout_point(k, track.mean, approach, carry_grid)
     to_mo = planner.plan(here, approach)
-    through = planner.plan(approach, goal)
+    through = routes.path_from(approach)
     none = RemovalLegs(approach, backout, None, None, to_mo, None, None, INFEASIBLE)
     if to_mo is None or through is None:
         return none
-    carry_grid = k.planning_grid(exclude=[track.marker_id],
-                                 extra_radius=carried_radius(k) - k.robot_radius)
     stock = find_stock_pose(carry_grid, k.static, track.mean, backout, through.waypoints,
                             k.mo_radius, k.robot_radius)
     if stock is None:
         return none
-    stand = drop_standpoint(stock, off)
+    stand = drop_standpoint(stock, unload_standoff(k))
     carry = GridPlanner(carry_grid, spacing=spacing, snap_radius=0.5).plan(backout, stand)
-    after = planner.plan(stand, goal)
+    after = routes.path_from(stand)
     if carry is None or after is None:
         return RemovalLegs(approach, backout, stock, stand, to_mo, carry, after, INFEASIBLE)
+    reverse = backout_time(k, float(np.hypot(*(backout - approach))))
     t_mo = removal_time([to_mo.poses, carry.poses], model,
-                        k.robot.base.load_duration + backout_time(k), k.robot.base.unload_duration)
+                        k.robot.base.load_duration + reverse, k.robot.base.unload_duration)
     return RemovalLegs(approach, backout, stock, stand, to_mo, carry, after, t_mo)

@@ -44,6 +44,7 @@ class LoadMO(ActionLeaf, register=False):
             self.ctx.stats.load_attempts += 1
         if ok:
             self.track.state = CARRIED
+            self.track.moved(self.ctx.clock)
         self.emit("load", mo=self.track.marker_id, success=ok, reason=reason, attempted=attempted,
                   alpha=self.track.belief.alpha, beta=self.track.belief.beta, stamp=self.ctx.clock)
         return Status.SUCCESS if ok else Status.FAILURE

@@ -12,7 +12,8 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import MissionLeaf
-from namo_bt.knowledge import BYPASSED, SEEN
+from namo_bt.behaviours.costs import carried_radius
+from namo_bt.knowledge import BYPASSED, CARRIED, SEEN
 from namo_bt.planning.paths import GridPlanner
 
 
@@ -20,7 +21,8 @@ class PlanPath(MissionLeaf, register=False):
     """Plan from the current pose to the goal on the static map plus the known MOs' regions.
 
     With ``bypass`` wired to an MO id, that MO is marked bypassed first (it stays an obstacle,
-    and a later blockage may still choose to remove it). Fails when no path exists.
+    and a later blockage may still choose to remove it). While an MO rides on the lift the
+    path is planned for the loaded footprint. Fails when no path exists.
 
     Args:
         name: node name
@@ -38,8 +40,11 @@ class PlanPath(MissionLeaf, register=False):
         bypassed = self.get_input("bypass")
         if bypassed in k.tracks and k.tracks[bypassed].state == SEEN:
             k.tracks[bypassed].state = BYPASSED
+        carrying = any(t.state == CARRIED for t in k.tracks.values())
+        extra = carried_radius(k) - k.robot_radius if carrying else 0.0
         with self.ctx.deliberate():
-            planner = GridPlanner(k.planning_grid(), spacing=k.estimators.blockage.waypoint_spacing)
+            planner = GridPlanner(k.planning_grid(extra_radius=extra),
+                                  spacing=k.estimators.blockage.waypoint_spacing)
             path = planner.plan(self.ctx.pose_tuple()[:2], self.ctx.goal)
         if path is None:
             self.feedback_message = "no path to the goal around the known MOs"

@@ -12,11 +12,16 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import ActionLeaf
+from namo_bt.behaviours.costs import unload_standoff
 from namo_bt.knowledge import REMOVED
 
 
 class UnloadMO(ActionLeaf, register=False):
     """Send ``unload {x, y}`` at the stock pose chosen by the carry; the MO's track moves there.
+
+    The drop point is taken along the robot's line to the stock pose at the unload stand-off
+    (the robot stops within its goal tolerance of the stand, not exactly on it), so it always
+    lies in the band of distances the robot accepts.
 
     Args:
         name: node name
@@ -34,15 +39,20 @@ class UnloadMO(ActionLeaf, register=False):
         stock = self.ctx.stock
         if stock is None:
             raise ValueError("no stock pose chosen")
-        return self.ctx.link.unload(stock.x, stock.y)
+        x, y, th = self.ctx.pose_tuple()
+        d = np.array([stock.x - x, stock.y - y])
+        n = float(np.hypot(*d))
+        u = d / n if n > 1e-6 else np.array([np.cos(th), np.sin(th)])
+        self.drop = np.array([x, y]) + unload_standoff(self.ctx.knowledge) * u
+        return self.ctx.link.unload(float(self.drop[0]), float(self.drop[1]))
 
     def finished(self, ok: bool, reason: str) -> Status:
         """On success the MO is an obstacle at the stock pose (until seen again)."""
         if ok:
-            stock = self.ctx.stock
             pose_cov = np.asarray(self.ctx.pose.cov, dtype=float)[:2, :2]
-            self.track.mean = np.array([stock.x, stock.y])
+            self.track.mean = self.drop.copy()
             self.track.cov = pose_cov + np.eye(2) * 1e-4
             self.track.state = REMOVED
+            self.track.moved(self.ctx.clock)
         self.emit("unload", mo=self.track.marker_id, success=ok, reason=reason, stamp=self.ctx.clock)
         return Status.SUCCESS if ok else Status.FAILURE

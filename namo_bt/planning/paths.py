@@ -315,6 +315,11 @@ class GridPlanner:
             log.debug("no path: goal %s unreachable from start %s", g, s)
             return None
         cells, cost = found
+        return self._build(cells, cost, s, g, s_in, g_in)
+
+    def _build(self, cells: np.ndarray, cost: float, s: np.ndarray, g: np.ndarray,
+               s_in: np.ndarray, g_in: np.ndarray) -> Path:
+        grid = self.grid
         # exact end points joined to their cells' centres (a segment inside one cell is free)
         pts = np.vstack([s, grid.cell_to_world(cells[:, 0], cells[:, 1]), g])
         vertices = shortcut(grid, pts)
@@ -330,6 +335,53 @@ class GridPlanner:
             start_snapped=not np.array_equal(s, s_in),
             goal_snapped=not np.array_equal(g, g_in),
         )
+
+    def routes_to(self, goal: Any) -> "RoutesTo | None":
+        """One Dijkstra rooted at ``goal``; then the path from any start is a traceback.
+
+        Several queries to one goal on one grid (the detour, the path after a removal, from
+        the unload stand) cost one search instead of one each. None when the goal is occupied
+        with no free cell within the snap radius.
+        """
+        g_in = np.asarray(goal, dtype=float).reshape(2)
+        g = snap_to_free(self.grid, g_in, self.snap_radius)
+        if g is None:
+            return None
+        (gr,), (gc,) = self.grid.world_to_cell(g)
+        mcp = MCP_Geometric(self.costs, fully_connected=True)
+        cum, _ = mcp.find_costs([(int(gr), int(gc))])
+        return RoutesTo(self, mcp, cum, g, g_in)
+
+
+class RoutesTo:
+    """Shortest paths from anywhere to one goal (from :meth:`GridPlanner.routes_to`)."""
+
+    def __init__(self, planner: GridPlanner, mcp: MCP_Geometric, cum: np.ndarray, goal: np.ndarray,
+                 goal_in: np.ndarray):
+        self.planner, self._mcp, self.cum = planner, mcp, cum
+        self.goal, self._goal_in = goal, goal_in
+
+    def distance(self, xy: Any) -> float:
+        """Octile geodesic distance [m] from ``xy`` (snapped) to the goal; inf if none."""
+        p = snap_to_free(self.planner.grid, xy, self.planner.snap_radius)
+        if p is None:
+            return math.inf
+        (r,), (c,) = self.planner.grid.world_to_cell(p)
+        return float(self.cum[int(r), int(c)]) * self.planner.grid.resolution
+
+    def path_from(self, start: Any) -> Path | None:
+        """The smoothed shortest path from ``start`` to the goal, or None."""
+        grid = self.planner.grid
+        s_in = np.asarray(start, dtype=float).reshape(2)
+        s = snap_to_free(grid, s_in, self.planner.snap_radius)
+        if s is None:
+            return None
+        (sr,), (sc,) = grid.world_to_cell(s)
+        cost = float(self.cum[int(sr), int(sc)])
+        if not math.isfinite(cost):
+            return None
+        cells = np.asarray(self._mcp.traceback((int(sr), int(sc))), dtype=np.int64)[::-1]
+        return self.planner._build(cells, cost, s, self.goal, s_in, self._goal_in)
 
 
 def plan_path(

@@ -1,0 +1,98 @@
+"""Whole missions over Zenoh: a real namo-sim child per mission, lockstep and seeded.
+
+Each test runs ``namo_bt.mission.run_mission`` exactly as ``namo-mission`` does and reads the
+run directory it leaves behind.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from namo_bt.config import config_path
+from namo_bt.mission import EXIT_FAILED, EXIT_SUCCESS, MissionOptions, run_mission
+
+
+def _run(tmp_path: Path, scenario: str, strategy: str = "namounc", seed: int = 0, name: str = "run"):
+    result = run_mission(MissionOptions(scenario=scenario, strategy=strategy, seed=seed,
+                                        out=tmp_path / name, quiet=True))
+    events = [json.loads(line) for line in (result.out / "events.jsonl").read_text().splitlines()]
+    return result, events
+
+
+def _loads(events, success=None):
+    return [e for e in events if e["event"] == "load" and e["attempted"]
+            and (success is None or e["success"] == success)]
+
+
+def test_room_namounc_removes_the_mo_and_arrives(tmp_path):
+    result, events = _run(tmp_path, "room", seed=1)
+    r = result.report
+    assert result.exit_code == EXIT_SUCCESS, r["reason"]
+    assert r["success"] and r["mission_time"] < 300.0
+    assert _loads(events, success=True), "the only way is through the MO: it was loaded"
+    assert any(e["event"] == "unload" and e["success"] for e in events)
+    assert r["decisions"] and r["decisions"][0]["choice"].startswith("remove:")
+    for name in ("report.json", "events.jsonl", "tree.dot", "snapshots.txt", "trajectory.png"):
+        assert (result.out / name).stat().st_size > 0, name
+
+
+def test_room_priority_bypass_fails(tmp_path):
+    result, events = _run(tmp_path, "room", strategy="priority_bypass", seed=1)
+    assert result.exit_code == EXIT_FAILED
+    assert not result.report["success"]
+    assert not _loads(events)
+
+
+@pytest.mark.parametrize("scenario", ["warehouse-AB", "warehouse-BC"])
+def test_warehouse_missions_arrive_without_contacts(tmp_path, scenario):
+    result, _ = _run(tmp_path, scenario, seed=2)
+    assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
+    assert result.report["collisions"] == 0
+
+
+def test_warehouse_abe_removes_up_front_or_returns_to_a_bypassed_mo(tmp_path):
+    result, events = _run(tmp_path, "warehouse-ABE", seed=0)
+    assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
+    decisions = result.report["decisions"]
+    bypassed = set()
+    returned = up_front = False
+    for d in decisions:
+        target = d["choice"].split(":", 1)[1] if d["choice"].startswith("remove:") else None
+        if target is not None and int(target) in bypassed:
+            returned = True
+        if target is not None and not bypassed:
+            up_front = True
+        if d["choice"] == "bypass":
+            bypassed.add(d["mo"])
+    assert returned or up_front, decisions
+
+
+def test_a_hopeless_load_is_retried_m_times_then_bypassed(tmp_path):
+    base = yaml.safe_load(config_path("scenarios", "warehouse-AB.yaml").read_text())
+    base["name"] = "warehouse-AB-hopeless"
+    base["prior"] = {"alpha": 60.0, "beta": 1.0}  # the executive believes loading always works
+    for mo in base["mos"]:
+        mo["success_rate"] = 0.0  # and it never does
+    path = tmp_path / "warehouse-AB-hopeless.yaml"
+    path.write_text(yaml.safe_dump(base))
+    result, events = _run(tmp_path, str(path), seed=2)
+    failed = _loads(events, success=False)
+    assert failed, "a removal was tried"
+    first_target = failed[0]["mo"]
+    assert len([e for e in failed if e["mo"] == first_target]) >= 5, "M = 5 attempts"
+    bypass_plans = [e for e in events if e["event"] == "plan" and e["node"].endswith("bypass")]
+    assert bypass_plans and bypass_plans[0]["t"] > failed[-1]["t"] - 1e-9
+    assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
+
+
+def test_two_runs_with_one_seed_give_identical_reports(tmp_path):
+    a, _ = _run(tmp_path, "warehouse-AB", seed=4, name="a")
+    b, _ = _run(tmp_path, "warehouse-AB", seed=4, name="b")
+    wall = {"deliberation_time", "wall_time"}
+    ra = {k: v for k, v in a.report.items() if k not in wall}
+    rb = {k: v for k, v in b.report.items() if k not in wall}
+    assert ra == rb

@@ -1,0 +1,42 @@
+"""One Dijkstra rooted at the goal answers many starts exactly like separate queries."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from namo_bt import world as W
+from namo_bt.planning.grid import grid_from_map
+from namo_bt.planning.paths import GridPlanner, polyline_free
+
+
+@pytest.fixture(scope="module")
+def planner():
+    grid = grid_from_map(W.rasterise("warehouse")).inflate(0.3)
+    return GridPlanner(grid)
+
+
+def test_routes_to_a_goal_match_separate_queries(planner):
+    rng = np.random.default_rng(5)
+    rows, cols = np.nonzero(~planner.grid.occupied)
+    free = planner.grid.cell_to_world(rows, cols)
+    goal = free[rng.integers(len(free))]
+    routes = planner.routes_to(goal)
+    for start in free[rng.integers(len(free), size=12)]:
+        single = planner.plan(start, goal)
+        many = routes.path_from(start)
+        if single is None:
+            assert many is None
+            continue
+        assert many.grid_length == pytest.approx(single.grid_length, abs=1e-9)
+        assert routes.distance(start) == pytest.approx(single.grid_length, abs=1e-9)
+        assert np.allclose(many.vertices[0], start) and np.allclose(many.vertices[-1], goal)
+        assert polyline_free(planner.grid, many.vertices)
+
+
+def test_unreachable_and_occupied_goals(planner):
+    inside_shelf = (0.0, 2.0)  # the middle of shelf 1
+    assert planner.routes_to(inside_shelf) is None
+    routes = planner.routes_to((2.8, 2.0))
+    assert routes.path_from(inside_shelf) is None
+    assert routes.distance(inside_shelf) == float("inf")
