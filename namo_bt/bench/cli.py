@@ -21,7 +21,7 @@ PENDING = {
     "overall": 6,
     "all": 6,
 }
-COMMANDS = ("perf", *PENDING)
+COMMANDS = ("perf", "collect", "regression", "action", "sr-bias", "blockage", "overall", "all")
 
 
 def _positive_int(text: str) -> int:
@@ -68,15 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command in PENDING:
-        print(f"namo-bench: subcommand {args.command} arrives with issue {PENDING[args.command]}", file=sys.stderr)
-        return 2
-    out = args.out or f"results/{args.command}"
+def run_perf_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``namo-bench perf``: see :mod:`namo_bt.bench.perf`."""
     from namo_bt.bench import perf
 
+    out = args.out or "results/perf"
     sections = None if args.sections is None else [s.strip() for s in args.sections.split(",") if s.strip()]
     if sections is not None:
         unknown = [s for s in sections if s not in perf.SECTIONS]
@@ -86,6 +82,22 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     perf.run_perf(out, sections, trials=args.trials, seed=args.seed)
     return 0
+
+
+# subcommand -> handler(args, parser) -> exit code; a subcommand moves here from PENDING when
+# its issue lands
+HANDLERS = {"perf": run_perf_command}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    handler = HANDLERS.get(args.command)
+    if handler is None:
+        issue = PENDING.get(args.command, "?")
+        print(f"namo-bench: subcommand {args.command} arrives with issue {issue}", file=sys.stderr)
+        return 2
+    return handler(args, parser)
 
 
 if __name__ == "__main__":  # pragma: no cover
