@@ -184,7 +184,10 @@ class Simulator:
         pb.changeDynamics(self.robot, -1, lateralFriction=0.0, linearDamping=0.0, angularDamping=0.0)
         for j in range(pb.getNumJoints(self.robot)):
             pb.setJointMotorControl2(self.robot, j, pb.POSITION_CONTROL, targetPosition=0.0, force=2000)
-        self.drive = pb.createConstraint(self.robot, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
+        # PyBullet's base frame is the inertial frame (the URDF puts it 0.15 m above base_link):
+        # pivots and local rays are given relative to it, so that base_link stays at z = 0
+        self.com_z = pb.getDynamicsInfo(self.robot, -1)[3][2]
+        self.drive = pb.createConstraint(self.robot, -1, -1, -1, pb.JOINT_FIXED, [0, 0, 0], [0, 0, -self.com_z],
                                          [sx, sy, 0.0], childFrameOrientation=pb.getQuaternionFromEuler([0, 0, sth]))
         pb.changeConstraint(self.drive, [sx, sy, 0.0], pb.getQuaternionFromEuler([0, 0, sth]),
                             maxForce=self.cfg.base.max_push_force, erp=DRIVE_ERP)
@@ -210,7 +213,8 @@ class Simulator:
         self.distance = 0.0
         self._last_xy = (sx, sy)
         self.counters = Counters()
-        self.camera.frames = self.camera.skipped = self.camera.pixels = 0
+        self.camera.frames = self.camera.skipped = self.camera.pixels = self.camera.reused = 0
+        self._last_frame = (None, {})
         self._publish_due(force=True)
         return mission
 
@@ -456,7 +460,7 @@ class Simulator:
         pb.setCollisionFilterPair(self.robot, mo.body, -1, -1, 0)
         pb.setCollisionFilterPair(self.robot, mo.body, 0, -1, 0)
         self.carry_constraint = pb.createConstraint(self.robot, -1, mo.body, -1, pb.JOINT_FIXED, [0, 0, 0],
-                                                    off, [0, 0, 0])
+                                                    [off[0], off[1], off[2] - self.com_z], [0, 0, 0])
         pb.changeConstraint(self.carry_constraint, maxForce=20000)
         pb.setJointMotorControl2(self.robot, self.lift_joint, pb.POSITION_CONTROL,
                                  targetPosition=self.cfg.base.lift_travel, force=2000)
@@ -512,7 +516,7 @@ class Simulator:
         self.emit(P.POSE, P.encode_pose(P.Pose(self.stamp, self._next("pose"), ex, ey, eth, cov)))
 
     def _pub_scan(self) -> None:
-        r = self.lidar.scan(self.pb, self.rng_lidar, self.robot)
+        r = self.lidar.scan(self.pb, self.rng_lidar, self.robot, self.com_z)
         lc = self.cfg.lidar
         self.emit(P.SCAN, P.encode_scan(P.Scan(self.stamp, self._next("scan"), self.lidar.angle_min,
                                                self.lidar.angle_increment, lc.range_min, lc.range_max, r)))
@@ -530,12 +534,20 @@ class Simulator:
         if not wins:
             self.camera.skipped += 1
             return []
-        found = {}
-        for win in wins:
-            rgb, depth, offset = self.camera.render(self.pb, x, y, th, win)
-            for mid, est in self.camera.detect(rgb, depth, sizes, offset).items():
-                found.setdefault(mid, []).append(est)
-        found = {mid: _mean_polar(ests) for mid, ests in found.items()}
+        # the renderer is deterministic: an unchanged scene gives the same image, so the
+        # image-based estimate of the last frame is reused (fresh noise is still drawn)
+        key = self._scene_key()
+        if key == self._last_frame[0]:
+            found = self._last_frame[1]
+            self.camera.reused += 1
+        else:
+            found = {}
+            for win in wins:
+                rgb, depth, offset = self.camera.render(self.pb, x, y, th, win)
+                for mid, est in self.camera.detect(rgb, depth, sizes, offset).items():
+                    found.setdefault(mid, []).append(est)
+            found = {mid: _mean_polar(ests) for mid, ests in found.items()}
+            self._last_frame = (key, found)
         dets = []
         for mid in sorted(found):
             rng_m, bearing = found[mid]
@@ -544,6 +556,17 @@ class Simulator:
             r, b, cov = self.camera.noisy(self.rng_cam, rng_m, bearing)
             dets.append(P.Detection(mid, r, b, cov))
         return dets
+
+    def _scene_key(self) -> tuple:
+        """The poses that the camera image depends on, to 10 µm / 10 µrad (a pixel at 1 m is
+        4 mm): the solver's sub-micron jitter of bodies at rest does not count as a change."""
+        pb = self.pb
+        vals = [*pb.getBasePositionAndOrientation(self.robot)[0], *pb.getBasePositionAndOrientation(self.robot)[1],
+                pb.getJointState(self.robot, self.lift_joint)[0]]
+        for _, mo in sorted(self.scene.mos.items()):
+            pos, orn = pb.getBasePositionAndOrientation(mo.body)
+            vals += [*pos, *orn]
+        return (self.carried, tuple(round(v * 1e5) for v in vals))
 
     def _pub_markers(self) -> None:
         dets = self.visible_detections()
@@ -577,7 +600,7 @@ class Simulator:
         self.emit(P.DIAGNOSTICS, P.encode_json({
             "stamp": self.stamp, "seq": self._next("diagnostics"), **self.counters.as_dict(),
             "camera": {"frames": self.camera.frames, "skipped": self.camera.skipped,
-                       "pixels": self.camera.pixels},
+                       "reused": self.camera.reused, "pixels": self.camera.pixels},
             "last_cmd_age": (self.stamp - self.last_cmd_stamp) if math.isfinite(self.last_cmd_stamp) else None,
             "watchdog": self.stamp - self.last_cmd_stamp > WATCHDOG,
             "loads": self.outcomes.draws}))

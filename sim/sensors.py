@@ -62,13 +62,13 @@ class Lidar:
         self.r0 = cfg.base.radius + 0.02
         self._rays = None
 
-    def scan(self, pb, rng: np.random.Generator, robot: int) -> np.ndarray:
+    def scan(self, pb, rng: np.random.Generator, robot: int, frame_z: float = 0.0) -> np.ndarray:
         """One scan; rays are given in the robot's base frame (``parentObjectUniqueId``), so
-        the ray lists are built once."""
-        if self._rays is None:
-            h, R = self.cfg.height, self.cfg.range_max
+        the ray lists are built once. ``frame_z``: height of that frame above the floor."""
+        if self._rays is None or self._rays[2] != frame_z:
+            h, R = self.cfg.height - frame_z, self.cfg.range_max
             self._rays = (np.stack([self.r0 * self.cos, self.r0 * self.sin, np.full(self.n, h)], 1).tolist(),
-                          np.stack([R * self.cos, R * self.sin, np.full(self.n, h)], 1).tolist())
+                          np.stack([R * self.cos, R * self.sin, np.full(self.n, h)], 1).tolist(), frame_z)
         R = self.cfg.range_max
         res = pb.rayTestBatch(self._rays[0], self._rays[1], parentObjectUniqueId=robot,
                               parentLinkIndex=-1, numThreads=1)
@@ -96,6 +96,7 @@ class Camera:
         self.detector = cv2.aruco.ArucoDetector(d, params)
         self.frames = 0
         self.skipped = 0
+        self.reused = 0
         self.pixels = 0
 
     def eye(self, x: float, y: float, th: float) -> tuple[float, float, float]:
