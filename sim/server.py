@@ -158,8 +158,8 @@ class Server:
                 try:
                     sim.reset(r["scenario"], r["seed"])
                 except ConfigError as exc:
-                    # keep the running scenario: rebuild it so the world is consistent
-                    sim.reset(sim.scenario, sim.seed)
+                    # files are read and checked before the world is touched: the running
+                    # scenario continues unchanged
                     req.reply = P.error_reply(str(exc))
                     return
                 self.t_wall0, self.t_sim0 = time.monotonic(), sim.stamp

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -374,8 +373,10 @@ def test_malformed_commands_change_nothing(sim, scenes):
     assert c.get(P.SIM_STEP, b"{}")["ok"] is False
     assert c.get(P.SIM_STEP, P.encode_step(-1.0))["ok"] is False
     assert c.get(P.SIM_STEP, b'{"dt": NaN}')["ok"] is False
+    t_before = c.step(0.05)
     r = c.get(P.SIM_RESET, P.encode_reset("no-such-scenario", 0))
     assert r["ok"] is False and "no-such-scenario" in r["error"]
+    assert c.step(0.05) == pytest.approx(t_before + 0.05)  # the running scenario continues
     assert c.get(P.SIM_RESET, b"garbage")["ok"] is False
     assert c.step(0.05) > 0
 
