@@ -11,8 +11,9 @@ Rules (all distances between footprint centres, in the map frame):
   the base is held still; it then succeeds with the MO's TRUE success rate: outcome
   ``u < success_rate`` with ``u`` the next draw of ``numpy.random.default_rng([seed, 13])``
   (one draw per completed attempt). On success the MO is attached to the robot by a fixed
-  constraint and lifted by ``base.lift_travel`` onto the top of the base (centre 0.08 m behind
-  the base centre), where it hides neither the camera nor the lidar plane.
+  constraint and lifted by ``base.lift_travel`` onto the top of the base (centre at
+  ``base.carry_offset`` = -0.08 m along x,
+  i.e. behind the base centre), where it hides neither the camera nor the lidar plane.
 - ``unload``: accepted when something is carried and the target centre is between
   ``base.radius + size/2`` and ``base.load_reach + size/2`` from the robot centre, keeps
   ``size/2`` from every static box and does not overlap another MO. It takes

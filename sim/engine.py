@@ -44,7 +44,7 @@ WATCHDOG = 0.5  # [s] robot clock
 WINDUP_XY = 0.05  # [m] max lead of the drive target over the actual pose
 WINDUP_TH = 0.1  # [rad]
 CARRY_GAP = 0.03  # [m] between the top of the base and a carried MO (before lifting)
-CARRY_X = -0.08  # [m] a carried MO's centre along base_link x
+CARRY_X = -0.08  # [m] a carried MO's centre along base_link x (robot.yaml base.carry_offset)
 BASE_TOP = 0.27  # [m] top of the base's collision cylinder
 DRIVE_ERP = 0.9  # error reduction of the drive constraint: the base lags its target by ~v*dt/erp
 
@@ -446,7 +446,7 @@ class Simulator:
         """Carry pose in base_link: on the lift above the base, raised by lift_travel, a little
         behind the centre so that it neither hides the forward camera nor the lidar plane."""
         b = self.cfg.base
-        return [CARRY_X, 0.0, BASE_TOP + CARRY_GAP + b.lift_travel + size / 2], size
+        return [getattr(b, "carry_offset", CARRY_X), 0.0, BASE_TOP + CARRY_GAP + b.lift_travel + size / 2], size
 
     def _attach(self, mid: int) -> None:
         pb = self.pb
