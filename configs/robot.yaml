@@ -11,6 +11,7 @@ base:
   load_bearing_tolerance: 0.5  # [rad] the MO must be within this bearing of the robot's heading
   load_duration: 4.0         # [s] one load attempt
   unload_duration: 3.0       # [s]
+  inflation_margin: 0.08     # [m] clearance the planner keeps beyond the footprint (tracking error)
   carry_offset: -0.08        # [m] a carried MO sits on the lift above the base, its centre this far along x
 localisation:
   rate: 20.0                 # [Hz] state/pose

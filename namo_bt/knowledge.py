@@ -88,10 +88,12 @@ class Knowledge:
 
     def __post_init__(self) -> None:
         self.robot_radius = self.robot.base.radius
+        # the planner keeps this much more clearance than the footprint needs (tracking error)
+        self.clearance = self.robot_radius + self.robot.base.inflation_margin
         self.mo_radius = self.estimators.mo_size.mu / math.sqrt(2.0)
         self._inflations: dict[float, OccupancyGrid] = {}
         self._regions: dict[tuple, tuple] = {}
-        self.inflated = self._inflated_by(self.robot_radius)
+        self.inflated = self._inflated_by(self.clearance)
         self.explored = ExploredMap.from_config(self.static, self.robot)
         cells = (~self.static.occupied).sum()
         self.free_area = float(cells) * self.static.resolution ** 2  # A of p(pt_i) [m²]
@@ -133,7 +135,7 @@ class Knowledge:
 
         ``extra_radius`` [m] grows the robot (a carried MO enlarges the footprint).
         """
-        base = self.inflated if extra_radius <= 0 else self._inflated_by(self.robot_radius + extra_radius)
+        base = self.inflated if extra_radius <= 0 else self._inflated_by(self.clearance + extra_radius)
         margin = self.mo_radius + self.robot_radius + extra_radius
         occupied = base.occupied.copy()
         for track in self.obstacles(exclude):

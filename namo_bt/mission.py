@@ -102,6 +102,7 @@ class TruthRecorder:
         self.poses: list[tuple[float, float, float]] = []
         self.mos: list = []
         self.collisions: dict = {}
+        self.onsets: list[dict] = []
         self._subs = [
             session.declare_subscriber(P.key(P.TRUTH_POSE, robot), self._guard(self._pose)),
             session.declare_subscriber(P.key(P.TRUTH_MOS, robot), self._guard(self._mos)),
@@ -127,14 +128,16 @@ class TruthRecorder:
 
     def _coll(self, o: dict) -> None:
         with self.lock:
+            before = int(self.collisions.get("total", 0))
             self.collisions = {k: v for k, v in o.items() if k not in ("schema", "seq", "stamp")}
+            if int(self.collisions.get("total", 0)) > before:
+                self.onsets.append({"stamp": float(o["stamp"]), "with": self.collisions.get("in_contact"),
+                                    "walls": self.collisions.get("walls"), "mos": self.collisions.get("mos")})
 
     def contacts(self) -> int:
-        """Contact onsets with walls and MOs so far."""
+        """Contact onsets with walls and MOs so far (``total`` of ``truth/collisions``)."""
         with self.lock:
-            c = self.collisions
-            return int(sum(v for k, v in c.items() if isinstance(v, (int, float)) and k != "in_contact"
-                           and not isinstance(v, bool)))
+            return int(self.collisions.get("total", 0))
 
 
 class EventLog:
@@ -373,6 +376,7 @@ def _tick_loop(bt, ctx: MissionContext, link: RobotLink, truth: TruthRecorder, e
         "deliberation_time": round(ctx.stats.deliberation_time, 4),
         "distance": round(ctx.stats.distance, 3), "collisions": truth.contacts(),
         "load_attempts": ctx.stats.load_attempts, "decisions": ctx.stats.decisions,
+        "contacts": truth.onsets,
         "goal": list(mission.goal), "start": list(mission.start),
         "mos": {str(k): t.to_dict(ctx.estimators.confidence) for k, t in ctx.knowledge.tracks.items()},
         "dropped_messages": {f"{k[0]}:{k[1]}": v for k, v in link.dropped.items()},

@@ -40,3 +40,15 @@ def test_unreachable_and_occupied_goals(planner):
     routes = planner.routes_to((2.8, 2.0))
     assert routes.path_from(inside_shelf) is None
     assert routes.distance(inside_shelf) == float("inf")
+
+
+def test_path_along_a_route_is_free_and_ends_beside_it(planner):
+    goal, start = np.array([2.8, 2.0]), np.array([0.0, -2.5])
+    routes = planner.routes_to(goal)
+    route = routes.cells_from(start)
+    beside = route[len(route) // 2] + np.array([0.03, 0.02])
+    part = routes.path_along(start, route, beside)
+    assert np.allclose(part.vertices[0], start) and np.allclose(part.vertices[-1], beside)
+    assert polyline_free(planner.grid, part.vertices)
+    direct = planner.plan(start, beside)
+    assert part.length == pytest.approx(direct.length, abs=0.1)

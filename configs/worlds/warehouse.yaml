@@ -4,7 +4,8 @@
 # between the shelves' north ends (y = 3.9) and the north wall (y = 5.2); a narrow 0.85 m
 # passage west of shelf 1 (x in [-1.29, -0.44]); 1.31 m east of shelf 6.
 # MO regions: A, B, C at the south ends of aisles 1-2, 2-3, 3-4; D at the north end of the west
-# passage; E at the north end of aisle 3-4. Goal area G inside aisle 2-3.
+# passage; E at the north end of aisle 3-4, in its mouth, so that it also closes the north
+# passage at that point (paper Fig. 3: E sits above the shelf ends). Goal area G inside aisle 2-3.
 # REP-103 map frame: x east, y north, metres.
 name: warehouse
 description: six shelves, five aisles, MO regions A-E, goal G in aisle 2-3
@@ -26,7 +27,7 @@ regions:
   - {name: B, x: 2.775, y: 0.35, yaw: 0.0}
   - {name: C, x: 4.625, y: 0.35, yaw: 0.0}
   - {name: D, x: -0.865, y: 3.55, yaw: 0.0}
-  - {name: E, x: 4.625, y: 3.55, yaw: 0.0}
+  - {name: E, x: 4.625, y: 4.45, yaw: 0.0}  # in the mouth of aisle 3-4, closing the north passage there too
 areas:
   - {name: south, x_min: -0.5, x_max: 6.0, y_min: -3.3, y_max: -1.0}
   - {name: G, x_min: 2.70, x_max: 2.85, y_min: 1.6, y_max: 2.6}

@@ -12,15 +12,16 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import DriveLeaf
-from namo_bt.behaviours.costs import standoff
+from namo_bt.behaviours.costs import removal_option, standoff
 from namo_bt.estimators.observation import Ellipse
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.removal_time import approach_point
 
 
 class ApproachMO(DriveLeaf, register=False):
-    """Plan to the point at the loading stand-off from the MO's estimated centre, on the robot's
-    side, follow it, then turn in place to face the MO.
+    """Plan to the point at the loading stand-off from the MO's estimated centre, on the side the
+    removal estimate chose (that of the path the removal opens), follow it, then turn in place
+    to face the MO.
 
     The approach is planned on the map without the target's belief region but with a disc just
     inside the stand-off around its centre, so the path ends in front of the MO, not through it.
@@ -39,7 +40,13 @@ class ApproachMO(DriveLeaf, register=False):
         self.track = k.tracks[self.get_input("target")]
         here = np.array(self.ctx.pose_tuple()[:2])
         off = standoff(k)
-        self.stand = approach_point(self.track.mean, here, off)
+        # the side the estimate priced (that of the path the removal opens), else the robot's
+        estimate = self.ctx.estimates.get(removal_option(self.track.marker_id))
+        if estimate is not None and estimate.removal is not None:
+            side = estimate.removal.approach
+            self.stand = approach_point(self.track.mean, side, off)
+        else:
+            self.stand = approach_point(self.track.mean, here, off)
         grid = k.planning_grid(exclude=[self.track.marker_id])
         grid = grid.with_regions([Ellipse(self.track.mean, (0.0, 0.0), 0.0)], off - 0.1)
         with self.ctx.deliberate():

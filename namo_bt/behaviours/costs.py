@@ -32,14 +32,15 @@ from namo_bt.estimators import blockage, removal
 from namo_bt.estimators.interval import Interval
 from namo_bt.knowledge import Knowledge, MoTrack
 from namo_bt.planning.paths import GridPlanner, Path, RoutesTo
-from namo_bt.planning.removal_time import (INFEASIBLE, approach_point, drop_standpoint, leg_interval,
-                                           removal_time)
+from namo_bt.estimators.bypass import trajectory_features
+from namo_bt.planning.removal_time import INFEASIBLE, N_SIGMA, approach_point, drop_standpoint
 from namo_bt.planning.stock import find_stock_pose
 from namo_bt.planning.widths import passage_widths
 
 BYPASS = "bypass"
 REMOVE = "remove:"
-LOAD_GAP = 0.08  # [m] between the robot's front and the MO's face when loading
+STOCK_BATCH = 32  # stock candidates whose passage widths are checked at a time (best first)
+LOAD_GAP = 0.2  # [m] between the robot's front and the MO's face when loading (within reach)
 BACKOUT_MIN, BACKOUT_MAX = 0.0, 1.5  # [m] reversed with the MO out of a tight spot (backout_point)
 
 
@@ -153,22 +154,70 @@ def removal_cost(t_mo: Interval, track: MoTrack, c_bypass: Interval, s: CostSett
     return c_mo, track.belief.interval(s.confidence)
 
 
+class _LegPrices:
+    """Navigation legs priced by the bypass-time model in one batched ``predict``.
+
+    Each leg's interval is ``[max(T - 2σ, 0), T + 2σ]`` of its features (paper eq. 4)."""
+
+    def __init__(self, model: Any):
+        self.model = model
+        self.rows: list = []
+        self.mean = self.std = None
+
+    def add(self, poses: np.ndarray | None) -> int | None:
+        if poses is None:
+            return None
+        self.rows.append(trajectory_features(poses))
+        return len(self.rows) - 1
+
+    def run(self) -> None:
+        if self.rows:
+            self.mean, self.std = self.model.predict(np.asarray(self.rows, dtype=float))
+
+    def __getitem__(self, i: int | None) -> Interval:
+        if i is None:
+            return INFEASIBLE
+        m, sd = float(self.mean[i]), float(self.std[i])
+        return Interval(max(m - N_SIGMA * sd, 0.0), max(m + N_SIGMA * sd, 0.0))
+
+
 def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple[float, float],
                      blocking_id: int | None, s: CostSettings) -> dict[str, OptionEstimate]:
-    """Every option at this blockage with its cost interval (see the module docstring)."""
+    """Every option at this blockage with its cost interval (see the module docstring).
+
+    Two passes: the geometry of every option (paths, stock regions), then one batched GLR
+    prediction for all their legs and the interval arithmetic."""
     here = np.array(pose[:2], dtype=float)
     heading = float(pose[2])
     spacing = k.estimators.blockage.waypoint_spacing
     routes = GridPlanner(k.planning_grid(), spacing=spacing).routes_to(goal)
     by_path = routes.path_from(here) if routes is not None else None
-    by_nav = INFEASIBLE if by_path is None else leg_interval(path_poses(by_path, heading), s.model)
-    by_p = path_blockage(k, by_path) if s.blockage_uncertainty else 0.0
-
-    removals: dict[int, OptionEstimate] = {}
+    prices = _LegPrices(s.model)
+    by_leg = prices.add(None if by_path is None else path_poses(by_path, heading))
+    plans: dict[int, RemovalLegs] = {}
     for track in k.obstacles():
-        est = _removal_estimate(k, track, here, heading, goal, by_path, by_nav, s)
-        if est is not None:
-            removals[track.marker_id] = est
+        plan = _removal_geometry(k, track, here, goal, by_path)
+        if plan is not None:
+            plans[track.marker_id] = plan
+    legs = {mid: [prices.add(None if leg is None else leg.poses)
+                  for leg in (plan.to_mo, plan.carry, plan.after)] for mid, plan in plans.items()}
+    prices.run()
+
+    by_nav = prices[by_leg]
+    by_p = path_blockage(k, by_path) if s.blockage_uncertainty else 0.0
+    removals: dict[int, OptionEstimate] = {}
+    fixed = k.robot.base.load_duration + k.robot.base.unload_duration
+    for mid, plan in sorted(plans.items()):
+        to_mo, carry, after = (prices[i] for i in legs[mid])
+        t_mo = INFEASIBLE if plan.stock is None else to_mo + carry + (fixed + plan.reverse_time)
+        if not t_mo.is_finite:
+            t_mo = INFEASIBLE
+        track = k.tracks[mid]
+        c_mo, success = removal_cost(t_mo, track, by_nav, s)
+        p_block = path_blockage(k, plan.after) if s.blockage_uncertainty else 0.0
+        removals[mid] = OptionEstimate(removal_option(mid), INFEASIBLE, after, p_block,
+                                       Interval(0.0, 0.0), c_mo, t_mo, success, path=plan.after,
+                                       removal=plan)
 
     # The blockage term prices meeting an unseen MO like the MO at hand (paper eq. 7).
     ref = removals.get(blocking_id) if blocking_id is not None else None
@@ -186,10 +235,9 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     return options
 
 
-def _removal_estimate(k: Knowledge, track: MoTrack, here: np.ndarray, heading: float,
-                      goal: tuple[float, float], by_path: Path | None, by_nav: Interval,
-                      s: CostSettings) -> OptionEstimate | None:
-    """The removal option of one MO, or None when removing it opens no shorter way."""
+def _removal_geometry(k: Knowledge, track: MoTrack, here: np.ndarray, goal: tuple[float, float],
+                      by_path: Path | None) -> "RemovalLegs | None":
+    """How one MO would be removed, or None when removing it opens no shorter way."""
     spacing = k.estimators.blockage.waypoint_spacing
     planner = GridPlanner(k.planning_grid(exclude=[track.marker_id]), spacing=spacing)
     routes = planner.routes_to(goal)
@@ -198,13 +246,7 @@ def _removal_estimate(k: Knowledge, track: MoTrack, here: np.ndarray, heading: f
     # cheap test first: the geodesic distance from here without this MO
     if by_path is not None and routes.distance(here) >= by_path.grid_length - 0.5 * spacing:
         return None
-    plan = plan_removal_legs(k, track, here, routes, planner, s.model)
-    c_mo, success = removal_cost(plan.t_mo, track, by_nav, s)
-    after = plan.after
-    nav = INFEASIBLE if after is None else leg_interval(after.poses, s.model)
-    p_block = path_blockage(k, after) if s.blockage_uncertainty else 0.0
-    return OptionEstimate(removal_option(track.marker_id), INFEASIBLE, nav, p_block,
-                          Interval(0.0, 0.0), c_mo, plan.t_mo, success, path=after, removal=plan)
+    return plan_removal_legs(k, track, here, routes, planner, routes.cells_from(here))
 
 
 @dataclass(frozen=True)
@@ -218,7 +260,7 @@ class RemovalLegs:
         stand: where the robot stands to unload [m]
         to_mo, carry: the planned legs (None: no path)
         after: the path from the unload stand to the goal once the MO is gone
-        t_mo: T_MO, one removal [s]
+        reverse_time: time the back-out takes [s]
     """
 
     approach: np.ndarray
@@ -228,7 +270,23 @@ class RemovalLegs:
     to_mo: Path | None
     carry: Path | None
     after: Path | None
-    t_mo: Interval
+    reverse_time: float = 0.0
+
+
+def approach_along(route: np.ndarray | None, mo_xy, here: np.ndarray, off: float) -> np.ndarray:
+    """Where to stand to load an MO: on the side the route that its removal opens comes from.
+
+    The last point (N, 2) of ``route`` before it first comes within ``off`` of the MO gives the
+    direction; without such a route, the robot's side. The point is ``off`` [m] from the MO.
+    """
+    mo = np.asarray(mo_xy, dtype=float)
+    side = here
+    if route is not None and len(route) > 1:
+        d = np.hypot(*(np.asarray(route) - mo).T)
+        near = np.flatnonzero(d <= off)
+        if len(near) and near[0] > 0:
+            side = route[near[0] - 1]
+    return approach_point(mo, side, off)
 
 
 def carried_radius(k: Knowledge) -> float:
@@ -257,34 +315,35 @@ def backout_time(k: Knowledge, distance: float) -> float:
 
 
 def plan_removal_legs(k: Knowledge, track: MoTrack, here: np.ndarray, routes: RoutesTo,
-                      planner: GridPlanner, model: Any) -> RemovalLegs:
-    """Approach, load, back out, carry to a stock region, unload; priced as T_MO.
+                      planner: GridPlanner, opened: np.ndarray | None = None) -> RemovalLegs:
+    """Approach, load, back out, carry to a stock region, unload: the geometry of T_MO.
 
-    ``planner`` plans on the grid without this MO and ``routes`` leads to the goal on it. The
+    ``planner`` plans on the grid without this MO and ``routes`` leads to the goal on it;
+    ``opened`` is the route (N, 2) from here that the removal opens (the approach is on its
+    side). The
     carry leg is planned for the loaded footprint (:func:`carried_radius`) from the back-out
-    point, so a stock region is only found where the loaded robot can go.
+    point, so a stock region is only found where the loaded robot can go. ``stock`` is None
+    when there is none (removal infeasible).
     """
     spacing = k.estimators.blockage.waypoint_spacing
     off = standoff(k)
-    approach = approach_point(track.mean, here, off)
+    approach = approach_along(opened, track.mean, here, off)
     carry_grid = k.planning_grid(exclude=[track.marker_id],
                                  extra_radius=carried_radius(k) - k.robot_radius)
     backout = backout_point(k, track.mean, approach, carry_grid)
-    to_mo = planner.plan(here, approach)
-    through = routes.path_from(approach)
-    none = RemovalLegs(approach, backout, None, None, to_mo, None, None, INFEASIBLE)
+    reverse = backout_time(k, float(np.hypot(*(backout - approach))))
+    to_mo = (routes.path_along(here, opened, approach) if opened is not None
+             else planner.plan(here, approach))
+    through = routes.cells_from(approach)
     if to_mo is None or through is None:
-        return none
-    stock = find_stock_pose(carry_grid, k.static, track.mean, backout, through.waypoints,
-                            k.mo_radius, k.robot_radius)
+        return RemovalLegs(approach, backout, None, None, to_mo, None, None, reverse)
+    stock = find_stock_pose(carry_grid, k.static, track.mean, backout, through,
+                            k.mo_radius, k.robot_radius, batch=STOCK_BATCH)
     if stock is None:
-        return none
+        return RemovalLegs(approach, backout, None, None, to_mo, None, None, reverse)
     stand = drop_standpoint(stock, unload_standoff(k))
     carry = GridPlanner(carry_grid, spacing=spacing, snap_radius=0.5).plan(backout, stand)
     after = routes.path_from(stand)
     if carry is None or after is None:
-        return RemovalLegs(approach, backout, stock, stand, to_mo, carry, after, INFEASIBLE)
-    reverse = backout_time(k, float(np.hypot(*(backout - approach))))
-    t_mo = removal_time([to_mo.poses, carry.poses], model,
-                        k.robot.base.load_duration + reverse, k.robot.base.unload_duration)
-    return RemovalLegs(approach, backout, stock, stand, to_mo, carry, after, t_mo)
+        stock = None  # no way there or on from there: infeasible like no stock region
+    return RemovalLegs(approach, backout, stock, stand, to_mo, carry, after, reverse)

@@ -13,8 +13,6 @@ import sys
 
 # subcommand -> the issue that implements it
 PENDING = {
-    "collect": 4,
-    "regression": 4,
     "action": 6,
     "sr-bias": 6,
     "blockage": 6,
@@ -84,14 +82,53 @@ def run_perf_command(args: argparse.Namespace, parser: argparse.ArgumentParser) 
     return 0
 
 
+def run_collect_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``namo-bench collect``: drive the simulated robot, write ``data/bypass_*.csv`` and the
+    shipped GLR model (see :mod:`namo_bt.bench.collect`)."""
+    from pathlib import Path
+
+    from namo_bt.bench.collect import run_collect
+
+    legs = 50
+    train = 1500 if args.trials is None else args.trials
+    run_collect(Path(args.out or "data"), train=train, test=max(legs, (train * 2) // 5), legs=legs,
+                workers=args.workers, seed=args.seed)
+    return 0
+
+
+def run_regression_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``namo-bench regression``: the paper's bypass-time regression experiment."""
+    from pathlib import Path
+
+    from namo_bt.bench.regression import run_regression
+
+    out = Path(args.out or "results/regression")
+    summary = run_regression(out)
+    print((out / "summary.md").read_text())
+    print(f"namo-bench regression: wrote {out}/summary.json, summary.md, regression_abs_error.png "
+          f"({summary['n_train']} training and {summary['n_test']} test drives)")
+    return 0
+
+
 # subcommand -> handler(args, parser) -> exit code; a subcommand moves here from PENDING when
 # its issue lands
-HANDLERS = {"perf": run_perf_command}
+HANDLERS = {"perf": run_perf_command, "collect": run_collect_command,
+            "regression": run_regression_command}
+
+
+def _one_blas_thread() -> None:
+    """One BLAS thread: the robot processes share the two cores, and OpenBLAS threads spin."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # comes with scikit-learn; without it, BLAS keeps its default
+        return
+    threadpool_limits(1)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    _one_blas_thread()
     handler = HANDLERS.get(args.command)
     if handler is None:
         issue = PENDING.get(args.command, "?")

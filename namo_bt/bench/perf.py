@@ -171,7 +171,26 @@ def perf_planner(trials: int | None = None, seed: int = 0) -> dict:
     return {"planner_query_ms": planner_query_times(n=50 if trials is None else trials)}
 
 
-SECTIONS: dict[str, Callable[..., dict]] = {"estimators": perf_estimators, "planner": perf_planner}
+def perf_decision(trials: int | None = None, seed: int = 0) -> dict:
+    """The executive section (issue 5): ``{"decision_cycle_ms": {p50, p99, ...}}``, the whole
+    estimate-and-decide step at a warehouse blockage (:mod:`namo_bt.bench.perf_decision`)."""
+    from namo_bt.bench.perf_decision import decision_cycle_times
+
+    return {"decision_cycle_ms": decision_cycle_times(n=30 if trials is None else trials)}
+
+
+def perf_sim(trials: int | None = None, seed: int = 0) -> dict:
+    """The robot-process section (issue 3): lockstep ``sim_rtf`` with lidar 10 Hz and camera
+    5 Hz, and the ``sim/step`` round trip ``step_rtt_ms`` (:func:`sim.bench.measure`)."""
+    from sim.bench import measure
+
+    result = measure(seconds=60.0 if trials is None else float(trials), seed=seed)
+    return {"sim_rtf": result["sim_rtf"], "step_rtt_ms": result["step_rtt_ms"],
+            "sim": {k: v for k, v in result.items() if k not in ("sim_rtf", "step_rtt_ms")}}
+
+
+SECTIONS: dict[str, Callable[..., dict]] = {"estimators": perf_estimators, "planner": perf_planner,
+                                            "decision": perf_decision, "sim": perf_sim}
 
 
 def machine_info() -> dict:

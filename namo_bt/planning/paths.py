@@ -232,6 +232,16 @@ def shortcut(grid: OccupancyGrid, points: Any, chunk: int = 48) -> np.ndarray:
 # ---------------------------------------------------------------------- the planner
 
 
+def _turns(cells: np.ndarray, every: int = 3) -> np.ndarray:
+    """Indices of a cell path's ends, of the cells where its step changes, and of every
+    ``every``-th cell (so that the shortcut can still leave a straight run part-way)."""
+    if len(cells) <= 2:
+        return np.arange(len(cells))
+    step = np.diff(cells, axis=0)
+    change = np.flatnonzero(np.any(step[1:] != step[:-1], axis=1)) + 1
+    return np.unique(np.concatenate([[0], change, np.arange(0, len(cells), every), [len(cells) - 1]]))
+
+
 def snap_to_free(grid: OccupancyGrid, xy: Any, radius: float) -> np.ndarray | None:
     """The point itself if free, else the nearest free cell centre within ``radius`` [m]."""
     p = np.asarray(xy, dtype=float).reshape(2)
@@ -320,7 +330,10 @@ class GridPlanner:
     def _build(self, cells: np.ndarray, cost: float, s: np.ndarray, g: np.ndarray,
                s_in: np.ndarray, g_in: np.ndarray) -> Path:
         grid = self.grid
-        # exact end points joined to their cells' centres (a segment inside one cell is free)
+        # exact end points joined to their cells' centres (a segment inside one cell is free);
+        # between them the cells where the step direction changes and every third one: a
+        # straight run of 8-connected steps is a free segment, and the shortcut checks fewer
+        cells = cells[_turns(cells)]
         pts = np.vstack([s, grid.cell_to_world(cells[:, 0], cells[:, 1]), g])
         vertices = shortcut(grid, pts)
         waypoints = resample(vertices, self.spacing)
@@ -368,6 +381,38 @@ class RoutesTo:
             return math.inf
         (r,), (c,) = self.planner.grid.world_to_cell(p)
         return float(self.cum[int(r), int(c)]) * self.planner.grid.resolution
+
+    def cells_from(self, start: Any) -> np.ndarray | None:
+        """The raw grid path from ``start`` to the goal as cell centres (K, 2) [m], not
+        smoothed (cheap: for tests against the route, not for following), or None."""
+        grid = self.planner.grid
+        s = snap_to_free(grid, np.asarray(start, dtype=float).reshape(2), self.planner.snap_radius)
+        if s is None:
+            return None
+        (sr,), (sc,) = grid.world_to_cell(s)
+        if not math.isfinite(float(self.cum[int(sr), int(sc)])):
+            return None
+        cells = np.asarray(self._mcp.traceback((int(sr), int(sc))), dtype=np.int64)[::-1]
+        return grid.cell_to_world(cells[:, 0], cells[:, 1])
+
+    def path_along(self, start: Any, route: np.ndarray, upto: Any) -> Path | None:
+        """The smoothed path from ``start`` along ``route`` (its cell centres from
+        :meth:`cells_from`) to the route point nearest ``upto``, ending exactly at ``upto``
+        when the last step there is free.
+
+        The first part of a shortest route to the goal is itself a shortest path to any point
+        on it, so the way to a point beside the route costs no further search."""
+        grid = self.planner.grid
+        route = np.asarray(route, dtype=float).reshape(-1, 2)
+        s = np.asarray(start, dtype=float).reshape(2)
+        end = np.asarray(upto, dtype=float).reshape(2)
+        i = int(np.argmin(np.hypot(*(route - end).T)))
+        prefix = route[: i + 1]
+        g = end if polyline_free(grid, np.vstack([prefix[-1:], end[None]])) else prefix[-1]
+        rows, cols = grid.world_to_cell(prefix)
+        cells = np.stack([rows, cols], axis=1)
+        length = path_length(prefix) / grid.resolution
+        return self.planner._build(cells, length, s, g, s, end)
 
     def path_from(self, start: Any) -> Path | None:
         """The smoothed shortest path from ``start`` to the goal, or None."""

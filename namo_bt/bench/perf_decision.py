@@ -1,0 +1,66 @@
+"""The estimate-and-decide step at a warehouse blockage, timed (``namo-bench perf``, issue 5).
+
+The executive's world model is set up as at the first decision of ``warehouse-ABE`` (seed 0):
+the robot at the start pose, the MOs at A and B observed from there (one detection each, with
+the camera's stated noise), the view from the start explored. One cycle is what the tree does
+at a blockage: every option's interval (bypass, and each removal that opens a shorter way,
+with stock search, removal legs, GLR intervals and blockage terms), then the Laplace decision.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from namo_bt import protocol as P
+from namo_bt import world as W
+from namo_bt.behaviours.costs import CostSettings, estimate_options
+from namo_bt.config import load_estimator_config, load_robot_config
+from namo_bt.estimators import decision
+from namo_bt.knowledge import Knowledge
+from namo_bt.planning.grid import grid_from_map
+
+
+def blockage_world(scenario: str = "warehouse-ABE", seed: int = 0, seen: tuple[str, ...] = ("A", "B")):
+    """(knowledge, pose, goal) as at the first blockage of ``scenario``."""
+    robot, est = load_robot_config(), load_estimator_config()
+    mission = W.draw_mission(scenario, seed)
+    k = Knowledge(grid_from_map(W.rasterise(mission.world)), robot, est, mission.prior)
+    x, y, th = mission.start
+    cov = np.diag([robot.localisation.sigma_xy ** 2] * 2 + [robot.localisation.sigma_theta ** 2])
+    pose = P.Pose(0.0, 0, x, y, th, cov.tolist())
+    cam = robot.camera
+    detections = []
+    for mo in mission.mos:
+        if mo.region not in seen:
+            continue
+        d = math.hypot(mo.x - x, mo.y - y)
+        s_d = cam.sigma_range_base + cam.sigma_range_per_m * d
+        detections.append(P.Detection(mo.marker_id, d, math.atan2(mo.y - y, mo.x - x) - th,
+                                      [[s_d ** 2, 0.0], [0.0, cam.sigma_bearing ** 2]]))
+    k.observe(pose, detections, 0.0)
+    k.look(pose)
+    return k, (x, y, th), mission.goal, mission
+
+
+def decision_cycle_times(n: int = 30, model=None) -> dict:
+    """Wall time [ms] of one estimate-and-decide cycle: p50, p99 and the options seen."""
+    from namo_bt.mission import load_bypass_model
+
+    model = model or load_bypass_model()
+    k, pose, goal, mission = blockage_world()
+    est = k.estimators
+    settings = CostSettings(model, est.max_attempts, est.confidence, mission.time_limit)
+    blocking = min(k.tracks)  # A or B: the first id
+    estimate_options(k, pose, goal, blocking, settings)  # warm-up (caches, BLAS)
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        options = estimate_options(k, pose, goal, blocking, settings)
+        choice = decision.decide({name: o.cost for name, o in options.items()})
+        times.append(1e3 * (time.perf_counter() - t0))
+    t = np.array(times)
+    return {"p50": float(np.percentile(t, 50)), "p99": float(np.percentile(t, 99)), "n": n,
+            "options": sorted(options), "choice": choice}
