@@ -242,6 +242,9 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     scenario = W.load_scenario(opts.scenario)
     mission = W.draw_mission(scenario, opts.seed)
     tree_path = trees.resolve_tree_path(opts.tree or tree_name)
+    # a bad tree is bad input: find out before any robot process starts
+    trees.load_tree(tree_path, trees.node_registry(lambda: 0.0, mission_leaves(context=None)))
+    py_trees.blackboard.Blackboard.clear()
     model = load_bypass_model()
     out = Path(opts.out) if opts.out else default_run_dir(opts.scenario, opts.strategy)
     out.mkdir(parents=True, exist_ok=True)

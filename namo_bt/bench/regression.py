@@ -66,8 +66,9 @@ def _write_table(path: Path, summary: dict) -> None:
     lines = [
         "# Bypass-time regression (paper section 5.3)",
         "",
-        f"Training segments: {summary['n_train']}, test segments: {summary['n_test']} "
-        "(disjoint drives). Absolute error of the predicted duration [s].",
+        f"Training drives: {summary['n_train']}, test drives: {summary['n_test']} "
+        "(disjoint seeds, each from standstill to standstill). Absolute error of the predicted "
+        "duration [s]. Command: `namo-bench regression`.",
         "",
         "| method | median abs. error (ours) | median (paper) | IQR (ours) | IQR (paper) |",
         "|---|---|---|---|---|",
