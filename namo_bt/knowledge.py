@@ -25,6 +25,8 @@ from namo_bt.planning.explored import ExploredMap
 from namo_bt.planning.grid import OccupancyGrid, region_mask
 
 SEEN, BYPASSED, CARRIED, REMOVED = "seen", "bypassed", "carried", "removed"
+UNKNOWN_STATIC_MARGIN = 0.15  # [m] lidar returns this close to the static map are the map
+UNKNOWN_RANGE = 3.0  # [m] lidar returns farther than this do not mark the obstacle layer
 
 
 @dataclass
@@ -95,6 +97,9 @@ class Knowledge:
         self._regions: dict[tuple, tuple] = {}
         self.inflated = self._inflated_by(self.clearance)
         self.explored = ExploredMap.from_config(self.static, self.robot)
+        # lidar obstacle layer: returns where the static map is free and no known MO stands
+        self.unknown = np.zeros(self.static.shape, dtype=bool)
+        self._near_static = self.static.inflate(UNKNOWN_STATIC_MARGIN).occupied
         cells = (~self.static.occupied).sum()
         self.free_area = float(cells) * self.static.resolution ** 2  # A of p(pt_i) [m²]
 
@@ -117,11 +122,55 @@ class Knowledge:
                 track.n_obs += 1
                 track.last_seen = stamp
             updated.append(det.id)
+        if updated:
+            self._forget_known()
         return updated
 
     def look(self, pose) -> None:
         """Mark the camera's current view explored."""
         self.explored.update((pose.x, pose.y, pose.theta))
+
+    def scan(self, pose, scan) -> None:
+        """Update the lidar obstacle layer from one scan taken at ``pose``.
+
+        A return within ``UNKNOWN_RANGE`` that the static map does not explain and that is not
+        on a known MO marks its cell: something unseen by the camera stands there (an MO whose
+        marker is out of view). Cells the rays pass through are cleared, so the layer forgets
+        what has gone. Like a costmap's obstacle layer, but only for what the map lacks.
+        """
+        r = np.asarray(scan.ranges, dtype=float)
+        ang = pose.theta + scan.angle_min + scan.angle_increment * np.arange(len(r))
+        reach = np.where(np.isfinite(r), np.minimum(r, UNKNOWN_RANGE), UNKNOWN_RANGE)
+        res = self.static.resolution
+        steps = np.arange(0.0, UNKNOWN_RANGE, res)
+        free = steps[None, :] < reach[:, None] - 2 * res
+        px = pose.x + np.cos(ang)[:, None] * steps[None, :]
+        py = pose.y + np.sin(ang)[:, None] * steps[None, :]
+        rows, cols = self.static.world_to_cell(np.stack([px[free], py[free]], axis=1))
+        inside = self.static.in_bounds(rows, cols)
+        self.unknown[rows[inside], cols[inside]] = False
+        hit = np.isfinite(r) & (r < UNKNOWN_RANGE)
+        ends = np.stack([pose.x + r[hit] * np.cos(ang[hit]), pose.y + r[hit] * np.sin(ang[hit])], axis=1)
+        rows, cols = self.static.world_to_cell(ends)
+        ok = self.static.in_bounds(rows, cols)
+        rows, cols, ends = rows[ok], cols[ok], ends[ok]
+        ok = ~self._near_static[rows, cols]
+        for t in self.tracks.values():
+            if t.state != CARRIED:
+                ok &= np.hypot(ends[:, 0] - t.mean[0], ends[:, 1] - t.mean[1]) > self.mo_radius + 0.1
+        self.unknown[rows[ok], cols[ok]] = True
+        self._forget_known()
+
+    def _forget_known(self) -> None:
+        """Clear the obstacle layer where known MOs stand: their returns are explained now."""
+        if not self.unknown.any():
+            return
+        rows, cols = np.nonzero(self.unknown)
+        pts = self.static.cell_to_world(rows, cols)
+        explained = np.zeros(len(rows), dtype=bool)
+        for t in self.tracks.values():
+            explained |= np.hypot(pts[:, 0] - t.mean[0], pts[:, 1] - t.mean[1]) <= self.mo_radius + 0.1
+        self.unknown[rows[explained], cols[explained]] = False
 
     # ----------------------------------------------------------------- planning
 
@@ -138,6 +187,8 @@ class Knowledge:
         base = self.inflated if extra_radius <= 0 else self._inflated_by(self.clearance + extra_radius)
         margin = self.mo_radius + self.robot_radius + extra_radius
         occupied = base.occupied.copy()
+        if self.unknown.any():
+            occupied |= self.static.with_occupied(self.unknown).inflate(self.clearance + extra_radius).occupied
         for track in self.obstacles(exclude):
             rows, cols, inside = self._region_mask(track, margin)
             occupied[rows, cols] |= inside
@@ -160,6 +211,13 @@ class Knowledge:
         if key not in self._inflations:
             self._inflations[key] = self.static.inflate(radius)
         return self._inflations[key]
+
+    def unknown_on(self, points: np.ndarray) -> bool:
+        """Whether the lidar obstacle layer, grown by the robot radius, meets ``points``."""
+        if not self.unknown.any() or len(points) == 0:
+            return False
+        grown = self.static.with_occupied(self.unknown).inflate(self.robot_radius)
+        return bool(grown.is_occupied(np.asarray(points, dtype=float).reshape(-1, 2)).any())
 
     def blocking(self, points: np.ndarray, candidates: Iterable[int] | None = None,
                  margin_slack: float = 0.0) -> int | None:

@@ -72,21 +72,26 @@ def test_warehouse_abe_removes_up_front_or_returns_to_a_bypassed_mo(tmp_path):
 
 
 def test_a_hopeless_load_is_retried_m_times_then_bypassed(tmp_path):
-    base = yaml.safe_load(config_path("scenarios", "warehouse-AB.yaml").read_text())
-    base["name"] = "warehouse-AB-hopeless"
+    # ABC: every aisle mouth on the south side is blocked, the only detour is the long way round
+    base = yaml.safe_load(config_path("scenarios", "warehouse-ABC.yaml").read_text())
+    base["name"] = "warehouse-ABC-hopeless"
     base["prior"] = {"alpha": 60.0, "beta": 1.0}  # the executive believes loading always works
     for mo in base["mos"]:
         mo["success_rate"] = 0.0  # and it never does
-    path = tmp_path / "warehouse-AB-hopeless.yaml"
+    path = tmp_path / "warehouse-ABC-hopeless.yaml"
     path.write_text(yaml.safe_dump(base))
     result, events = _run(tmp_path, str(path), seed=2)
-    failed = _loads(events, success=False)
-    assert failed, "a removal was tried"
-    first_target = failed[0]["mo"]
-    assert len([e for e in failed if e["mo"] == first_target]) >= 5, "M = 5 attempts"
-    bypass_plans = [e for e in events if e["event"] == "plan" and e["node"].endswith("bypass")]
-    assert bypass_plans and bypass_plans[0]["t"] > failed[-1]["t"] - 1e-9
-    assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
+    loads = [i for i, e in enumerate(events) if e["event"] == "load" and e["attempted"]]
+    assert len(loads) >= 5, "a removal was chosen and tried"
+    first = loads[:5]
+    assert all(not events[i]["success"] for i in first)
+    assert len({events[i]["mo"] for i in first}) == 1, "M = 5 attempts on the same MO"
+    after = events[first[-1] + 1:]
+    nxt = next(e for e in after if e["event"] in ("plan", "load"))
+    assert nxt["event"] == "plan" and nxt["node"].endswith("bypass") and nxt["ok"], nxt
+    belief = events[first[-1]]
+    assert (belief["alpha"], belief["beta"]) == (60.0, 6.0), "each failure updated the Beta belief"
+    assert result.report["load_attempts"] == len(loads)
 
 
 def test_two_runs_with_one_seed_give_identical_reports(tmp_path):

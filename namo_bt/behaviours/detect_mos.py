@@ -23,6 +23,9 @@ class DetectMOs(MissionLeaf, register=False):
     at, fused into that marker's track, and the camera's view is marked explored. The node keeps
     RUNNING while the path ahead is clear and FAILS, writing ``blocking_mo``, when the 95% belief
     region of a known MO, dilated by the MO and robot radii, meets the path within ``horizon``.
+    It also FAILS (``blocking_mo`` -1) when the lidar sees something the map and the known MOs do
+    not explain on the path ahead (an MO whose marker the camera has not read yet): the bypass
+    then plans around it.
 
     Args:
         name: node name
@@ -42,8 +45,10 @@ class DetectMOs(MissionLeaf, register=False):
         self._looked = None
 
     def initialise(self) -> None:
-        """Start with the current path."""
+        """Start with the current path; no blockage yet."""
         self.path = np.asarray(self.get_input("path").waypoints, dtype=float).reshape(-1, 2)
+        self._set_output("blocking_mo", -1)
+        self._scan_seq = -1
 
     def _fuse(self) -> None:
         k = self.ctx.knowledge
@@ -60,6 +65,10 @@ class DetectMOs(MissionLeaf, register=False):
                 or abs(math.remainder(th - self._looked[2], 2 * math.pi)) > self.LOOK_STEP[1]):
             k.look(self.ctx.pose)
             self._looked = (x, y, th)
+        scan = self.ctx.sensing.scan
+        if scan is not None and scan.seq != self._scan_seq:
+            k.scan(self.ctx.pose, scan)
+            self._scan_seq = scan.seq
 
     def ahead(self) -> np.ndarray:
         """The path's waypoints from the robot up to ``horizon`` along it."""
@@ -77,7 +86,13 @@ class DetectMOs(MissionLeaf, register=False):
             self._fuse()
             blocking = self.ctx.knowledge.blocking(self.ahead(),
                                                    margin_slack=self.ctx.knowledge.static.resolution)
+            unknown = blocking is None and self.ctx.knowledge.unknown_on(self.ahead()[1:])
         n = len(self.ctx.knowledge.tracks)
+        if unknown:
+            self.ctx.link.stop()
+            self.feedback_message = "the lidar sees an obstacle off the map on the path ahead"
+            self.emit("blockage", mo=-1, stamp=self.ctx.clock, unknown=True)
+            return Status.FAILURE
         if blocking is None:
             self.feedback_message = f"path clear ({n} MOs known)"
             return Status.RUNNING
