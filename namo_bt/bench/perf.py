@@ -45,6 +45,7 @@ TARGETS_MS = {
     "estimators.gp_predict_100_ms": 10.0,
     "estimators.gp_predict_100_1thread_ms": 10.0,
     "planner_query_ms": 25.0,  # issue 4
+    "decision_cycle_ms": 50.0,  # issue 5 (and <= 4 planner queries: see decision_vs_planner)
 }
 
 
@@ -253,6 +254,13 @@ def format_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _ratios(summary: dict) -> None:
+    """Derived figures: the decision cycle in planner queries (issue 5: <= 4)."""
+    d, p = summary.get("decision_cycle_ms"), summary.get("planner_query_ms")
+    if d and p and p.get("p50"):
+        summary["decision_vs_planner"] = round(d["p50"] / p["p50"], 2)
+
+
 def run_perf(out_dir: str | Path, sections: list[str] | None = None, *, trials: int | None = None, seed: int = 0, echo=print) -> dict:
     """Run the ``sections`` (all registered when ``None``), merge their dicts with the machine
     info into ``out_dir/summary.json``, print the table, and return the summary."""
@@ -267,6 +275,7 @@ def run_perf(out_dir: str | Path, sections: list[str] | None = None, *, trials: 
         if clash:
             raise RuntimeError(f"perf section {name!r} redefines keys {sorted(clash)}")
         summary.update(part)
+    _ratios(summary)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")

@@ -287,7 +287,14 @@ class GridPlanner:
         self.spacing = float(spacing)
         self.snap_radius = float(snap_radius)
         self.costs = np.where(grid.occupied, np.inf, 1.0)
-        self._mcp = MCP_Geometric(self.costs, fully_connected=True)
+        self._mcp_instance: MCP_Geometric | None = None
+
+    @property
+    def _mcp(self) -> MCP_Geometric:
+        """The search graph, built on first use (a planner used only for routes_to needs none)."""
+        if self._mcp_instance is None:
+            self._mcp_instance = MCP_Geometric(self.costs, fully_connected=True)
+        return self._mcp_instance
 
     def cell_path(self, start_cell: tuple[int, int], goal_cell: tuple[int, int]) -> tuple[np.ndarray, float] | None:
         """8-connected cell path (K, 2) [row, col] and its octile length [cells], or None."""
