@@ -185,7 +185,9 @@ class Knowledge:
         ``extra_radius`` [m] grows the robot (a carried MO enlarges the footprint).
         """
         base = self.inflated if extra_radius <= 0 else self._inflated_by(self.clearance + extra_radius)
-        margin = self.mo_radius + self.robot_radius + extra_radius
+        # the planner keeps the clearance margin from MOs too, so that a belief drifting by a few
+        # centimetres after planning does not report the path as blocked at once (see blocking)
+        margin = self.mo_radius + self.clearance + extra_radius
         occupied = base.occupied.copy()
         if self.unknown.any():
             occupied |= self.static.with_occupied(self.unknown).inflate(self.clearance + extra_radius).occupied
