@@ -101,7 +101,7 @@ def watch_main(argv: list[str] | None = None) -> int:
             for n in snap["nodes"]:
                 mark = {"SUCCESS": "✓", "FAILURE": "✕", "RUNNING": "*", "INVALID": "-"}.get(n["status"], "?")
                 fb = f"  [{n['feedback']}]" if n.get("feedback") else ""
-                lines.append(f"{'    ' * int(n.get('depth', 0))}{mark} {n['node']}{fb}")
+                lines.append(f"{'    ' * int(n.get('depth', 0))}{mark} {n.get('label', n['node'])}{fb}")
         except (P.DecodeError, KeyError, TypeError, ValueError):
             return
         with lock:

@@ -207,14 +207,19 @@ def _fmt(v: Any) -> str:
 
 
 def tree_snapshot(root: py_trees.behaviour.Behaviour) -> list[dict]:
-    """Every node's name, status and feedback message (the ``bt/snapshot`` payload)."""
-    out = []
-    for n in root.iterate():
-        depth, p = 0, n.parent
-        while p is not None:
-            depth, p = depth + 1, p.parent
-        out.append({"node": n.name, "type": type(n).__name__, "status": n.status.value,
-                    "feedback": n.feedback_message, "depth": depth})
+    """Every node, parents before children, with its depth, status and feedback message (the
+    ``bt/snapshot`` payload). ``node`` is the full name the parser gave (``mission.leg.x``),
+    ``label`` its last part."""
+    out: list[dict] = []
+
+    def visit(node, depth: int) -> None:
+        out.append({"node": node.name, "label": node.name.rsplit(".", 1)[-1],
+                    "type": type(node).__name__, "status": node.status.value,
+                    "feedback": node.feedback_message, "depth": depth})
+        for child in node.children:
+            visit(child, depth + 1)
+
+    visit(root, 0)
     return out
 
 
