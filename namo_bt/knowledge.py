@@ -23,6 +23,7 @@ from namo_bt.estimators import observation
 from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.planning.explored import ExploredMap
 from namo_bt.planning.grid import OccupancyGrid, region_mask
+from namo_bt.planning.paths import GridPlanner, RoutesTo
 
 SEEN, BYPASSED, CARRIED, REMOVED = "seen", "bypassed", "carried", "removed"
 UNKNOWN_STATIC_MARGIN = 0.15  # [m] lidar returns this close to the static map are the map
@@ -95,6 +96,7 @@ class Knowledge:
         self.mo_radius = self.estimators.mo_size.mu / math.sqrt(2.0)
         self._inflations: dict[float, OccupancyGrid] = {}
         self._regions: dict[tuple, tuple] = {}
+        self._static_routes: dict[tuple, object] = {}
         self.inflated = self._inflated_by(self.clearance)
         self.explored = ExploredMap.from_config(self.static, self.robot)
         # lidar obstacle layer: returns where the static map is free and no known MO stands
@@ -213,6 +215,29 @@ class Knowledge:
         if key not in self._inflations:
             self._inflations[key] = self.static.inflate(radius)
         return self._inflations[key]
+
+    def static_routes_to(self, xy) -> "RoutesTo | None":
+        """Shortest routes to ``xy`` on the static map alone (no MOs): a lower bound on every
+        route; the one to the goal is computed once per goal."""
+        key = (round(float(xy[0]), 3), round(float(xy[1]), 3))
+        if key not in self._static_routes:
+            if len(self._static_routes) > 4:
+                self._static_routes.clear()
+            self._static_routes[key] = GridPlanner(self.inflated).routes_to(xy)
+        return self._static_routes[key]
+
+    def removal_lower_bound(self, track: MoTrack, to_here: "RoutesTo", to_goal: "RoutesTo") -> float:
+        """A lower bound [m] on any way from here to the goal through ``track``'s region.
+
+        A way that removing this MO opens must cross its (dilated) region, and no such way is
+        shorter than the best sum of static-map distances from here and to the goal over the
+        region's cells (the static map has fewer obstacles than any planning grid).
+        """
+        rows, cols, inside = self._region_mask(track, self.mo_radius + self.clearance)
+        if inside.size == 0 or not inside.any():
+            return 0.0
+        total = to_here.cum[rows, cols][inside] + to_goal.cum[rows, cols][inside]
+        return float(total.min()) * self.static.resolution
 
     def unknown_on(self, points: np.ndarray) -> bool:
         """Whether the lidar obstacle layer, grown by the robot radius, meets ``points``."""
