@@ -48,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``namo-mission``."""
     args = mission_parser().parse_args(argv)
     from namo_bt.bench.cli import _one_blas_thread
+    from namo_bt.link import LinkError
     from namo_bt.mission import MissionOptions, run_mission
 
     _one_blas_thread()
@@ -65,6 +66,9 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except RobotProcessError as err:
         print(f"namo-mission: the robot process did not start: {err}", file=sys.stderr)
+        return 3
+    except LinkError as err:
+        print(f"namo-mission: cannot reach the robot: {err}", file=sys.stderr)
         return 3
     except KeyboardInterrupt:
         print("namo-mission: interrupted; robot stopped", file=sys.stderr)

@@ -294,8 +294,8 @@ def run_mission(opts: MissionOptions) -> MissionResult:
                 pass
         if proc is not None:
             proc.stop()
-    code = EXIT_SUCCESS if report["success"] else (EXIT_ROBOT_LOST if report["reason"] == "robot lost"
-                                                   else EXIT_FAILED)
+    code = EXIT_SUCCESS if report["success"] else (
+        EXIT_ROBOT_LOST if report["reason"].startswith("robot lost") else EXIT_FAILED)
     return MissionResult(report, code, out)
 
 
@@ -329,7 +329,9 @@ def _tick_loop(bt, ctx: MissionContext, link: RobotLink, truth: TruthRecorder, e
                 else:
                     time.sleep(ctx.dt / max(opts.rtf, 1e-3))
             except LinkError as exc:
-                reason = "robot lost" if not link.alive else f"robot link: {exc}"
+                # no answer from the robot: it died or hangs (a hung one also loses its token
+                # at the Zenoh lease); either way the mission cannot go on
+                reason = f"robot lost ({exc})"
                 break
             sensing = ctx.refresh()
             if not sensing.alive:

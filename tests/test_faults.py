@@ -1,0 +1,58 @@
+"""The robot process dies mid-mission: the executive notices at once, writes its report with the
+reason and exits 3 (design section 8)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from namo_bt.robot_process import start_robot_process
+
+MISSION = str(Path(sys.executable).with_name("namo-mission"))
+
+
+def _wait_for_start(run: Path, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    events = run / "events.jsonl"
+    while time.monotonic() < deadline:
+        if events.exists() and "mission_start" in events.read_text():
+            return
+        time.sleep(0.05)
+    raise AssertionError("the mission did not start")
+
+
+@pytest.mark.parametrize("clock", ["lockstep", "realtime"])
+def test_robot_killed_mid_mission_exits_3_with_a_report(tmp_path, clock):
+    extra = ["--clock", clock] + (["--rtf", "1"] if clock == "realtime" else [])
+    with start_robot_process("room", seed=1, clock=clock, rtf=1.0 if clock == "realtime" else None) as robot:
+        run = tmp_path / "run"
+        mission = subprocess.Popen([MISSION, "--scenario", "room", "--seed", "1", "--connect",
+                                    robot.endpoint, "--out", str(run), "--quiet", *extra],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            _wait_for_start(run)
+            time.sleep(0.5)
+            killed = time.monotonic()
+            os.kill(robot.pid, signal.SIGKILL)
+            mission.wait(timeout=30)
+            waited = time.monotonic() - killed
+        finally:
+            mission.kill()
+    assert mission.returncode == 3, mission.stderr.read()
+    report = json.loads((run / "report.json").read_text())
+    assert report["reason"].startswith("robot lost") and not report["success"]
+    assert waited < 3.0, f"noticed and reported {waited:.2f} s after the kill"
+
+
+def test_no_robot_at_the_endpoint_exits_3(tmp_path):
+    r = subprocess.run([MISSION, "--connect", "tcp/127.0.0.1:9", "--out", str(tmp_path / "run")],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 3
+    assert "cannot reach the robot" in r.stderr and "Traceback" not in r.stderr
