@@ -22,7 +22,7 @@ from typing import Any, Mapping
 import py_trees
 from py_trees.parsers import behaviour_tree_xml
 
-from namo_bt.behaviours.btcpp import BUILTIN_NODES, Timeout
+from namo_bt.behaviours.btcpp import BUILTIN_NODES, Sleep, Timeout
 from namo_bt.config import ConfigError
 from namo_bt.resources import trees_dir
 
@@ -45,6 +45,7 @@ def node_registry(clock, leaves: Mapping[str, Any] | None = None) -> dict[str, A
     """
     registry: dict[str, Any] = dict(BUILTIN_NODES)
     registry["Timeout"] = functools.partial(Timeout, clock=clock)
+    registry["Sleep"] = functools.partial(Sleep, clock=clock)
     for tag, entry in (leaves or {}).items():
         if tag in BUILTIN_NODES:
             raise ValueError(f"leaf tag {tag!r} shadows a BT.CPP built-in node")

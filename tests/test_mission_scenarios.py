@@ -40,10 +40,11 @@ def test_room_namounc_removes_the_mo_and_arrives(tmp_path):
         assert (result.out / name).stat().st_size > 0, name
 
 
-def test_room_priority_bypass_fails(tmp_path):
+def test_room_priority_bypass_fails_by_the_time_limit(tmp_path):
     result, events = _run(tmp_path, "room", strategy="priority_bypass", seed=1)
     assert result.exit_code == EXIT_FAILED
-    assert not result.report["success"]
+    assert not result.report["success"] and result.report["reason"] == "time limit"
+    assert result.report["mission_time"] == pytest.approx(300.0, abs=0.2)
     assert not _loads(events)
 
 

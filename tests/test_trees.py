@@ -195,3 +195,16 @@ def test_tree_nodes_model_lists_leaf_ports_and_detects_staleness(tmp_path):
     assert trees.check_tree_nodes_model(path, registry)
     assert ET.parse(path).getroot().find("TreeNodesModel") is not None
     trees.load_tree(path, registry)  # the model does not disturb the parser
+
+
+def test_sleep_runs_on_the_robot_clock(tmp_path):
+    clock = Clock()
+    tree = _build(tmp_path, '<Sequence name="s"><Sleep name="nap" msec="2000"/><Scripted name="after" script="S"/></Sequence>',
+                  clock=clock)
+    tree.tick()
+    clock.t = 1.9
+    tree.tick()
+    assert tree.root.status == Status.RUNNING and "after" not in TICKS
+    clock.t = 2.0
+    tree.tick()
+    assert tree.root.status == Status.SUCCESS and TICKS["after"] == 1

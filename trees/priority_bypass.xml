@@ -1,11 +1,11 @@
 <?xml version='1.0' encoding='utf-8'?>
 <root BTCPP_format="4" main_tree_to_execute="PriorityBypass">
-  <!-- Priority bypass (A* standing in for TEB): every blockage is bypassed around the known MOs; the mission fails when no path exists. -->
+  <!-- Priority bypass (A* standing in for TEB): every blockage is bypassed around the known MOs; with no path it waits and replans (like a local planner that keeps trying) until the mission time limit ends it. -->
   <BehaviorTree ID="PriorityBypass">
     <Sequence name="mission">
       <WaitForRobot name="wait_for_robot" timeout="30.0" />
       <PlanPath name="plan_to_goal" path="{path}" />
-      <RetryUntilSuccessful name="until_goal_reached" num_attempts="{max_decisions}">
+      <RetryUntilSuccessful name="until_goal_reached" num_attempts="1000">
         <Sequence name="leg">
           <Fallback name="navigate_or_handle_blockage">
             <Parallel name="navigate" success_count="1" failure_count="1">
@@ -14,7 +14,13 @@
             </Parallel>
             <Sequence name="on_blockage">
               <Decide name="decide" blocking_mo="{blocking_mo}" choice="{choice}" strategy="bypass" />
-              <PlanPath name="bypass" path="{path}" bypass="{blocking_mo}" />
+              <Fallback name="bypass_or_wait">
+                <PlanPath name="bypass" path="{path}" bypass="{blocking_mo}" />
+                <Sequence name="no_way_yet">
+                  <Sleep name="wait_before_replanning" msec="5000" />
+                  <AlwaysFailure name="try_again" />
+                </Sequence>
+              </Fallback>
             </Sequence>
           </Fallback>
           <AtGoal name="goal_reached" />

@@ -17,6 +17,7 @@ XML (BT.CPP v4)              py_trees semantics
                              ``failure_count`` 1 (any failure fails)
 ``RetryUntilSuccessful``     ``Retry``, ``num_attempts`` read from its port at start
 ``Timeout msec``             fails the child after ``msec`` of **robot-clock** time
+``Sleep msec``               RUNNING for ``msec`` of robot-clock time, then SUCCESS
 ``Inverter``, ``ForceSuccess``, ``ForceFailure``, ``AlwaysSuccess``, ``AlwaysFailure``
 ============================ ==========================================================
 
@@ -205,6 +206,37 @@ class Timeout(PortsMixin, py_trees.decorators.Decorator, register=False):
             self.decorated.stop(Status.INVALID)
 
 
+class Sleep(PortsMixin, py_trees.behaviour.Behaviour, register=False):
+    """BT.CPP ``Sleep``: RUNNING until ``msec`` of robot-clock time have passed, then SUCCESS.
+
+    Args:
+        name: node name
+        clock: returns the robot clock [s]
+        msec: how long [ms], robot clock
+    """
+
+    INPUT_PORTS = {"msec": PortInformation(int, required=True, description="duration [ms], robot clock")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
+
+    def __init__(self, name: str, clock: Clock, behaviour_class_name: str | None = None):
+        super().__init__(name=name, behaviour_class_name=behaviour_class_name)
+        self.clock = clock
+        self.until = 0.0
+
+    def initialise(self) -> None:
+        """Start the wait on the robot clock."""
+        self.until = self.clock() + self.get_input("msec") / 1000.0
+
+    def update(self) -> Status:
+        """Succeed once the time has passed."""
+        left = self.until - self.clock()
+        if left > 0:
+            self.feedback_message = f"{left:.1f} s left"
+            return Status.RUNNING
+        self.feedback_message = "slept"
+        return Status.SUCCESS
+
+
 class Inverter(PortsMixin, py_trees.decorators.Inverter, register=False):
     """BT.CPP ``Inverter``: swap success and failure.
 
@@ -267,6 +299,6 @@ class AlwaysFailure(PortsMixin, py_trees.behaviours.Failure, register=False):
 BUILTIN_NODES: dict[str, type] = {
     cls.__name__: cls
     for cls in (Sequence, ReactiveSequence, Fallback, ReactiveFallback, Parallel,
-                RetryUntilSuccessful, Timeout, Inverter, ForceSuccess, ForceFailure,
+                RetryUntilSuccessful, Timeout, Sleep, Inverter, ForceSuccess, ForceFailure,
                 AlwaysSuccess, AlwaysFailure)
 }
