@@ -133,7 +133,10 @@ class RobotLink:
         for action in P.ACTIONS:
             self._subs.append(self.session.declare_subscriber(
                 P.action_key(action, "status", robot), self._guard("status", self._on_status)))
-        self._cmd_pub = self.session.declare_publisher(k(P.CMD_VEL))
+        # DROP: a command the transport cannot take now is stale by the next tick anyway, and
+        # a hung robot must not block the executive (the robot's watchdog stops it)
+        self._cmd_pub = self.session.declare_publisher(
+            k(P.CMD_VEL), congestion_control=zenoh.CongestionControl.DROP)
         self._alive_sub = self.session.liveliness().declare_subscriber(
             k(P.ALIVE), self._on_liveliness, history=True)
         self._token = self.session.liveliness().declare_token(k(P.EXECUTIVE_ALIVE))
@@ -254,21 +257,36 @@ class RobotLink:
         self.cmd_vel(0.0, 0.0)
 
     def _query(self, key_expr: str, payload: bytes) -> dict:
+        """One request-reply; gives up at ``query_timeout`` or as soon as the robot's liveliness
+        token goes (a hung robot loses it at its Zenoh lease), whichever comes first."""
+        deadline = time.monotonic() + self.query_timeout
         try:
-            replies = list(self.session.get(key_expr, payload=payload, timeout=self.query_timeout))
+            replies = self.session.get(key_expr, payload=payload, timeout=self.query_timeout)
         except Exception as exc:
             raise LinkError(f"{key_expr}: query failed: {exc}") from None
-        for reply in replies:
-            if reply.ok is not None:
-                try:
-                    answer = P.decode_json(reply.ok.payload.to_bytes())
-                except P.DecodeError as exc:
-                    self.dropped[(key_expr, exc.kind)] += 1
-                    continue
-                if answer.get("ok") is False:
-                    raise LinkError(f"{key_expr}: {answer.get('error', 'refused')}")
-                return answer
-        raise LinkError(f"{key_expr}: no reply within {self.query_timeout} s (robot gone?)")
+        polls = 0
+        while time.monotonic() < deadline:
+            try:
+                reply = replies.try_recv()
+            except Exception:  # the query finished: every reply has been received
+                break
+            if reply is None:
+                if not self.alive:
+                    raise LinkError(f"{key_expr}: the robot's liveliness token is gone")
+                polls += 1
+                time.sleep(0 if polls < 50 else 0.001)  # the common reply takes ~2 ms
+                continue
+            if reply.ok is None:
+                continue
+            try:
+                answer = P.decode_json(reply.ok.payload.to_bytes())
+            except P.DecodeError as exc:
+                self.dropped[(key_expr, exc.kind)] += 1
+                continue
+            if answer.get("ok") is False:
+                raise LinkError(f"{key_expr}: {answer.get('error', 'refused')}")
+            return answer
+        raise LinkError(f"{key_expr}: no reply (robot gone or hung?)")
 
     def send_goal(self, action: str, payload: bytes) -> GoalHandle:
         """Start an action; the robot answers at once whether it accepted the goal."""
@@ -343,8 +361,11 @@ class RobotLink:
             self._clock = float(answer.get("stamp", 0.0))
         return answer
 
-    def close(self) -> None:
-        """Stop the robot, withdraw the executive's token and close the session."""
+    def close(self, timeout: float = 1.0) -> None:
+        """Stop the robot, withdraw the executive's token and close the session.
+
+        Closing waits for the peer to acknowledge; a hung robot never does, so the close runs
+        on a daemon thread and is given ``timeout`` [s] before the executive goes on."""
         try:
             self.stop()
         finally:
@@ -352,7 +373,9 @@ class RobotLink:
                 self._token.undeclare()
             except Exception:  # the session may already be closed
                 pass
-            self.session.close()
+            closer = threading.Thread(target=self.session.close, name="zenoh-close", daemon=True)
+            closer.start()
+            closer.join(timeout)
 
     def __enter__(self) -> "RobotLink":
         return self

@@ -88,7 +88,8 @@ def sim_command() -> list[str]:
 
 def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", rtf: float | None = None,
                         robot: str = "robot0", gui: bool = False, extra_args: list[str] | None = None,
-                        log_dir: str | Path | None = None, timeout: float = 60.0) -> RobotProcess:
+                        log_dir: str | Path | None = None, timeout: float = 60.0,
+                        lease_ms: int = 1000) -> RobotProcess:
     """Start ``namo-sim`` on a free loopback port and wait for its ready line.
 
     Args:
@@ -101,11 +102,13 @@ def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", r
         extra_args: more ``namo-sim`` flags
         log_dir: where the child's log goes (a temporary folder by default)
         timeout: wall-clock bound on the start [s]
+        lease_ms: the child's Zenoh lease: a hung robot process loses its liveliness token
+            after about this long [ms]
     """
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     cmd = sim_command() + ["--scenario", str(scenario), "--seed", str(seed), "--clock", clock,
-                           "--listen", endpoint, "--robot", robot]
+                           "--listen", endpoint, "--robot", robot, "--lease-ms", str(int(lease_ms))]
     if rtf is not None:
         cmd += ["--rtf", str(rtf)]
     if gui:

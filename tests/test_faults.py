@@ -56,3 +56,26 @@ def test_no_robot_at_the_endpoint_exits_3(tmp_path):
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 3
     assert "cannot reach the robot" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_hung_robot_is_noticed_at_its_lease(tmp_path):
+    """SIGSTOP: the process lives but answers nothing; its token goes at the 1 s lease."""
+    with start_robot_process("room", seed=1, lease_ms=1000) as robot:
+        run = tmp_path / "run"
+        mission = subprocess.Popen([MISSION, "--scenario", "room", "--seed", "1", "--connect",
+                                    robot.endpoint, "--out", str(run), "--quiet"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            _wait_for_start(run)
+            time.sleep(0.5)
+            hung = time.monotonic()
+            os.kill(robot.pid, signal.SIGSTOP)
+            mission.wait(timeout=30)
+            waited = time.monotonic() - hung
+        finally:
+            mission.kill()
+            os.kill(robot.pid, signal.SIGCONT)
+    assert mission.returncode == 3, mission.stderr.read()
+    report = json.loads((run / "report.json").read_text())
+    assert report["reason"].startswith("robot lost")
+    assert waited < 4.0, f"noticed and reported {waited:.2f} s after the hang"
