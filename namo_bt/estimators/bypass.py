@@ -14,6 +14,8 @@ never a pickle.
 
 from __future__ import annotations
 
+import abc
+
 import functools
 import json
 import math
@@ -161,13 +163,14 @@ class _class_or_instance:
         return functools.partial(self.fn, cls if cls is not None else type(obj), obj)
 
 
-class _Model:
+class _Model(abc.ABC):
     """Shared interface: ``fit(X, y)``, ``predict(X) -> (mean, std)``, ``interval``, save/load."""
 
     kind = ""
 
-    def predict(self, X) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def predict(self, X) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and standard deviation [s] of the duration of each feature row."""
 
     def intervals(self, X, n_sigma: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
         """Batched ``[T - n_sigma σ, T + n_sigma σ]`` [s] as arrays ``(lo, hi)``, ``lo`` clipped at 0
@@ -183,8 +186,9 @@ class _Model:
         mean, std = self.predict(X)
         return _interval_from(mean, std, n_sigma)
 
-    def to_dict(self) -> dict:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def to_dict(self) -> dict:
+        """The fitted model as plain data (arrays as lists), for :meth:`save`."""
 
     def save(self, path: str | Path) -> None:
         """Write the model as plain JSON (no pickle)."""
