@@ -226,18 +226,22 @@ class Knowledge:
             self._static_routes[key] = GridPlanner(self.inflated).routes_to(xy)
         return self._static_routes[key]
 
-    def removal_lower_bound(self, track: MoTrack, to_here: "RoutesTo", to_goal: "RoutesTo") -> float:
-        """A lower bound [m] on any way from here to the goal through ``track``'s region.
+    def removal_lower_bound(self, track: MoTrack, here, to_goal: "RoutesTo") -> float:
+        """A lower bound [m] on any way from ``here`` to the goal through ``track``'s region.
 
-        A way that removing this MO opens must cross its (dilated) region, and no such way is
-        shorter than the best sum of static-map distances from here and to the goal over the
-        region's cells (the static map has fewer obstacles than any planning grid).
+        A way that removing this MO opens must cross its (dilated) region; none is shorter than
+        the best, over the region's cells, of the straight distance from here plus the static-map
+        distance to the goal (the static map has fewer obstacles than any planning grid).
         """
         rows, cols, inside = self._region_mask(track, self.mo_radius + self.clearance)
         if inside.size == 0 or not inside.any():
             return 0.0
-        total = to_here.cum[rows, cols][inside] + to_goal.cum[rows, cols][inside]
-        return float(total.min()) * self.static.resolution
+        rr, cc = np.meshgrid(np.arange(rows.start, rows.stop), np.arange(cols.start, cols.stop),
+                             indexing="ij")
+        pts = self.static.cell_to_world(rr[inside], cc[inside])
+        straight = np.hypot(pts[:, 0] - here[0], pts[:, 1] - here[1])
+        total = straight + to_goal.cum[rows, cols][inside] * self.static.resolution
+        return float(total.min())
 
     def unknown_on(self, points: np.ndarray) -> bool:
         """Whether the lidar obstacle layer, grown by the robot radius, meets ``points``."""

@@ -52,3 +52,15 @@ def test_path_along_a_route_is_free_and_ends_beside_it(planner):
     assert polyline_free(planner.grid, part.vertices)
     direct = planner.plan(start, beside)
     assert part.length == pytest.approx(direct.length, abs=0.1)
+
+
+def test_the_removal_lower_bound_never_exceeds_the_way_the_removal_opens():
+    from namo_bt.bench.perf_decision import blockage_world
+
+    k, pose, goal, _ = blockage_world(seen=("A", "B", "C"))
+    here = np.array(pose[:2])
+    to_goal = k.static_routes_to(goal)
+    for track in k.obstacles():
+        opened = GridPlanner(k.planning_grid(exclude=[track.marker_id])).plan(here, goal)
+        bound = k.removal_lower_bound(track, here, to_goal)
+        assert opened is None or bound <= opened.grid_length + 1e-9

@@ -196,13 +196,11 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     by_leg = prices.add(None if by_path is None else path_poses(by_path, heading))
     plans: dict[int, RemovalLegs] = {}
     candidates = k.obstacles()
-    if by_path is not None and candidates:
+    to_goal = k.static_routes_to(goal) if by_path is not None and candidates else None
+    if to_goal is not None:
         # an MO whose region no way shorter than the detour crosses cannot open a shorter way
-        to_here = GridPlanner(k.inflated).routes_to(here)
-        to_goal = k.static_routes_to(goal)
-        if to_here is not None and to_goal is not None:
-            candidates = [t for t in candidates
-                          if k.removal_lower_bound(t, to_here, to_goal) < by_path.grid_length]
+        candidates = [t for t in candidates
+                      if k.removal_lower_bound(t, here, to_goal) < by_path.grid_length]
     for track in candidates:
         plan = _removal_geometry(k, track, here, goal, by_path)
         if plan is not None:
