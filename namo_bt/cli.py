@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
@@ -13,6 +14,14 @@ from namo_bt import protocol as P
 from namo_bt.config import ConfigError
 
 EXIT_BAD_INPUT = 2
+
+
+def default_state_dir() -> Path:
+    """``$NAMO_STATE``, else ``$XDG_STATE_HOME/namo-bt``, else ``~/.local/state/namo-bt``."""
+    if os.environ.get("NAMO_STATE"):
+        return Path(os.environ["NAMO_STATE"])
+    base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
+    return Path(base) / "namo-bt"
 
 
 def mission_parser() -> argparse.ArgumentParser:
@@ -35,6 +44,10 @@ def mission_parser() -> argparse.ArgumentParser:
     ap.add_argument("--tree", default=None, help="tree file overriding the strategy's trees/*.xml")
     ap.add_argument("--robot-config", default=None, help="robot.yaml (default configs/robot.yaml)")
     ap.add_argument("--estimator-config", default=None, help="estimators.yaml (default configs/estimators.yaml)")
+    ap.add_argument("--state", type=Path, default=default_state_dir(),
+                    help="folder of the success rates learned in earlier missions (default %(default)s)")
+    ap.add_argument("--fresh", action="store_true",
+                    help="start from the scenario's priors and save nothing (experiments)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     return ap
 
@@ -57,7 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     opts = MissionOptions(scenario=args.scenario, strategy=args.strategy, seed=args.seed, out=args.out,
                           connect=args.connect, clock=args.clock, rtf=args.rtf, gui=args.gui,
                           tree=args.tree, quiet=args.quiet, robot_config=args.robot_config,
-                          estimator_config=args.estimator_config)
+                          estimator_config=args.estimator_config,
+                          state=None if args.fresh else args.state)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
         result = run_mission(opts)

@@ -81,6 +81,7 @@ class Knowledge:
         robot: robot configuration
         estimators: NAMOUnc parameters
         prior: Beta(alpha, beta) prior of a newly seen MO's success rate
+        store: learned Beta counts of earlier missions (``namo_bt.state.BeliefStore``) or None
     """
 
     static: OccupancyGrid
@@ -88,6 +89,7 @@ class Knowledge:
     estimators: EstimatorConfig
     prior: tuple[float, float]
     tracks: dict[int, MoTrack] = field(default_factory=dict)
+    store: object = None  # namo_bt.state.BeliefStore, beliefs learned in earlier missions
 
     def __post_init__(self) -> None:
         self.robot_radius = self.robot.base.radius
@@ -117,7 +119,8 @@ class Knowledge:
                                             np.asarray(det.cov, dtype=float))
             track = self.tracks.get(det.id)
             if track is None:
-                self.tracks[det.id] = MoTrack(det.id, mean, cov, SuccessBelief(*self.prior),
+                counts = self.store.belief(det.id, self.prior) if self.store is not None else self.prior
+                self.tracks[det.id] = MoTrack(det.id, mean, cov, SuccessBelief(*counts),
                                               last_seen=stamp)
             elif track.state != CARRIED and stamp > track.moved_at:
                 track.mean, track.cov = observation.fuse(track.mean, track.cov, mean, cov)

@@ -69,6 +69,7 @@ class MissionOptions:
         gui: PyBullet window
         tree: a tree file overriding the strategy's
         quiet: no terminal progress
+        state: folder of the learned success rates (None: start from the priors, save nothing)
     """
 
     scenario: str = "warehouse-ABE"
@@ -83,6 +84,7 @@ class MissionOptions:
     quiet: bool = False
     robot_config: str | None = None
     estimator_config: str | None = None
+    state: Path | None = None
 
 
 @dataclass
@@ -271,7 +273,11 @@ def run_mission(opts: MissionOptions) -> MissionResult:
         truth = TruthRecorder(link.session, link.robot)
         events = EventLog(out / "events.jsonl",
                           link.session.declare_publisher(P.key(P.MISSION_EVENTS, link.robot)), echo)
-        knowledge = Knowledge(static, robot_cfg, est_cfg, mission.prior)
+        store = None
+        if opts.state is not None:
+            from namo_bt.state import BeliefStore
+            store = BeliefStore(opts.state, report=lambda msg: events("state_set_aside", message=msg))
+        knowledge = Knowledge(static, robot_cfg, est_cfg, mission.prior, store=store)
         costs = CostSettings(model, est_cfg.max_attempts, est_cfg.confidence, mission.time_limit,
                              action_unc, blockage_unc)
         ctx = MissionContext(link, knowledge, np.array(mission.goal), mission.goal_tolerance,

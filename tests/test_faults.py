@@ -34,7 +34,7 @@ def test_robot_killed_mid_mission_exits_3_with_a_report(tmp_path, clock):
     with start_robot_process("room", seed=1, clock=clock, rtf=1.0 if clock == "realtime" else None) as robot:
         run = tmp_path / "run"
         mission = subprocess.Popen([MISSION, "--scenario", "room", "--seed", "1", "--connect",
-                                    robot.endpoint, "--out", str(run), "--quiet", *extra],
+                                    robot.endpoint, "--out", str(run), "--quiet", "--fresh", *extra],
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             _wait_for_start(run)
@@ -63,7 +63,7 @@ def test_a_hung_robot_is_noticed_at_its_lease(tmp_path):
     with start_robot_process("room", seed=1, lease_ms=1000) as robot:
         run = tmp_path / "run"
         mission = subprocess.Popen([MISSION, "--scenario", "room", "--seed", "1", "--connect",
-                                    robot.endpoint, "--out", str(run), "--quiet"],
+                                    robot.endpoint, "--out", str(run), "--quiet", "--fresh"],
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             _wait_for_start(run)

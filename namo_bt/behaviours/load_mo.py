@@ -11,6 +11,7 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import ActionLeaf
+from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.knowledge import CARRIED
 
 
@@ -39,7 +40,12 @@ class LoadMO(ActionLeaf, register=False):
         """Record the attempt and its outcome."""
         attempted = not self.refused and reason != "canceled"
         if attempted:
-            self.track.belief = self.track.belief.update(ok)
+            store = self.ctx.knowledge.store
+            if store is not None:  # persisted first: a killed executive loses no attempt
+                alpha, beta = store.record(self.track.marker_id, ok, self.ctx.knowledge.prior)
+                self.track.belief = SuccessBelief(alpha, beta)
+            else:
+                self.track.belief = self.track.belief.update(ok)
             self.track.attempts += 1
             self.ctx.stats.load_attempts += 1
         if ok:
