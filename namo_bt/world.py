@@ -312,9 +312,13 @@ def _raw_scenario(path: Path, depth: int = 0) -> dict:
             raise ConfigError(path, "extends", parent, "expected a scenario name or path")
         if depth > 8:
             raise ConfigError(path, "extends", parent, "extends chain too deep (cycle?)")
+        if not parent.strip():
+            raise ConfigError(path, "extends", parent, "expected a scenario name or path")
         ppath = _resolve("scenarios", parent)
         if not ppath.is_absolute() and not ppath.exists():
             ppath = path.parent / ppath
+        if not ppath.is_file():
+            raise ConfigError(path, "extends", parent, f"no such scenario; known: {list_scenarios()}")
         base = _raw_scenario(ppath, depth + 1)
         data = _merge(base, data)
     return data

@@ -79,3 +79,40 @@ def test_a_hung_robot_is_noticed_at_its_lease(tmp_path):
     report = json.loads((run / "report.json").read_text())
     assert report["reason"].startswith("robot lost")
     assert waited < 4.0, f"noticed and reported {waited:.2f} s after the hang"
+
+
+def test_the_robot_stops_when_the_executive_is_killed(tmp_path):
+    """The 0.5 s command watchdog on the robot clock: a killed executive sends nothing more."""
+    import zenoh
+
+    from namo_bt import protocol as P
+
+    with start_robot_process("warehouse-AB", seed=2, clock="realtime", rtf=1.0) as robot:
+        truth = []
+        cfg = P.zenoh_config(listen=[], connect=[robot.endpoint], mode="client")
+        session = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+        session.declare_subscriber(P.key(P.TRUTH_POSE), lambda s: truth.append(json.loads(s.payload.to_bytes())))
+        mission = subprocess.Popen([MISSION, "--scenario", "warehouse-AB", "--seed", "2", "--connect",
+                                    robot.endpoint, "--clock", "realtime", "--out", str(tmp_path / "run"),
+                                    "--quiet", "--fresh"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not (truth and abs(truth[-1]["v"]) > 0.2):
+                time.sleep(0.02)
+            assert truth and abs(truth[-1]["v"]) > 0.2, "the robot drives"
+            os.kill(mission.pid, signal.SIGKILL)
+            mission.wait(timeout=10)
+            killed_at = truth[-1]["stamp"]
+            time.sleep(1.5)
+            # the watchdog fires 0.5 s after the last command; braking at the acceleration
+            # limits (0.8 m/s^2, 2.5 rad/s^2) from at most 0.5 m/s, 1.2 rad/s takes <= 0.5 s more
+            braking = [t for t in truth if killed_at + 0.55 <= t["stamp"] < killed_at + 1.1]
+            stopped = [t for t in truth if t["stamp"] >= killed_at + 1.1]
+            assert braking and stopped, "truth keeps coming"
+            speeds = [abs(t["v"]) + 0.3 * abs(t["w"]) for t in braking]
+            assert all(b <= a + 1e-3 for a, b in zip(speeds, speeds[1:])), "slowing down"
+            assert all(abs(t["v"]) < 0.02 and abs(t["w"]) < 0.02 for t in stopped), \
+                [(t["stamp"], t["v"], t["w"]) for t in stopped[:6]]
+        finally:
+            mission.kill()
+            session.close()
