@@ -147,6 +147,7 @@ class Simulator:
         with _quiet_stdout():  # pybullet prints banners on fd 1; keep stdout for the ready line
             self.pb = _Client(pybullet, pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT))
         self.emit = emit or (lambda name, data: None)
+        self.mute_actions = False  # fault injection (sim/faults.py)
         self.lidar = Lidar(robot_cfg)
         self.camera = Camera(robot_cfg)
         self.counters = Counters()
@@ -347,6 +348,8 @@ class Simulator:
     # ----------------------------------------------------------------- actions
 
     def _status(self, g) -> None:
+        if self.mute_actions and g.state == "running":
+            return
         self.emit(f"actions/{g.action}/status", P.encode_status(g.goal_id, g.state, g.reason, self.stamp))
 
     def goal(self, action: str, payload) -> bytes:
@@ -427,6 +430,8 @@ class Simulator:
         return P.encode_goal_reply(ok, gid, reason)
 
     def _actions(self) -> None:
+        if self.mute_actions:  # fault injection: a hung manipulator never finishes a goal
+            return
         g = self.actions.due(self.stamp)
         if g is None:
             return

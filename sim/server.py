@@ -23,6 +23,7 @@ from typing import Any
 
 from namo_bt import protocol as P
 from namo_bt.config import ConfigError, load_robot_config
+from sim.faults import FaultInjector, FaultSpecError, parse_faults
 
 import os
 TRACE = bool(os.environ.get("NAMO_SIM_TRACE"))
@@ -58,8 +59,11 @@ class Server:
         self.deferred: list[Request] = []
         self.stop = threading.Event()
         self.lockstep = args.clock == "lockstep"
+        spec = parse_faults(args.faults)  # FaultSpecError -> exit 2
+        self.faults = FaultInjector(spec, args.seed) if any(spec.values()) else None
         self.sim = Simulator(load_robot_config(args.robot_config), gui=args.gui, emit=self._emit)
         self.sim.reset(args.scenario, args.seed)  # ConfigError -> exit 2 before any Zenoh
+        self.sim.mute_actions = spec["mute_actions"]
         cfg = P.zenoh_config(listen=[args.listen], connect=args.connect or None, mode=args.mode,
                              lease_ms=args.lease_ms)
         self.session = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
@@ -84,6 +88,8 @@ class Server:
     def _emit(self, name: str, data: bytes) -> None:
         pubs = getattr(self, "pubs", None)
         if pubs is None:  # during the first reset, before the session exists
+            if getattr(self, "faults", None) is not None:
+                self.faults.send(name, data, lambda _: None)  # keep its seq count in step
             return
         pub = pubs.get(name)
         if pub is None:
@@ -93,7 +99,10 @@ class Server:
             cc = (zenoh.CongestionControl.BLOCK if name.startswith("actions/") or name == P.DIAGNOSTICS
                   else zenoh.CongestionControl.DROP)
             pub = pubs[name] = self.session.declare_publisher(P.key(name, self.robot), congestion_control=cc)
-        pub.put(data)
+        if self.faults is not None:
+            self.faults.send(name, data, pub.put)
+        else:
+            pub.put(data)
 
     def _on_cmd(self, sample) -> None:
         try:
@@ -141,12 +150,17 @@ class Server:
                 if cmd_seq is not None and sim.cmd_seq_seen < cmd_seq:
                     self._await_cmd(cmd_seq)
                 before = dict(sim.seqs)
+                if self.faults is not None:
+                    self.faults.take_step_sent()
                 stamp = sim.step(dt)
                 # the last seq published during this step on each sensing key: a client waits
                 # for these, so its next read holds exactly this step's sensing whatever order
-                # its callbacks ran in
+                # its callbacks ran in (with faults: the last one really sent)
                 keys = {"pose": P.POSE, "scan": P.SCAN, "markers": P.MARKERS}
-                last = {key: sim.seqs[n] - 1 for n, key in keys.items() if sim.seqs[n] > before[n]}
+                if self.faults is not None:
+                    last = self.faults.take_step_sent()
+                else:
+                    last = {key: sim.seqs[n] - 1 for n, key in keys.items() if sim.seqs[n] > before[n]}
                 req.reply = P.encode_json({"ok": True, "stamp": stamp, "last": last})
             elif req.kind == "reset":
                 try:
@@ -155,6 +169,8 @@ class Server:
                     sim.counters.queries["malformed"] += 1
                     req.reply = P.error_reply(f"bad reset: {exc.reason}")
                     return
+                if self.faults is not None:
+                    self.faults.seed(r["seed"])
                 try:
                     sim.reset(r["scenario"], r["seed"])
                 except ConfigError as exc:
@@ -262,6 +278,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--robot-config", default=None, help="robot.yaml (default: configs/robot.yaml)")
     ap.add_argument("--lease-ms", type=int, default=None, help="Zenoh link lease [ms]")
     ap.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    ap.add_argument("--faults", default=None, metavar="SPEC",
+                    help="fault injection for tests: drop=P,dup=P,reorder=P,mute-actions (sim/faults.py)")
     a = ap.parse_args(argv)
     if a.seed < 0:
         ap.error("--seed must be >= 0")
@@ -285,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     server = None
     try:
         server = Server(args)
-    except ConfigError as exc:
+    except (ConfigError, FaultSpecError) as exc:
         print(f"namo-sim: error: {exc}", file=sys.stderr)
         return 2
     except Exception as exc:  # e.g. an endpoint that cannot be opened

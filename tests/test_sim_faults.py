@@ -1,0 +1,69 @@
+"""Fault injection in the robot process: lossy, duplicating, reordering sensing, and a hung
+manipulator. Missions still reach the goal; a load that never reports times out on the robot
+clock and the tree goes on."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sim.faults import FaultInjector, FaultSpecError, parse_faults
+
+from namo_bt.mission import MissionOptions, run_mission
+from namo_bt.robot_process import start_robot_process
+
+
+def test_fault_spec_parsing():
+    assert parse_faults("drop=0.1,dup=0.01,mute-actions") == {
+        "drop": 0.1, "dup": 0.01, "reorder": 0.0, "mute_actions": True}
+    for bad in ("drop=2", "lose=0.1", "drop=x", "drop=0.6,dup=0.6"):
+        with pytest.raises(FaultSpecError):
+            parse_faults(bad)
+    r = subprocess.run([str(Path(sys.executable).with_name("namo-sim")), "--faults", "drop=7"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "drop" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_injector_rates_and_the_last_sent_seq():
+    inj = FaultInjector(parse_faults("drop=0.1,dup=0.01,reorder=0.01"), seed=3)
+    sent = []
+    for i in range(20000):
+        inj.send("state/pose", str(i).encode(), sent.append)
+    n = 20000
+    assert abs(inj.counts["dropped"] / n - 0.1) < 0.01
+    assert abs(inj.counts["duplicated"] / n - 0.01) < 0.004
+    assert abs(inj.counts["reordered"] / n - 0.01) < 0.004
+    seqs = [int(x) for x in sent]
+    assert max(seqs) == inj.take_step_sent()["state/pose"]
+    assert any(b < a for a, b in zip(seqs, seqs[1:])), "some messages come late"
+    inj.send("actions/load/status", b"s", sent.append)
+    assert sent[-1] == b"s", "only sensing is faulty"
+
+
+@pytest.mark.parametrize("scenario,seed", [("warehouse-AB", 2), ("room", 1)])
+def test_missions_reach_the_goal_over_a_lossy_link(tmp_path, scenario, seed):
+    with start_robot_process(scenario, seed=seed, extra_args=["--faults", "drop=0.1,dup=0.01,reorder=0.01"]) as robot:
+        result = run_mission(MissionOptions(scenario=scenario, seed=seed, connect=robot.endpoint,
+                                            out=tmp_path / "run", quiet=True))
+    assert result.report["success"], result.report["reason"]
+    dropped = result.report["dropped_messages"]
+    assert any(k.endswith(("duplicate", "reordered")) for k in dropped), dropped
+
+
+def test_a_load_that_never_reports_times_out_and_the_tree_goes_on(tmp_path):
+    # the room: removal is the only way, so loads are tried
+    with start_robot_process("room", seed=1, extra_args=["--faults", "mute-actions"]) as robot:
+        result = run_mission(MissionOptions(scenario="room", seed=1, connect=robot.endpoint,
+                                            out=tmp_path / "run", quiet=True))
+    events = [json.loads(line) for line in (result.out / "events.jsonl").read_text().splitlines()]
+    loads = [e for e in events if e["event"] == "load"]
+    assert len(loads) >= 5 and all(e["reason"] == "timeout" and not e["success"] for e in loads)
+    assert not result.report["success"]
+    gaps = [b["stamp"] - a["stamp"] for a, b in zip(loads, loads[1:])]
+    assert all(g >= 30.0 for g in gaps), "each attempt waited its 30 s on the robot clock"
+    later = [e for e in events if e["t"] > loads[-1]["t"] and e["event"] in ("plan", "decision", "mission_end")]
+    assert later, "the tree went on after the timeouts"
