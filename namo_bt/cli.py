@@ -41,6 +41,9 @@ def mission_parser() -> argparse.ArgumentParser:
     ap.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep")
     ap.add_argument("--rtf", type=float, default=1.0, help="real-time factor of the realtime clock")
     ap.add_argument("--gui", action="store_true", help="show PyBullet's window (needs a display)")
+    ap.add_argument("--zenoh-config", default=None, metavar="FILE",
+                    help="Zenoh JSON5 file of the executive's session (TLS, credentials), "
+                         "e.g. certs/executive.json5 from scripts/make_certs.sh")
     ap.add_argument("--tree", default=None, help="tree file overriding the strategy's trees/*.xml")
     ap.add_argument("--robot-config", default=None, help="robot.yaml (default configs/robot.yaml)")
     ap.add_argument("--estimator-config", default=None, help="estimators.yaml (default configs/estimators.yaml)")
@@ -71,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
                           connect=args.connect, clock=args.clock, rtf=args.rtf, gui=args.gui,
                           tree=args.tree, quiet=args.quiet, robot_config=args.robot_config,
                           estimator_config=args.estimator_config,
-                          state=None if args.fresh else args.state)
+                          state=None if args.fresh else args.state, zenoh_config=args.zenoh_config)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
         result = run_mission(opts)
@@ -104,6 +107,7 @@ def watch_main(argv: list[str] | None = None) -> int:
     ap.add_argument("--connect", default=P.DEFAULT_LISTEN, help="endpoint of the robot process or router")
     ap.add_argument("--robot", default=P.DEFAULT_ROBOT)
     ap.add_argument("--once", action="store_true", help="exit after the first snapshot")
+    ap.add_argument("--zenoh-config", default=None, metavar="FILE", help="Zenoh JSON5 file (secured transport)")
     ap.add_argument("--timeout", type=float, default=None, help="give up after this many seconds")
     args = ap.parse_args(argv)
     import zenoh
@@ -137,7 +141,7 @@ def watch_main(argv: list[str] | None = None) -> int:
                 print(f">>> {json.dumps(e)}", flush=True)
 
     try:
-        session = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+        session = zenoh.open(P.zenoh_session_config(cfg, args.zenoh_config))
     except Exception as exc:
         print(f"namo-watch: cannot connect to {args.connect}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

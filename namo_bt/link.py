@@ -94,17 +94,15 @@ class RobotLink:
         robot: robot id, the key prefix is ``namo/<robot>``
         lease_ms: Zenoh lease; a hung peer is noticed after it [ms]
         query_timeout: how long a goal, cancel, reset or step query may take [s]
-        zenoh_overrides: extra Zenoh configuration merged into the generated one
-            (TLS, credentials; see ``configs/zenoh/``)
+        zenoh_file: a Zenoh JSON5 file under the generated configuration (TLS, credentials;
+            see ``configs/zenoh/``)
     """
 
     def __init__(self, connect: str, robot: str = P.DEFAULT_ROBOT, lease_ms: int | None = 1000,
-                 query_timeout: float = 5.0, zenoh_overrides: dict | None = None):
+                 query_timeout: float = 5.0, zenoh_file: str | None = None):
         self.robot = robot
         self.query_timeout = query_timeout
         cfg = P.zenoh_config(listen=[], connect=[connect], mode="client", lease_ms=lease_ms)
-        if zenoh_overrides:
-            cfg = _merge(cfg, zenoh_overrides)
         self._lock = threading.Lock()
         self._clock_cv = threading.Condition(self._lock)
         self._pose: P.Pose | None = None
@@ -120,7 +118,9 @@ class RobotLink:
         self.received: collections.Counter = collections.Counter()
         self._cmd_seq = 0
         try:
-            self.session = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+            self.session = zenoh.open(P.zenoh_session_config(cfg, zenoh_file))
+        except ValueError:
+            raise
         except Exception as exc:  # zenoh raises its own ZError for a bad endpoint
             raise LinkError(f"cannot open Zenoh session to {connect}: {exc}") from None
         k = lambda name: P.key(name, robot)  # noqa: E731
@@ -383,9 +383,3 @@ class RobotLink:
     def __exit__(self, *exc: Any) -> None:
         self.close()
 
-
-def _merge(base: dict, extra: dict) -> dict:
-    out = dict(base)
-    for k, v in extra.items():
-        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out

@@ -70,6 +70,7 @@ class MissionOptions:
         tree: a tree file overriding the strategy's
         quiet: no terminal progress
         state: folder of the learned success rates (None: start from the priors, save nothing)
+        zenoh_config: Zenoh JSON5 file of the executive's session (secured transport)
     """
 
     scenario: str = "warehouse-ABE"
@@ -85,6 +86,7 @@ class MissionOptions:
     robot_config: str | None = None
     estimator_config: str | None = None
     state: Path | None = None
+    zenoh_config: str | None = None
 
 
 @dataclass
@@ -269,7 +271,10 @@ def run_mission(opts: MissionOptions) -> MissionResult:
         endpoint = opts.connect
     link = None
     try:
-        link = RobotLink(endpoint)
+        try:
+            link = RobotLink(endpoint, zenoh_file=opts.zenoh_config)
+        except ValueError as exc:  # a bad Zenoh configuration file is bad input
+            raise ConfigError(opts.zenoh_config or "", "", opts.zenoh_config, str(exc)) from None
         truth = TruthRecorder(link.session, link.robot)
         events = EventLog(out / "events.jsonl",
                           link.session.declare_publisher(P.key(P.MISSION_EVENTS, link.robot)), echo)

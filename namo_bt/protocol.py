@@ -17,8 +17,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import re
 import struct
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -107,6 +110,43 @@ def zenoh_config(
         cfg["connect"] = {"endpoints": list(connect)}
     if lease_ms is not None:
         cfg["transport"] = {"link": {"tx": {"lease": int(lease_ms)}}}
+    return cfg
+
+
+def zenoh_session_config(base: Mapping[str, Any], file: str | Path | None = None):
+    """A ``zenoh.Config``: ``file`` (JSON5: TLS, credentials, access control; see
+    ``configs/zenoh/``) with every leaf of ``base`` (:func:`zenoh_config`) set over it.
+
+    In the file, ``${CERTS}`` is replaced by ``$NAMO_CERTS`` (default ``certs``, absolute) and
+    ``${CERTS_FILE:name}`` by the stripped contents of that file there (a password). A file
+    that cannot be read or parsed raises ``ValueError`` naming it.
+    """
+    import zenoh  # only the processes need it; the codecs above do not
+
+    if file is None:
+        return zenoh.Config.from_json5(json.dumps(base))
+    path = Path(file)
+    certs = Path(os.environ.get("NAMO_CERTS", "certs")).resolve()
+    try:
+        text = path.read_text(encoding="utf-8")
+        text = re.sub(r"\$\{CERTS_FILE:([^}]+)\}",
+                      lambda m: json.dumps((certs / m.group(1)).read_text(encoding="utf-8").strip())[1:-1],
+                      text)
+        cfg = zenoh.Config.from_json5(text.replace("${CERTS}", str(certs)))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read the Zenoh configuration: {exc}") from None
+    except Exception as exc:  # zenoh's own parse error
+        raise ValueError(f"{path}: bad Zenoh configuration: {exc}") from None
+
+    def leaves(prefix: str, value: Any):
+        if isinstance(value, Mapping):
+            for k, v in value.items():
+                yield from leaves(f"{prefix}/{k}" if prefix else str(k), v)
+        else:
+            yield prefix, value
+
+    for key, value in leaves("", base):
+        cfg.insert_json5(key, json.dumps(value))
     return cfg
 
 

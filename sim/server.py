@@ -11,7 +11,6 @@ robot clock at X times the wall clock (``sim/step`` is then refused).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import queue
 import signal
@@ -66,7 +65,7 @@ class Server:
         self.sim.mute_actions = spec["mute_actions"]
         cfg = P.zenoh_config(listen=[args.listen], connect=args.connect or None, mode=args.mode,
                              lease_ms=args.lease_ms)
-        self.session = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+        self.session = zenoh.open(P.zenoh_session_config(cfg, args.zenoh_config))
         s = self.session
         k = lambda name: P.key(name, self.robot)  # noqa: E731
         self.pubs: dict[str, Any] = {}
@@ -278,6 +277,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--robot-config", default=None, help="robot.yaml (default: configs/robot.yaml)")
     ap.add_argument("--lease-ms", type=int, default=None, help="Zenoh link lease [ms]")
     ap.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    ap.add_argument("--zenoh-config", default=None, metavar="FILE",
+                    help="Zenoh JSON5 file (TLS, credentials, access control), e.g. configs/zenoh/secure.json5")
     ap.add_argument("--faults", default=None, metavar="SPEC",
                     help="fault injection for tests: drop=P,dup=P,reorder=P,mute-actions (sim/faults.py)")
     a = ap.parse_args(argv)
