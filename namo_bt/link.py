@@ -200,9 +200,11 @@ class RobotLink:
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         with self._lock:
-            if sample.kind == zenoh.SampleKind.PUT:
-                self._alive, self._lost_at = True, None
-            else:
+            if sample.kind == zenoh.SampleKind.PUT and self._lost_at is None:
+                self._alive = True
+            elif sample.kind != zenoh.SampleKind.PUT:
+                # sticky: a robot process that comes back is a new process whose world and clock
+                # this executive cannot trust, so a lost robot stays lost for this link
                 self._alive, self._lost_at = False, time.monotonic()
             self._clock_cv.notify_all()
 
@@ -210,7 +212,7 @@ class RobotLink:
 
     @property
     def alive(self) -> bool:
-        """The robot's liveliness token is present."""
+        """The robot's liveliness token is present (and has never gone since it appeared)."""
         with self._lock:
             return self._alive
 

@@ -116,3 +116,30 @@ def test_the_robot_stops_when_the_executive_is_killed(tmp_path):
         finally:
             mission.kill()
             session.close()
+
+
+def test_a_restarted_robot_process_fails_the_mission_cleanly(tmp_path):
+    """A new robot process on the same endpoint is a new world: the executive does not resume."""
+    first = start_robot_process("room", seed=1, clock="realtime", rtf=1.0)
+    port = first.endpoint.rsplit(":", 1)[1]
+    run = tmp_path / "run"
+    mission = subprocess.Popen([MISSION, "--scenario", "room", "--seed", "1", "--connect", first.endpoint,
+                                "--clock", "realtime", "--out", str(run), "--quiet", "--fresh"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    second = None
+    try:
+        _wait_for_start(run)
+        time.sleep(0.5)
+        os.kill(first.pid, signal.SIGKILL)
+        first.proc.wait(10)
+        second = subprocess.Popen([str(Path(sys.executable).with_name("namo-sim")), "--scenario", "room",
+                                   "--seed", "1", "--clock", "realtime", "--listen", f"tcp/127.0.0.1:{port}"],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        mission.wait(timeout=30)
+    finally:
+        mission.kill()
+        if second is not None:
+            second.terminate()
+            second.wait(10)
+    assert mission.returncode == 3
+    assert json.loads((run / "report.json").read_text())["reason"].startswith("robot lost")
