@@ -33,7 +33,7 @@ def mission_parser() -> argparse.ArgumentParser:
                "2 bad input, 3 robot process lost.")
     ap.add_argument("--scenario", default="warehouse-ABE", help="scenario name or YAML file (default: %(default)s)")
     ap.add_argument("--strategy", default="namounc", help="namounc, namounc_no_action_unc, "
-                    "namounc_no_blockage_unc, priority_bypass, priority_removal, random_choice")
+                    "namounc_no_blockage_unc, priority_bypass, priority_removal, random_choice, oracle")
     ap.add_argument("--seed", type=int, default=0, help="start/goal draw and every random process")
     ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/<time>-<scenario>-<strategy>)")
     ap.add_argument("--connect", default=None, metavar="ENDPOINT",

@@ -50,7 +50,10 @@ STRATEGIES: dict[str, tuple[str, bool, bool]] = {
     "priority_bypass": ("priority_bypass", True, True),
     "priority_removal": ("priority_removal", True, True),
     "random_choice": ("random_choice", True, True),
+    # the clairvoyant reference: knows every MO's true pose and success rate from the start
+    "oracle": ("namounc", True, False),
 }
+ORACLE_COUNTS = 1e4  # Beta counts that pin the success rate to its true value
 EXIT_SUCCESS, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_ROBOT_LOST = 0, 1, 2, 3
 
 
@@ -71,6 +74,8 @@ class MissionOptions:
         quiet: no terminal progress
         state: folder of the learned success rates (None: start from the priors, save nothing)
         zenoh_config: Zenoh JSON5 file of the executive's session (secured transport)
+        reset: with ``connect``, load the scenario and seed in the robot process first
+            (``sim/reset``: experiment workers reuse one robot process)
     """
 
     scenario: str = "warehouse-ABE"
@@ -87,6 +92,7 @@ class MissionOptions:
     estimator_config: str | None = None
     state: Path | None = None
     zenoh_config: str | None = None
+    reset: bool = False
 
 
 @dataclass
@@ -275,6 +281,8 @@ def run_mission(opts: MissionOptions) -> MissionResult:
             link = RobotLink(endpoint, zenoh_file=opts.zenoh_config)
         except ValueError as exc:  # a bad Zenoh configuration file is bad input
             raise ConfigError(opts.zenoh_config or "", "", opts.zenoh_config, str(exc)) from None
+        if opts.connect is not None and opts.reset:
+            link.reset(str(scenario.source or opts.scenario), opts.seed)
         truth = TruthRecorder(link.session, link.robot)
         events = EventLog(out / "events.jsonl",
                           link.session.declare_publisher(P.key(P.MISSION_EVENTS, link.robot)), echo)
@@ -361,6 +369,10 @@ def _tick_loop(bt, ctx: MissionContext, link: RobotLink, truth: TruthRecorder, e
             trajectory.append((sensing.clock, sensing.pose.x, sensing.pose.y))
             bt.tick()
             ticks += 1
+            if ticks == 1 and opts.strategy == "oracle":
+                # after the first plan (made as if no MO were there), so that every MO on the
+                # way is a decision taken with the truth
+                _reveal_truth(ctx, mission)
             statuses = [(n.name, n.status) for n in bt.root.iterate()]
             if statuses != last_statuses:
                 last_statuses = statuses
@@ -409,6 +421,25 @@ def _tick_loop(bt, ctx: MissionContext, link: RobotLink, truth: TruthRecorder, e
     from namo_bt.plots import plot_trajectory
     plot_trajectory(out / "trajectory.png", ctx.knowledge, mission, trajectory, truth, report)
     return report
+
+
+def _reveal_truth(ctx: MissionContext, mission: W.Mission) -> None:
+    """The oracle baseline only: every MO's true pose and success rate, the whole map explored.
+
+    With near-point intervals, NAMOUnc's tree then takes the minimum expected-time way: the
+    reference no executive with partial knowledge beats on expectation.
+    """
+    from namo_bt.estimators.removal import SuccessBelief
+    from namo_bt.knowledge import MoTrack
+
+    k = ctx.knowledge
+    for mo in mission.mos:
+        p = min(max(mo.success_rate, 1e-3), 1 - 1e-3)
+        k.tracks[mo.marker_id] = MoTrack(mo.marker_id, np.array([mo.x, mo.y]), np.eye(2) * 1e-6,
+                                         SuccessBelief(p * ORACLE_COUNTS, (1 - p) * ORACLE_COUNTS),
+                                         last_seen=ctx.clock)
+    k.explored.explored[:] = True
+    ctx.emit("oracle", mos=[m.marker_id for m in mission.mos])
 
 
 def _failure_reason(root) -> str:
