@@ -216,6 +216,12 @@ class RobotLink:
         with self._lock:
             return self._alive
 
+    @property
+    def lost(self) -> bool:
+        """The robot's token was there and has gone."""
+        with self._lock:
+            return self._lost_at is not None
+
     def snapshot(self) -> Sensing:
         """A consistent copy of the cache; marker messages are handed out once."""
         with self._lock:
@@ -273,7 +279,7 @@ class RobotLink:
             except Exception:  # the query finished: every reply has been received
                 break
             if reply is None:
-                if not self.alive:
+                if self.lost:
                     raise LinkError(f"{key_expr}: the robot's liveliness token is gone")
                 polls += 1
                 time.sleep(0 if polls < 50 else 0.001)  # the common reply takes ~2 ms

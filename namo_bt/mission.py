@@ -282,6 +282,9 @@ def run_mission(opts: MissionOptions) -> MissionResult:
         except ValueError as exc:  # a bad Zenoh configuration file is bad input
             raise ConfigError(opts.zenoh_config or "", "", opts.zenoh_config, str(exc)) from None
         if opts.connect is not None and opts.reset:
+            deadline = time.perf_counter() + 30.0
+            while not link.alive and time.perf_counter() < deadline:
+                time.sleep(0.02)  # the robot's token before the first request
             link.reset(str(scenario.source or opts.scenario), opts.seed)
         truth = TruthRecorder(link.session, link.robot)
         events = EventLog(out / "events.jsonl",

@@ -7,11 +7,9 @@ import pytest
 from namo_bt.bench import cli, perf
 
 
-@pytest.mark.parametrize("command, issue", sorted(cli.PENDING.items()))
-def test_pending_subcommands_exit_2_naming_their_issue(command, issue, capsys):
-    assert cli.main([command, "--out", "/nonexistent"]) == 2
-    err = capsys.readouterr().err
-    assert f"namo-bench: subcommand {command} arrives with issue {issue}" in err
+def test_every_subcommand_has_a_handler():
+    assert set(cli.COMMANDS) == set(cli.HANDLERS)
+    assert not cli.PENDING
 
 
 def test_bad_arguments_exit_2(capsys):

@@ -12,13 +12,7 @@ import argparse
 import sys
 
 # subcommand -> the issue that implements it
-PENDING = {
-    "action": 6,
-    "sr-bias": 6,
-    "blockage": 6,
-    "overall": 6,
-    "all": 6,
-}
+PENDING: dict[str, int] = {}
 COMMANDS = ("perf", "collect", "regression", "action", "sr-bias", "blockage", "overall", "all")
 
 
@@ -112,8 +106,21 @@ def run_regression_command(args: argparse.Namespace, parser: argparse.ArgumentPa
 
 # subcommand -> handler(args, parser) -> exit code; a subcommand moves here from PENDING when
 # its issue lands
+def run_experiment_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``namo-bench action|sr-bias|blockage|overall|all``: see :mod:`namo_bt.bench.experiments`."""
+    from pathlib import Path
+
+    from namo_bt.bench.experiments import run_experiment
+
+    out = Path(args.out or ("results" if args.command == "all" else f"results/{args.command}"))
+    run_experiment(args.command, out, trials=args.trials or 5, workers=args.workers, seed=args.seed)
+    print((out / "summary.md").read_text())
+    return 0
+
+
 HANDLERS = {"perf": run_perf_command, "collect": run_collect_command,
-            "regression": run_regression_command}
+            "regression": run_regression_command,
+            **{name: run_experiment_command for name in ("action", "sr-bias", "blockage", "overall", "all")}}
 
 
 def _one_blas_thread() -> None:

@@ -1,0 +1,221 @@
+"""The paper's experiments as mission grids: ``namo-bench action|sr-bias|blockage|overall|all``.
+
+Each experiment is a list of cells (scenario, strategy, seed, trial). Workers are processes, each
+with its own robot process (reset between missions, lockstep, seeded); every finished mission is
+appended to ``results.csv`` at once, so an interrupted run resumes without redoing missions.
+Failures are counted as the paper counts them: at the 300 s time limit. ``summary.md`` gives
+mean ± std with a 95% confidence interval per cell beside the paper's numbers, and a Welch
+t-test for each improvement the paper claims; ``<experiment>_<env>.png`` are the box plots.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import multiprocessing
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+FIELDS = ["experiment", "scenario", "strategy", "seed", "trial", "success", "mission_time",
+          "deliberation_time", "decisions", "load_attempts", "collisions", "reason"]
+TIME_LIMIT = 300.0
+WAREHOUSE = ["warehouse-ABC", "warehouse-AB", "warehouse-BC", "warehouse-ABE", "warehouse-ABD",
+             "warehouse-BCE"]
+ALL_STRATEGIES = ["namounc", "priority_bypass", "priority_removal", "random_choice",
+                  "namounc_no_action_unc", "namounc_no_blockage_unc", "oracle"]
+
+#: paper numbers [s] for summary.md (mean ± std where the paper gives them)
+PAPER = {
+    ("blockage", "warehouse-AB", "namounc_no_blockage_unc"): "67.04 ± 2.54",
+    ("blockage", "warehouse-AB", "namounc"): "77.77 ± 2.63",
+    ("blockage", "warehouse-ABE", "namounc_no_blockage_unc"): "141.02 ± 16.81",
+    ("blockage", "warehouse-ABE", "namounc"): "90.08 ± 2.25",
+    ("overall", "room", "namounc"): "79.56 (mean)",
+    ("overall", "room", "priority_removal"): "77.68 (mean)",
+    ("overall", "room", "priority_bypass"): "300 (always fails)",
+}
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One mission of an experiment."""
+
+    experiment: str
+    scenario: str
+    strategy: str
+    seed: int
+    trial: int
+
+    def key(self) -> tuple:
+        return (self.experiment, self.scenario, self.strategy, str(self.seed), str(self.trial))
+
+
+def cells_for(experiment: str, trials: int, seed: int = 0) -> list[Cell]:
+    """The grid of one experiment; ``trials`` start/goal draws per (scenario, strategy)."""
+    seeds = [seed + t for t in range(trials)]
+    out: list[Cell] = []
+
+    def add(scenarios, strategies):
+        for sc in scenarios:
+            for st in strategies:
+                out.extend(Cell(experiment, sc, st, s, t) for t, s in enumerate(seeds))
+
+    if experiment == "blockage":
+        add(["warehouse-AB", "warehouse-ABE"], ["namounc", "namounc_no_blockage_unc"])
+    elif experiment == "action":
+        add([f"{sc}-sr{sr}" for sr in ("0.9", "0.2") for sc in ("warehouse-ABC", "warehouse-AB", "warehouse-BC")],
+            ["namounc", "namounc_no_action_unc"])
+    elif experiment == "sr-bias":
+        unbiased = [f"warehouse-ABC-sr{sr}" for sr in ("0.9", "0.5", "0.2")]
+        biased = [f"warehouse-ABC-est{e}-sr{r}" for e in ("0.9", "0.5", "0.2") for r in ("0.9", "0.5", "0.2") if e != r]
+        add(unbiased + biased, ["namounc", "namounc_no_action_unc"])
+    elif experiment == "overall":
+        add(["room"] + WAREHOUSE, ALL_STRATEGIES)
+    else:
+        raise ValueError(f"unknown experiment {experiment!r}")
+    return out
+
+
+def done_keys(path: Path) -> set[tuple]:
+    """Missions already in ``results.csv``."""
+    if not path.exists():
+        return set()
+    with open(path, newline="") as f:
+        return {(r["experiment"], r["scenario"], r["strategy"], r["seed"], r["trial"]) for r in csv.DictReader(f)}
+
+
+def _run_chunk(args: tuple[list[Cell], str]) -> list[dict]:
+    """A worker: one robot process, its missions one after another."""
+    cells, out_dir = args
+    from namo_bt.mission import MissionOptions, run_mission
+    from namo_bt.robot_process import start_robot_process
+
+    rows = []
+    out = Path(out_dir)
+    with start_robot_process(cells[0].scenario, cells[0].seed, log_dir=out / "logs") as robot:
+        for c in cells:
+            run_dir = out / "runs" / f"{c.experiment}-{c.scenario}-{c.strategy}-{c.seed}"
+            r = run_mission(MissionOptions(scenario=c.scenario, strategy=c.strategy, seed=c.seed,
+                                           out=run_dir, connect=robot.endpoint, reset=True, quiet=True)).report
+            row = {"experiment": c.experiment, "scenario": c.scenario, "strategy": c.strategy,
+                   "seed": c.seed, "trial": c.trial, "success": int(bool(r["success"])),
+                   "mission_time": r["mission_time"] if r["success"] else TIME_LIMIT,
+                   "deliberation_time": r["deliberation_time"], "decisions": len(r["decisions"]),
+                   "load_attempts": r["load_attempts"], "collisions": r["collisions"], "reason": r["reason"]}
+            _append(out / "results.csv", row)
+            rows.append(row)
+            print(f"  {c.experiment} {c.scenario} {c.strategy} seed {c.seed}: "
+                  f"{'ok' if row['success'] else 'FAIL'} {row['mission_time']:.1f} s", flush=True)
+    return rows
+
+
+def _append(path: Path, row: dict) -> None:
+    new = not path.exists()
+    with open(path, "a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS)
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
+def run_experiment(experiment: str, out: Path, trials: int, workers: int, seed: int = 0) -> list[dict]:
+    """Run what ``results.csv`` does not have yet, then write ``summary.md`` and the plots."""
+    out.mkdir(parents=True, exist_ok=True)
+    names = ["blockage", "action", "sr-bias", "overall"] if experiment == "all" else [experiment]
+    todo = []
+    have = done_keys(out / "results.csv")
+    for name in names:
+        todo += [c for c in cells_for(name, trials, seed) if c.key() not in have]
+    started, total = time.monotonic(), len(todo)
+    print(f"namo-bench {experiment}: {total} missions to run ({len(have)} already in "
+          f"{out / 'results.csv'}), {workers} workers", flush=True)
+    if todo:
+        chunks = [todo[i::workers] for i in range(workers) if todo[i::workers]]
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(len(chunks)) as pool:
+            job = pool.map_async(_run_chunk, [(c, str(out)) for c in chunks])
+            while not job.ready():
+                job.wait(10.0)
+                _progress(out / "results.csv", len(have), total, started)
+            job.get()  # re-raises a worker's exception
+    elapsed = time.monotonic() - started
+    rows = read_results(out / "results.csv")
+    write_summary(out, rows, elapsed)
+    return rows
+
+
+def _progress(path: Path, before: int, total: int, started: float) -> None:
+    done = len(done_keys(path)) - before
+    if done <= 0:
+        return
+    rate = (time.monotonic() - started) / done
+    left = rate * (total - done)
+    bar = "#" * int(30 * done / total)
+    print(f"[{bar:<30}] {done}/{total} missions, about {left / 60:.1f} min left", flush=True)
+
+
+def read_results(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _ci95(x: np.ndarray) -> float:
+    """Half-width of the 95% confidence interval of the mean (Student t)."""
+    from scipy.stats import t
+
+    if len(x) < 2:
+        return float("nan")
+    return float(t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+
+
+def write_summary(out: Path, rows: list[dict], elapsed: float) -> None:
+    """``summary.md``: per experiment and environment, every strategy's mean ± std, 95% CI,
+    failures, and the paper's number; box plots beside it."""
+    from scipy.stats import ttest_ind
+
+    lines = ["# namo-bench results", "", f"Missions: {len(rows)}; this run took {elapsed / 60:.1f} min.",
+             "Failures count as 300 s, as in the paper.", ""]
+    by = {}
+    for r in rows:
+        by.setdefault((r["experiment"], r["scenario"]), {}).setdefault(r["strategy"], []).append(r)
+    for (exp, sc), strategies in sorted(by.items()):
+        lines += [f"## {exp}: {sc}", "", "| strategy | n | mean ± std [s] | 95% CI | failures | paper |",
+                  "|---|---|---|---|---|---|"]
+        for st, rs in sorted(strategies.items()):
+            t = np.array([float(r["mission_time"]) for r in rs])
+            fails = sum(1 for r in rs if r["success"] in ("0", 0, False))
+            lines.append(f"| {st} | {len(t)} | {t.mean():.1f} ± {t.std(ddof=1) if len(t) > 1 else 0:.1f} | "
+                         f"± {_ci95(t):.1f} | {fails} | {PAPER.get((exp, sc, st), '')} |")
+        if "namounc" in strategies:
+            base = np.array([float(r["mission_time"]) for r in strategies["namounc"]])
+            for st, rs in sorted(strategies.items()):
+                if st in ("namounc", "oracle") or len(rs) < 2 or len(base) < 2:
+                    continue
+                other = np.array([float(r["mission_time"]) for r in rs])
+                p = ttest_ind(base, other, equal_var=False).pvalue
+                lines.append(f"\nnamounc vs {st}: mean difference {base.mean() - other.mean():+.1f} s, "
+                             f"Welch t-test p = {p:.3g}")
+        lines.append("")
+        _box(out / f"{exp}_{sc}.png", f"{exp}: {sc}", strategies)
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
+
+
+def _box(path: Path, title: str, strategies: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = sorted(strategies)
+    fig, ax = plt.subplots(figsize=(1.4 * len(names) + 2, 4))
+    ax.boxplot([[float(r["mission_time"]) for r in strategies[n]] for n in names], tick_labels=names)
+    ax.set_ylabel("mission time [s] (failures at 300 s)")
+    ax.set_title(title)
+    ax.tick_params(axis="x", rotation=30)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
