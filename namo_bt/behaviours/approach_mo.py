@@ -12,7 +12,7 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import DriveLeaf
-from namo_bt.behaviours.costs import removal_option, standoff
+from namo_bt.behaviours.costs import approach_along, removal_option, standoff
 from namo_bt.estimators.observation import Ellipse
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.removal_time import approach_point
@@ -40,14 +40,18 @@ class ApproachMO(DriveLeaf, register=False):
         self.track = k.tracks[self.get_input("target")]
         here = np.array(self.ctx.pose_tuple()[:2])
         off = standoff(k)
-        # the side the estimate priced (that of the path the removal opens), else the robot's
-        estimate = self.ctx.estimates.get(removal_option(self.track.marker_id))
-        if estimate is not None and estimate.removal is not None:
-            side = estimate.removal.approach
-            self.stand = approach_point(self.track.mean, side, off)
-        else:
-            self.stand = approach_point(self.track.mean, here, off)
+        # the side the estimate priced (that of the path the removal opens); without an
+        # estimate (priority removal, random choice) the same side, found here
         grid = k.planning_grid(exclude=[self.track.marker_id])
+        estimate = self.ctx.estimates.get(removal_option(self.track.marker_id))
+        with self.ctx.deliberate():
+            if estimate is not None and estimate.removal is not None:
+                side = estimate.removal.approach
+            else:
+                routes = GridPlanner(grid).routes_to(self.ctx.goal)
+                route = routes.cells_from(here) if routes is not None else None
+                side = approach_along(route, self.track.mean, here, off)
+        self.stand = approach_point(self.track.mean, side, off)
         grid = grid.with_regions([Ellipse(self.track.mean, (0.0, 0.0), 0.0)], off - 0.1)
         with self.ctx.deliberate():
             path = GridPlanner(grid, spacing=k.estimators.blockage.waypoint_spacing).plan(here, self.stand)
