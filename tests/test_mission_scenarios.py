@@ -102,3 +102,10 @@ def test_two_runs_with_one_seed_give_identical_reports(tmp_path):
     ra = {k: v for k, v in a.report.items() if k not in wall}
     rb = {k: v for k, v in b.report.items() if k not in wall}
     assert ra == rb
+
+
+@pytest.mark.parametrize("strategy", ["priority_removal", "oracle"])
+def test_room_other_strategies_remove_the_mo_and_arrive(tmp_path, strategy):
+    result, events = _run(tmp_path, "room", strategy=strategy, seed=2)
+    assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
+    assert _loads(events, success=True)
