@@ -5,7 +5,6 @@ move the robot or start an action; the executive's identity drives."""
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import subprocess

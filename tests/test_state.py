@@ -3,7 +3,6 @@ attempt, nothing lost when the executive is killed, a corrupt database set aside
 
 from __future__ import annotations
 
-import os
 import signal
 import sqlite3
 import subprocess
