@@ -193,8 +193,3 @@ def run_collect(out: Path, train: int = 1500, test: int = 600, legs: int = 50, w
                "wall_s": round(time.monotonic() - started, 1), "model": str(model_path)}
     print(f"collect: {summary}", flush=True)
     return summary
-
-
-def load_default_model() -> bypass.BypassTimeModel:
-    """The shipped GLR bypass-time model."""
-    return bypass.BypassTimeModel.load(DEFAULT_MODEL)
