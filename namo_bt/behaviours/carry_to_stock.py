@@ -13,7 +13,8 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import DriveLeaf
-from namo_bt.behaviours.costs import BACKOUT_MAX, BACKOUT_MIN, carried_radius, unload_standoff
+from namo_bt.behaviours.costs import (BACKOUT_MAX, BACKOUT_MIN, carried_radius, stock_clearance,
+                                      unload_standoff)
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.removal_time import drop_standpoint
 from namo_bt.planning.stock import find_stock_pose
@@ -52,11 +53,13 @@ class CarryToStock(DriveLeaf, register=False):
         here = np.array(self.ctx.pose_tuple()[:2])
         spacing = k.estimators.blockage.waypoint_spacing
         with self.ctx.deliberate():
-            through = GridPlanner(k.planning_grid(), spacing=spacing).plan(self.track.mean, self.ctx.goal)
+            # the way the robot will take once the MO is put down: from here, through where the
+            # MO stood, to the goal; the stock region must stay off it
+            through = GridPlanner(k.planning_grid(), spacing=spacing).plan(here, self.ctx.goal)
             carry_grid = self.carry_grid
             route = through.waypoints if through is not None else np.empty((0, 2))
             stock = find_stock_pose(carry_grid, k.static, self.track.mean, here, route,
-                                    k.mo_radius, k.robot_radius)
+                                    k.mo_radius, k.robot_radius, path_clearance=stock_clearance(k))
             if stock is None:
                 return False
             self.stock = stock

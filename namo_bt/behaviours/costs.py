@@ -295,6 +295,13 @@ def approach_along(route: np.ndarray | None, mo_xy, here: np.ndarray, off: float
     return approach_point(mo, side, off)
 
 
+def stock_clearance(k: Knowledge) -> float:
+    """How far a dropped MO must stay from the route it was removed from [m]: beyond the
+    planner's dilated region around it (MO radius + clearance), plus room for the robot's
+    unload position error, so the removal does not close the way it opened."""
+    return k.mo_radius + k.clearance + 0.35
+
+
 def carried_radius(k: Knowledge) -> float:
     """Footprint radius of the robot carrying an MO on its lift [m] (plus a 5 cm margin)."""
     return max(k.robot_radius, abs(k.robot.base.carry_offset) + k.mo_radius) + 0.05
@@ -344,7 +351,8 @@ def plan_removal_legs(k: Knowledge, track: MoTrack, here: np.ndarray, routes: Ro
     if to_mo is None or through is None:
         return RemovalLegs(approach, backout, None, None, to_mo, None, None, reverse)
     stock = find_stock_pose(carry_grid, k.static, track.mean, backout, through,
-                            k.mo_radius, k.robot_radius, batch=STOCK_BATCH)
+                            k.mo_radius, k.robot_radius, path_clearance=stock_clearance(k),
+                            batch=STOCK_BATCH)
     if stock is None:
         return RemovalLegs(approach, backout, None, None, to_mo, None, None, reverse)
     stand = drop_standpoint(stock, unload_standoff(k))
