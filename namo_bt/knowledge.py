@@ -103,6 +103,7 @@ class Knowledge:
         self.explored = ExploredMap.from_config(self.static, self.robot)
         # lidar obstacle layer: returns where the static map is free and no known MO stands
         self.unknown = np.zeros(self.static.shape, dtype=bool)
+        self._grown: dict[float, np.ndarray] = {}
         self._near_static = self.static.inflate(UNKNOWN_STATIC_MARGIN).occupied
         cells = (~self.static.occupied).sum()
         self.free_area = float(cells) * self.static.resolution ** 2  # A of p(pt_i) [m²]
@@ -154,6 +155,7 @@ class Knowledge:
         rows, cols = self.static.world_to_cell(np.stack([px[free], py[free]], axis=1))
         inside = self.static.in_bounds(rows, cols)
         self.unknown[rows[inside], cols[inside]] = False
+        self._grown.clear()
         hit = np.isfinite(r) & (r < UNKNOWN_RANGE)
         ends = np.stack([pose.x + r[hit] * np.cos(ang[hit]), pose.y + r[hit] * np.sin(ang[hit])], axis=1)
         rows, cols = self.static.world_to_cell(ends)
@@ -164,6 +166,7 @@ class Knowledge:
             if t.state != CARRIED:
                 ok &= np.hypot(ends[:, 0] - t.mean[0], ends[:, 1] - t.mean[1]) > self.mo_radius + 0.1
         self.unknown[rows[ok], cols[ok]] = True
+        self._grown.clear()
         self._forget_known()
 
     def _forget_known(self) -> None:
@@ -176,6 +179,7 @@ class Knowledge:
         for t in self.tracks.values():
             explained |= np.hypot(pts[:, 0] - t.mean[0], pts[:, 1] - t.mean[1]) <= self.mo_radius + 0.1
         self.unknown[rows[explained], cols[explained]] = False
+        self._grown.clear()
 
     # ----------------------------------------------------------------- planning
 
@@ -195,7 +199,7 @@ class Knowledge:
         margin = self.mo_radius + self.clearance + extra_radius
         occupied = base.occupied.copy()
         if self.unknown.any():
-            occupied |= self.static.with_occupied(self.unknown).inflate(self.clearance + extra_radius).occupied
+            occupied |= self._grown_unknown(self.clearance + extra_radius)
         for track in self.obstacles(exclude):
             rows, cols, inside = self._region_mask(track, margin)
             occupied[rows, cols] |= inside
@@ -246,11 +250,19 @@ class Knowledge:
         total = straight + to_goal.cum[rows, cols][inside] * self.static.resolution
         return float(total.min())
 
+    def _grown_unknown(self, radius: float) -> np.ndarray:
+        """The obstacle layer inflated by ``radius`` [m], kept until the layer changes (planning
+        asks for it many times per decision, the detector once per tick)."""
+        key = round(radius, 4)
+        if key not in self._grown:
+            self._grown[key] = self.static.with_occupied(self.unknown).inflate(radius).occupied
+        return self._grown[key]
+
     def unknown_on(self, points: np.ndarray) -> bool:
         """Whether the lidar obstacle layer, grown by the robot radius, meets ``points``."""
         if not self.unknown.any() or len(points) == 0:
             return False
-        grown = self.static.with_occupied(self.unknown).inflate(self.robot_radius)
+        grown = self.static.with_occupied(self._grown_unknown(self.robot_radius))
         return bool(grown.is_occupied(np.asarray(points, dtype=float).reshape(-1, 2)).any())
 
     def blocking(self, points: np.ndarray, candidates: Iterable[int] | None = None,

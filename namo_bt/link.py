@@ -112,7 +112,7 @@ class RobotLink:
         self._clock = 0.0
         self._lockstep = False
         self._alive = False
-        self._lost_at: float | None = None
+        self._lost = False
         self._streams = collections.defaultdict(_Stream)
         self.dropped: collections.Counter = collections.Counter()
         self.received: collections.Counter = collections.Counter()
@@ -200,12 +200,12 @@ class RobotLink:
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         with self._lock:
-            if sample.kind == zenoh.SampleKind.PUT and self._lost_at is None:
+            if sample.kind == zenoh.SampleKind.PUT and not self._lost:
                 self._alive = True
             elif sample.kind != zenoh.SampleKind.PUT:
                 # sticky: a robot process that comes back is a new process whose world and clock
                 # this executive cannot trust, so a lost robot stays lost for this link
-                self._alive, self._lost_at = False, time.monotonic()
+                self._alive, self._lost = False, True
             self._clock_cv.notify_all()
 
     # --------------------------------------------------------------------- reading
@@ -220,7 +220,7 @@ class RobotLink:
     def lost(self) -> bool:
         """The robot's token was there and has gone."""
         with self._lock:
-            return self._lost_at is not None
+            return self._lost
 
     def snapshot(self) -> Sensing:
         """A consistent copy of the cache; marker messages are handed out once."""

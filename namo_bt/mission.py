@@ -105,16 +105,14 @@ class MissionResult:
 
 
 class TruthRecorder:
-    """Records ``truth/pose``, ``truth/mos`` and ``truth/collisions`` for evaluation only."""
+    """Records ``truth/mos`` and ``truth/collisions`` for evaluation only (picture, contacts)."""
 
     def __init__(self, session, robot: str):
         self.lock = threading.Lock()
-        self.poses: list[tuple[float, float, float]] = []
         self.mos: list = []
         self.collisions: dict = {}
         self.onsets: list[dict] = []
         self._subs = [
-            session.declare_subscriber(P.key(P.TRUTH_POSE, robot), self._guard(self._pose)),
             session.declare_subscriber(P.key(P.TRUTH_MOS, robot), self._guard(self._mos)),
             session.declare_subscriber(P.key(P.TRUTH_COLLISIONS, robot), self._guard(self._coll)),
         ]
@@ -127,10 +125,6 @@ class TruthRecorder:
             except (P.DecodeError, KeyError, TypeError, ValueError):
                 pass  # evaluation data only: a bad sample is just not recorded
         return cb
-
-    def _pose(self, o: dict) -> None:
-        with self.lock:
-            self.poses.append((float(o["stamp"]), float(o["x"]), float(o["y"])))
 
     def _mos(self, o: dict) -> None:
         with self.lock:

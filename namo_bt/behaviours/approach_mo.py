@@ -56,7 +56,6 @@ class ApproachMO(DriveLeaf, register=False):
         with self.ctx.deliberate():
             path = GridPlanner(grid, spacing=k.estimators.blockage.waypoint_spacing).plan(here, self.stand)
         self.path = path
-        self.facing = False
         if path is not None:
             self.start_drive(path.vertices)
 
@@ -65,16 +64,14 @@ class ApproachMO(DriveLeaf, register=False):
         if self.path is None:
             self.feedback_message = f"no path to MO {self.track.marker_id}"
             return Status.FAILURE
-        if not self.facing:
-            cmd = self.drive()
-            if cmd is None:
-                self.feedback_message = "stuck on the way to the MO"
-                return Status.FAILURE
-            if not cmd.arrived:
-                self.feedback_message = f"{cmd.remaining:.1f} m to MO {self.track.marker_id}"
-                return Status.RUNNING
-            self.facing = True
-        if self.face(self.track.mean):
+        state, cmd = self.drive_then_face(self.track.mean)
+        if state == "stuck":
+            self.feedback_message = "stuck on the way to the MO"
+            return Status.FAILURE
+        if state == "driving":
+            self.feedback_message = f"{cmd.remaining:.1f} m to MO {self.track.marker_id}"
+            return Status.RUNNING
+        if state == "done":
             self.feedback_message = f"in front of MO {self.track.marker_id}"
             return Status.SUCCESS
         self.feedback_message = f"turning to MO {self.track.marker_id}"

@@ -55,6 +55,7 @@ class DriveLeaf(MissionLeaf):
     def start_drive(self, waypoints: np.ndarray) -> None:
         """Begin following ``waypoints`` (N, 2) [m]."""
         self.follower = PurePursuit(np.asarray(waypoints, dtype=float), self.ctx.follower)
+        self._arrived = False
         self._best = -1.0
         self._best_at = self.ctx.clock
 
@@ -68,6 +69,20 @@ class DriveLeaf(MissionLeaf):
             return None
         self.ctx.link.cmd_vel(cmd.v, cmd.w)
         return cmd
+
+    def drive_then_face(self, target_xy) -> tuple[str, FollowCommand | None]:
+        """One tick of following the path, then of turning in place to ``target_xy``.
+
+        Returns ``("stuck", None)``, ``("driving", command)``, ``("turning", None)`` or
+        ``("done", None)``."""
+        if not self._arrived:
+            cmd = self.drive()
+            if cmd is None:
+                return "stuck", None
+            if not cmd.arrived:
+                return "driving", cmd
+            self._arrived = True
+        return ("done" if self.face(target_xy) else "turning"), None
 
     def face(self, target_xy) -> bool:
         """Turn in place towards ``target_xy``; True once facing it within tolerance."""

@@ -67,7 +67,6 @@ class MissionContext:
     sensing: Sensing | None = None
     pending: collections.deque = field(default_factory=lambda: collections.deque(maxlen=512))
     stats: MissionStats = field(default_factory=MissionStats)
-    truth: Any = None
     estimates: dict = field(default_factory=dict)
     stock: Any = None
 
