@@ -230,7 +230,7 @@ class Knowledge:
         if key not in self._static_routes:
             if len(self._static_routes) > 4:
                 self._static_routes.clear()
-            self._static_routes[key] = GridPlanner(self.inflated).routes_to(xy)
+            self._static_routes[key] = GridPlanner(self.inflated).routes_to(xy, remember=False)
         return self._static_routes[key]
 
     def removal_lower_bound(self, track: MoTrack, here, to_goal: "RoutesTo") -> float:

@@ -19,6 +19,7 @@ from namo_bt.planning.paths import (
     resample,
     segments_free,
     snap_to_free,
+    crossed_cells,
     traversed_cells,
 )
 
@@ -287,5 +288,28 @@ try:
             u = pts / _PROP_GRID.resolution
             on_line = (np.abs(u - np.round(u)) < 1e-9).any(axis=1)
             assert _PROP_GRID.is_free(pts[~on_line]).all()
+except ImportError:  # pragma: no cover - hypothesis is a test extra
+    pass
+
+
+try:
+    from hypothesis import assume, given, settings, strategies as st
+
+    _on_lines = st.integers(-10, 70).map(lambda i: i * 0.05)  # cell centres and grid lines
+
+    @settings(max_examples=80, deadline=None)
+    @given(st.lists(st.tuples(st.one_of(st.floats(-0.5, 3.5), _on_lines),
+                              st.one_of(st.floats(-0.5, 3.5), _on_lines)), min_size=2, max_size=12))
+    def test_crossed_cells_are_the_traversed_cells(points):
+        g = OccupancyGrid(np.zeros((30, 30), bool), 0.1, (0.0, 0.0))
+        p = np.array(points, dtype=float)
+        # the two may differ on pieces shorter than a micro-cell (a point that close to a line)
+        off = np.abs(p / g.resolution - np.round(p / g.resolution))
+        assume(not ((off > 0) & (off < 1e-6)).any())
+        s1, r1, c1 = traversed_cells(g, p[:-1], p[1:])
+        s2, r2, c2 = crossed_cells(g, p[:-1], p[1:])
+        for i in range(len(p) - 1):
+            assert set(zip(r1[s1 == i].tolist(), c1[s1 == i].tolist())) == \
+                set(zip(r2[s2 == i].tolist(), c2[s2 == i].tolist())), i
 except ImportError:  # pragma: no cover - hypothesis is a test extra
     pass

@@ -64,3 +64,57 @@ def test_the_removal_lower_bound_never_exceeds_the_way_the_removal_opens():
         opened = GridPlanner(k.planning_grid(exclude=[track.marker_id])).plan(here, goal)
         bound = k.removal_lower_bound(track, here, to_goal)
         assert opened is None or bound <= opened.grid_length + 1e-9
+
+
+def _with_blocks(grid, rng, n):
+    """``grid`` with ``n`` random discs (0.3-0.6 m) more occupied: fewer free cells."""
+    occ = grid.occupied.copy()
+    rr, cc = np.mgrid[0 : grid.shape[0], 0 : grid.shape[1]]
+    for _ in range(n):
+        r, c = rng.integers(grid.shape[0]), rng.integers(grid.shape[1])
+        k = rng.uniform(0.3, 0.6) / grid.resolution
+        occ |= (rr - r) ** 2 + (cc - c) ** 2 <= k * k
+    return grid.with_occupied(occ)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_shared_routes_answer_exactly_like_a_search_of_their_own_grid(planner, seed):
+    rng = np.random.default_rng(seed)
+    rows, cols = np.nonzero(~planner.grid.occupied)
+    free = planner.grid.cell_to_world(rows, cols)
+    goal = free[rng.integers(len(free))]
+    base = planner.routes_to(goal)
+    sub = GridPlanner(_with_blocks(planner.grid, rng, 4))
+    own, shared = sub.routes_to(goal), sub.routes_to(goal, base=base)
+    for start in free[rng.integers(len(free), size=15)]:
+        assert shared.distance(start) == pytest.approx(own.distance(start), abs=1e-9)
+        path = shared.path_from(start)
+        if own.path_from(start) is None:
+            assert path is None
+            continue
+        assert polyline_free(sub.grid, path.vertices)
+        assert path.grid_length == pytest.approx(own.distance(start), abs=1e-9)
+
+
+def test_shared_routes_search_only_when_the_base_route_is_blocked(planner):
+    goal, start = np.array([2.8, 2.0]), np.array([0.0, -2.5])
+    base = planner.routes_to(goal)
+    route = base.cells_from(start)
+    # a block far from the route: answered from base, no search
+    occ = planner.grid.occupied.copy()
+    rows, cols = np.nonzero(~occ)
+    cells = planner.grid.cell_to_world(rows, cols)
+    away = np.min(np.hypot(cells[:, None, 0] - route[None, ::5, 0], cells[:, None, 1] - route[None, ::5, 1]), axis=1)
+    occ[rows[away > 1.5], cols[away > 1.5]] = True
+    far = GridPlanner(planner.grid.with_occupied(occ)).routes_to(goal, base=base)
+    occ = planner.grid.occupied.copy()
+    assert far.path_from(start) is not None and not far.searched
+    # a block on the route: the grid is searched, and the way goes round it
+    r, c = planner.grid.world_to_cell(route[len(route) // 2])
+    occ[int(r[0]) - 4 : int(r[0]) + 5, int(c[0]) - 4 : int(c[0]) + 5] = True
+    blocked = GridPlanner(planner.grid.with_occupied(occ))
+    shared = blocked.routes_to(goal, base=base)
+    path = shared.path_from(start)
+    assert shared.searched
+    assert path is None or polyline_free(blocked.grid, path.vertices)
+    assert shared.distance(start) == pytest.approx(blocked.routes_to(goal).distance(start), abs=1e-9)

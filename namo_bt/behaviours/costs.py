@@ -31,7 +31,7 @@ import numpy as np
 from namo_bt.estimators import blockage, removal
 from namo_bt.estimators.interval import Interval
 from namo_bt.knowledge import Knowledge, MoTrack
-from namo_bt.planning.paths import GridPlanner, Path, RoutesTo
+from namo_bt.planning.paths import GridPlanner, Path, RoutesTo, snap_to_free
 from namo_bt.estimators.bypass import trajectory_features
 from namo_bt.planning.removal_time import INFEASIBLE, N_SIGMA, approach_point, drop_standpoint
 from namo_bt.planning.stock import find_stock_pose
@@ -190,13 +190,16 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     here = np.array(pose[:2], dtype=float)
     heading = float(pose[2])
     spacing = k.estimators.blockage.waypoint_spacing
-    routes = GridPlanner(k.planning_grid(), spacing=spacing).routes_to(goal)
+    # every option's routes are first read off the static map's (cached per goal), searched
+    # on the option's own grid only when the static route is blocked there
+    static = k.static_routes_to(goal)
+    routes = GridPlanner(k.planning_grid(), spacing=spacing).routes_to(goal, base=static)
     by_path = routes.path_from(here) if routes is not None else None
     prices = _LegPrices(s.model)
     by_leg = prices.add(None if by_path is None else path_poses(by_path, heading))
     plans: dict[int, RemovalLegs] = {}
     candidates = k.obstacles()
-    to_goal = k.static_routes_to(goal) if by_path is not None and candidates else None
+    to_goal = static if by_path is not None and candidates else None
     if to_goal is not None:
         # an MO whose region no way shorter than the detour crosses cannot open a shorter way
         candidates = [t for t in candidates
@@ -246,7 +249,7 @@ def _removal_geometry(k: Knowledge, track: MoTrack, here: np.ndarray, goal: tupl
     """How one MO would be removed, or None when removing it opens no shorter way."""
     spacing = k.estimators.blockage.waypoint_spacing
     planner = GridPlanner(k.planning_grid(exclude=[track.marker_id]), spacing=spacing)
-    routes = planner.routes_to(goal)
+    routes = planner.routes_to(goal, base=k.static_routes_to(goal))
     if routes is None:
         return None
     # cheap test first: the geodesic distance from here without this MO
@@ -356,8 +359,19 @@ def plan_removal_legs(k: Knowledge, track: MoTrack, here: np.ndarray, routes: Ro
     if stock is None:
         return RemovalLegs(approach, backout, None, None, to_mo, None, None, reverse)
     stand = drop_standpoint(stock, unload_standoff(k))
-    carry = GridPlanner(carry_grid, spacing=spacing, snap_radius=0.5).plan(backout, stand)
+    carry = carry_leg(GridPlanner(carry_grid, spacing=spacing, snap_radius=0.5), stock, backout, stand)
     after = routes.path_from(stand)
     if carry is None or after is None:
         stock = None  # no way there or on from there: infeasible like no stock region
     return RemovalLegs(approach, backout, stock, stand, to_mo, carry, after, reverse)
+
+
+def carry_leg(carrier: GridPlanner, stock, backout: np.ndarray, stand: np.ndarray) -> Path | None:
+    """The carry path from the back-out point to the unload stand, traced back in the stock
+    search (rooted at the back-out point) when the stand lies in its window; planned otherwise."""
+    g = snap_to_free(carrier.grid, stand, carrier.snap_radius)
+    found = stock.search.cells_to(g) if stock.search is not None and g is not None else None
+    if found is None:
+        return carrier.plan(backout, stand)
+    cells, cost = found
+    return carrier.build(cells, cost, stock.search.start, g, backout, stand)

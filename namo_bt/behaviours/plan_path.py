@@ -45,7 +45,9 @@ class PlanPath(MissionLeaf, register=False):
         with self.ctx.deliberate():
             planner = GridPlanner(k.planning_grid(extra_radius=extra),
                                   spacing=k.estimators.blockage.waypoint_spacing)
-            path = planner.plan(self.ctx.pose_tuple()[:2], self.ctx.goal)
+            # read off the static map's routes (kept per goal) unless the known MOs block them
+            routes = planner.routes_to(self.ctx.goal, base=k.static_routes_to(self.ctx.goal))
+            path = routes.path_from(self.ctx.pose_tuple()[:2]) if routes is not None else None
         if path is None:
             self.feedback_message = "no path to the goal around the known MOs"
             self.emit("plan", ok=False)

@@ -175,10 +175,45 @@ def traversed_cells(
     return seg, rows, cols
 
 
+def crossed_cells(grid: OccupancyGrid, p0: Any, p1: Any) -> tuple[np.ndarray, ...]:
+    """The cells of :func:`traversed_cells` (same set per segment), unordered and cheaper.
+
+    Each piece of a segment is named by the cell just past where it starts: the start point,
+    and each grid-line crossing, moved on by 1e-7 of a cell along the segment (past a vertex
+    that is the diagonal cell, as in :func:`traversed_cells`). Returns (segment index, rows,
+    cols), (K,) int arrays; a cell may repeat."""
+    a = np.asarray(p0, dtype=float).reshape(-1, 2)
+    b = np.asarray(p1, dtype=float).reshape(-1, 2)
+    m = len(a)
+    u0 = (a - grid.origin) / grid.resolution
+    du = (b - a) / grid.resolution
+    nudge = 1e-7 / np.maximum(np.abs(du).max(axis=1), 1e-9)  # [segment parameter]
+    zero = np.flatnonzero(np.hypot(du[:, 0], du[:, 1]) < 1e-12)  # occupies its own cell too
+    ts, ids = [np.minimum(nudge, 0.5), np.zeros(len(zero))], [np.arange(m), zero]
+    for axis in (0, 1):
+        lo = np.minimum(u0[:, axis], u0[:, axis] + du[:, axis])
+        hi = np.maximum(u0[:, axis], u0[:, axis] + du[:, axis])
+        kmin = np.floor(lo) + 1.0
+        n = np.maximum(np.ceil(hi) - kmin, 0).astype(np.int64)
+        n[np.abs(du[:, axis]) < 1e-12] = 0
+        total = int(n.sum())
+        if total == 0:
+            continue
+        seg = np.repeat(np.arange(m), n)
+        k = np.arange(total) - np.repeat(np.cumsum(n) - n, n)
+        t = (kmin[seg] + k - u0[seg, axis]) / du[seg, axis]
+        keep = t < 1.0 - 1e-9  # a piece shorter than that is none (as in traversed_cells)
+        ts.append(t[keep] + nudge[seg[keep]])
+        ids.append(seg[keep])
+    seg = np.concatenate(ids)
+    pts = u0[seg] + np.minimum(np.concatenate(ts), 1.0)[:, None] * du[seg]
+    return seg, np.floor(pts[:, 1]).astype(np.int64), np.floor(pts[:, 0]).astype(np.int64)
+
+
 def segments_free(grid: OccupancyGrid, p0: Any, p1: Any) -> np.ndarray:
     """bool (M,): segment i crosses only free, in-bounds cells of ``grid``."""
     a = np.asarray(p0, dtype=float).reshape(-1, 2)
-    seg, rows, cols = traversed_cells(grid, a, p1)
+    seg, rows, cols = crossed_cells(grid, a, p1)
     inside = grid.in_bounds(rows, cols)
     blocked = np.ones(len(seg), dtype=bool)
     blocked[inside] = grid.occupied[rows[inside], cols[inside]]
@@ -332,10 +367,12 @@ class GridPlanner:
             log.debug("no path: goal %s unreachable from start %s", g, s)
             return None
         cells, cost = found
-        return self._build(cells, cost, s, g, s_in, g_in)
+        return self.build(cells, cost, s, g, s_in, g_in)
 
-    def _build(self, cells: np.ndarray, cost: float, s: np.ndarray, g: np.ndarray,
-               s_in: np.ndarray, g_in: np.ndarray) -> Path:
+    def build(self, cells: np.ndarray, cost: float, s: np.ndarray, g: np.ndarray,
+              s_in: np.ndarray, g_in: np.ndarray) -> Path:
+        """The smoothed path from a cell path (K, 2) [row, col] of octile length ``cost``
+        [cells] between the free points ``s`` and ``g`` (snapped from ``s_in``, ``g_in``)."""
         grid = self.grid
         # exact end points joined to their cells' centres (a segment inside one cell is free);
         # between them the cells where the step direction changes and every third one: a
@@ -356,13 +393,22 @@ class GridPlanner:
             goal_snapped=not np.array_equal(g, g_in),
         )
 
-    def routes_to(self, goal: Any) -> "RoutesTo | None":
+    def routes_to(self, goal: Any, base: "RoutesTo | None" = None,
+                  remember: bool = True) -> "RoutesTo | None":
         """One Dijkstra rooted at ``goal``; then the path from any start is a traceback.
 
         Several queries to one goal on one grid (the detour, the path after a removal, from
         the unload stand) cost one search instead of one each. None when the goal is occupied
         with no free cell within the snap radius.
+
+        With ``base``, routes to the same goal searched on a grid whose free cells include all
+        of this grid's (the static map, without MOs), no search is made until a query's route
+        on ``base`` crosses a cell this grid has occupied (:class:`SharedRoutes`).
+        ``remember`` keeps each traced route for the next query from the same cell (off for
+        routes kept for a whole mission, whose starts rarely repeat).
         """
+        if base is not None:
+            return SharedRoutes(self, base)
         g_in = np.asarray(goal, dtype=float).reshape(2)
         g = snap_to_free(self.grid, g_in, self.snap_radius)
         if g is None:
@@ -370,16 +416,43 @@ class GridPlanner:
         (gr,), (gc,) = self.grid.world_to_cell(g)
         mcp = MCP_Geometric(self.costs, fully_connected=True)
         cum, _ = mcp.find_costs([(int(gr), int(gc))])
-        return RoutesTo(self, mcp, cum, g, g_in)
+        return RoutesTo(self, mcp, cum, g, g_in, remember)
 
 
 class RoutesTo:
     """Shortest paths from anywhere to one goal (from :meth:`GridPlanner.routes_to`)."""
 
     def __init__(self, planner: GridPlanner, mcp: MCP_Geometric, cum: np.ndarray, goal: np.ndarray,
-                 goal_in: np.ndarray):
+                 goal_in: np.ndarray, remember: bool = True):
         self.planner, self._mcp, self.cum = planner, mcp, cum
         self.goal, self._goal_in = goal, goal_in
+        self._traces: dict[tuple[int, int], tuple[np.ndarray, float]] | None = {} if remember else None
+
+    def _trace(self, s: np.ndarray) -> tuple[np.ndarray, float] | None:
+        """Cells (K, 2) [row, col] from the free point ``s`` to the goal and their length
+        [cells], or None when the goal is unreachable from it (kept per start cell: an option
+        asks for the route from one point several times)."""
+        (sr,), (sc,) = self.planner.grid.world_to_cell(s)
+        key = (int(sr), int(sc))
+        if self._traces is not None and key in self._traces:
+            return self._traces[key]
+        cost = float(self.cum[key])
+        if not math.isfinite(cost):
+            return None
+        found = np.asarray(self._mcp.traceback(key), dtype=np.int64)[::-1], cost
+        if self._traces is not None:
+            self._traces[key] = found
+        return found
+
+    def route(self, start: Any) -> tuple[np.ndarray, np.ndarray, float, np.ndarray] | None:
+        """(start snapped to a free cell, cells (K, 2) from it to the goal, length [cells], the
+        goal as snapped), or None."""
+        p = self.planner
+        s = snap_to_free(p.grid, np.asarray(start, dtype=float).reshape(2), p.snap_radius)
+        if s is None:
+            return None
+        found = self._trace(s)
+        return None if found is None else (s, found[0], found[1], self.goal)
 
     def distance(self, xy: Any) -> float:
         """Octile geodesic distance [m] from ``xy`` (snapped) to the goal; inf if none."""
@@ -392,15 +465,11 @@ class RoutesTo:
     def cells_from(self, start: Any) -> np.ndarray | None:
         """The raw grid path from ``start`` to the goal as cell centres (K, 2) [m], not
         smoothed (cheap: for tests against the route, not for following), or None."""
-        grid = self.planner.grid
-        s = snap_to_free(grid, np.asarray(start, dtype=float).reshape(2), self.planner.snap_radius)
-        if s is None:
+        found = self.route(start)
+        if found is None:
             return None
-        (sr,), (sc,) = grid.world_to_cell(s)
-        if not math.isfinite(float(self.cum[int(sr), int(sc)])):
-            return None
-        cells = np.asarray(self._mcp.traceback((int(sr), int(sc))), dtype=np.int64)[::-1]
-        return grid.cell_to_world(cells[:, 0], cells[:, 1])
+        cells = found[1]
+        return self.planner.grid.cell_to_world(cells[:, 0], cells[:, 1])
 
     def path_along(self, start: Any, route: np.ndarray, upto: Any) -> Path | None:
         """The smoothed path from ``start`` along ``route`` (its cell centres from
@@ -419,21 +488,84 @@ class RoutesTo:
         rows, cols = grid.world_to_cell(prefix)
         cells = np.stack([rows, cols], axis=1)
         length = path_length(prefix) / grid.resolution
-        return self.planner._build(cells, length, s, g, s, end)
+        return self.planner.build(cells, length, s, g, s, end)
 
     def path_from(self, start: Any) -> Path | None:
         """The smoothed shortest path from ``start`` to the goal, or None."""
-        grid = self.planner.grid
         s_in = np.asarray(start, dtype=float).reshape(2)
-        s = snap_to_free(grid, s_in, self.planner.snap_radius)
+        found = self.route(s_in)
+        if found is None:
+            return None
+        s, cells, cost, goal = found
+        return self.planner.build(cells, cost, s, goal, s_in, self._goal_in)
+
+
+class SharedRoutes(RoutesTo):
+    """Routes to a goal on one planner's grid, answered from routes searched on a grid with
+    fewer obstacles (``base``: every cell free here is free there) while that can be exact.
+
+    A shortest route on the emptier grid that crosses no cell occupied here is a shortest
+    route here too, since every route here is also a route there. Only when a query's route
+    is blocked here is this grid searched (once, then used for every later query). At a
+    blockage most options' routes are the static map's own: removing an MO gives back the
+    static route, so pricing that option costs a traceback instead of a search.
+
+    Args:
+        planner: the planner of this grid (smoothing, snapping, the fallback search)
+        base: routes to the same goal on the emptier grid of the same geometry
+    """
+
+    def __init__(self, planner: GridPlanner, base: RoutesTo):
+        if planner.grid.shape != base.planner.grid.shape or planner.grid.origin != base.planner.grid.origin:
+            raise ValueError("base routes must be on a grid of the same geometry")
+        self.planner, self.base = planner, base
+        self.goal, self._goal_in = base.goal, base._goal_in
+        self._own: RoutesTo | None = None
+        self._searched = False
+        self._traces: dict = {}
+        # the goal itself occupied here: base's routes all end in a blocked cell
+        self._goal_blocked = bool(planner.grid.occupied[planner.grid.world_to_cell(base.goal)].any())
+
+    @property
+    def searched(self) -> bool:
+        """Whether this grid had to be searched (a route on ``base`` was blocked here)."""
+        return self._searched
+
+    @property
+    def cum(self) -> np.ndarray:
+        """Cumulative cost [cells] to the goal of every cell (searches this grid)."""
+        own = self._search()
+        return own.cum if own is not None else np.full(self.planner.grid.shape, np.inf)
+
+    def _search(self) -> RoutesTo | None:
+        if not self._searched:
+            self._searched = True
+            self._own = self.planner.routes_to(self._goal_in)
+        return self._own
+
+    def route(self, start: Any):
+        """See :meth:`RoutesTo.route`: from ``base`` while its route is free here."""
+        p = self.planner
+        s = snap_to_free(p.grid, np.asarray(start, dtype=float).reshape(2), p.snap_radius)
         if s is None:
             return None
-        (sr,), (sc,) = grid.world_to_cell(s)
-        cost = float(self.cum[int(sr), int(sc)])
-        if not math.isfinite(cost):
-            return None
-        cells = np.asarray(self._mcp.traceback((int(sr), int(sc))), dtype=np.int64)[::-1]
-        return self.planner._build(cells, cost, s, self.goal, s_in, self._goal_in)
+        if not self._searched and not self._goal_blocked:
+            key = tuple(int(v[0]) for v in p.grid.world_to_cell(s))
+            if key not in self._traces:
+                self._traces[key] = self.base._trace(s)
+            found = self._traces[key]
+            if found is None:
+                return None  # unreachable on the emptier grid, so unreachable here
+            cells, cost = found
+            if not p.grid.occupied[cells[:, 0], cells[:, 1]].any():
+                return s, cells, cost, self.goal
+        own = self._search()
+        return None if own is None else own.route(s)
+
+    def distance(self, xy: Any) -> float:
+        """See :meth:`RoutesTo.distance`."""
+        found = self.route(xy)
+        return math.inf if found is None else found[2] * self.planner.grid.resolution
 
 
 def plan_path(

@@ -29,7 +29,7 @@ Units: metres [m], radians [rad].
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import cv2
@@ -37,10 +37,38 @@ import numpy as np
 from skimage.graph import MCP_Geometric
 
 from namo_bt.planning.grid import OccupancyGrid
-from namo_bt.planning.paths import snap_to_free, traversed_cells
+from namo_bt.planning.paths import crossed_cells, snap_to_free
 from namo_bt.planning.widths import ray_distances
 
 _CHORDS = np.array([0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4])
+
+
+@dataclass(frozen=True)
+class CarrySearch:
+    """The geodesic search from the approach point over the stock window, kept so that the
+    carry path to any point of the window is a traceback, not another search.
+
+    Attributes:
+        start: the (snapped) approach point the search is rooted at [m]
+        window: the searched sub-grid; ``mcp`` and ``cum`` index its cells
+        r_off, c_off: the window's offset in the full grid [cells]
+    """
+
+    start: np.ndarray
+    window: OccupancyGrid
+    mcp: Any
+    cum: np.ndarray
+    r_off: int
+    c_off: int
+
+    def cells_to(self, xy: Any) -> tuple[np.ndarray, float] | None:
+        """Full-grid cells (K, 2) [row, col] from ``start`` to the window cell of ``xy`` and
+        their length [cells], or None outside the window or where unreachable in it."""
+        (r,), (c,) = self.window.world_to_cell(xy)
+        if not self.window.in_bounds(r, c) or not math.isfinite(float(self.cum[r, c])):
+            return None
+        cells = np.asarray(self.mcp.traceback((int(r), int(c))), dtype=np.int64)
+        return cells + np.array([self.r_off, self.c_off]), float(self.cum[r, c])
 
 
 @dataclass(frozen=True)
@@ -54,6 +82,7 @@ class StockPose:
         path_distance: Euclidean distance from the drop point to the planned path [m]
         width: narrowest passage chord through the drop point [m]
         clearance: distance from the drop point to the static map [m]
+        search: the carry search it was found with (None when made by hand)
     """
 
     x: float
@@ -63,6 +92,7 @@ class StockPose:
     path_distance: float
     width: float
     clearance: float
+    search: CarrySearch | None = field(default=None, compare=False, repr=False)
 
     @property
     def xy(self) -> np.ndarray:
@@ -87,7 +117,7 @@ def path_distance_field(window: OccupancyGrid, path_points: Any) -> np.ndarray:
     p = np.asarray(path_points, dtype=float).reshape(-1, 2)
     mask = np.ones(window.shape, dtype=np.uint8)
     if len(p) >= 2:
-        _, rows, cols = traversed_cells(window, p[:-1], p[1:])
+        _, rows, cols = crossed_cells(window, p[:-1], p[1:])
     else:
         rows, cols = window.world_to_cell(p)
     inside = window.in_bounds(rows, cols)
@@ -169,7 +199,8 @@ def find_stock_pose(
         return None
     (sr,), (sc,) = win.world_to_cell(start)
     costs = np.where(win.occupied, np.inf, 1.0)
-    cum, _ = MCP_Geometric(costs, fully_connected=True).find_costs([(int(sr), int(sc))])
+    mcp = MCP_Geometric(costs, fully_connected=True)
+    cum, _ = mcp.find_costs([(int(sr), int(sc))])
     carry = cum * win.resolution  # [m], inf where unreachable
     centres = _centres(win).reshape(win.shape + (2,))
     near = np.hypot(centres[..., 0] - mo[0], centres[..., 1] - mo[1]) <= search_radius
@@ -192,5 +223,5 @@ def find_stock_pose(
             theta = math.atan2(y - start[1], x - start[0])
             rk, ck = rows[k], cols[k]
             return StockPose(x, y, theta, float(carry[rk, ck]), float(to_path[rk, ck]), float(width[j]),
-                             float(clear[rk, ck]))
+                             float(clear[rk, ck]), CarrySearch(start, win, mcp, cum, r_off, c_off))
     return None
