@@ -175,13 +175,14 @@ def traversed_cells(
     return seg, rows, cols
 
 
-def crossed_cells(grid: OccupancyGrid, p0: Any, p1: Any) -> tuple[np.ndarray, ...]:
+def crossed_cells(grid: OccupancyGrid, p0: Any, p1: Any, return_t: bool = False) -> tuple[np.ndarray, ...]:
     """The cells of :func:`traversed_cells` (same set per segment), unordered and cheaper.
 
     Each piece of a segment is named by the cell just past where it starts: the start point,
     and each grid-line crossing, moved on by 1e-7 of a cell along the segment (past a vertex
     that is the diagonal cell, as in :func:`traversed_cells`). Returns (segment index, rows,
-    cols), (K,) int arrays; a cell may repeat."""
+    cols), (K,) int arrays, a cell may repeat; with ``return_t`` also the segment parameter
+    in [0, 1] (K,) where each piece enters its cell."""
     a = np.asarray(p0, dtype=float).reshape(-1, 2)
     b = np.asarray(p1, dtype=float).reshape(-1, 2)
     m = len(a)
@@ -190,6 +191,7 @@ def crossed_cells(grid: OccupancyGrid, p0: Any, p1: Any) -> tuple[np.ndarray, ..
     nudge = 1e-7 / np.maximum(np.abs(du).max(axis=1), 1e-9)  # [segment parameter]
     zero = np.flatnonzero(np.hypot(du[:, 0], du[:, 1]) < 1e-12)  # occupies its own cell too
     ts, ids = [np.minimum(nudge, 0.5), np.zeros(len(zero))], [np.arange(m), zero]
+    enters = [np.zeros(m), np.zeros(len(zero))]
     for axis in (0, 1):
         lo = np.minimum(u0[:, axis], u0[:, axis] + du[:, axis])
         hi = np.maximum(u0[:, axis], u0[:, axis] + du[:, axis])
@@ -204,10 +206,14 @@ def crossed_cells(grid: OccupancyGrid, p0: Any, p1: Any) -> tuple[np.ndarray, ..
         t = (kmin[seg] + k - u0[seg, axis]) / du[seg, axis]
         keep = t < 1.0 - 1e-9  # a piece shorter than that is none (as in traversed_cells)
         ts.append(t[keep] + nudge[seg[keep]])
+        enters.append(t[keep])
         ids.append(seg[keep])
     seg = np.concatenate(ids)
     pts = u0[seg] + np.minimum(np.concatenate(ts), 1.0)[:, None] * du[seg]
-    return seg, np.floor(pts[:, 1]).astype(np.int64), np.floor(pts[:, 0]).astype(np.int64)
+    rows, cols = np.floor(pts[:, 1]).astype(np.int64), np.floor(pts[:, 0]).astype(np.int64)
+    if return_t:
+        return seg, rows, cols, np.concatenate(enters)
+    return seg, rows, cols
 
 
 def segments_free(grid: OccupancyGrid, p0: Any, p1: Any) -> np.ndarray:
