@@ -36,3 +36,48 @@ def test_a_small_run_writes_results_and_resumes_without_redoing(tmp_path, capsys
     assert cli.main(["blockage", "--trials", "1", "--workers", "2", "--out", str(out)]) == 0
     assert "0 missions to run (4 already" in capsys.readouterr().out
     assert len(done_keys(out / "results.csv")) == 4
+
+
+def _rows(experiment, scenario, strategy, values, fail_at=()):
+    return [{"experiment": experiment, "scenario": scenario, "strategy": strategy, "seed": str(s),
+             "trial": str(s), "success": "0" if s in fail_at else "1", "mission_time": str(v)}
+            for s, v in enumerate(values)]
+
+
+def test_paired_difference_matches_scipy_and_its_interval():
+    import numpy as np
+    from scipy.stats import ttest_rel
+
+    from namo_bt.bench.results_doc import paired
+
+    a = {0: 30.0, 1: 28.0, 2: 35.0, 3: 31.0}
+    b = {0: 33.0, 1: 29.5, 2: 41.0, 3: 30.0, 9: 99.0}  # seed 9 has no pair and is left out
+    mean, half, p, n = paired(a, b)
+    d = np.array([-3.0, -1.5, -6.0, 1.0])
+    assert n == 4 and mean == -2.375
+    assert p == ttest_rel([30, 28, 35, 31], [33, 29.5, 41, 30]).pvalue
+    assert half == __import__("pytest").approx(3.182446 * d.std(ddof=1) / 2.0, rel=1e-5)
+
+
+def test_results_doc_rewrites_only_its_block_and_counts_failures(tmp_path):
+    from namo_bt.bench.results_doc import BEGIN, END, write_results_doc
+
+    rows = (_rows("blockage", "warehouse-ABE", "namounc", [30, 31, 29])
+            + _rows("blockage", "warehouse-ABE", "namounc_no_blockage_unc", [40, 45, 300], fail_at=(2,))
+            + _rows("overall", "room", "namounc", [35, 36, 34])
+            + _rows("overall", "room", "priority_bypass", [300, 300, 300], fail_at=(0, 1, 2))
+            + _rows("overall", "warehouse-AB", "namounc", [20, 22, 21])
+            + _rows("overall", "warehouse-AB", "oracle", [20, 20, 20]))
+    doc = tmp_path / "docs" / "results.md"
+    doc.parent.mkdir()
+    doc.write_text(f"# Results\n\nDiscussion before.\n\n{BEGIN}\nold\n{END}\n\nDiscussion after.\n")
+    write_results_doc(doc, rows, 12.5, "namo-bench all --trials 3")
+    text = doc.read_text()
+    assert "Discussion before." in text and "Discussion after." in text and "old" not in text
+    assert "12.5 min" in text and "`namo-bench all --trials 3`" in text
+    assert "| ABE | 128.3 ± 148.7 | 30.0 ± 1.0 | -98.3" in text  # w/o, w/, paired w/ − w/o
+    assert "| room | 35.0 | 300.0 (3) |" in text
+    assert "prio. bypass 300.0 s, 3/3 failed" in text
+    assert "| NAMOUnc | 3 | 21.0 ± 2.5 | 0 | 1.050 |" in text  # ratio to the oracle
+    assert (doc.parent / "results" / "overall.png").stat().st_size > 1000
+    assert (doc.parent / "results" / "blockage.png").stat().st_size > 1000

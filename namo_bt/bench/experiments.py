@@ -142,9 +142,37 @@ def run_experiment(experiment: str, out: Path, trials: int, workers: int, seed: 
                 _progress(out / "results.csv", len(have), total, started)
             job.get()  # re-raises a worker's exception
     elapsed = time.monotonic() - started
+    _log_run(out, experiment, total, elapsed)
     rows = read_results(out / "results.csv")
     write_summary(out, rows, elapsed)
+    if experiment == "all":
+        from namo_bt.bench.results_doc import write_results_doc
+
+        doc = out.resolve().parent / "docs" / "results.md"
+        write_results_doc(doc, rows, run_minutes(out), f"namo-bench all --trials {trials} --workers {workers}"
+                          + (f" --seed {seed}" if seed else ""))
+        print(f"namo-bench all: wrote {doc} and its figures", flush=True)
     return rows
+
+
+def _log_run(out: Path, experiment: str, missions: int, elapsed: float) -> None:
+    """Append this invocation's wall time to ``runs.jsonl`` (a resumed run adds up)."""
+    import json
+
+    with open(out / "runs.jsonl", "a") as f:
+        f.write(json.dumps({"experiment": experiment, "missions": missions, "elapsed_s": round(elapsed, 1),
+                            "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}) + "\n")
+
+
+def run_minutes(out: Path) -> float | None:
+    """Wall time [min] of the invocations that ran missions into ``out`` (``runs.jsonl``)."""
+    import json
+
+    path = out / "runs.jsonl"
+    if not path.exists():
+        return None
+    runs = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return sum(r["elapsed_s"] for r in runs if r["missions"] > 0) / 60.0
 
 
 def _progress(path: Path, before: int, total: int, started: float) -> None:

@@ -1,0 +1,281 @@
+"""``docs/results.md``: the paper's tables and figures from one ``results.csv`` (``namo-bench all``).
+
+The generated part sits between two markers and is rewritten on every run; the text around it
+(the discussion) is kept. Every mean comes with its 95% confidence interval (Student t), and
+every claimed improvement with a paired test: the strategies of one cell run the same seeds,
+so the same start, goal and MO draws, and the difference per seed is what is tested (paired
+t-test on the differences; their 95% CI is given too). Failures count as 300 s, as in the paper.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+BEGIN = "<!-- namo-bench all: generated from here -->"
+END = "<!-- namo-bench all: generated up to here -->"
+
+W_ACTION, WO_ACTION = "namounc", "namounc_no_action_unc"
+W_BLOCK, WO_BLOCK = "namounc", "namounc_no_blockage_unc"
+CONFIGS = ["ABC", "AB", "BC", "ABE", "ABD", "BCE"]
+STRATEGIES = ["namounc", "priority_bypass", "priority_removal", "random_choice",
+              "namounc_no_action_unc", "namounc_no_blockage_unc", "oracle"]
+SHORT = {"namounc": "NAMOUnc", "priority_bypass": "prio. bypass", "priority_removal": "prio. removal",
+         "random_choice": "random", "namounc_no_action_unc": "w/o action unc.",
+         "namounc_no_blockage_unc": "w/o blockage unc.", "oracle": "oracle"}
+
+#: the paper's numbers [s]: (experiment, key) -> text
+PAPER_BLOCKAGE = {("AB", "w/o"): "67.04 ± 2.54", ("AB", "w/"): "77.77 ± 2.63",
+                  ("ABE", "w/o"): "141.02 ± 16.81", ("ABE", "w/"): "90.08 ± 2.25",
+                  ("overall", "w/o"): "104.03", ("overall", "w/"): "83.92"}
+PAPER_ACTION_IQR = {("0.9", "w/"): 2.53, ("0.2", "w/"): 1.35, ("0.9", "w/o"): 6.16, ("0.2", "w/o"): 34.14}
+PAPER_SR_BIAS = {("0.9", "0.9"): ("68.99 ± 4.42", "93.80 ± 4.53"), ("0.5", "0.5"): ("98.31 ± 21.81", "94.19 ± 12.86"),
+                 ("0.2", "0.2"): ("164.15 ± 80.89", "85.14 ± 1.92"),
+                 ("0.9", "0.2"): ("164.15 ± 80.89", "168.19 ± 39.50"), ("0.9", "0.5"): ("98.31 ± 21.81", "109.24 ± 15.91"),
+                 ("0.5", "0.2"): ("164.15 ± 80.89", "113.46 ± 22.17"), ("0.5", "0.9"): ("68.99 ± 4.42", "91.03 ± 6.95"),
+                 ("0.2", "0.5"): ("98.31 ± 21.81", "85.57 ± 2.31"), ("0.2", "0.9"): ("68.99 ± 4.42", "84.45 ± 2.42"),
+                 ("unbiased", "overall"): ("110.48", "91.04"), ("biased", "overall"): ("110.48", "108.66")}
+PAPER_ROOM = {"namounc": "79.56", "priority_removal": "77.68", "priority_bypass": "300 (always fails)"}
+
+
+# ---------------------------------------------------------------------- statistics
+
+
+def times(rows: list[dict], experiment: str, scenario: str, strategy: str) -> dict[int, float]:
+    """seed -> mission time [s] (failures at 300 s) of one cell."""
+    return {int(r["seed"]): float(r["mission_time"]) for r in rows
+            if r["experiment"] == experiment and r["scenario"] == scenario and r["strategy"] == strategy}
+
+
+def ci95(x) -> float:
+    """Half-width of the 95% confidence interval of the mean [same unit as x] (nan for n < 2)."""
+    from scipy.stats import t
+
+    x = np.asarray(x, dtype=float)
+    if len(x) < 2:
+        return float("nan")
+    return float(t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+
+
+def iqr(x) -> float:
+    """Interquartile range [same unit as x]."""
+    q1, q3 = np.percentile(np.asarray(x, dtype=float), [25, 75])
+    return float(q3 - q1)
+
+
+def paired(a: dict[int, float], b: dict[int, float]) -> tuple[float, float, float, int]:
+    """(mean of a − b, its 95% CI half-width, two-sided paired t-test p, n) over common seeds."""
+    from scipy.stats import ttest_rel
+
+    seeds = sorted(set(a) & set(b))
+    d = np.array([a[s] - b[s] for s in seeds])
+    if len(d) < 2:
+        return float("nan"), float("nan"), float("nan"), len(d)
+    p = 1.0 if np.allclose(d, d[0]) and abs(d[0]) < 1e-12 else float(ttest_rel([a[s] for s in seeds],
+                                                                                 [b[s] for s in seeds]).pvalue)
+    return float(d.mean()), ci95(d), p, len(d)
+
+
+def fmt_mean(x) -> str:
+    x = np.asarray(list(x), dtype=float)
+    if len(x) == 0:
+        return "–"
+    return f"{x.mean():.1f} ± {x.std(ddof=1) if len(x) > 1 else 0.0:.1f}"
+
+
+def fmt_diff(d: tuple[float, float, float, int]) -> str:
+    mean, half, p, n = d
+    if not math.isfinite(mean):
+        return "–"
+    return f"{mean:+.1f} [{mean - half:+.1f}, {mean + half:+.1f}]" + (f", p = {p:.2g}" if math.isfinite(p) else "")
+
+
+# ---------------------------------------------------------------------- sections
+
+
+def blockage_section(rows: list[dict], img: Path) -> list[str]:
+    out = ["### Blockage uncertainty (paper Table III)", "",
+           "Mean ± std [s]; w/ − w/o is the paired difference with its 95% CI and paired t-test p.", "",
+           "| env | w/o (ours) | w/ (ours) | w/ − w/o | w/o (paper) | w/ (paper) |", "|---|---|---|---|---|---|"]
+    both = {"w/": [], "w/o": []}
+    panels = {}
+    for env in ("AB", "ABE"):
+        sc = f"warehouse-{env}"
+        w, wo = times(rows, "blockage", sc, W_BLOCK), times(rows, "blockage", sc, WO_BLOCK)
+        if not w and not wo:
+            continue
+        both["w/"] += list(w.values())
+        both["w/o"] += list(wo.values())
+        panels[env] = {"w/o": list(wo.values()), "w/": list(w.values())}
+        out.append(f"| {env} | {fmt_mean(wo.values())} | {fmt_mean(w.values())} | {fmt_diff(paired(w, wo))} | "
+                   f"{PAPER_BLOCKAGE[(env, 'w/o')]} | {PAPER_BLOCKAGE[(env, 'w/')]} |")
+    if not panels:
+        return []
+    if panels:
+        out.append(f"| overall | {np.mean(both['w/o']):.1f} | {np.mean(both['w/']):.1f} | | "
+                   f"{PAPER_BLOCKAGE[('overall', 'w/o')]} | {PAPER_BLOCKAGE[('overall', 'w/')]} |")
+        _boxes(img / "blockage.png", "Blockage uncertainty", panels)
+        out += ["", f"![blockage](results/{(img / 'blockage.png').name})"]
+    return out + [""]
+
+
+def action_section(rows: list[dict], img: Path) -> list[str]:
+    out = ["### Action uncertainty (paper Fig. 5)", "",
+           "Mean ± std and IQR [s] per setup; w/ − w/o paired, with its 95% CI and p. The last row of "
+           "each SR pools the three setups, as the paper's IQRs do.", "",
+           "| SR | env | w/ | IQR w/ | w/o | IQR w/o | w/ − w/o |", "|---|---|---|---|---|---|---|"]
+    panels = {}
+    for sr, label in (("0.9", "easy"), ("0.2", "hard")):
+        pool_w, pool_wo = {}, {}
+        for env in ("ABC", "AB", "BC"):
+            sc = f"warehouse-{env}-sr{sr}"
+            w, wo = times(rows, "action", sc, W_ACTION), times(rows, "action", sc, WO_ACTION)
+            if not w and not wo:
+                continue
+            pool_w.update({(env, s): t for s, t in w.items()})
+            pool_wo.update({(env, s): t for s, t in wo.items()})
+            panels[f"{env} SR {sr}"] = {"w/": list(w.values()), "w/o": list(wo.values())}
+            out.append(f"| {sr} ({label}) | {env} | {fmt_mean(w.values())} | {iqr(list(w.values())):.2f} | "
+                       f"{fmt_mean(wo.values())} | {iqr(list(wo.values())):.2f} | {fmt_diff(paired(w, wo))} |")
+        if pool_w:
+            out.append(f"| {sr} ({label}) | **pooled** | {fmt_mean(pool_w.values())} | "
+                       f"**{iqr(list(pool_w.values())):.2f}** (paper {PAPER_ACTION_IQR[(sr, 'w/')]}) | "
+                       f"{fmt_mean(pool_wo.values())} | **{iqr(list(pool_wo.values())):.2f}** "
+                       f"(paper {PAPER_ACTION_IQR[(sr, 'w/o')]}) | {fmt_diff(paired(pool_w, pool_wo))} |")
+    if not panels:
+        return []
+    _boxes(img / "action.png", "Action uncertainty", panels)
+    return out + ["", "![action](results/action.png)", ""]
+
+
+def sr_bias_section(rows: list[dict]) -> list[str]:
+    out = ["### Bias between estimated and real SR, warehouse-ABC (paper Table II)", "",
+           "Mean ± std [s]; w/ − w/o paired, 95% CI and p.", "",
+           "| | estimated SR | real SR | w/o (ours) | w/ (ours) | w/ − w/o | w/o (paper) | w/ (paper) |",
+           "|---|---|---|---|---|---|---|---|"]
+    groups = {"unbiased": ([], []), "biased": ([], [])}
+    for e in ("0.9", "0.5", "0.2"):
+        for r in ("0.9", "0.5", "0.2"):
+            kind = "unbiased" if e == r else "biased"
+            sc = f"warehouse-ABC-sr{r}" if e == r else f"warehouse-ABC-est{e}-sr{r}"
+            w, wo = times(rows, "sr-bias", sc, W_ACTION), times(rows, "sr-bias", sc, WO_ACTION)
+            if not w and not wo:
+                continue
+            groups[kind][0].extend(wo.values())
+            groups[kind][1].extend(w.values())
+            pw, pwo = PAPER_SR_BIAS[(e, r)][1], PAPER_SR_BIAS[(e, r)][0]
+            out.append(f"| {kind} | {e} | {r} | {fmt_mean(wo.values())} | {fmt_mean(w.values())} | "
+                       f"{fmt_diff(paired(w, wo))} | {pwo} | {pw} |")
+    if not groups["unbiased"][1] and not groups["biased"][1]:
+        return []
+    for kind, (wo, w) in groups.items():
+        if w:
+            p_wo, p_w = PAPER_SR_BIAS[(kind, "overall")]
+            out.append(f"| {kind} | overall | | {np.mean(wo):.1f} | {np.mean(w):.1f} | | {p_wo} | {p_w} |")
+    return out + [""]
+
+
+def overall_section(rows: list[dict], img: Path) -> list[str]:
+    strategies = [s for s in STRATEGIES if any(r["strategy"] == s and r["experiment"] == "overall" for r in rows)]
+    if not strategies:
+        return []
+    out = ["### Overall comparison (paper Fig. 6)", "",
+           "Mean mission time [s] per environment (failures in brackets, counted at 300 s); "
+           "random start and goal draws, the same draws for every strategy.", "",
+           "| env | " + " | ".join(SHORT[s] for s in strategies) + " |",
+           "|---|" + "---|" * len(strategies)]
+    fails = lambda sc, st: sum(1 for r in rows if r["experiment"] == "overall" and r["scenario"] == sc
+                               and r["strategy"] == st and str(r["success"]) in ("0", "False"))
+    envs = ["room"] + [f"warehouse-{c}" for c in CONFIGS]
+    for sc in envs:
+        cells = []
+        for st in strategies:
+            t = times(rows, "overall", sc, st)
+            f = fails(sc, st)
+            cells.append("–" if not t else f"{np.mean(list(t.values())):.1f}" + (f" ({f})" if f else ""))
+        if any(c != "–" for c in cells):
+            out.append(f"| {sc} | " + " | ".join(cells) + " |")
+    # the warehouse pooled: paired over (config, seed)
+    pooled = {st: {(sc, s): t for sc in envs[1:] for s, t in times(rows, "overall", sc, st).items()}
+              for st in strategies}
+    oracle = pooled.get("oracle", {})
+    out += ["", "Warehouse, all six configurations pooled:", "",
+            "| strategy | n | mean ± 95% CI [s] | failures | ratio to oracle | NAMOUnc − strategy |",
+            "|---|---|---|---|---|---|"]
+    for st in strategies:
+        t = np.array(list(pooled[st].values()))
+        if len(t) == 0:
+            continue
+        f = sum(fails(sc, st) for sc in envs[1:])
+        ratio = f"{t.mean() / np.mean(list(oracle.values())):.3f}" if oracle else "–"
+        diff = "" if st == "namounc" else fmt_diff(paired(pooled["namounc"], pooled[st]))
+        out.append(f"| {SHORT[st]} | {len(t)} | {t.mean():.1f} ± {ci95(t):.1f} | {f} | {ratio} | {diff} |")
+    room = {st: times(rows, "overall", "room", st) for st in strategies}
+    out += ["", "Room: " + "; ".join(
+        f"{SHORT[st]} {np.mean(list(room[st].values())):.1f} s, {fails('room', st)}/{len(room[st])} failed"
+        + (f" (paper {PAPER_ROOM[st]})" if st in PAPER_ROOM else "") for st in strategies if room[st]) + "."]
+    panels = {"room": {SHORT[s]: list(room[s].values()) for s in strategies if room[s]},
+              "warehouse": {SHORT[s]: list(pooled[s].values()) for s in strategies if pooled[s]}}
+    _boxes(img / "overall.png", "Overall comparison", panels, rotate=True)
+    per_config = {c: {SHORT[s]: list(times(rows, "overall", f"warehouse-{c}", s).values()) for s in strategies}
+                  for c in CONFIGS}
+    _boxes(img / "overall_configs.png", "Warehouse configurations", per_config, rotate=True, cols=3)
+    out += ["", "![overall](results/overall.png)", "", "![configurations](results/overall_configs.png)"]
+    return out + [""]
+
+
+def _boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bool = False, cols: int = 0) -> None:
+    """One box plot per panel (name -> {series: values}), failures at 300 s visible as outliers."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = {k: v for k, v in panels.items() if any(len(x) for x in v.values())}
+    n = len(panels)
+    if n == 0:
+        return
+    cols = min(cols or n, n)
+    rows_ = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows_, cols, figsize=(3.4 * cols + 0.5, 3.4 * rows_ + 0.6), squeeze=False)
+    for ax, (name, series) in zip(axes.ravel(), panels.items()):
+        labels = [k for k, v in series.items() if len(v)]
+        ax.boxplot([series[k] for k in labels], tick_labels=labels)
+        ax.set_title(name)
+        ax.set_ylabel("mission time [s]")
+        ax.grid(axis="y", alpha=0.3)
+        if rotate:
+            ax.tick_params(axis="x", rotation=40, labelsize=8)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    fig.suptitle(title + " (failures at 300 s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def generated_block(rows: list[dict], img: Path, elapsed_min: float | None, command: str) -> str:
+    """The generated part of ``docs/results.md``."""
+    img.mkdir(parents=True, exist_ok=True)
+    n = len(rows)
+    head = [BEGIN, "", f"Made by `{command}` ({n} missions"
+            + (f", {elapsed_min:.1f} min on this machine" if elapsed_min is not None else "") + ").", ""]
+    body = blockage_section(rows, img) + action_section(rows, img) + sr_bias_section(rows) + overall_section(rows, img)
+    return "\n".join(head + body + [END])
+
+
+def write_results_doc(doc: Path, rows: list[dict], elapsed_min: float | None, command: str) -> None:
+    """Rewrite the generated part of ``doc`` (created with a heading when missing); PNGs go to
+    ``doc``'s folder, ``results/``."""
+    block = generated_block(rows, doc.parent / "results", elapsed_min, command)
+    if doc.exists():
+        text = doc.read_text()
+        if BEGIN in text and END in text:
+            text = text[: text.index(BEGIN)] + block + text[text.index(END) + len(END):]
+        else:
+            text = text.rstrip() + "\n\n" + block + "\n"
+    else:
+        text = "# Results\n\n" + block + "\n"
+    doc.write_text(text)
