@@ -2,7 +2,7 @@
 confidence: 0.95             # T_conf
 max_attempts: 5              # M: load attempts before giving up and bypassing
 blockage:
-  k: 1.0                     # K, obstacle appearance parameter in p(pt_i) = W_i K / A
+  k: 3.0                     # K, obstacle appearance parameter in p(pt_i) = W_i K / A (see docs/results.md)
   waypoint_spacing: 0.25     # [m] fixed, so that p(b|T) does not depend on the planner's sampling
 mo_size:                     # MO diameter l_MO ~ N(mu, sigma)
   mu: 0.45                   # [m]

@@ -113,6 +113,12 @@ def run_experiment_command(args: argparse.Namespace, parser: argparse.ArgumentPa
     from namo_bt.bench.experiments import run_experiment
 
     out = Path(args.out or ("results" if args.command == "all" else f"results/{args.command}"))
+    if args.command == "all":  # the regression first: seconds, from the committed drives
+        from namo_bt.bench.regression import run_regression
+
+        summary = run_regression(out / "regression")
+        print(f"namo-bench all: regression GLR median abs. error {summary['glr']['median_abs_error']:.2f} s "
+              f"-> {out / 'regression'}", flush=True)
     run_experiment(args.command, out, trials=args.trials or 5, workers=args.workers, seed=args.seed)
     print((out / "summary.md").read_text())
     return 0
