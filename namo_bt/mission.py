@@ -290,8 +290,9 @@ def run_mission(opts: MissionOptions) -> MissionResult:
         knowledge = Knowledge(static, robot_cfg, est_cfg, mission.prior, store=store)
         costs = CostSettings(model, est_cfg.max_attempts, est_cfg.confidence, mission.time_limit,
                              action_unc, blockage_unc)
+        emit = _oracle_events(events, lambda: _reveal_truth(ctx, mission)) if opts.strategy == "oracle" else events
         ctx = MissionContext(link, knowledge, np.array(mission.goal), mission.goal_tolerance,
-                             robot_cfg, est_cfg, costs, events, np.random.default_rng([opts.seed, 99]))
+                             robot_cfg, est_cfg, costs, emit, np.random.default_rng([opts.seed, 99]))
         events.clock = lambda: ctx.clock
         registry = trees.node_registry(lambda: ctx.clock, mission_leaves(ctx))
         py_trees.blackboard.Blackboard.clear()
@@ -366,10 +367,6 @@ def _tick_loop(bt, ctx: MissionContext, link: RobotLink, truth: TruthRecorder, e
             trajectory.append((sensing.clock, sensing.pose.x, sensing.pose.y))
             bt.tick()
             ticks += 1
-            if ticks == 1 and opts.strategy == "oracle":
-                # after the first plan (made as if no MO were there), so that every MO on the
-                # way is a decision taken with the truth
-                _reveal_truth(ctx, mission)
             statuses = [(n.name, n.status) for n in bt.root.iterate()]
             if statuses != last_statuses:
                 last_statuses = statuses
@@ -418,6 +415,23 @@ def _tick_loop(bt, ctx: MissionContext, link: RobotLink, truth: TruthRecorder, e
     from namo_bt.plots import plot_trajectory
     plot_trajectory(out / "trajectory.png", ctx.knowledge, mission, trajectory, truth, report)
     return report
+
+
+def _oracle_events(events: Callable[..., None], reveal: Callable[[], None]) -> Callable[..., None]:
+    """The oracle's event sink: the truth is revealed right after the first plan.
+
+    The first plan is made as if no MO were there (none is known yet), so the tree drives
+    into every blockage on the way and decides there, with the truth (within the same tick
+    when an MO is in view from the start)."""
+    revealed = []
+
+    def emit(kind: str, **fields: Any) -> None:
+        events(kind, **fields)
+        if kind == "plan" and not revealed:
+            revealed.append(True)
+            reveal()
+
+    return emit
 
 
 def _reveal_truth(ctx: MissionContext, mission: W.Mission) -> None:

@@ -36,6 +36,12 @@ def test_a_small_run_writes_results_and_resumes_without_redoing(tmp_path, capsys
     assert cli.main(["blockage", "--trials", "1", "--workers", "2", "--out", str(out)]) == 0
     assert "0 missions to run (4 already" in capsys.readouterr().out
     assert len(done_keys(out / "results.csv")) == 4
+    # a second draw for one strategy only
+    assert cli.main(["blockage", "--trials", "2", "--workers", "2", "--strategies", "namounc", "--out", str(out)]) == 0
+    with open(out / "results.csv", newline="") as f:
+        added = list(csv.DictReader(f))[4:]
+    assert sorted((r["scenario"], r["strategy"], r["seed"]) for r in added) == [
+        ("warehouse-AB", "namounc", "1"), ("warehouse-ABE", "namounc", "1")]
 
 
 def _rows(experiment, scenario, strategy, values, fail_at=()):
@@ -81,3 +87,14 @@ def test_results_doc_rewrites_only_its_block_and_counts_failures(tmp_path):
     assert "| NAMOUnc | 3 | 21.0 ± 2.5 | 0 | 1.050 |" in text  # ratio to the oracle
     assert (doc.parent / "results" / "overall.png").stat().st_size > 1000
     assert (doc.parent / "results" / "blockage.png").stat().st_size > 1000
+
+
+def test_bad_strategy_or_estimator_config_exits_2_naming_it(tmp_path, capsys):
+    assert cli.main(["blockage", "--strategies", "namounc,teleport", "--out", str(tmp_path / "x")]) == 2
+    assert "teleport" in capsys.readouterr().err
+    bad = tmp_path / "est.yaml"
+    bad.write_text("blockage: {k: -1.0}\n")
+    assert cli.main(["blockage", "--estimator-config", str(bad), "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "k" in err
+    assert not (tmp_path / "x" / "results.csv").exists()

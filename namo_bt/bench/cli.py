@@ -57,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="perf only: comma-separated sections to run (default: all of this build)",
     )
+    parser.add_argument("--strategies", default=None,
+                        help="experiments only: comma-separated strategies to run (default: the experiment's)")
+    parser.add_argument("--estimator-config", default=None,
+                        help="experiments only: estimators.yaml for every mission (default configs/estimators.yaml)")
     return parser
 
 
@@ -119,7 +123,26 @@ def run_experiment_command(args: argparse.Namespace, parser: argparse.ArgumentPa
         summary = run_regression(out / "regression")
         print(f"namo-bench all: regression GLR median abs. error {summary['glr']['median_abs_error']:.2f} s "
               f"-> {out / 'regression'}", flush=True)
-    run_experiment(args.command, out, trials=args.trials or 5, workers=args.workers, seed=args.seed)
+    strategies = None
+    if args.strategies is not None:
+        from namo_bt.mission import STRATEGIES
+
+        strategies = [s.strip() for s in args.strategies.split(",") if s.strip()]
+        unknown = [s for s in strategies if s not in STRATEGIES]
+        if unknown or not strategies:
+            parser.print_usage(sys.stderr)
+            print(f"namo-bench: error: --strategies: unknown {unknown}; known: {sorted(STRATEGIES)}", file=sys.stderr)
+            return 2
+    if args.estimator_config is not None:
+        from namo_bt.config import ConfigError, load_estimator_config
+
+        try:
+            load_estimator_config(args.estimator_config)
+        except ConfigError as e:
+            print(f"namo-bench: error: {e}", file=sys.stderr)
+            return 2
+    run_experiment(args.command, out, trials=args.trials or 5, workers=args.workers, seed=args.seed,
+                   strategies=strategies, estimator_config=args.estimator_config)
     print((out / "summary.md").read_text())
     return 0
 

@@ -87,9 +87,9 @@ def done_keys(path: Path) -> set[tuple]:
         return {(r["experiment"], r["scenario"], r["strategy"], r["seed"], r["trial"]) for r in csv.DictReader(f)}
 
 
-def _run_chunk(args: tuple[list[Cell], str]) -> list[dict]:
+def _run_chunk(args: tuple[list[Cell], str, str | None]) -> list[dict]:
     """A worker: one robot process, its missions one after another."""
-    cells, out_dir = args
+    cells, out_dir, estimator_config = args
     from namo_bt.mission import MissionOptions, run_mission
     from namo_bt.robot_process import start_robot_process
 
@@ -99,7 +99,8 @@ def _run_chunk(args: tuple[list[Cell], str]) -> list[dict]:
         for c in cells:
             run_dir = out / "runs" / f"{c.experiment}-{c.scenario}-{c.strategy}-{c.seed}"
             r = run_mission(MissionOptions(scenario=c.scenario, strategy=c.strategy, seed=c.seed,
-                                           out=run_dir, connect=robot.endpoint, reset=True, quiet=True)).report
+                                           out=run_dir, connect=robot.endpoint, reset=True, quiet=True,
+                                           estimator_config=estimator_config)).report
             row = {"experiment": c.experiment, "scenario": c.scenario, "strategy": c.strategy,
                    "seed": c.seed, "trial": c.trial, "success": int(bool(r["success"])),
                    "mission_time": r["mission_time"] if r["success"] else TIME_LIMIT,
@@ -121,14 +122,19 @@ def _append(path: Path, row: dict) -> None:
         w.writerow(row)
 
 
-def run_experiment(experiment: str, out: Path, trials: int, workers: int, seed: int = 0) -> list[dict]:
-    """Run what ``results.csv`` does not have yet, then write ``summary.md`` and the plots."""
+def run_experiment(experiment: str, out: Path, trials: int, workers: int, seed: int = 0,
+                   strategies: list[str] | None = None, estimator_config: str | None = None) -> list[dict]:
+    """Run what ``results.csv`` does not have yet, then write ``summary.md`` and the plots.
+
+    ``strategies`` keeps only those of the grid; ``estimator_config`` is every mission's
+    ``estimators.yaml`` (a parameter sweep writes each value to its own ``out``)."""
     out.mkdir(parents=True, exist_ok=True)
     names = ["blockage", "action", "sr-bias", "overall"] if experiment == "all" else [experiment]
     todo = []
     have = done_keys(out / "results.csv")
     for name in names:
-        todo += [c for c in cells_for(name, trials, seed) if c.key() not in have]
+        todo += [c for c in cells_for(name, trials, seed) if c.key() not in have
+                 and (strategies is None or c.strategy in strategies)]
     started, total = time.monotonic(), len(todo)
     print(f"namo-bench {experiment}: {total} missions to run ({len(have)} already in "
           f"{out / 'results.csv'}), {workers} workers", flush=True)
@@ -136,7 +142,7 @@ def run_experiment(experiment: str, out: Path, trials: int, workers: int, seed: 
         chunks = [todo[i::workers] for i in range(workers) if todo[i::workers]]
         ctx = multiprocessing.get_context("spawn")
         with ctx.Pool(len(chunks)) as pool:
-            job = pool.map_async(_run_chunk, [(c, str(out)) for c in chunks])
+            job = pool.map_async(_run_chunk, [(c, str(out), estimator_config) for c in chunks])
             while not job.ready():
                 job.wait(10.0)
                 _progress(out / "results.csv", len(have), total, started)

@@ -78,6 +78,25 @@ def paired(a: dict[int, float], b: dict[int, float]) -> tuple[float, float, floa
     return float(d.mean()), ci95(d), p, len(d)
 
 
+def spread_test(a: dict, b: dict) -> tuple[float, float]:
+    """Brown–Forsythe p of equal spread of the values of ``a`` and ``b`` (keys ``(setup, seed)``):
+    pooled, and within setups (each value less its setup's median, so that the setups' own
+    differences do not count as spread)."""
+    from scipy.stats import levene
+
+    def within(d):
+        out = []
+        for setup in {k[0] for k in d}:
+            v = np.array([t for k, t in d.items() if k[0] == setup])
+            out += list(v - np.median(v))
+        return out
+
+    va, vb = list(a.values()), list(b.values())
+    if len(va) < 2 or len(vb) < 2 or (np.ptp(va) == 0 and np.ptp(vb) == 0):
+        return float("nan"), float("nan")
+    return float(levene(va, vb, center="median").pvalue), float(levene(within(a), within(b), center="median").pvalue)
+
+
 def fmt_mean(x) -> str:
     x = np.asarray(list(x), dtype=float)
     if len(x) == 0:
@@ -126,7 +145,7 @@ def action_section(rows: list[dict], img: Path) -> list[str]:
            "Mean ± std and IQR [s] per setup; w/ − w/o paired, with its 95% CI and p. The last row of "
            "each SR pools the three setups, as the paper's IQRs do.", "",
            "| SR | env | w/ | IQR w/ | w/o | IQR w/o | w/ − w/o |", "|---|---|---|---|---|---|---|"]
-    panels = {}
+    panels, spread = {}, {}
     for sr, label in (("0.9", "easy"), ("0.2", "hard")):
         pool_w, pool_wo = {}, {}
         for env in ("ABC", "AB", "BC"):
@@ -144,6 +163,10 @@ def action_section(rows: list[dict], img: Path) -> list[str]:
                        f"**{iqr(list(pool_w.values())):.2f}** (paper {PAPER_ACTION_IQR[(sr, 'w/')]}) | "
                        f"{fmt_mean(pool_wo.values())} | **{iqr(list(pool_wo.values())):.2f}** "
                        f"(paper {PAPER_ACTION_IQR[(sr, 'w/o')]}) | {fmt_diff(paired(pool_w, pool_wo))} |")
+            spread[sr] = spread_test(pool_w, pool_wo)
+    for sr, (p_all, p_within) in spread.items():
+        out.append(f"\nSR {sr}: equal spread of w/ and w/o (Brown–Forsythe test), pooled p = {p_all:.2g}; "
+                   f"within setups (each run's deviation from its setup's median) p = {p_within:.2g}.")
     if not panels:
         return []
     _boxes(img / "action.png", "Action uncertainty", panels)
@@ -156,18 +179,19 @@ def sr_bias_section(rows: list[dict]) -> list[str]:
            "| | estimated SR | real SR | w/o (ours) | w/ (ours) | w/ − w/o | w/o (paper) | w/ (paper) |",
            "|---|---|---|---|---|---|---|---|"]
     groups = {"unbiased": ([], []), "biased": ([], [])}
-    for e in ("0.9", "0.5", "0.2"):
-        for r in ("0.9", "0.5", "0.2"):
-            kind = "unbiased" if e == r else "biased"
-            sc = f"warehouse-ABC-sr{r}" if e == r else f"warehouse-ABC-est{e}-sr{r}"
-            w, wo = times(rows, "sr-bias", sc, W_ACTION), times(rows, "sr-bias", sc, WO_ACTION)
-            if not w and not wo:
-                continue
-            groups[kind][0].extend(wo.values())
-            groups[kind][1].extend(w.values())
-            pw, pwo = PAPER_SR_BIAS[(e, r)][1], PAPER_SR_BIAS[(e, r)][0]
-            out.append(f"| {kind} | {e} | {r} | {fmt_mean(wo.values())} | {fmt_mean(w.values())} | "
-                       f"{fmt_diff(paired(w, wo))} | {pwo} | {pw} |")
+    order = [("0.9", "0.9"), ("0.5", "0.5"), ("0.2", "0.2"),  # the paper's rows
+             ("0.9", "0.2"), ("0.9", "0.5"), ("0.5", "0.2"), ("0.5", "0.9"), ("0.2", "0.5"), ("0.2", "0.9")]
+    for e, r in order:
+        kind = "unbiased" if e == r else "biased"
+        sc = f"warehouse-ABC-sr{r}" if e == r else f"warehouse-ABC-est{e}-sr{r}"
+        w, wo = times(rows, "sr-bias", sc, W_ACTION), times(rows, "sr-bias", sc, WO_ACTION)
+        if not w and not wo:
+            continue
+        groups[kind][0].extend(wo.values())
+        groups[kind][1].extend(w.values())
+        pw, pwo = PAPER_SR_BIAS[(e, r)][1], PAPER_SR_BIAS[(e, r)][0]
+        out.append(f"| {kind} | {e} | {r} | {fmt_mean(wo.values())} | {fmt_mean(w.values())} | "
+                   f"{fmt_diff(paired(w, wo))} | {pwo} | {pw} |")
     if not groups["unbiased"][1] and not groups["biased"][1]:
         return []
     for kind, (wo, w) in groups.items():
