@@ -119,3 +119,12 @@ def test_the_oracle_decides_with_the_truth_even_at_a_blockage_in_view_from_the_s
     assert kinds.index("plan") < kinds.index("oracle") < kinds.index("decision")
     first = result.report["decisions"][0]["options"]
     assert "remove:5" in first, "E, out of sight behind the shelves, is known: the truth is in"
+
+
+def test_room_an_obstacle_only_the_lidar_sees_is_driven_towards_until_identified(tmp_path):
+    # seed 102: from the start the lidar sees the MO out of the camera's view; the corridor it
+    # closes is the only way, so an unidentified obstacle leaves no option: drive on, read it
+    result, events = _run(tmp_path, "room", seed=102)
+    assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
+    assert result.report["decisions"][0]["choice"] == "remove:7"
+    assert not [e for e in events if e["event"] == "estimate" and e["mo"] == -1]

@@ -44,6 +44,7 @@
     </Action>
     <Action ID="DetectMOs">
       <input_port name="horizon" type="float" default="2.0">node parameter</input_port>
+      <input_port name="unknown_horizon" type="float" default="1.0">node parameter</input_port>
       <input_port name="path" type="object">planning.paths.Path being followed</input_port>
       <output_port name="blocking_mo" type="int" default="-1">marker id of the blocking MO</output_port>
     </Action>

@@ -2,7 +2,8 @@
 
 XML::
 
-    <DetectMOs name="detect_mos" path="{path}" blocking_mo="{blocking_mo}" horizon="2.0"/>
+    <DetectMOs name="detect_mos" path="{path}" blocking_mo="{blocking_mo}" horizon="2.0"
+               unknown_horizon="1.0"/>
 """
 
 from __future__ import annotations
@@ -24,13 +25,17 @@ class DetectMOs(MissionLeaf, register=False):
     RUNNING while the path ahead is clear and FAILS, writing ``blocking_mo``, when the 95% belief
     region of a known MO, dilated by the MO and robot radii, meets the path within ``horizon``.
     It also FAILS (``blocking_mo`` -1) when the lidar sees something the map and the known MOs do
-    not explain on the path ahead (an MO whose marker the camera has not read yet): the bypass
-    then plans around it.
+    not explain on the path within ``unknown_horizon`` (an MO whose marker the camera has not
+    read yet): the bypass then plans around it. That horizon is shorter, so that the robot
+    drives on towards such an obstacle while it is farther: coming closer, the camera usually
+    reads its marker, and only an identified MO can be priced for removal (where no detour
+    exists, an unidentified obstacle leaves no option at all).
 
     Args:
         name: node name
         context: the mission context
-        horizon: how far ahead along the path to look [m]
+        horizon: how far ahead along the path to look for known MOs [m]
+        unknown_horizon: how far ahead along the path an obstacle only the lidar sees blocks [m]
     """
 
     INPUT_PORTS = {"path": PortInformation(object, required=True,
@@ -39,9 +44,11 @@ class DetectMOs(MissionLeaf, register=False):
                                                    description="marker id of the blocking MO")}
     LOOK_STEP = (0.1, 0.1)  # [m], [rad]: re-mark the view after this much motion
 
-    def __init__(self, name: str, context, horizon: float = 2.0, behaviour_class_name=None):
+    def __init__(self, name: str, context, horizon: float = 2.0, unknown_horizon: float = 1.0,
+                 behaviour_class_name=None):
         super().__init__(name=name, context=context, behaviour_class_name=behaviour_class_name)
         self.horizon = float(horizon)
+        self.unknown_horizon = float(unknown_horizon)
         self._looked = None
 
     def initialise(self) -> None:
@@ -70,14 +77,16 @@ class DetectMOs(MissionLeaf, register=False):
             k.scan(self.ctx.pose, scan)
             self._scan_seq = scan.seq
 
-    def ahead(self) -> np.ndarray:
-        """The path's waypoints from the robot up to ``horizon`` along it."""
+    def ahead(self, horizon: float | None = None) -> np.ndarray:
+        """The robot's position and the path's waypoints up to ``horizon`` (default: the
+        node's) along it."""
+        horizon = self.horizon if horizon is None else horizon
         x, y, _ = self.ctx.pose_tuple()
         d = np.hypot(self.path[:, 0] - x, self.path[:, 1] - y)
         i = int(np.argmin(d))
         seg = np.hypot(*np.diff(self.path[i:], axis=0).T) if len(self.path) - i > 1 else np.zeros(0)
         s = np.concatenate([[0.0], np.cumsum(seg)])
-        pts = self.path[i:][s <= self.horizon]
+        pts = self.path[i:][s <= horizon]
         return np.vstack([[x, y], pts])
 
     def update(self) -> Status:
@@ -86,7 +95,7 @@ class DetectMOs(MissionLeaf, register=False):
             self._fuse()
             blocking = self.ctx.knowledge.blocking(self.ahead(),
                                                    margin_slack=self.ctx.knowledge.static.resolution)
-            unknown = blocking is None and self.ctx.knowledge.unknown_on(self.ahead()[1:])
+            unknown = blocking is None and self.ctx.knowledge.unknown_on(self.ahead(self.unknown_horizon)[1:])
         n = len(self.ctx.knowledge.tracks)
         if unknown:
             self.ctx.link.stop()

@@ -169,7 +169,7 @@ def action_section(rows: list[dict], img: Path) -> list[str]:
                    f"within setups (each run's deviation from its setup's median) p = {p_within:.2g}.")
     if not panels:
         return []
-    _boxes(img / "action.png", "Action uncertainty", panels)
+    _boxes(img / "action.png", "Action uncertainty: easy MOs (top), hard MOs (bottom)", panels, cols=3)
     return out + ["", "![action](results/action.png)", ""]
 
 

@@ -118,6 +118,21 @@ def poses_from_points(points: Any) -> np.ndarray:
 # ---------------------------------------------------------------------- collision checks
 
 
+def _line_crossings(u0: np.ndarray, du: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where segments u0[i] -> u0[i] + du[i] (cell units) cross the grid lines normal to
+    ``axis`` strictly inside their span: (segment index, parameter t in (0, 1)), by segment."""
+    m = len(u0)
+    lo = np.minimum(u0[:, axis], u0[:, axis] + du[:, axis])
+    hi = np.maximum(u0[:, axis], u0[:, axis] + du[:, axis])
+    kmin = np.floor(lo) + 1.0
+    n = np.maximum(np.ceil(hi) - kmin, 0).astype(np.int64)
+    n[np.abs(du[:, axis]) < 1e-12] = 0
+    total = int(n.sum())
+    seg = np.repeat(np.arange(m), n)
+    k = np.arange(total) - np.repeat(np.cumsum(n) - n, n)
+    return seg, (kmin[seg] + k - u0[seg, axis]) / du[seg, axis]
+
+
 def traversed_cells(
     grid: OccupancyGrid, p0: Any, p1: Any, return_t: bool = False
 ) -> tuple[np.ndarray, ...]:
@@ -140,19 +155,8 @@ def traversed_cells(
     ts = [np.zeros(m), np.ones(m)]
     ids = [np.arange(m), np.arange(m)]
     for axis in (0, 1):
-        lo = np.minimum(u0[:, axis], u0[:, axis] + du[:, axis])
-        hi = np.maximum(u0[:, axis], u0[:, axis] + du[:, axis])
-        kmin = np.floor(lo) + 1.0
-        n = np.maximum(np.ceil(hi) - kmin, 0).astype(np.int64)
-        n[np.abs(du[:, axis]) < 1e-12] = 0
-        total = int(n.sum())
-        if total == 0:
-            continue
-        seg = np.repeat(np.arange(m), n)
-        start = np.cumsum(n) - n
-        k = np.arange(total) - np.repeat(start, n)
-        line = kmin[seg] + k
-        ts.append((line - u0[seg, axis]) / du[seg, axis])
+        seg, t = _line_crossings(u0, du, axis)
+        ts.append(t)
         ids.append(seg)
     t = np.concatenate(ts)
     sid = np.concatenate(ids)
@@ -193,17 +197,7 @@ def crossed_cells(grid: OccupancyGrid, p0: Any, p1: Any, return_t: bool = False)
     ts, ids = [np.minimum(nudge, 0.5), np.zeros(len(zero))], [np.arange(m), zero]
     enters = [np.zeros(m), np.zeros(len(zero))]
     for axis in (0, 1):
-        lo = np.minimum(u0[:, axis], u0[:, axis] + du[:, axis])
-        hi = np.maximum(u0[:, axis], u0[:, axis] + du[:, axis])
-        kmin = np.floor(lo) + 1.0
-        n = np.maximum(np.ceil(hi) - kmin, 0).astype(np.int64)
-        n[np.abs(du[:, axis]) < 1e-12] = 0
-        total = int(n.sum())
-        if total == 0:
-            continue
-        seg = np.repeat(np.arange(m), n)
-        k = np.arange(total) - np.repeat(np.cumsum(n) - n, n)
-        t = (kmin[seg] + k - u0[seg, axis]) / du[seg, axis]
+        seg, t = _line_crossings(u0, du, axis)
         keep = t < 1.0 - 1e-9  # a piece shorter than that is none (as in traversed_cells)
         ts.append(t[keep] + nudge[seg[keep]])
         enters.append(t[keep])

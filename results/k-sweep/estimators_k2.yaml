@@ -1,0 +1,15 @@
+# NAMOUnc parameters (paper section 4).
+confidence: 0.95             # T_conf
+max_attempts: 5              # M: load attempts before giving up and bypassing
+blockage:
+  k: 2.0
+  waypoint_spacing: 0.25     # [m] fixed, so that p(b|T) does not depend on the planner's sampling
+mo_size:                     # MO diameter l_MO ~ N(mu, sigma)
+  mu: 0.45                   # [m]
+  sigma: 0.05                # [m]
+prior:                       # Beta(alpha, beta) counts of load outcomes from prior trials
+  alpha: 7.0
+  beta: 3.0
+mission:
+  time_limit: 300.0          # [s] robot clock
+  max_decisions: 20
