@@ -196,7 +196,16 @@ class RobotLink:
     def _on_status(self, data: bytes) -> None:
         status = P.decode_status(data)
         with self._lock:
-            self._statuses[status["goal_id"]] = status
+            self._keep_status(status)
+
+    def _keep_status(self, status: dict) -> None:
+        """Keep the newest status per goal (caller holds the lock): the same status comes both
+        as a put and in the step reply, in either order; a finished goal stays finished."""
+        old = self._statuses.get(status["goal_id"])
+        if old is not None and (status["stamp"] < old["stamp"]
+                                or (old["state"] != "running" and status["state"] == "running")):
+            return
+        self._statuses[status["goal_id"]] = status
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         with self._lock:
@@ -340,6 +349,7 @@ class RobotLink:
         if isinstance(stamp, bool) or not isinstance(stamp, (int, float)):
             raise LinkError(f"sim/step reply without stamp: {answer}")
         last = answer.get("last") if isinstance(answer.get("last"), dict) else None
+        self._step_statuses(answer.get("statuses"))
         deadline = time.monotonic() + self.query_timeout
         with self._clock_cv:
             while self._alive and not self._step_complete(stamp, last):
@@ -349,6 +359,19 @@ class RobotLink:
                 self._clock_cv.wait(min(left, 0.05))
             self._clock = max(self._clock, float(stamp))
         return float(stamp)
+
+    def _step_statuses(self, statuses) -> None:
+        """The action statuses a step reply carries; a malformed one is dropped and counted."""
+        if not isinstance(statuses, list):
+            return
+        for item in statuses:
+            try:
+                status = P.decode_status(P.encode_json(item) if isinstance(item, dict) else b"")
+            except (P.DecodeError, TypeError, ValueError) as exc:
+                self.dropped[("step status", getattr(exc, "kind", "malformed"))] += 1
+                continue
+            with self._lock:
+                self._keep_status(status)
 
     def _step_complete(self, stamp: float, last: dict | None) -> bool:
         if last is not None:

@@ -148,6 +148,7 @@ class Simulator:
             self.pb = _Client(pybullet, pybullet.connect(pybullet.GUI if gui else pybullet.DIRECT))
         self.emit = emit or (lambda name, data: None)
         self.mute_actions = False  # fault injection (sim/faults.py)
+        self.step_statuses: list[dict] = []  # action statuses published during the current step
         self.lidar = Lidar(robot_cfg)
         self.camera = Camera(robot_cfg)
         self.counters = Counters()
@@ -350,7 +351,9 @@ class Simulator:
     def _status(self, g) -> None:
         if self.mute_actions and g.state == "running":
             return
-        self.emit(f"actions/{g.action}/status", P.encode_status(g.goal_id, g.state, g.reason, self.stamp))
+        payload = P.encode_status(g.goal_id, g.state, g.reason, self.stamp)
+        self.step_statuses.append(P.decode_status(payload))
+        self.emit(f"actions/{g.action}/status", payload)
 
     def goal(self, action: str, payload) -> bytes:
         """Handle a goal request; returns the reply payload."""

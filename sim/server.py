@@ -149,6 +149,7 @@ class Server:
                 if cmd_seq is not None and sim.cmd_seq_seen < cmd_seq:
                     self._await_cmd(cmd_seq)
                 before = dict(sim.seqs)
+                sim.step_statuses.clear()
                 if self.faults is not None:
                     self.faults.take_step_sent()
                 stamp = sim.step(dt)
@@ -160,7 +161,12 @@ class Server:
                     last = self.faults.take_step_sent()
                 else:
                     last = {key: sim.seqs[n] - 1 for n, key in keys.items() if sim.seqs[n] > before[n]}
-                req.reply = P.encode_json({"ok": True, "stamp": stamp, "last": last})
+                reply = {"ok": True, "stamp": stamp, "last": last}
+                if self.faults is None:
+                    # the action statuses of this step ride on the reply too: Zenoh may deliver
+                    # the status put after the reply, and a lockstep run must see it this step
+                    reply["statuses"] = list(sim.step_statuses)
+                req.reply = P.encode_json(reply)
             elif req.kind == "reset":
                 try:
                     r = P.decode_reset(req.payload or b"")

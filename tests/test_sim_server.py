@@ -463,3 +463,23 @@ def test_bench_measure_reports_rtf_and_step_rtt():
     assert r["sim_seconds"] == pytest.approx(2.0)
     assert r["sim_rtf"] > 0 and r["step_rtt_ms"]["p50"] > 0
     assert r["step_rtt_ms"]["p99"] >= r["step_rtt_ms"]["p50"]
+
+
+def test_step_replies_carry_the_action_statuses_of_their_step(sim, scenes):
+    """A status put may reach the client after the step's reply; the reply names it too."""
+    _, c = sim
+    c.reset(scenes["front"], 5)
+    r = c.goal("load", P.encode_load_goal(9))
+    assert r["accepted"], r
+    carried = []
+    for _ in range(int(round((B.load_duration + 0.5) / 0.05))):
+        reply = c.get(P.SIM_STEP, P.encode_step(0.05))
+        assert reply["ok"]
+        for st in reply["statuses"]:
+            assert st["stamp"] == pytest.approx(reply["stamp"], abs=0.05)
+            carried.append(st)
+    mine = [s for s in carried if s["goal_id"] == r["goal_id"]]
+    assert mine and mine[-1]["state"] in ("succeeded", "failed")
+    assert [s["state"] for s in mine[:-1]] == ["running"] * (len(mine) - 1)
+    c.wait_for(lambda: any(s["goal_id"] == r["goal_id"] and s["state"] == mine[-1]["state"]
+                           for s in c.all("actions/load/status")), 2.0)
