@@ -28,23 +28,30 @@ def _wait_for_start(run: Path, timeout: float = 60.0) -> None:
     raise AssertionError("the mission did not start")
 
 
+def _signal_mid_mission(tmp_path: Path, robot, sig: int, extra=()) -> tuple[subprocess.Popen, Path, float]:
+    """Run a room mission against ``robot``, send ``sig`` to the robot process half a second
+    after it started; returns the finished mission, its run directory and the seconds from the
+    signal to the mission's exit (the robot is left as the signal left it)."""
+    run = tmp_path / "run"
+    mission = subprocess.Popen([MISSION, "--scenario", "room", "--seed", "1", "--connect",
+                                robot.endpoint, "--out", str(run), "--quiet", "--fresh", *extra],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for_start(run)
+        time.sleep(0.5)
+        sent = time.monotonic()
+        os.kill(robot.pid, sig)
+        mission.wait(timeout=30)
+        return mission, run, time.monotonic() - sent
+    finally:
+        mission.kill()
+
+
 @pytest.mark.parametrize("clock", ["lockstep", "realtime"])
 def test_robot_killed_mid_mission_exits_3_with_a_report(tmp_path, clock):
     extra = ["--clock", clock] + (["--rtf", "1"] if clock == "realtime" else [])
     with start_robot_process("room", seed=1, clock=clock, rtf=1.0 if clock == "realtime" else None) as robot:
-        run = tmp_path / "run"
-        mission = subprocess.Popen([MISSION, "--scenario", "room", "--seed", "1", "--connect",
-                                    robot.endpoint, "--out", str(run), "--quiet", "--fresh", *extra],
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        try:
-            _wait_for_start(run)
-            time.sleep(0.5)
-            killed = time.monotonic()
-            os.kill(robot.pid, signal.SIGKILL)
-            mission.wait(timeout=30)
-            waited = time.monotonic() - killed
-        finally:
-            mission.kill()
+        mission, run, waited = _signal_mid_mission(tmp_path, robot, signal.SIGKILL, extra)
     assert mission.returncode == 3, mission.stderr.read()
     report = json.loads((run / "report.json").read_text())
     assert report["reason"].startswith("robot lost") and not report["success"]
@@ -61,19 +68,9 @@ def test_no_robot_at_the_endpoint_exits_3(tmp_path):
 def test_a_hung_robot_is_noticed_at_its_lease(tmp_path):
     """SIGSTOP: the process lives but answers nothing; its token goes at the 1 s lease."""
     with start_robot_process("room", seed=1, lease_ms=1000) as robot:
-        run = tmp_path / "run"
-        mission = subprocess.Popen([MISSION, "--scenario", "room", "--seed", "1", "--connect",
-                                    robot.endpoint, "--out", str(run), "--quiet", "--fresh"],
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
-            _wait_for_start(run)
-            time.sleep(0.5)
-            hung = time.monotonic()
-            os.kill(robot.pid, signal.SIGSTOP)
-            mission.wait(timeout=30)
-            waited = time.monotonic() - hung
+            mission, run, waited = _signal_mid_mission(tmp_path, robot, signal.SIGSTOP)
         finally:
-            mission.kill()
             os.kill(robot.pid, signal.SIGCONT)
     assert mission.returncode == 3, mission.stderr.read()
     report = json.loads((run / "report.json").read_text())

@@ -20,10 +20,46 @@ from namo_bt.planning.paths import (
     segments_free,
     snap_to_free,
     crossed_cells,
-    traversed_cells,
 )
 
 RES = 0.05
+
+
+def traversed_cells(grid, p0, p1):
+    """Reference for :func:`crossed_cells`, made another way: every segment's grid-line
+    crossings sorted along it, each piece between two named by its midpoint's cell (pieces
+    shorter than 1e-9 of the segment dropped; a zero-length segment keeps its own cell).
+    Returns (segment index, rows, cols)."""
+    a = np.asarray(p0, dtype=float).reshape(-1, 2)
+    b = np.asarray(p1, dtype=float).reshape(-1, 2)
+    m = len(a)
+    res = grid.resolution
+    u0 = (a - grid.origin) / res  # continuous cell coordinates (x -> col, y -> row)
+    du = (b - a) / res
+    ts = [np.zeros(m), np.ones(m)]
+    ids = [np.arange(m), np.arange(m)]
+    for axis in (0, 1):
+        lo = np.minimum(u0[:, axis], u0[:, axis] + du[:, axis])
+        hi = np.maximum(u0[:, axis], u0[:, axis] + du[:, axis])
+        kmin = np.floor(lo) + 1.0
+        n = np.maximum(np.ceil(hi) - kmin, 0).astype(np.int64)
+        n[np.abs(du[:, axis]) < 1e-12] = 0
+        seg = np.repeat(np.arange(m), n)
+        k = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+        ts.append((kmin[seg] + k - u0[seg, axis]) / du[seg, axis])
+        ids.append(seg)
+    t = np.concatenate(ts)
+    sid = np.concatenate(ids)
+    order = np.argsort(sid * 2.0 + t, kind="stable")  # by segment, then t in [0, 1]
+    t, sid = t[order], sid[order]
+    ok = (sid[1:] == sid[:-1]) & (t[1:] - t[:-1] > 1e-9)
+    # a zero-length segment still occupies its cell
+    zero = np.flatnonzero(np.hypot(du[:, 0], du[:, 1]) < 1e-12)
+    mid = 0.5 * (t[1:] + t[:-1])[ok]
+    seg = np.concatenate([sid[1:][ok], zero])
+    mid = np.concatenate([mid, np.zeros(len(zero))])
+    pts = u0[seg] + mid[:, None] * du[seg]
+    return seg, np.floor(pts[:, 1]).astype(np.int64), np.floor(pts[:, 0]).astype(np.int64)
 
 
 def _random_grid(seed: int, shape=(60, 80), density=0.25) -> OccupancyGrid:
@@ -160,14 +196,14 @@ def test_snap_to_free():
 
 
 @pytest.mark.parametrize("seed", range(5))
-def test_traversed_cells_match_dense_sampling(seed):
+def test_crossed_cells_match_dense_sampling(seed):
     rng = np.random.default_rng(seed)
     g = OccupancyGrid(np.zeros((30, 30), bool), 0.1, (-0.5, 0.2))
     p0 = rng.uniform([-0.5, 0.2], [2.5, 3.2], (40, 2))
     p1 = rng.uniform([-0.5, 0.2], [2.5, 3.2], (40, 2))
     p1[:5] = p0[:5] + [[0.3, 0.0]] * 5  # axis-aligned
     p1[5] = p0[5]  # zero length
-    seg, rows, cols = traversed_cells(g, p0, p1)
+    seg, rows, cols = crossed_cells(g, p0, p1)
     for i in range(len(p0)):
         got = set(zip(rows[seg == i].tolist(), cols[seg == i].tolist()))
         t = np.linspace(0.0, 1.0, 20001)

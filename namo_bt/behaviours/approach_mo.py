@@ -64,15 +64,7 @@ class ApproachMO(DriveLeaf, register=False):
         if self.path is None:
             self.feedback_message = f"no path to MO {self.track.marker_id}"
             return Status.FAILURE
-        state, cmd = self.drive_then_face(self.track.mean)
-        if state == "stuck":
-            self.feedback_message = "stuck on the way to the MO"
-            return Status.FAILURE
-        if state == "driving":
-            self.feedback_message = f"{cmd.remaining:.1f} m to MO {self.track.marker_id}"
-            return Status.RUNNING
-        if state == "done":
-            self.feedback_message = f"in front of MO {self.track.marker_id}"
-            return Status.SUCCESS
-        self.feedback_message = f"turning to MO {self.track.marker_id}"
-        return Status.RUNNING
+        mid = self.track.marker_id
+        return self.drive_then_face(self.track.mean, stuck="stuck on the way to the MO",
+                                    driving=f"{{remaining:.1f}} m to MO {mid}",
+                                    turning=f"turning to MO {mid}", done=f"in front of MO {mid}")

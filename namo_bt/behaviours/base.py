@@ -70,19 +70,25 @@ class DriveLeaf(MissionLeaf):
         self.ctx.link.cmd_vel(cmd.v, cmd.w)
         return cmd
 
-    def drive_then_face(self, target_xy) -> tuple[str, FollowCommand | None]:
+    def drive_then_face(self, target_xy, *, stuck: str, driving: str, turning: str, done: str) -> Status:
         """One tick of following the path, then of turning in place to ``target_xy``.
 
-        Returns ``("stuck", None)``, ``("driving", command)``, ``("turning", None)`` or
-        ``("done", None)``."""
+        FAILURE when stuck, RUNNING while driving or turning, SUCCESS once facing the target;
+        ``feedback_message`` is the matching text (``driving`` may use ``{remaining}`` [m])."""
         if not self._arrived:
             cmd = self.drive()
             if cmd is None:
-                return "stuck", None
+                self.feedback_message = stuck
+                return Status.FAILURE
             if not cmd.arrived:
-                return "driving", cmd
+                self.feedback_message = driving.format(remaining=cmd.remaining)
+                return Status.RUNNING
             self._arrived = True
-        return ("done" if self.face(target_xy) else "turning"), None
+        if self.face(target_xy):
+            self.feedback_message = done
+            return Status.SUCCESS
+        self.feedback_message = turning
+        return Status.RUNNING
 
     def face(self, target_xy) -> bool:
         """Turn in place towards ``target_xy``; True once facing it within tolerance."""

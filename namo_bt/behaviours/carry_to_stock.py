@@ -87,15 +87,7 @@ class CarryToStock(DriveLeaf, register=False):
                 self.feedback_message = f"no stock region for MO {self.track.marker_id}"
                 return Status.FAILURE
             self.phase = "carry"
-        state, cmd = self.drive_then_face((self.stock.x, self.stock.y))
-        if state == "stuck":
-            self.feedback_message = "stuck while carrying"
-            return Status.FAILURE
-        if state == "driving":
-            self.feedback_message = f"carrying MO {self.track.marker_id}: {cmd.remaining:.1f} m to go"
-            return Status.RUNNING
-        if state == "done":
-            self.feedback_message = f"at the stock region ({self.stock.x:.2f}, {self.stock.y:.2f})"
-            return Status.SUCCESS
-        self.feedback_message = "turning to the drop point"
-        return Status.RUNNING
+        return self.drive_then_face((self.stock.x, self.stock.y), stuck="stuck while carrying",
+                                    driving=f"carrying MO {self.track.marker_id}: {{remaining:.1f}} m to go",
+                                    turning="turning to the drop point",
+                                    done=f"at the stock region ({self.stock.x:.2f}, {self.stock.y:.2f})")

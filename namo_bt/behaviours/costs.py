@@ -205,7 +205,7 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
         candidates = [t for t in candidates
                       if k.removal_lower_bound(t, here, to_goal) < by_path.grid_length]
     for track in candidates:
-        plan = _removal_geometry(k, track, here, goal, by_path)
+        plan = _removal_geometry(k, track, here, goal, by_path, static)
         if plan is not None:
             plans[track.marker_id] = plan
     legs = {mid: [prices.add(None if leg is None else leg.poses)
@@ -245,11 +245,12 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
 
 
 def _removal_geometry(k: Knowledge, track: MoTrack, here: np.ndarray, goal: tuple[float, float],
-                      by_path: Path | None) -> "RemovalLegs | None":
-    """How one MO would be removed, or None when removing it opens no shorter way."""
+                      by_path: Path | None, static: RoutesTo | None) -> "RemovalLegs | None":
+    """How one MO would be removed, or None when removing it opens no shorter way
+    (``static``: the static map's routes to the goal, read first)."""
     spacing = k.estimators.blockage.waypoint_spacing
     planner = GridPlanner(k.planning_grid(exclude=[track.marker_id]), spacing=spacing)
-    routes = planner.routes_to(goal, base=k.static_routes_to(goal))
+    routes = planner.routes_to(goal, base=static)
     if routes is None:
         return None
     # cheap test first: the geodesic distance from here without this MO

@@ -4,14 +4,13 @@ Each experiment is a list of cells (scenario, strategy, seed, trial). Workers ar
 with its own robot process (reset between missions, lockstep, seeded); every finished mission is
 appended to ``results.csv`` at once, so an interrupted run resumes without redoing missions.
 Failures are counted as the paper counts them: at the 300 s time limit. ``summary.md`` gives
-mean ± std with a 95% confidence interval per cell beside the paper's numbers, and a Welch
-t-test for each improvement the paper claims; ``<experiment>_<env>.png`` are the box plots.
+mean ± std with a 95% confidence interval per cell beside the paper's numbers, and a paired
+t-test (same seeds, same draws) against NAMOUnc; ``<experiment>_<env>.png`` are the box plots.
 """
 
 from __future__ import annotations
 
 import csv
-import math
 import multiprocessing
 import time
 from dataclasses import dataclass
@@ -148,7 +147,8 @@ def run_experiment(experiment: str, out: Path, trials: int, workers: int, seed: 
                 _progress(out / "results.csv", len(have), total, started)
             job.get()  # re-raises a worker's exception
     elapsed = time.monotonic() - started
-    _log_run(out, experiment, total, elapsed)
+    if total:
+        _log_run(out, experiment, total, elapsed)
     rows = read_results(out / "results.csv")
     write_summary(out, rows, elapsed)
     if experiment == "all":
@@ -196,21 +196,14 @@ def read_results(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def _ci95(x: np.ndarray) -> float:
-    """Half-width of the 95% confidence interval of the mean (Student t)."""
-    from scipy.stats import t
-
-    if len(x) < 2:
-        return float("nan")
-    return float(t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-
-
 def write_summary(out: Path, rows: list[dict], elapsed: float) -> None:
     """``summary.md``: per experiment and environment, every strategy's mean ± std, 95% CI,
     failures, and the paper's number; box plots beside it."""
-    from scipy.stats import ttest_ind
+    from namo_bt.bench.results_doc import boxes, ci95, paired
 
-    lines = ["# namo-bench results", "", f"Missions: {len(rows)}; this run took {elapsed / 60:.1f} min.",
+    minutes = run_minutes(out)
+    took = elapsed / 60 if minutes is None else minutes
+    lines = ["# namo-bench results", "", f"Missions: {len(rows)}; the runs that made them took {took:.1f} min.",
              "Failures count as 300 s, as in the paper.", ""]
     by = {}
     for r in rows:
@@ -222,34 +215,17 @@ def write_summary(out: Path, rows: list[dict], elapsed: float) -> None:
             t = np.array([float(r["mission_time"]) for r in rs])
             fails = sum(1 for r in rs if r["success"] in ("0", 0, False))
             lines.append(f"| {st} | {len(t)} | {t.mean():.1f} ± {t.std(ddof=1) if len(t) > 1 else 0:.1f} | "
-                         f"± {_ci95(t):.1f} | {fails} | {PAPER.get((exp, sc, st), '')} |")
+                         f"± {ci95(t):.1f} | {fails} | {PAPER.get((exp, sc, st), '')} |")
+        by_seed = {st: {int(r["seed"]): float(r["mission_time"]) for r in rs} for st, rs in strategies.items()}
         if "namounc" in strategies:
-            base = np.array([float(r["mission_time"]) for r in strategies["namounc"]])
-            for st, rs in sorted(strategies.items()):
-                if st in ("namounc", "oracle") or len(rs) < 2 or len(base) < 2:
+            for st in sorted(strategies):
+                if st in ("namounc", "oracle"):
                     continue
-                other = np.array([float(r["mission_time"]) for r in rs])
-                p = ttest_ind(base, other, equal_var=False).pvalue
-                lines.append(f"\nnamounc vs {st}: mean difference {base.mean() - other.mean():+.1f} s, "
-                             f"Welch t-test p = {p:.3g}")
+                mean, half, p, n = paired(by_seed["namounc"], by_seed[st])
+                if n >= 2:
+                    lines.append(f"\nnamounc vs {st}: mean paired difference {mean:+.1f} s "
+                                 f"(95% CI ± {half:.1f}, n = {n}), paired t-test p = {p:.3g}")
         lines.append("")
-        _box(out / f"{exp}_{sc}.png", f"{exp}: {sc}", strategies)
+        boxes(out / f"{exp}_{sc}.png", f"{exp}: {sc}", {sc: {st: list(v.values()) for st, v in sorted(by_seed.items())}},
+              rotate=True)
     (out / "summary.md").write_text("\n".join(lines) + "\n")
-
-
-def _box(path: Path, title: str, strategies: dict) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = sorted(strategies)
-    fig, ax = plt.subplots(figsize=(1.4 * len(names) + 2, 4))
-    ax.boxplot([[float(r["mission_time"]) for r in strategies[n]] for n in names], tick_labels=names)
-    ax.set_ylabel("mission time [s] (failures at 300 s)")
-    ax.set_title(title)
-    ax.tick_params(axis="x", rotation=30)
-    ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

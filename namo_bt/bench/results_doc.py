@@ -135,7 +135,7 @@ def blockage_section(rows: list[dict], img: Path) -> list[str]:
     if panels:
         out.append(f"| overall | {np.mean(both['w/o']):.1f} | {np.mean(both['w/']):.1f} | | "
                    f"{PAPER_BLOCKAGE[('overall', 'w/o')]} | {PAPER_BLOCKAGE[('overall', 'w/')]} |")
-        _boxes(img / "blockage.png", "Blockage uncertainty", panels)
+        boxes(img / "blockage.png", "Blockage uncertainty", panels)
         out += ["", f"![blockage](results/{(img / 'blockage.png').name})"]
     return out + [""]
 
@@ -169,7 +169,7 @@ def action_section(rows: list[dict], img: Path) -> list[str]:
                    f"within setups (each run's deviation from its setup's median) p = {p_within:.2g}.")
     if not panels:
         return []
-    _boxes(img / "action.png", "Action uncertainty: easy MOs (top), hard MOs (bottom)", panels, cols=3)
+    boxes(img / "action.png", "Action uncertainty: easy MOs (top), hard MOs (bottom)", panels, cols=3)
     return out + ["", "![action](results/action.png)", ""]
 
 
@@ -242,15 +242,15 @@ def overall_section(rows: list[dict], img: Path) -> list[str]:
         + (f" (paper {PAPER_ROOM[st]})" if st in PAPER_ROOM else "") for st in strategies if room[st]) + "."]
     panels = {"room": {SHORT[s]: list(room[s].values()) for s in strategies if room[s]},
               "warehouse": {SHORT[s]: list(pooled[s].values()) for s in strategies if pooled[s]}}
-    _boxes(img / "overall.png", "Overall comparison", panels, rotate=True)
+    boxes(img / "overall.png", "Overall comparison", panels, rotate=True)
     per_config = {c: {SHORT[s]: list(times(rows, "overall", f"warehouse-{c}", s).values()) for s in strategies}
                   for c in CONFIGS}
-    _boxes(img / "overall_configs.png", "Warehouse configurations", per_config, rotate=True, cols=3)
+    boxes(img / "overall_configs.png", "Warehouse configurations", per_config, rotate=True, cols=3)
     out += ["", "![overall](results/overall.png)", "", "![configurations](results/overall_configs.png)"]
     return out + [""]
 
 
-def _boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bool = False, cols: int = 0) -> None:
+def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bool = False, cols: int = 0) -> None:
     """One box plot per panel (name -> {series: values}), failures at 300 s visible as outliers."""
     import matplotlib
 

@@ -133,58 +133,14 @@ def _line_crossings(u0: np.ndarray, du: np.ndarray, axis: int) -> tuple[np.ndarr
     return seg, (kmin[seg] + k - u0[seg, axis]) / du[seg, axis]
 
 
-def traversed_cells(
-    grid: OccupancyGrid, p0: Any, p1: Any, return_t: bool = False
-) -> tuple[np.ndarray, ...]:
+def crossed_cells(grid: OccupancyGrid, p0: Any, p1: Any, return_t: bool = False) -> tuple[np.ndarray, ...]:
     """Cells whose interior each segment p0[i] -> p1[i] crosses (exact, vectorised).
 
-    Every crossing of a grid line splits a segment into pieces, each inside one cell; the
-    midpoints of the pieces give the cells. A segment through a grid vertex does not touch
-    the two cells that only share that vertex.
-
-    Returns (segment index, rows, cols), all (K,) int arrays (cells may be out of bounds),
-    ordered by segment then along it; with ``return_t`` also the segment parameter t in
-    [0, 1] (K,) where each piece enters its cell.
-    """
-    a = np.asarray(p0, dtype=float).reshape(-1, 2)
-    b = np.asarray(p1, dtype=float).reshape(-1, 2)
-    m = len(a)
-    res = grid.resolution
-    u0 = (a - grid.origin) / res  # continuous cell coordinates (x -> col, y -> row)
-    du = (b - a) / res
-    ts = [np.zeros(m), np.ones(m)]
-    ids = [np.arange(m), np.arange(m)]
-    for axis in (0, 1):
-        seg, t = _line_crossings(u0, du, axis)
-        ts.append(t)
-        ids.append(seg)
-    t = np.concatenate(ts)
-    sid = np.concatenate(ids)
-    order = np.argsort(sid * 2.0 + t, kind="stable")  # by segment, then t in [0, 1]
-    t, sid = t[order], sid[order]
-    ok = (sid[1:] == sid[:-1]) & (t[1:] - t[:-1] > 1e-9)
-    # a zero-length segment still occupies its cell
-    zero = np.flatnonzero(np.hypot(du[:, 0], du[:, 1]) < 1e-12)
-    mid = 0.5 * (t[1:] + t[:-1])[ok]
-    enter = t[:-1][ok]
-    seg = sid[1:][ok]
-    seg = np.concatenate([seg, zero])
-    mid = np.concatenate([mid, np.zeros(len(zero))])
-    enter = np.concatenate([enter, np.zeros(len(zero))])
-    pts = u0[seg] + mid[:, None] * du[seg]
-    cols = np.floor(pts[:, 0]).astype(np.int64)
-    rows = np.floor(pts[:, 1]).astype(np.int64)
-    if return_t:
-        return seg, rows, cols, enter
-    return seg, rows, cols
-
-
-def crossed_cells(grid: OccupancyGrid, p0: Any, p1: Any, return_t: bool = False) -> tuple[np.ndarray, ...]:
-    """The cells of :func:`traversed_cells` (same set per segment), unordered and cheaper.
-
-    Each piece of a segment is named by the cell just past where it starts: the start point,
-    and each grid-line crossing, moved on by 1e-7 of a cell along the segment (past a vertex
-    that is the diagonal cell, as in :func:`traversed_cells`). Returns (segment index, rows,
+    Each piece of a segment between grid-line crossings lies in one cell, named by the point
+    just past where the piece starts: the start point, and each crossing moved on by 1e-7 of a
+    cell along the segment. A segment through a grid vertex therefore enters the diagonal cell
+    and does not touch the two cells that only share that vertex; a piece shorter than 1e-9 of
+    the segment is none. Cells may be out of bounds. Returns (segment index, rows,
     cols), (K,) int arrays, a cell may repeat; with ``return_t`` also the segment parameter
     in [0, 1] (K,) where each piece enters its cell."""
     a = np.asarray(p0, dtype=float).reshape(-1, 2)
@@ -198,7 +154,7 @@ def crossed_cells(grid: OccupancyGrid, p0: Any, p1: Any, return_t: bool = False)
     enters = [np.zeros(m), np.zeros(len(zero))]
     for axis in (0, 1):
         seg, t = _line_crossings(u0, du, axis)
-        keep = t < 1.0 - 1e-9  # a piece shorter than that is none (as in traversed_cells)
+        keep = t < 1.0 - 1e-9  # a piece shorter than that is none
         ts.append(t[keep] + nudge[seg[keep]])
         enters.append(t[keep])
         ids.append(seg[keep])
