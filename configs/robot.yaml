@@ -13,6 +13,8 @@ base:
   unload_duration: 3.0       # [s]
   inflation_margin: 0.08     # [m] clearance the planner keeps beyond the footprint (tracking error)
   carry_offset: -0.08        # [m] a carried MO sits on the lift above the base, its centre this far along x
+  reverse_speed: 0.2         # [m/s] backing out with a loaded MO
+  stuck_time: 15.0           # [s] robot time without 5 cm of progress before a drive gives up
 localisation:
   rate: 20.0                 # [Hz] state/pose
   sigma_xy: 0.02             # [m]

@@ -180,6 +180,10 @@ class BaseConfig:
                                    doc="clearance the planner keeps beyond the footprint")
     carry_offset: float = spec(-0.08, lo=-2.0, hi=2.0, unit="m",
                                doc="a carried MO's centre along base_link x (on top of the base)")
+    reverse_speed: float = spec(0.2, lo=0.0, hi=5.0, lo_open=True, unit="m/s",
+                                doc="speed of backing out with a loaded MO")
+    stuck_time: float = spec(15.0, lo=0.1, hi=600.0, unit="s",
+                             doc="robot time without 5 cm of progress before a drive gives up")
 
 
 @dataclass(frozen=True)

@@ -6,23 +6,23 @@ so a seeded run repeats exactly), and writes the run directory of design section
 ``report.json``, ``events.jsonl``, ``tree.dot`` (and ``tree.svg`` with Graphviz),
 ``snapshots.txt``, ``trajectory.png`` and the prior map it planned on.
 
-Ground truth (``truth/**``) is recorded for the report (collisions, the true MO poses in the
-picture) by :class:`TruthRecorder`; the tree never sees it, except the oracle baseline.
+The run is three parts: :func:`run_mission` (inputs, robot process, link), :class:`TickLoop`
+(stepping the robot clock, sensing, ticking) and :mod:`namo_bt.recording` (events, snapshots,
+ground truth, the report). Ground truth (``truth/**``) is recorded for evaluation only; the tree
+never sees it, except the oracle's ``RevealTruth`` step, which is given the scenario's MOs.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import math
 import shutil
 import subprocess
-import threading
 import time
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
 import py_trees
@@ -37,6 +37,7 @@ from namo_bt.config import ConfigError, load_estimator_config, load_robot_config
 from namo_bt.knowledge import Knowledge
 from namo_bt.link import LinkError, RobotLink
 from namo_bt.planning.grid import load_map
+from namo_bt.recording import EventLog, ReportBuilder, SnapshotLog, TruthRecorder, jsonable
 from namo_bt.robot_process import RobotProcess, start_robot_process
 from namo_bt import trees
 
@@ -50,10 +51,10 @@ STRATEGIES: dict[str, tuple[str, bool, bool]] = {
     "priority_bypass": ("priority_bypass", True, True),
     "priority_removal": ("priority_removal", True, True),
     "random_choice": ("random_choice", True, True),
-    # the clairvoyant reference: knows every MO's true pose and success rate from the start
-    "oracle": ("namounc", True, False),
+    # the clairvoyant reference: its tree reveals every MO's true pose and success rate
+    "oracle": ("oracle", True, False),
 }
-ORACLE_COUNTS = 1e4  # Beta counts that pin the success rate to its true value
+TOKEN_TIMEOUT = 30.0  # [s, wall clock] for the robot's liveliness token and first pose
 EXIT_SUCCESS, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_ROBOT_LOST = 0, 1, 2, 3
 
 
@@ -104,129 +105,6 @@ class MissionResult:
     out: Path
 
 
-class TruthRecorder:
-    """Records ``truth/mos`` and ``truth/collisions`` for evaluation only (picture, contacts)."""
-
-    def __init__(self, session, robot: str):
-        self.lock = threading.Lock()
-        self.mos: list = []
-        self.collisions: dict = {}
-        self.onsets: list[dict] = []
-        self._subs = [
-            session.declare_subscriber(P.key(P.TRUTH_MOS, robot), self._guard(self._mos)),
-            session.declare_subscriber(P.key(P.TRUTH_COLLISIONS, robot), self._guard(self._coll)),
-        ]
-
-    @staticmethod
-    def _guard(handler):
-        def cb(sample):
-            try:
-                handler(P.decode_json(sample.payload.to_bytes()))
-            except (P.DecodeError, KeyError, TypeError, ValueError):
-                pass  # evaluation data only: a bad sample is just not recorded
-        return cb
-
-    def _mos(self, o: dict) -> None:
-        with self.lock:
-            self.mos = list(o["mos"])
-
-    def _coll(self, o: dict) -> None:
-        with self.lock:
-            before = int(self.collisions.get("total", 0))
-            self.collisions = {k: v for k, v in o.items() if k not in ("schema", "seq", "stamp")}
-            if int(self.collisions.get("total", 0)) > before:
-                self.onsets.append({"stamp": float(o["stamp"]), "with": self.collisions.get("in_contact"),
-                                    "walls": self.collisions.get("walls"), "mos": self.collisions.get("mos")})
-
-    def contacts(self) -> int:
-        """Contact onsets with walls and MOs so far (``total`` of ``truth/collisions``)."""
-        with self.lock:
-            return int(self.collisions.get("total", 0))
-
-
-class EventLog:
-    """``events.jsonl`` plus the ``mission/events`` publication and the terminal lines."""
-
-    def __init__(self, path: Path, publisher=None, echo: Callable[[str], None] | None = None):
-        self.file = open(path, "w", encoding="utf-8")
-        self.publisher = publisher
-        self.echo = echo
-        self.clock: Callable[[], float] = lambda: 0.0
-
-    def __call__(self, kind: str, **fields: Any) -> None:
-        event = {"t": round(self.clock(), 3), "event": kind, **fields}
-        line = json.dumps(_jsonable(event), allow_nan=False)
-        self.file.write(line + "\n")
-        self.file.flush()
-        if self.publisher is not None:
-            try:
-                self.publisher.put(line.encode())
-            except Exception:  # the live view is best effort; the file is the record
-                pass
-        if self.echo is not None:
-            self.echo(_describe_event(event))
-
-    def close(self) -> None:
-        self.file.close()
-
-
-def _jsonable(x: Any) -> Any:
-    """Plain JSON: arrays to lists, inf as the string "inf" (strict JSON has no infinity)."""
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
-    if isinstance(x, np.integer):
-        return int(x)
-    if hasattr(x, "to_list"):
-        return _jsonable(x.to_list())
-    return x
-
-
-def _describe_event(e: dict) -> str | None:
-    t = f"[t={e['t']:7.2f} s]"
-    kind = e["event"]
-    if kind == "decision":
-        opts = ", ".join(f"{n} [{_fmt(iv[0])}, {_fmt(iv[1])}] U={_fmt(e['utilities'][n])}"
-                         for n, iv in e["options"].items())
-        return f"{t} decision at MO {e['mo']}: {opts} -> {e['choice']}"
-    if kind in ("mo_seen", "blockage", "load", "unload", "stock"):
-        rest = ", ".join(f"{k}={_fmt(v)}" for k, v in e.items() if k not in ("t", "event", "node"))
-        return f"{t} {kind}: {rest}"
-    if kind in ("mission_start", "mission_end"):
-        rest = ", ".join(f"{k}={_fmt(v)}" for k, v in e.items() if k not in ("t", "event"))
-        return f"{t} {kind}: {rest}"
-    return None
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:.2f}"
-    return str(v)
-
-
-def tree_snapshot(root: py_trees.behaviour.Behaviour) -> list[dict]:
-    """Every node, parents before children, with its depth, status and feedback message (the
-    ``bt/snapshot`` payload). ``node`` is the full name the parser gave (``mission.leg.x``),
-    ``label`` its last part."""
-    out: list[dict] = []
-
-    def visit(node, depth: int) -> None:
-        out.append({"node": node.name, "label": node.name.rsplit(".", 1)[-1],
-                    "type": type(node).__name__, "status": node.status.value,
-                    "feedback": node.feedback_message, "depth": depth})
-        for child in node.children:
-            visit(child, depth + 1)
-
-    visit(root, 0)
-    return out
-
-
 def default_run_dir(scenario: str, strategy: str) -> Path:
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     return Path("runs") / f"{stamp}-{Path(scenario).stem}-{strategy}"
@@ -259,16 +137,15 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     out.mkdir(parents=True, exist_ok=True)
     _, map_yaml = W.write_world_map(mission.world, out / "map")
     static = load_map(map_yaml)
-    echo = None if opts.quiet else (lambda line: line and print(line, flush=True))
+    costs = CostSettings(model, est_cfg.max_attempts, est_cfg.confidence, mission.time_limit,
+                         action_unc, blockage_unc)
 
     proc: RobotProcess | None = None
     if opts.connect is None:
         proc = start_robot_process(str(scenario.source or opts.scenario), opts.seed, clock=opts.clock,
                                    rtf=opts.rtf if opts.clock == "realtime" else None, gui=opts.gui,
                                    log_dir=out)
-        endpoint = proc.endpoint
-    else:
-        endpoint = opts.connect
+    endpoint = proc.endpoint if proc is not None else str(opts.connect)
     link = None
     try:
         try:
@@ -276,44 +153,80 @@ def run_mission(opts: MissionOptions) -> MissionResult:
         except ValueError as exc:  # a bad Zenoh configuration file is bad input
             raise ConfigError(opts.zenoh_config or "", "", opts.zenoh_config, str(exc)) from None
         if opts.connect is not None and opts.reset:
-            deadline = time.perf_counter() + 30.0
-            while not link.alive and time.perf_counter() < deadline:
-                time.sleep(0.02)  # the robot's token before the first request
+            _wait_for_token(link)  # the robot's token before the first request
             link.reset(str(scenario.source or opts.scenario), opts.seed)
-        truth = TruthRecorder(link.session, link.robot)
-        events = EventLog(out / "events.jsonl",
-                          link.session.declare_publisher(P.key(P.MISSION_EVENTS, link.robot)), echo)
-        store = None
-        if opts.state is not None:
-            from namo_bt.state import BeliefStore
-            store = BeliefStore(opts.state, report=lambda msg: events("state_set_aside", message=msg))
-        knowledge = Knowledge(static, robot_cfg, est_cfg, mission.prior, store=store)
-        costs = CostSettings(model, est_cfg.max_attempts, est_cfg.confidence, mission.time_limit,
-                             action_unc, blockage_unc)
-        emit = _oracle_events(events, lambda: _reveal_truth(ctx, mission)) if opts.strategy == "oracle" else events
-        ctx = MissionContext(link, knowledge, np.array(mission.goal), mission.goal_tolerance,
-                             robot_cfg, est_cfg, costs, emit, np.random.default_rng([opts.seed, 99]))
-        events.clock = lambda: ctx.clock
-        registry = trees.node_registry(lambda: ctx.clock, mission_leaves(ctx))
-        py_trees.blackboard.Blackboard.clear()
-        root = trees.load_tree(tree_path, registry)
-        py_trees.blackboard.Blackboard.set("/max_attempts", est_cfg.max_attempts)
-        py_trees.blackboard.Blackboard.set("/max_decisions", est_cfg.mission.max_decisions)
-        bt = py_trees.trees.BehaviourTree(root)
-        (out / "tree.dot").write_text(py_trees.display.dot_tree(root).to_string())
-        _render_svg(out / "tree.dot")
-        report = _tick_loop(bt, ctx, link, truth, events, opts, mission, out, str(tree_path))
+        report = _run_tree(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out)
     finally:
         if link is not None:
             try:
                 link.close()
-            except Exception:  # the robot may be gone already
-                pass
+            except LinkError as exc:  # the robot may be gone already
+                log.info("closing the robot link: %s", exc)
         if proc is not None:
             proc.stop()
     code = EXIT_SUCCESS if report["success"] else (
         EXIT_ROBOT_LOST if report["reason"].startswith("robot lost") else EXIT_FAILED)
     return MissionResult(report, code, out)
+
+
+def _wait_for_token(link: RobotLink, timeout: float = TOKEN_TIMEOUT) -> bool:
+    """Wait (wall clock: the robot clock does not run yet) for the robot's liveliness token."""
+    deadline = time.perf_counter() + timeout
+    while not link.alive and time.perf_counter() < deadline:
+        time.sleep(0.02)
+    return link.alive
+
+
+def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static, robot_cfg,
+              est_cfg, costs: CostSettings, tree_path: Path, out: Path) -> dict:
+    """Build the context and the tree, tick it to the end, write the run directory."""
+    echo = None if opts.quiet else (lambda line: print(line, flush=True))
+    builder = ReportBuilder()
+    truth = TruthRecorder(link.session, link.robot)
+    events_pub = link.session.declare_publisher(P.key(P.MISSION_EVENTS, link.robot))
+    snap_pub = link.session.declare_publisher(P.key(P.BT_SNAPSHOT, link.robot))
+    with EventLog(out / "events.jsonl", builder, events_pub, echo) as events, \
+            SnapshotLog(out / "snapshots.txt", snap_pub) as snapshots:
+        store = None
+        if opts.state is not None:
+            from namo_bt.state import BeliefStore
+            store = BeliefStore(opts.state, report=lambda msg: events("state_set_aside", message=msg))
+        knowledge = Knowledge(static, robot_cfg, est_cfg, mission.prior, store=store)
+        ctx = MissionContext(link, knowledge, np.array(mission.goal), mission.goal_tolerance,
+                             robot_cfg, est_cfg, costs, events, np.random.default_rng([opts.seed, 99]),
+                             truth=mission.mos if opts.strategy == "oracle" else None)
+        events.clock = lambda: ctx.clock
+        py_trees.blackboard.Blackboard.clear()
+        root = trees.load_tree(tree_path, trees.node_registry(lambda: ctx.clock, mission_leaves(ctx)))
+        py_trees.blackboard.Blackboard.set("/max_attempts", est_cfg.max_attempts)
+        py_trees.blackboard.Blackboard.set("/max_decisions", est_cfg.mission.max_decisions)
+        bt = py_trees.trees.BehaviourTree(root)
+        (out / "tree.dot").write_text(py_trees.display.dot_tree(root).to_string())
+        _render_svg(out / "tree.dot")
+        loop = TickLoop(bt, ctx, snapshots, builder, lockstep=opts.clock == "lockstep",
+                        rtf=opts.rtf, time_limit=mission.time_limit, quiet=opts.quiet)
+        wall0 = time.perf_counter()
+        loop.run(on_start=lambda: events("mission_start", scenario=mission.scenario,
+                                         strategy=opts.strategy, seed=opts.seed,
+                                         start=list(mission.start), goal=list(mission.goal),
+                                         tree=str(tree_path)))
+        report = {
+            "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
+            "success": loop.success, "reason": loop.reason, "mission_time": round(loop.mission_time, 3),
+            "deliberation_time": round(ctx.deliberation_time, 4),
+            "distance": round(builder.distance, 3), "collisions": truth.contacts(),
+            "load_attempts": builder.load_attempts, "decisions": builder.decisions,
+            "contacts": truth.onsets,
+            "goal": list(mission.goal), "start": list(mission.start),
+            "mos": {str(k): t.to_dict(ctx.estimators.confidence) for k, t in knowledge.tracks.items()},
+            "dropped_messages": {f"{k[0]}:{k[1]}": v for k, v in link.dropped.items()},
+            "wall_time": round(time.perf_counter() - wall0, 3), "ticks": loop.ticks,
+        }
+        events("mission_end", success=loop.success, reason=loop.reason, mission_time=report["mission_time"])
+    (out / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
+    from namo_bt.plots import plot_trajectory
+    plot_trajectory(out / "trajectory.png", knowledge, mission, loop.trajectory, truth, report)
+    return report
 
 
 def _render_svg(dot: Path) -> None:
@@ -323,134 +236,100 @@ def _render_svg(dot: Path) -> None:
                        timeout=60, capture_output=True)
 
 
-def _tick_loop(bt, ctx: MissionContext, link: RobotLink, truth: TruthRecorder, events: EventLog,
-               opts: MissionOptions, mission: W.Mission, out: Path, tree_file: str) -> dict:
-    lockstep = opts.clock == "lockstep"
-    snap_pub = link.session.declare_publisher(P.key(P.BT_SNAPSHOT, link.robot))
-    snapshots = open(out / "snapshots.txt", "w", encoding="utf-8")
-    wall0 = time.perf_counter()
-    deadline = wall0 + 30.0
-    while not link.alive and time.perf_counter() < deadline:
-        time.sleep(0.02)  # the robot process's token, before its clock runs
-    reason, success = "", False
-    start_clock = None
-    trajectory: list[tuple[float, float, float]] = []
-    last_statuses = None
-    ticks = 0
-    current = ""
-    try:
-        while True:
-            try:
-                if lockstep:
-                    link.step(ctx.dt)
-                else:
-                    time.sleep(ctx.dt / max(opts.rtf, 1e-3))
-            except LinkError as exc:
-                # no answer from the robot: it died or hangs (a hung one also loses its token
-                # at the Zenoh lease); either way the mission cannot go on
-                reason = f"robot lost ({exc})"
-                break
-            sensing = ctx.refresh()
-            if not sensing.alive:
-                reason = "robot lost"
-                break
-            if sensing.pose is None:
-                if time.perf_counter() > deadline:
-                    reason = "robot lost"
-                    break
-                continue
-            if start_clock is None:
-                start_clock = sensing.clock
-                events("mission_start", scenario=mission.scenario, strategy=opts.strategy,
-                       seed=opts.seed, start=list(mission.start), goal=list(mission.goal),
-                       tree=tree_file)
-            trajectory.append((sensing.clock, sensing.pose.x, sensing.pose.y))
-            bt.tick()
-            ticks += 1
-            statuses = [(n.name, n.status) for n in bt.root.iterate()]
-            if statuses != last_statuses:
-                last_statuses = statuses
-                text = py_trees.display.unicode_tree(bt.root, show_status=True)
-                snapshots.write(f"--- tick {ticks}  t={sensing.clock:.2f} s ---\n{text}\n")
-                snap = {"stamp": sensing.clock, "tick": ticks, "nodes": tree_snapshot(bt.root)}
-                snap_pub.put(json.dumps(_jsonable(snap)).encode())
-                running = [n.name for n in bt.root.iterate()
-                           if n.status == Status.RUNNING and not n.children]
-                if not opts.quiet and running and running[0] != current:
-                    current = running[0]
-            if not opts.quiet and ticks % 50 == 0:
-                print(f"[t={sensing.clock - start_clock:7.2f} s] running: {current}", flush=True)
-            if bt.root.status == Status.SUCCESS:
-                success, reason = True, "goal reached"
-                break
-            if bt.root.status == Status.FAILURE:
-                reason = _failure_reason(bt.root)
-                break
-            if sensing.clock - start_clock >= mission.time_limit:
-                reason = "time limit"
-                break
-    finally:
-        snapshots.close()
-        bt.interrupt()
-        try:
-            link.stop()
-        except Exception:
-            pass
-    mission_time = (ctx.clock - start_clock) if start_clock is not None else 0.0
-    report = {
-        "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
-        "success": success, "reason": reason, "mission_time": round(mission_time, 3),
-        "deliberation_time": round(ctx.stats.deliberation_time, 4),
-        "distance": round(ctx.stats.distance, 3), "collisions": truth.contacts(),
-        "load_attempts": ctx.stats.load_attempts, "decisions": ctx.stats.decisions,
-        "contacts": truth.onsets,
-        "goal": list(mission.goal), "start": list(mission.start),
-        "mos": {str(k): t.to_dict(ctx.estimators.confidence) for k, t in ctx.knowledge.tracks.items()},
-        "dropped_messages": {f"{k[0]}:{k[1]}": v for k, v in link.dropped.items()},
-        "wall_time": round(time.perf_counter() - wall0, 3), "ticks": ticks,
-    }
-    events("mission_end", success=success, reason=reason, mission_time=report["mission_time"])
-    events.close()
-    (out / "report.json").write_text(json.dumps(_jsonable(report), indent=2) + "\n")
-    from namo_bt.plots import plot_trajectory
-    plot_trajectory(out / "trajectory.png", ctx.knowledge, mission, trajectory, truth, report)
-    return report
+class TickLoop:
+    """Steps the robot clock, takes the tick's sensing, ticks the tree, until the tree ends,
+    the time limit passes or the robot is lost.
 
-
-def _oracle_events(events: Callable[..., None], reveal: Callable[[], None]) -> Callable[..., None]:
-    """The oracle's event sink: the truth is revealed right after the first plan.
-
-    The first plan is made as if no MO were there (none is known yet), so the tree drives
-    into every blockage on the way and decides there, with the truth (within the same tick
-    when an MO is in view from the start)."""
-    revealed = []
-
-    def emit(kind: str, **fields: Any) -> None:
-        events(kind, **fields)
-        if kind == "plan" and not revealed:
-            revealed.append(True)
-            reveal()
-
-    return emit
-
-
-def _reveal_truth(ctx: MissionContext, mission: W.Mission) -> None:
-    """The oracle baseline only: every MO's true pose and success rate, the whole map explored.
-
-    With near-point intervals, NAMOUnc's tree then takes the minimum expected-time way: the
-    reference no executive with partial knowledge beats on expectation.
+    Args:
+        bt: the tree
+        ctx: the mission context (its link steps and senses)
+        snapshots: where changed trees are recorded
+        report: the report builder (poses for the distance)
+        lockstep: step a lockstep robot one tick at a time (else sleep a tick of wall time)
+        rtf: real-time factor of a realtime robot
+        time_limit: robot-clock mission time limit [s]
+        quiet: no progress lines
     """
-    from namo_bt.estimators.removal import SuccessBelief
-    from namo_bt.knowledge import MoTrack
 
-    k = ctx.knowledge
-    for mo in mission.mos:
-        p = min(max(mo.success_rate, 1e-3), 1 - 1e-3)
-        k.tracks[mo.marker_id] = MoTrack(mo.marker_id, np.array([mo.x, mo.y]), np.eye(2) * 1e-6,
-                                         SuccessBelief(p * ORACLE_COUNTS, (1 - p) * ORACLE_COUNTS),
-                                         last_seen=ctx.clock)
-    k.explored.explored[:] = True
-    ctx.emit("oracle", mos=[m.marker_id for m in mission.mos])
+    PROGRESS_EVERY = 50  # ticks between progress lines
+
+    def __init__(self, bt, ctx: MissionContext, snapshots: SnapshotLog, report: ReportBuilder, *,
+                 lockstep: bool, rtf: float, time_limit: float, quiet: bool):
+        self.bt, self.ctx, self.snapshots, self.report = bt, ctx, snapshots, report
+        self.lockstep, self.rtf, self.time_limit, self.quiet = lockstep, rtf, time_limit, quiet
+        self.success, self.reason = False, ""
+        self.start_clock: float | None = None
+        self.trajectory: list[tuple[float, float, float]] = []
+        self.ticks = 0
+
+    @property
+    def mission_time(self) -> float:
+        """Robot time since the first pose [s]."""
+        return self.ctx.clock - self.start_clock if self.start_clock is not None else 0.0
+
+    def advance(self) -> str:
+        """Let one tick of robot time pass; a reason when the robot is lost, else ""."""
+        try:
+            if self.lockstep:
+                self.ctx.link.step(self.ctx.dt)
+            else:
+                time.sleep(self.ctx.dt / max(self.rtf, 1e-3))
+        except LinkError as exc:
+            # no answer from the robot: it died or hangs (a hung one also loses its token
+            # at the Zenoh lease); either way the mission cannot go on
+            return f"robot lost ({exc})"
+        return ""
+
+    def tick(self) -> None:
+        """Tick the tree once on this tick's sensing and record what changed."""
+        sensing = self.ctx.sensing
+        self.trajectory.append((sensing.clock, sensing.pose.x, sensing.pose.y))
+        self.report.pose(sensing.pose.x, sensing.pose.y)
+        self.bt.tick()
+        self.ticks += 1
+        self.snapshots.record(self.bt.root, self.ticks, sensing.clock)
+        if not self.quiet and self.ticks % self.PROGRESS_EVERY == 0:
+            print(f"[t={self.mission_time:7.2f} s] running: {self.snapshots.running}", flush=True)
+
+    def outcome(self) -> str:
+        """Why the mission ends after this tick ("" while it goes on)."""
+        status = self.bt.root.status
+        if status == Status.SUCCESS:
+            self.success = True
+            return "goal reached"
+        if status == Status.FAILURE:
+            return _failure_reason(self.bt.root)
+        if self.mission_time >= self.time_limit:
+            return "time limit"
+        return ""
+
+    def run(self, on_start: Callable[[], None]) -> None:
+        """Tick until the mission ends; the robot is stopped and the tree interrupted after."""
+        deadline = time.perf_counter() + TOKEN_TIMEOUT
+        _wait_for_token(self.ctx.link)  # the robot process's token, before its clock runs
+        try:
+            while not self.reason:
+                self.reason = self.advance()
+                if self.reason:
+                    break
+                sensing = self.ctx.refresh()
+                if not sensing.alive:
+                    self.reason = "robot lost"
+                elif sensing.pose is None:
+                    if time.perf_counter() > deadline:
+                        self.reason = "robot lost"
+                else:
+                    if self.start_clock is None:
+                        self.start_clock = sensing.clock
+                        on_start()
+                    self.tick()
+                    self.reason = self.outcome()
+        finally:
+            self.bt.interrupt()
+            try:
+                self.ctx.link.stop()
+            except LinkError as exc:  # the robot is gone: nothing left to stop
+                log.info("stopping the robot: %s", exc)
 
 
 def _failure_reason(root) -> str:

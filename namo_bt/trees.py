@@ -27,6 +27,8 @@ from namo_bt.config import ConfigError
 from namo_bt.resources import trees_dir
 
 STRUCTURAL_TAGS = {"BehaviorTree", "SubTree", "TreeNodesModel"}
+#: blackboard entries the mission writes before the first tick (``{max_attempts}`` in a file)
+MISSION_KEYS = frozenset({"max_attempts", "max_decisions"})
 
 
 class TreeError(ConfigError):
@@ -143,7 +145,58 @@ def check_tree_file(path: str | Path, registry: Mapping[str, Any]) -> ET.Element
             raise TreeError(path, _describe(tree, ""), "a BehaviorTree holds exactly one root node",
                             len(body))
         _check_node(path, body[0], _describe(tree, ""), registry, set(ids))
+    check_dataflow(path, root, registry)
     return root
+
+
+def _blackboard_key(value: str | None) -> str | None:
+    """``"{key}"`` -> ``"key"``; a literal value -> None."""
+    if value is not None and len(value) > 2 and value[0] == "{" and value[-1] == "}":
+        return value[1:-1]
+    return None
+
+
+def _required_inputs(cls: type, attributes: Mapping[str, str]) -> set[str]:
+    """The input ports a node needs wired: its own rule, or every required port without default."""
+    rule = getattr(cls, "required_inputs", None)
+    if rule is not None:
+        return set(rule(dict(attributes)))
+    return {n for n, info in cls.input_ports().items() if info.required and not info.has_default}
+
+
+def check_dataflow(path: str | Path, root: ET.Element, registry: Mapping[str, Any]) -> None:
+    """Every input a node reads is wired, and every ``{key}`` it reads is written by an output
+    port of some node of the file (or by the mission, :data:`MISSION_KEYS`); else a
+    :class:`TreeError` naming the node, the port and the key. So a removed or rewired node is a
+    load-time error, not a misbehaviour at run time."""
+    nodes: list[tuple[ET.Element, str, type]] = []
+
+    def walk(elem: ET.Element, trail: str) -> None:
+        where = _describe(elem, trail)
+        if elem.tag in registry:
+            nodes.append((elem, where, _node_class(registry[elem.tag])))
+        for child in elem:
+            walk(child, where)
+
+    for tree in root.findall("BehaviorTree"):
+        for body in tree:
+            walk(body, _describe(tree, ""))
+    written = set(MISSION_KEYS)
+    for elem, _, cls in nodes:
+        if hasattr(cls, "output_ports"):
+            written |= {k for p in cls.output_ports() if (k := _blackboard_key(elem.get(p)))}
+    for elem, where, cls in nodes:
+        if not hasattr(cls, "input_ports"):
+            continue
+        for port in sorted(_required_inputs(cls, elem.attrib)):
+            if elem.get(port) is None:
+                raise TreeError(path, f"{where}@{port}", "required input port is not wired")
+        for port in sorted(cls.input_ports()):
+            key = _blackboard_key(elem.get(port))
+            if key is not None and key not in written:
+                raise TreeError(path, f"{where}@{port}",
+                                "no node of the tree writes this input (an output port wired to it)",
+                                elem.get(port))
 
 
 def load_tree(path: str | Path, registry: Mapping[str, Any],

@@ -17,15 +17,16 @@
               <Fallback name="remove_or_bypass">
                 <Sequence name="remove">
                   <IsRemoval name="removal_chosen" choice="{choice}" target="{target_mo}" />
+                  <PlanRemoval name="removal_plan" target="{target_mo}" plan="{removal_plan}" />
                   <RetryUntilSuccessful name="load_attempts" num_attempts="{max_attempts}">
                     <Sequence name="approach_and_load">
-                      <ApproachMO name="approach" target="{target_mo}" />
+                      <ApproachMO name="approach" plan="{removal_plan}" />
                       <LoadMO name="load" target="{target_mo}" />
                     </Sequence>
                   </RetryUntilSuccessful>
-                  <CarryToStock name="carry" target="{target_mo}" />
+                  <CarryToStock name="carry" plan="{removal_plan}" stock="{stock}" />
                   <RetryUntilSuccessful name="unload_attempts" num_attempts="3">
-                    <UnloadMO name="unload" target="{target_mo}" />
+                    <UnloadMO name="unload" target="{target_mo}" stock="{stock}" />
                   </RetryUntilSuccessful>
                   <PlanPath name="replan" path="{path}" />
                 </Sequence>
@@ -40,11 +41,12 @@
   </BehaviorTree>
   <TreeNodesModel>
     <Action ID="ApproachMO">
-      <input_port name="target" type="int">MO to approach</input_port>
+      <input_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan to follow</input_port>
     </Action>
     <Condition ID="AtGoal" />
     <Action ID="CarryToStock">
-      <input_port name="target" type="int">MO being carried</input_port>
+      <input_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan to follow</input_port>
+      <output_port name="stock" type="StockPose">planning.stock.StockPose where the MO goes</output_port>
     </Action>
     <Action ID="Decide">
       <input_port name="strategy" type="str" default="laplace">node parameter</input_port>
@@ -61,6 +63,7 @@
     <Action ID="EstimateOptions">
       <input_port name="blocking_mo" type="int">marker id of the blocking MO</input_port>
       <output_port name="options" type="dict">option name -&gt; cost Interval [s]</output_port>
+      <output_port name="plans" type="dict">marker id -&gt; removal_plan.RemovalPlan priced</output_port>
     </Action>
     <Action ID="FollowPath">
       <input_port name="path" type="object">planning.paths.Path to follow</input_port>
@@ -77,8 +80,15 @@
       <input_port name="bypass" type="int" default="-1">MO being bypassed (-1: none)</input_port>
       <output_port name="path" type="object">planning.paths.Path in the map frame</output_port>
     </Action>
+    <Action ID="PlanRemoval">
+      <input_port name="plans" type="dict" default="{}">marker id -&gt; removal_plan.RemovalPlan priced</input_port>
+      <input_port name="target" type="int">marker id of the MO to remove</input_port>
+      <output_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan to execute</output_port>
+    </Action>
+    <Action ID="RevealTruth" />
     <Action ID="UnloadMO">
       <input_port name="timeout" type="float" default="30.0">node parameter</input_port>
+      <input_port name="stock" type="StockPose">planning.stock.StockPose where the MO goes</input_port>
       <input_port name="target" type="int">MO being carried</input_port>
     </Action>
     <Action ID="WaitForRobot">

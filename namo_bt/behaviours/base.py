@@ -40,6 +40,24 @@ class MissionLeaf(PortsMixin, py_trees.behaviour.Behaviour, register=False):
         """Record a mission event from this node."""
         self.ctx.emit(kind, node=self.name, **fields)
 
+    def begin_leg(self) -> None:
+        """Start timing a leg of a removal on the robot clock."""
+        self.leg_started = self.ctx.clock
+
+    def end_leg(self, leg: str, status: Status, plan, replanned: str = "",
+                predicted: float | None = None, mo: int | None = None) -> Status:
+        """Emit the ``leg`` event once ``status`` is final: its predicted interval [s] (from
+        ``plan``, or the fixed duration ``predicted``) and the actual robot time; return
+        ``status``."""
+        if status in (Status.SUCCESS, Status.FAILURE):
+            interval = plan.predicted.get(leg) if plan is not None else None
+            pred = interval.to_list() if interval is not None else (
+                None if predicted is None else [predicted, predicted])
+            self.emit("leg", leg=leg, mo=plan.marker_id if plan is not None else mo,
+                      predicted=pred, actual=round(self.ctx.clock - self.leg_started, 3),
+                      ok=status == Status.SUCCESS, replanned=replanned)
+        return status
+
 
 class DriveLeaf(MissionLeaf):
     """Base of the leaves that drive along a path.
@@ -49,8 +67,8 @@ class DriveLeaf(MissionLeaf):
         context: the mission context
     """
 
-    STUCK_TIME = 15.0  # [s] robot time without 0.05 m of progress
     FACE_TOLERANCE = 0.05  # [rad]
+    PROGRESS_STEP = 0.05  # [m] progress that resets the stuck timer
 
     def start_drive(self, waypoints: np.ndarray) -> None:
         """Begin following ``waypoints`` (N, 2) [m]."""
@@ -59,12 +77,17 @@ class DriveLeaf(MissionLeaf):
         self._best = -1.0
         self._best_at = self.ctx.clock
 
+    def start_facing(self) -> None:
+        """Begin with the robot already at the end of its path: only the turn is left."""
+        self._arrived = True
+        self._best, self._best_at = -1.0, self.ctx.clock
+
     def drive(self) -> FollowCommand | None:
         """Send this tick's command; None when the robot made no progress for too long."""
         cmd = self.follower.command(self.ctx.pose_tuple(), self.ctx.dt)
-        if cmd.progress > self._best + 0.05:
+        if cmd.progress > self._best + self.PROGRESS_STEP:
             self._best, self._best_at = cmd.progress, self.ctx.clock
-        elif self.ctx.clock - self._best_at > self.STUCK_TIME:
+        elif self.ctx.clock - self._best_at > self.ctx.robot.base.stuck_time:
             self.ctx.link.stop()
             return None
         self.ctx.link.cmd_vel(cmd.v, cmd.w)
@@ -134,6 +157,7 @@ class ActionLeaf(MissionLeaf):
     def initialise(self) -> None:
         """Send the goal and start the robot-clock deadline."""
         self.ctx.link.stop()
+        self.begin_leg()
         self.deadline = self.ctx.clock + self.timeout
         self.refused = ""
         try:

@@ -1,93 +1,119 @@
-"""CarryToStock: carry the lifted MO to a stock region (backing out of a tight spot first).
+"""CarryToStock: carry the lifted MO to the removal plan's stock region (backing out first).
 
 XML::
 
-    <CarryToStock name="carry" target="{target_mo}" path="{path}"/>
+    <CarryToStock name="carry" plan="{removal_plan}" stock="{stock}"/>
 """
 
 from __future__ import annotations
-
 
 import numpy as np
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import DriveLeaf
-from namo_bt.behaviours.costs import (BACKOUT_MAX, BACKOUT_MIN, carried_radius, stock_clearance,
-                                      unload_standoff)
-from namo_bt.planning.paths import GridPlanner
-from namo_bt.planning.removal_time import drop_standpoint
-from namo_bt.planning.stock import find_stock_pose
+from namo_bt.planning.stock import StockPose
+from namo_bt.removal_plan import (BACKOUT_MAX, RemovalPlan, carry_grid, leg_is_clear,
+                                  stock_and_carry, stock_occupied)
+
+#: the robot is at the plan's back-out point within this distance [m]
+AT_BACKOUT_TOLERANCE = 0.3
 
 
 class CarryToStock(DriveLeaf, register=False):
-    """Carry the loaded MO off the way (paper section 4.3, design section 4).
+    """Carry the loaded MO off the way along the removal plan (paper section 4.3).
 
-    The MO rides on the lift, so the loaded footprint is a slightly larger disc; where the robot
-    stands too close to walls for that disc (an aisle mouth), it first reverses straight away
-    from where the MO stood until the disc is free (at most ``BACKOUT_MAX``). It then searches a
-    stock region (free, reachable, off the path to the goal, out of narrow passages) for the
-    loaded footprint, drives to the unload stand and faces the drop point.
-    Writes the drop point to the context for the unload. Fails when there is no stock region.
+    The MO rides on the lift, so the loaded footprint is a larger disc. The robot first reverses
+    straight away from where the MO stood for the plan's back-out distance (further while the
+    loaded disc is not free, at most ``BACKOUT_MAX``), then follows the plan's carry leg to the
+    unload stand and faces the drop point. The stock region and carry leg are replanned from
+    where the robot is, with a ``replan`` event naming the reason, only when the world changed
+    since the plan was priced: the robot is off the back-out point (a failed load moved it), the
+    carry leg meets an obstacle, or the stock region is no longer free. Writes the stock pose
+    for the unload. Fails when no stock region is left.
 
     Args:
         name: node name
         context: the mission context
     """
 
-    INPUT_PORTS = {"target": PortInformation(int, required=True, description="MO being carried")}
-    OUTPUT_PORTS = {}
-    REVERSE_SPEED = 0.2  # [m/s]
+    INPUT_PORTS = {"plan": PortInformation(RemovalPlan, required=True,
+                                           description="removal_plan.RemovalPlan to follow")}
+    OUTPUT_PORTS = {"stock": PortInformation(StockPose, required=True,
+                                             description="planning.stock.StockPose where the MO goes")}
 
     def initialise(self) -> None:
         """Start backing out."""
+        self.plan = self.get_input("plan")
         k = self.ctx.knowledge
-        self.track = k.tracks[self.get_input("target")]
+        self.track = k.tracks[self.plan.marker_id]
         self.origin = np.array(self.ctx.pose_tuple()[:2])
+        self.backout_distance = float(np.hypot(*(self.plan.backout - self.plan.approach)))
         self.phase = "backout"
-        self.path = None
-        self.carry_grid = k.planning_grid(extra_radius=carried_radius(k) - k.robot_radius)
+        self.replanned = ""
+        self.carry_grid = carry_grid(k, self.plan.marker_id)
+        self.begin_leg()
 
-    def _plan(self) -> bool:
+    def _why_replan(self, here: np.ndarray) -> str:
+        """Why the priced stock region or carry leg no longer holds ("" when it holds)."""
+        plan = self.plan
+        if plan.stock is None or plan.carry is None:
+            return "the plan has no stock region"
+        if float(np.hypot(*(here - plan.backout))) > AT_BACKOUT_TOLERANCE:
+            return "the robot is off the plan's back-out point"
+        if stock_occupied(self.ctx.knowledge, plan):
+            return "the stock region is occupied"
+        if not leg_is_clear(self.carry_grid, plan.carry):
+            return "an obstacle on the carry leg"
+        return ""
+
+    def _take_stock(self) -> bool:
+        """Follow the priced carry leg, or replan it; write the stock pose."""
         k = self.ctx.knowledge
         here = np.array(self.ctx.pose_tuple()[:2])
-        spacing = k.estimators.blockage.waypoint_spacing
         with self.ctx.deliberate():
-            # the way the robot will take once the MO is put down: from here, through where the
-            # MO stood, to the goal; the stock region must stay off it
-            through = GridPlanner(k.planning_grid(), spacing=spacing).plan(here, self.ctx.goal)
-            carry_grid = self.carry_grid
-            route = through.waypoints if through is not None else np.empty((0, 2))
-            stock = find_stock_pose(carry_grid, k.static, self.track.mean, here, route,
-                                    k.mo_radius, k.robot_radius, path_clearance=stock_clearance(k))
-            if stock is None:
+            self.replanned = self._why_replan(here)
+            plan = self.plan
+            if self.replanned:
+                through = plan.through if plan.through is not None else np.empty((0, 2))
+                found = stock_and_carry(k, self.track, here, through, self.carry_grid)
+                if found is not None:
+                    stock, stand, carry = found
+                    plan = plan.with_stock(stock, stand, carry, here)
+        if self.replanned:
+            self.emit("replan", mo=plan.marker_id, leg="carry", reason=self.replanned,
+                      ok=plan.stock is not None and plan.carry is not None and plan is not self.plan)
+            if plan is self.plan:
                 return False
-            self.stock = stock
-            self.stand = drop_standpoint(stock, unload_standoff(k))
-            self.path = GridPlanner(carry_grid, spacing=spacing, snap_radius=0.5).plan(here, self.stand)
-        self.ctx.stock = stock
-        self.emit("stock", mo=self.track.marker_id, x=stock.x, y=stock.y, ok=self.path is not None)
-        if self.path is None:
+        self.plan = plan
+        self._set_output("stock", plan.stock)
+        self.emit("stock", mo=plan.marker_id, x=plan.stock.x, y=plan.stock.y, ok=plan.carry is not None)
+        if plan.carry is None:
             return False
-        self.start_drive(self.path.vertices)
+        self.start_drive(plan.carry.vertices)
         return True
 
     def update(self) -> Status:
-        """Back out, plan, drive, face the drop point."""
+        """Back out, take the carry leg, drive, face the drop point."""
+        mid = self.plan.marker_id
         if self.phase == "backout":
             here = np.array(self.ctx.pose_tuple()[:2])
             moved = float(np.hypot(*(here - self.origin)))
             clear = bool(self.carry_grid.is_free(here[None, :])[0])
-            if moved < BACKOUT_MIN or (moved < BACKOUT_MAX and not clear):
-                self.ctx.link.cmd_vel(-self.REVERSE_SPEED, 0.0)
-                self.feedback_message = f"backing out with MO {self.track.marker_id}: {moved:.2f} m"
+            if moved < self.backout_distance or (moved < BACKOUT_MAX and not clear):
+                self.ctx.link.cmd_vel(-self.ctx.robot.base.reverse_speed, 0.0)
+                self.feedback_message = f"backing out with MO {mid}: {moved:.2f} m"
                 return Status.RUNNING
             self.ctx.link.stop()
-            if not self._plan():
-                self.feedback_message = f"no stock region for MO {self.track.marker_id}"
-                return Status.FAILURE
+            self.end_leg("backout", Status.SUCCESS, self.plan)
+            self.begin_leg()
+            if not self._take_stock():
+                self.feedback_message = f"no stock region for MO {mid}"
+                return self.end_leg("carry", Status.FAILURE, self.plan, self.replanned)
             self.phase = "carry"
-        return self.drive_then_face((self.stock.x, self.stock.y), stuck="stuck while carrying",
-                                    driving=f"carrying MO {self.track.marker_id}: {{remaining:.1f}} m to go",
-                                    turning="turning to the drop point",
-                                    done=f"at the stock region ({self.stock.x:.2f}, {self.stock.y:.2f})")
+        stock = self.plan.stock
+        status = self.drive_then_face((stock.x, stock.y), stuck="stuck while carrying",
+                                      driving=f"carrying MO {mid}: {{remaining:.1f}} m to go",
+                                      turning="turning to the drop point",
+                                      done=f"at the stock region ({stock.x:.2f}, {stock.y:.2f})")
+        return self.end_leg("carry", status, self.plan, self.replanned)

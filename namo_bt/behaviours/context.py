@@ -1,10 +1,13 @@
-"""What every mission leaf shares: the robot link, the world model, the goal, the settings.
+"""The resources every mission leaf uses: the robot link, the world model, the settings, the
+robot clock, the event sink.
 
 The mission creates one :class:`MissionContext` and injects it into every leaf through the
 parser's node registry (``functools.partial(Leaf, context=ctx)``), so tree files stay pure data.
-Before each tick the mission calls :meth:`MissionContext.refresh`: one consistent sensing
-snapshot for the whole tick, and the marker messages kept (with the pose they were taken at)
-until the detection leaf fuses them.
+It holds no data one leaf writes for another: that goes through the ports the tree file
+declares. Before each tick the mission calls :meth:`MissionContext.refresh`: one consistent
+sensing snapshot for the whole tick. Marker messages wait in the context's subscriber backlog,
+with the pose they were taken at, until the detection leaf takes them (the camera keeps
+publishing while other leaves run).
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import collections
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -24,22 +27,39 @@ from namo_bt.knowledge import Knowledge
 from namo_bt.link import RobotLink, Sensing
 
 CONTROL_DT = 0.1  # [s] the tick period on the robot clock (10 Hz)
+MARKER_BACKLOG = 512  # marker messages kept for the detector (about 100 s at 5 Hz)
 
 
 @dataclass
-class MissionStats:
-    """Counters for the report."""
+class Stopwatch:
+    """Wall-clock time spent deliberating (planning, estimating, deciding) [s]."""
 
-    distance: float = 0.0
-    load_attempts: int = 0
-    deliberation_time: float = 0.0
-    decisions: list = field(default_factory=list)
-    last_xy: tuple | None = None
+    total: float = 0.0
+
+    def lap(self) -> "Lap":
+        """A context manager timing one stretch of deliberation into :attr:`total`."""
+        return Lap(self)
+
+
+class Lap:
+    """One timed stretch of a :class:`Stopwatch`; ``elapsed`` [s] once it is over."""
+
+    def __init__(self, watch: Stopwatch):
+        self.watch = watch
+        self.elapsed = 0.0
+
+    def __enter__(self) -> "Lap":
+        self.t0 = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.elapsed = time.perf_counter() - self.t0
+        self.watch.total += self.elapsed
 
 
 @dataclass
 class MissionContext:
-    """Shared state of one mission.
+    """The resources of one mission.
 
     Args:
         link: the robot link
@@ -52,6 +72,7 @@ class MissionContext:
         emit: records an event: ``emit(kind, **fields)``
         rng: the executive's seeded random stream (random choice baseline)
         dt: tick period [s]
+        truth: the scenario's true MOs, given to the oracle baseline only (``RevealTruth``)
     """
 
     link: RobotLink
@@ -64,11 +85,10 @@ class MissionContext:
     emit: Callable[..., None]
     rng: np.random.Generator
     dt: float = CONTROL_DT
+    truth: Sequence[Any] | None = None
     sensing: Sensing | None = None
-    pending: collections.deque = field(default_factory=lambda: collections.deque(maxlen=512))
-    stats: MissionStats = field(default_factory=MissionStats)
-    estimates: dict = field(default_factory=dict)
-    stock: Any = None
+    _markers: collections.deque = field(default_factory=lambda: collections.deque(maxlen=MARKER_BACKLOG))
+    _deliberation: Stopwatch = field(default_factory=Stopwatch)
 
     def __post_init__(self) -> None:
         self.follower = FollowerParams.from_robot(self.robot.base)
@@ -77,15 +97,16 @@ class MissionContext:
         """Take this tick's sensing snapshot; keep its marker messages for the detector."""
         self.sensing = self.link.snapshot()
         pose = self.sensing.pose
-        for markers in self.sensing.markers:
-            if pose is not None:
-                self.pending.append((pose, markers))
         if pose is not None:
-            xy = (pose.x, pose.y)
-            if self.stats.last_xy is not None:
-                self.stats.distance += math.dist(xy, self.stats.last_xy)
-            self.stats.last_xy = xy
+            for markers in self.sensing.markers:
+                self._markers.append((pose, markers))
         return self.sensing
+
+    def take_markers(self) -> Iterator[tuple[Any, Any]]:
+        """The marker messages received since the last call, oldest first, each with the pose
+        estimate of the tick it arrived in."""
+        while self._markers:
+            yield self._markers.popleft()
 
     @property
     def clock(self) -> float:
@@ -98,26 +119,20 @@ class MissionContext:
         return self.sensing.pose if self.sensing is not None else None
 
     def pose_tuple(self) -> tuple[float, float, float]:
+        """Latest pose estimate as ``(x [m], y [m], theta [rad])``."""
         p = self.pose
         return (p.x, p.y, p.theta)
 
     def at_goal(self) -> bool:
+        """Whether the pose estimate is within the goal tolerance."""
         p = self.pose
         return p is not None and math.hypot(p.x - self.goal[0], p.y - self.goal[1]) <= self.goal_tolerance
 
-    def deliberate(self) -> "_Stopwatch":
+    def deliberate(self) -> Lap:
         """Context manager adding the wall-clock time inside it to the deliberation time."""
-        return _Stopwatch(self.stats)
+        return self._deliberation.lap()
 
-
-class _Stopwatch:
-    def __init__(self, stats: MissionStats):
-        self.stats = stats
-
-    def __enter__(self) -> "_Stopwatch":
-        self.t0 = time.perf_counter()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.elapsed = time.perf_counter() - self.t0
-        self.stats.deliberation_time += self.elapsed
+    @property
+    def deliberation_time(self) -> float:
+        """Wall-clock time spent deliberating so far [s]."""
+        return self._deliberation.total

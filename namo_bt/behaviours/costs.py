@@ -11,7 +11,9 @@ Options:
 ``[C_nav]`` is the GLR bypass-time interval ``[T - 2σ, T + 2σ]`` of the path's features;
 ``[C_MO]`` is the expected removal cost over at most M load attempts with the Beta success
 interval (its failure term uses ``[C_by]``, or the mission time limit when no detour exists);
-T_MO = approach + load + carry to the stock region + unload + return (``plan_removal``);
+T_MO = approach + load + back-out + carry to the stock region + unload, each leg of the MO's
+:class:`namo_bt.removal_plan.RemovalPlan` (the plan the removal leaves then follow), and the
+return from the unload stand to the goal is the option's ``[C_nav^re]``;
 ``[C_blocked] = p(b|T, r) · [C_MO]`` with ``p(b|T, r)`` over the path's waypoints that lie in
 unexplored cells. Options with no path or no stock region cost ``[inf, inf]``.
 
@@ -29,19 +31,15 @@ from typing import Any
 import numpy as np
 
 from namo_bt.estimators import blockage, removal
-from namo_bt.estimators.interval import Interval
-from namo_bt.knowledge import Knowledge, MoTrack
-from namo_bt.planning.paths import GridPlanner, Path, RoutesTo, snap_to_free
 from namo_bt.estimators.bypass import trajectory_features
-from namo_bt.planning.removal_time import INFEASIBLE, N_SIGMA, approach_point, drop_standpoint
-from namo_bt.planning.stock import find_stock_pose
+from namo_bt.estimators.interval import INFEASIBLE, Interval, duration_interval
+from namo_bt.knowledge import Knowledge, MoTrack
+from namo_bt.planning.paths import GridPlanner, Path, RoutesTo
 from namo_bt.planning.widths import passage_widths
+from namo_bt.removal_plan import RemovalPlan, plan_removal
 
 BYPASS = "bypass"
 REMOVE = "remove:"
-STOCK_BATCH = 32  # stock candidates whose passage widths are checked at a time (best first)
-LOAD_GAP = 0.2  # [m] between the robot's front and the MO's face when loading (within reach)
-BACKOUT_MIN, BACKOUT_MAX = 0.0, 1.5  # [m] reversed with the MO out of a tight spot (backout_point)
 
 
 def removal_option(marker_id: int) -> str:
@@ -67,7 +65,7 @@ class OptionEstimate:
     t_mo: Interval | None = None
     success: Interval | None = None
     path: Path | None = None
-    removal: Any = None
+    removal: RemovalPlan | None = None
 
     def to_dict(self) -> dict:
         d = {"cost": self.cost.to_list(), "nav": self.nav.to_list(), "p_block": self.p_block,
@@ -76,6 +74,8 @@ class OptionEstimate:
             value = getattr(self, key)
             if value is not None:
                 d[key] = value.to_list()
+        if self.removal is not None:
+            d["plan"] = self.removal.to_dict()
         return d
 
 
@@ -98,17 +98,6 @@ class CostSettings:
     time_limit: float
     action_uncertainty: bool = True
     blockage_uncertainty: bool = True
-
-
-def standoff(k: Knowledge) -> float:
-    """Robot-centre to MO-centre distance when loading or carrying [m]."""
-    return k.robot_radius + 0.5 * k.estimators.mo_size.mu + LOAD_GAP
-
-
-def unload_standoff(k: Knowledge) -> float:
-    """Robot-centre to drop-point distance when unloading [m]: mid-way in the robot's accepted
-    band [radius + size/2, load_reach + size/2]."""
-    return 0.5 * k.estimators.mo_size.mu + 0.5 * (k.robot_radius + k.robot.base.load_reach)
 
 
 def path_poses(path: Path, heading: float) -> np.ndarray:
@@ -141,6 +130,16 @@ def _blocked(p_block: float, c_mo: Interval) -> Interval:
     return blockage.blockage_cost(p_block, c_mo)
 
 
+def removal_time(plan: RemovalPlan) -> Interval:
+    """T_MO [s] of a priced plan: approach + one load + back-out + carry + unload (the return
+    to the path is the option's own navigation term); ``[inf, inf]`` when infeasible."""
+    if plan.stock is None:
+        return INFEASIBLE
+    p = plan.predicted
+    t_mo = p["approach"] + p["carry"] + (p["load"] + p["unload"] + p["backout"])
+    return t_mo if t_mo.is_finite else INFEASIBLE
+
+
 def removal_cost(t_mo: Interval, track: MoTrack, c_bypass: Interval, s: CostSettings) -> tuple[Interval, Interval]:
     """``([C_MO], success interval)`` for one MO."""
     if not math.isfinite(t_mo.hi):
@@ -157,7 +156,7 @@ def removal_cost(t_mo: Interval, track: MoTrack, c_bypass: Interval, s: CostSett
 class _LegPrices:
     """Navigation legs priced by the bypass-time model in one batched ``predict``.
 
-    Each leg's interval is ``[max(T - 2σ, 0), T + 2σ]`` of its features (paper eq. 4)."""
+    Each leg's interval is ``[T - 2σ, T + 2σ]`` of its features (paper eq. 4), clipped at 0 s."""
 
     def __init__(self, model: Any):
         self.model = model
@@ -177,8 +176,7 @@ class _LegPrices:
     def __getitem__(self, i: int | None) -> Interval:
         if i is None:
             return INFEASIBLE
-        m, sd = float(self.mean[i]), float(self.std[i])
-        return Interval(max(m - N_SIGMA * sd, 0.0), max(m + N_SIGMA * sd, 0.0))
+        return duration_interval(self.mean[i], self.std[i])
 
 
 def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple[float, float],
@@ -197,7 +195,7 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     by_path = routes.path_from(here) if routes is not None else None
     prices = _LegPrices(s.model)
     by_leg = prices.add(None if by_path is None else path_poses(by_path, heading))
-    plans: dict[int, RemovalLegs] = {}
+    plans: dict[int, RemovalPlan] = {}
     candidates = k.obstacles()
     to_goal = static if by_path is not None and candidates else None
     if to_goal is not None:
@@ -215,12 +213,14 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     by_nav = prices[by_leg]
     by_p = path_blockage(k, by_path) if s.blockage_uncertainty else 0.0
     removals: dict[int, OptionEstimate] = {}
-    fixed = k.robot.base.load_duration + k.robot.base.unload_duration
+    base = k.robot.base
     for mid, plan in sorted(plans.items()):
         to_mo, carry, after = (prices[i] for i in legs[mid])
-        t_mo = INFEASIBLE if plan.stock is None else to_mo + carry + (fixed + plan.reverse_time)
-        if not t_mo.is_finite:
-            t_mo = INFEASIBLE
+        predicted = {"approach": to_mo, "load": Interval.point(base.load_duration),
+                     "backout": Interval.point(plan.reverse_time), "carry": carry,
+                     "unload": Interval.point(base.unload_duration), "after": after}
+        plan = plan.priced(predicted)
+        t_mo = removal_time(plan)
         track = k.tracks[mid]
         c_mo, success = removal_cost(t_mo, track, by_nav, s)
         p_block = path_blockage(k, plan.after) if s.blockage_uncertainty else 0.0
@@ -245,7 +245,7 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
 
 
 def _removal_geometry(k: Knowledge, track: MoTrack, here: np.ndarray, goal: tuple[float, float],
-                      by_path: Path | None, static: RoutesTo | None) -> "RemovalLegs | None":
+                      by_path: Path | None, static: RoutesTo | None) -> RemovalPlan | None:
     """How one MO would be removed, or None when removing it opens no shorter way
     (``static``: the static map's routes to the goal, read first)."""
     spacing = k.estimators.blockage.waypoint_spacing
@@ -256,123 +256,4 @@ def _removal_geometry(k: Knowledge, track: MoTrack, here: np.ndarray, goal: tupl
     # cheap test first: the geodesic distance from here without this MO
     if by_path is not None and routes.distance(here) >= by_path.grid_length - 0.5 * spacing:
         return None
-    return plan_removal_legs(k, track, here, routes, planner, routes.cells_from(here))
-
-
-@dataclass(frozen=True)
-class RemovalLegs:
-    """How one MO would be removed.
-
-    Args:
-        approach: where the robot stands to load, facing the MO [m]
-        backout: where it reverses to with the MO before turning (clear of the aisle) [m]
-        stock: where the MO is put down (None: no stock region, removal infeasible)
-        stand: where the robot stands to unload [m]
-        to_mo, carry: the planned legs (None: no path)
-        after: the path from the unload stand to the goal once the MO is gone
-        reverse_time: time the back-out takes [s]
-    """
-
-    approach: np.ndarray
-    backout: np.ndarray
-    stock: Any
-    stand: np.ndarray | None
-    to_mo: Path | None
-    carry: Path | None
-    after: Path | None
-    reverse_time: float = 0.0
-
-
-def approach_along(route: np.ndarray | None, mo_xy, here: np.ndarray, off: float) -> np.ndarray:
-    """Where to stand to load an MO: on the side the route that its removal opens comes from.
-
-    The last point (N, 2) of ``route`` before it first comes within ``off`` of the MO gives the
-    direction; without such a route, the robot's side. The point is ``off`` [m] from the MO.
-    """
-    mo = np.asarray(mo_xy, dtype=float)
-    side = here
-    if route is not None and len(route) > 1:
-        d = np.hypot(*(np.asarray(route) - mo).T)
-        near = np.flatnonzero(d <= off)
-        if len(near) and near[0] > 0:
-            side = route[near[0] - 1]
-    return approach_point(mo, side, off)
-
-
-def stock_clearance(k: Knowledge) -> float:
-    """How far a dropped MO must stay from the route it was removed from [m]: beyond the
-    planner's dilated region around it (MO radius + clearance), plus room for the robot's
-    unload position error, so the removal does not close the way it opened."""
-    return k.mo_radius + k.clearance + 0.35
-
-
-def carried_radius(k: Knowledge) -> float:
-    """Footprint radius of the robot carrying an MO on its lift [m] (plus a 5 cm margin)."""
-    return max(k.robot_radius, abs(k.robot.base.carry_offset) + k.mo_radius) + 0.05
-
-
-def backout_point(k: Knowledge, mo_xy, approach: np.ndarray, carry_grid) -> np.ndarray:
-    """Where the loaded robot may turn: straight back from the MO until its loaded footprint is
-    free (at least ``BACKOUT_MIN``, at most ``BACKOUT_MAX`` metres) [m]."""
-    away = approach - np.asarray(mo_xy, dtype=float)
-    away = away / max(float(np.hypot(*away)), 1e-9)
-    steps = np.arange(BACKOUT_MIN, BACKOUT_MAX + 1e-9, 0.05)
-    candidates = approach + steps[:, None] * away
-    free = np.flatnonzero(carry_grid.is_free(candidates))
-    return candidates[free[0]] if len(free) else candidates[-1]
-
-
-def backout_time(k: Knowledge, distance: float) -> float:
-    """Time to reverse ``distance`` metres from rest to rest at the robot's limits [s]."""
-    b = k.robot.base
-    v, a = min(b.max_linear_speed, 0.2), b.max_linear_accel  # CarryToStock reverses at 0.2 m/s
-    if distance <= v * v / a:
-        return 2.0 * math.sqrt(distance / a)
-    return distance / v + v / a
-
-
-def plan_removal_legs(k: Knowledge, track: MoTrack, here: np.ndarray, routes: RoutesTo,
-                      planner: GridPlanner, opened: np.ndarray | None = None) -> RemovalLegs:
-    """Approach, load, back out, carry to a stock region, unload: the geometry of T_MO.
-
-    ``planner`` plans on the grid without this MO and ``routes`` leads to the goal on it;
-    ``opened`` is the route (N, 2) from here that the removal opens (the approach is on its
-    side). The
-    carry leg is planned for the loaded footprint (:func:`carried_radius`) from the back-out
-    point, so a stock region is only found where the loaded robot can go. ``stock`` is None
-    when there is none (removal infeasible).
-    """
-    spacing = k.estimators.blockage.waypoint_spacing
-    off = standoff(k)
-    approach = approach_along(opened, track.mean, here, off)
-    carry_grid = k.planning_grid(exclude=[track.marker_id],
-                                 extra_radius=carried_radius(k) - k.robot_radius)
-    backout = backout_point(k, track.mean, approach, carry_grid)
-    reverse = backout_time(k, float(np.hypot(*(backout - approach))))
-    to_mo = (routes.path_along(here, opened, approach) if opened is not None
-             else planner.plan(here, approach))
-    through = routes.cells_from(approach)
-    if to_mo is None or through is None:
-        return RemovalLegs(approach, backout, None, None, to_mo, None, None, reverse)
-    stock = find_stock_pose(carry_grid, k.static, track.mean, backout, through,
-                            k.mo_radius, k.robot_radius, path_clearance=stock_clearance(k),
-                            batch=STOCK_BATCH)
-    if stock is None:
-        return RemovalLegs(approach, backout, None, None, to_mo, None, None, reverse)
-    stand = drop_standpoint(stock, unload_standoff(k))
-    carry = carry_leg(GridPlanner(carry_grid, spacing=spacing, snap_radius=0.5), stock, backout, stand)
-    after = routes.path_from(stand)
-    if carry is None or after is None:
-        stock = None  # no way there or on from there: infeasible like no stock region
-    return RemovalLegs(approach, backout, stock, stand, to_mo, carry, after, reverse)
-
-
-def carry_leg(carrier: GridPlanner, stock, backout: np.ndarray, stand: np.ndarray) -> Path | None:
-    """The carry path from the back-out point to the unload stand, traced back in the stock
-    search (rooted at the back-out point) when the stand lies in its window; planned otherwise."""
-    g = snap_to_free(carrier.grid, stand, carrier.snap_radius)
-    found = stock.search.cells_to(g) if stock.search is not None and g is not None else None
-    if found is None:
-        return carrier.plan(backout, stand)
-    cells, cost = found
-    return carrier.build(cells, cost, stock.search.start, g, backout, stand)
+    return plan_removal(k, track, here, routes, planner, routes.cells_from(here))

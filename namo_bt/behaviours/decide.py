@@ -45,9 +45,21 @@ class Decide(MissionLeaf, register=False):
             raise ValueError(f"Decide '{name}': strategy={strategy!r}; known: {list(STRATEGIES)}")
         self.strategy = strategy
 
+    @classmethod
+    def required_inputs(cls, attributes: dict[str, str]) -> set[str]:
+        """The inputs a node with these XML attributes needs: ``options`` unless its rule
+        ignores them (priority bypass and removal)."""
+        needed = {"blocking_mo"}
+        if attributes.get("strategy", "laplace") in ("laplace",):
+            needed.add("options")
+        return needed
+
     def update(self) -> Status:
         """Decide once and record it."""
         options = self.get_input("options")
+        if self.strategy == "laplace" and not options:
+            self.feedback_message = "no options to decide between"
+            return Status.FAILURE
         blocking = self.get_input("blocking_mo")
         with self.ctx.deliberate():
             utilities = {n: decision.laplace_utility(iv) for n, iv in options.items()}
@@ -63,7 +75,6 @@ class Decide(MissionLeaf, register=False):
         record = {"stamp": self.ctx.clock, "mo": blocking,
                   "options": {n: iv.to_list() for n, iv in options.items()},
                   "utilities": utilities, "choice": choice, "strategy": self.strategy}
-        self.ctx.stats.decisions.append(record)
         self.emit("decision", **record)
         self.feedback_message = f"{choice} (" + ", ".join(
             f"{n}: U={u:.1f}" for n, u in utilities.items()) + ")"

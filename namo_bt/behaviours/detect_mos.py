@@ -59,8 +59,7 @@ class DetectMOs(MissionLeaf, register=False):
 
     def _fuse(self) -> None:
         k = self.ctx.knowledge
-        while self.ctx.pending:
-            pose, markers = self.ctx.pending.popleft()
+        for pose, markers in self.ctx.take_markers():
             known = set(k.tracks)
             for mid in k.observe(pose, markers.detections, markers.stamp):
                 if mid not in known:

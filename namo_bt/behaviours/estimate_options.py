@@ -2,7 +2,8 @@
 
 XML::
 
-    <EstimateOptions name="estimate" blocking_mo="{blocking_mo}" options="{options}"/>
+    <EstimateOptions name="estimate" blocking_mo="{blocking_mo}" options="{options}"
+                     plans="{removal_plans}"/>
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from namo_bt.behaviours.costs import estimate_options
 class EstimateOptions(MissionLeaf, register=False):
     """Bypass and removal intervals with observation, model, action and blockage uncertainty.
 
-    Writes ``options`` (name -> Interval) and keeps the full estimates (paths, removal legs) in
-    the context for the leaves that carry the choice out. Fails only when no option is finite.
+    Writes ``options`` (name -> Interval) and ``plans`` (marker id -> the
+    :class:`~namo_bt.removal_plan.RemovalPlan` each removal was priced on, with its legs'
+    predicted intervals), which the removal leaves execute. Fails only when no option is finite.
 
     Args:
         name: node name
@@ -27,8 +29,11 @@ class EstimateOptions(MissionLeaf, register=False):
 
     INPUT_PORTS = {"blocking_mo": PortInformation(int, required=True,
                                                   description="marker id of the blocking MO")}
-    OUTPUT_PORTS = {"options": PortInformation(dict, required=True,
-                                               description="option name -> cost Interval [s]")}
+    OUTPUT_PORTS = {
+        "options": PortInformation(dict, required=True, description="option name -> cost Interval [s]"),
+        "plans": PortInformation(dict, required=False,
+                                 description="marker id -> removal_plan.RemovalPlan priced"),
+    }
 
     def update(self) -> Status:
         """Estimate once (the robot stands still meanwhile)."""
@@ -37,8 +42,9 @@ class EstimateOptions(MissionLeaf, register=False):
         with self.ctx.deliberate() as watch:
             estimates = estimate_options(self.ctx.knowledge, self.ctx.pose_tuple(), self.ctx.goal,
                                          blocking, self.ctx.costs)
-        self.ctx.estimates = estimates
         self._set_output("options", {n: e.cost for n, e in estimates.items()})
+        self._set_output("plans", {e.removal.marker_id: e.removal for e in estimates.values()
+                                   if e.removal is not None})
         self.emit("estimate", mo=blocking, compute_ms=1e3 * watch.elapsed,
                   options={n: e.to_dict() for n, e in estimates.items()})
         finite = [n for n, e in estimates.items() if e.cost.is_finite]

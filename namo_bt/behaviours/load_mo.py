@@ -29,7 +29,7 @@ class LoadMO(ActionLeaf, register=False):
 
     ACTION = "load"
     INPUT_PORTS = {"target": PortInformation(int, required=True, description="MO to load")}
-    OUTPUT_PORTS = {}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
 
     def send(self):
         """Send the load goal."""
@@ -47,10 +47,11 @@ class LoadMO(ActionLeaf, register=False):
             else:
                 self.track.belief = self.track.belief.update(ok)
             self.track.attempts += 1
-            self.ctx.stats.load_attempts += 1
         if ok:
             self.track.state = CARRIED
             self.track.moved(self.ctx.clock)
         self.emit("load", mo=self.track.marker_id, success=ok, reason=reason, attempted=attempted,
                   alpha=self.track.belief.alpha, beta=self.track.belief.beta, stamp=self.ctx.clock)
-        return Status.SUCCESS if ok else Status.FAILURE
+        status = Status.SUCCESS if ok else Status.FAILURE
+        return self.end_leg("load", status, None, predicted=self.ctx.robot.base.load_duration,
+                            mo=self.track.marker_id)

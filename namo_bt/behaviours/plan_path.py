@@ -12,9 +12,9 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import MissionLeaf
-from namo_bt.behaviours.costs import carried_radius
 from namo_bt.knowledge import BYPASSED, CARRIED, SEEN
 from namo_bt.planning.paths import GridPlanner
+from namo_bt.removal_plan import carried_radius
 
 
 class PlanPath(MissionLeaf, register=False):
@@ -50,9 +50,10 @@ class PlanPath(MissionLeaf, register=False):
             path = routes.path_from(self.ctx.pose_tuple()[:2]) if routes is not None else None
         if path is None:
             self.feedback_message = "no path to the goal around the known MOs"
-            self.emit("plan", ok=False)
+            self.emit("plan", ok=False, bypass=bypassed)
             return Status.FAILURE
         self._set_output("path", path)
         self.feedback_message = f"path of {path.length:.1f} m, {len(path.waypoints)} waypoints"
-        self.emit("plan", ok=True, length=path.length, vertices=path.vertices.tolist())
+        self.emit("plan", ok=True, bypass=bypassed, length=path.length,
+                  vertices=path.vertices.tolist())
         return Status.SUCCESS

@@ -2,7 +2,7 @@
 
 XML::
 
-    <UnloadMO name="unload" target="{target_mo}" timeout="30.0"/>
+    <UnloadMO name="unload" target="{target_mo}" stock="{stock}" timeout="30.0"/>
 """
 
 from __future__ import annotations
@@ -12,12 +12,13 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import ActionLeaf
-from namo_bt.behaviours.costs import unload_standoff
 from namo_bt.knowledge import REMOVED
+from namo_bt.planning.stock import StockPose
+from namo_bt.removal_plan import unload_standoff
 
 
 class UnloadMO(ActionLeaf, register=False):
-    """Send ``unload {x, y}`` at the stock pose chosen by the carry; the MO's track moves there.
+    """Send ``unload {x, y}`` at the stock pose the carry took; the MO's track moves there.
 
     The drop point is taken along the robot's line to the stock pose at the unload stand-off
     (the robot stops within its goal tolerance of the stand, not exactly on it), so it always
@@ -30,15 +31,15 @@ class UnloadMO(ActionLeaf, register=False):
     """
 
     ACTION = "unload"
-    INPUT_PORTS = {"target": PortInformation(int, required=True, description="MO being carried")}
-    OUTPUT_PORTS = {}
+    INPUT_PORTS = {"target": PortInformation(int, required=True, description="MO being carried"),
+                   "stock": PortInformation(StockPose, required=True,
+                                            description="planning.stock.StockPose where the MO goes")}
+    OUTPUT_PORTS: dict[str, PortInformation] = {}
 
     def send(self):
         """Send the unload goal at the stock pose."""
         self.track = self.ctx.knowledge.tracks[self.get_input("target")]
-        stock = self.ctx.stock
-        if stock is None:
-            raise ValueError("no stock pose chosen")
+        stock = self.get_input("stock")
         x, y, th = self.ctx.pose_tuple()
         d = np.array([stock.x - x, stock.y - y])
         n = float(np.hypot(*d))
@@ -55,4 +56,6 @@ class UnloadMO(ActionLeaf, register=False):
             self.track.state = REMOVED
             self.track.moved(self.ctx.clock)
         self.emit("unload", mo=self.track.marker_id, success=ok, reason=reason, stamp=self.ctx.clock)
-        return Status.SUCCESS if ok else Status.FAILURE
+        status = Status.SUCCESS if ok else Status.FAILURE
+        return self.end_leg("unload", status, None, predicted=self.ctx.robot.base.unload_duration,
+                            mo=self.track.marker_id)

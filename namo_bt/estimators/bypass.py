@@ -25,7 +25,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.optimize import least_squares
 
-from namo_bt.estimators.interval import Interval, check_real
+from namo_bt.estimators.interval import N_SIGMA, Interval, check_real, duration_interval
 
 __all__ = [
     "FEATURES",
@@ -149,7 +149,7 @@ def _targets(y, n: int) -> np.ndarray:
 def _interval_from(mean: np.ndarray, std: np.ndarray, n_sigma: float) -> Interval:
     if mean.shape != (1,):
         raise ValueError("interval() takes a single query; use intervals() for a batch")
-    return Interval(max(0.0, float(mean[0] - n_sigma * std[0])), float(mean[0] + n_sigma * std[0]))
+    return duration_interval(mean[0], std[0], n_sigma)
 
 
 class _class_or_instance:
@@ -172,14 +172,14 @@ class _Model(abc.ABC):
     def predict(self, X) -> tuple[np.ndarray, np.ndarray]:
         """Mean and standard deviation [s] of the duration of each feature row."""
 
-    def intervals(self, X, n_sigma: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    def intervals(self, X, n_sigma: float = N_SIGMA) -> tuple[np.ndarray, np.ndarray]:
         """Batched ``[T - n_sigma σ, T + n_sigma σ]`` [s] as arrays ``(lo, hi)``, ``lo`` clipped at 0
-        (a duration is never negative)."""
+        (a duration is never negative), as :func:`interval.duration_interval` does for one."""
         n_sigma = check_real("n_sigma", n_sigma, lo=0.0)
         mean, std = self.predict(X)
-        return np.maximum(mean - n_sigma * std, 0.0), mean + n_sigma * std
+        return np.maximum(mean - n_sigma * std, 0.0), np.maximum(mean + n_sigma * std, 0.0)
 
-    def interval(self, X, n_sigma: float = 2.0) -> Interval:
+    def interval(self, X, n_sigma: float = N_SIGMA) -> Interval:
         """``[C_nav^by] = [T_by - 2σ_by, T_by + 2σ_by]`` [s] for one query ``X`` (3,) or (1, 3)
         (paper section 4.2), with the low end clipped at 0 s."""
         n_sigma = check_real("n_sigma", n_sigma, lo=0.0)

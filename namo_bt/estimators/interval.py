@@ -16,7 +16,10 @@ import math
 import numbers
 from dataclasses import dataclass
 
-__all__ = ["Interval", "check_real", "check_probability", "check_confidence"]
+__all__ = ["Interval", "INFEASIBLE", "N_SIGMA", "duration_interval", "check_real", "check_probability",
+           "check_confidence"]
+
+N_SIGMA = 2.0  # the paper's ±2σ (95.45% of a Gaussian)
 
 
 def check_real(
@@ -149,3 +152,16 @@ class Interval:
 
     def __repr__(self) -> str:
         return f"Interval({self.lo!r}, {self.hi!r})"
+
+
+INFEASIBLE = Interval(math.inf, math.inf)
+"""The cost of an option with no way (no path, no stock region)."""
+
+
+def duration_interval(mean: float, std: float, n_sigma: float = N_SIGMA) -> Interval:
+    """``[T - kσ, T + kσ]`` [s] of a predicted duration (paper eq. 4, k = 2), both ends clipped
+    at 0 s because a duration is never negative."""
+    k = check_real("n_sigma", n_sigma, lo=0.0)
+    m, s = float(mean), float(std)
+    return Interval(max(m - k * s, 0.0), max(m + k * s, 0.0))
+

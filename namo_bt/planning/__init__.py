@@ -8,5 +8,5 @@ Modules (import them directly; this package imports nothing, to stay light):
 - ``widths``: passage widths by perpendicular ray casting;
 - ``explored``: the camera's explored map;
 - ``stock``: stock-region search;
-- ``removal_time``: T_MO as an interval.
+- (the removal plan and T_MO live in ``namo_bt.removal_plan`` and ``behaviours/costs.py``)
 """

@@ -1,0 +1,286 @@
+"""What a mission leaves behind: events, tree snapshots, ground truth, the report.
+
+- :class:`EventLog`: ``events.jsonl``, the ``mission/events`` publication and terminal lines;
+  every event also goes to the :class:`ReportBuilder`.
+- :class:`SnapshotLog`: ``snapshots.txt`` and ``bt/snapshot`` after each tick that changed a
+  status.
+- :class:`TruthRecorder`: ``truth/mos`` and ``truth/collisions``, for evaluation only.
+- :class:`ReportBuilder`: the report's decisions (with the legs executed after each, their
+  predicted intervals and actual robot times), load attempts and distance, from the events and
+  poses alone.
+
+Each writer is a context manager that closes its file on every path.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import threading
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+
+from namo_bt import protocol as P
+
+log = logging.getLogger("namo_bt.recording")
+
+
+def jsonable(x: Any) -> Any:
+    """Plain JSON: arrays to lists, inf as the string "inf" (strict JSON has no infinity)."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
+    if isinstance(x, np.integer):
+        return int(x)
+    if hasattr(x, "to_list"):
+        return jsonable(x.to_list())
+    return x
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:.2f}" if isinstance(v, float) else str(v)
+
+
+def describe_event(e: dict) -> str | None:
+    """The terminal line of an event, or None for events not shown there."""
+    t = f"[t={e['t']:7.2f} s]"
+    kind = e["event"]
+    if kind == "decision":
+        opts = ", ".join(f"{n} [{_fmt(iv[0])}, {_fmt(iv[1])}] U={_fmt(e['utilities'][n])}"
+                         for n, iv in e["options"].items())
+        return f"{t} decision at MO {e['mo']}: {opts} -> {e['choice']}"
+    if kind in ("mo_seen", "blockage", "load", "unload", "stock", "replan"):
+        rest = ", ".join(f"{k}={_fmt(v)}" for k, v in e.items() if k not in ("t", "event", "node"))
+        return f"{t} {kind}: {rest}"
+    if kind in ("mission_start", "mission_end"):
+        rest = ", ".join(f"{k}={_fmt(v)}" for k, v in e.items() if k not in ("t", "event"))
+        return f"{t} {kind}: {rest}"
+    return None
+
+
+class ReportBuilder:
+    """The report's record of the mission, built from its events.
+
+    Every decision gets ``legs: [{name, mo, predicted: [lo, hi] | None, actual, ok,
+    replanned}]``: the removal's legs as their leaves report them (approach, load, backout,
+    carry, unload), and the route driven after it (``after`` from the replan following the
+    unload, ``bypass`` from a bypass plan), timed until the next blockage or the mission end
+    (``ok`` false when a blockage cut it short)."""
+
+    def __init__(self) -> None:
+        self.decisions: list[dict] = []
+        self.load_attempts = 0
+        self.distance = 0.0
+        self._last_xy: tuple[float, float] | None = None
+        self._options: dict = {}
+        self._route: dict | None = None
+        self._unloaded = False
+
+    def pose(self, x: float, y: float) -> None:
+        """Add the way from the previous pose estimate [m]."""
+        if self._last_xy is not None:
+            self.distance += math.dist((x, y), self._last_xy)
+        self._last_xy = (x, y)
+
+    def event(self, e: dict) -> None:
+        """Take one event (as written to ``events.jsonl``)."""
+        kind = e["event"]
+        if kind == "estimate":
+            self._options = e.get("options", {})
+        elif kind == "decision":
+            self._close_route(e["t"], ok=False)
+            record = {k: v for k, v in e.items() if k not in ("t", "event", "node")}
+            record["legs"] = []
+            self.decisions.append(record)
+            self._unloaded = False
+        elif kind == "load" and e.get("attempted"):
+            self.load_attempts += 1
+        elif kind == "leg" and self.decisions:
+            self.decisions[-1]["legs"].append(
+                {"name": e["leg"], "mo": e.get("mo"), "predicted": e.get("predicted"),
+                 "actual": e["actual"], "ok": e.get("ok", True), "replanned": e.get("replanned", "")})
+        elif kind == "unload" and e.get("success"):
+            self._unloaded = True
+        elif kind == "plan" and e.get("ok") and self.decisions and self._route is None:
+            self._open_route(e)
+        elif kind == "blockage":
+            self._close_route(e["t"], ok=False)
+        elif kind == "mission_end":
+            self._close_route(e["t"], ok=bool(e.get("success")))
+
+    def _open_route(self, e: dict) -> None:
+        decision = self.decisions[-1]
+        if e.get("bypass", -1) not in (-1, None) or not self._unloaded:
+            name, option = "bypass", "bypass"
+        else:
+            name, option = "after", decision.get("choice", "")
+        nav = self._options.get(option, {}).get("nav")
+        self._route = {"name": name, "mo": decision.get("mo"), "predicted": nav, "start": e["t"]}
+
+    def _close_route(self, t: float, ok: bool) -> None:
+        if self._route is None or not self.decisions:
+            self._route = None
+            return
+        route = self._route
+        self.decisions[-1]["legs"].append(
+            {"name": route["name"], "mo": route["mo"], "predicted": route["predicted"],
+             "actual": round(t - route["start"], 3), "ok": ok, "replanned": ""})
+        self._route = None
+
+
+class EventLog:
+    """``events.jsonl`` plus the ``mission/events`` publication, the terminal lines and the
+    report builder.
+
+    Args:
+        path: the events file
+        report: the report builder fed with every event
+        publisher: the ``mission/events`` publisher (None: none)
+        echo: prints a terminal line (None: quiet)
+    """
+
+    def __init__(self, path: Path, report: ReportBuilder, publisher=None,
+                 echo: Callable[[str], None] | None = None):
+        self.file = open(path, "w", encoding="utf-8")
+        self.report = report
+        self.publisher = publisher
+        self.echo = echo
+        self.clock: Callable[[], float] = lambda: 0.0
+        self.publish_errors = 0
+
+    def __call__(self, kind: str, **fields: Any) -> None:
+        event = jsonable({"t": round(self.clock(), 3), "event": kind, **fields})
+        line = json.dumps(event, allow_nan=False)
+        self.file.write(line + "\n")
+        self.file.flush()
+        self.report.event(event)
+        if self.publisher is not None:
+            try:
+                self.publisher.put(line.encode())
+            except Exception as exc:  # noqa: BLE001 - zenoh raises its own ZError; the file is the record
+                self.publish_errors += 1
+                log.warning("mission/events not published (%d so far): %s", self.publish_errors, exc)
+        if self.echo is not None:
+            text = describe_event(event)
+            if text:
+                self.echo(text)
+
+    def close(self) -> None:
+        """Close the events file."""
+        self.file.close()
+
+    def __enter__(self) -> "EventLog":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def tree_snapshot(root: py_trees.behaviour.Behaviour) -> list[dict]:
+    """Every node, parents before children, with its depth, status and feedback message (the
+    ``bt/snapshot`` payload). ``node`` is the full name the parser gave (``mission.leg.x``),
+    ``label`` its last part."""
+    out: list[dict] = []
+
+    def visit(node, depth: int) -> None:
+        out.append({"node": node.name, "label": node.name.rsplit(".", 1)[-1],
+                    "type": type(node).__name__, "status": node.status.value,
+                    "feedback": node.feedback_message, "depth": depth})
+        for child in node.children:
+            visit(child, depth + 1)
+
+    visit(root, 0)
+    return out
+
+
+class SnapshotLog:
+    """``snapshots.txt`` and ``bt/snapshot``: the tree after each tick that changed a status.
+
+    Args:
+        path: the snapshots file
+        publisher: the ``bt/snapshot`` publisher
+    """
+
+    def __init__(self, path: Path, publisher) -> None:
+        self.file = open(path, "w", encoding="utf-8")
+        self.publisher = publisher
+        self.last: list | None = None
+        self.running = ""
+
+    def record(self, root: py_trees.behaviour.Behaviour, tick: int, stamp: float) -> bool:
+        """Write the tree if a status changed since the last tick; True when it did."""
+        statuses = [(n.name, n.status) for n in root.iterate()]
+        if statuses == self.last:
+            return False
+        self.last = statuses
+        text = py_trees.display.unicode_tree(root, show_status=True)
+        self.file.write(f"--- tick {tick}  t={stamp:.2f} s ---\n{text}\n")
+        snap = {"stamp": stamp, "tick": tick, "nodes": tree_snapshot(root)}
+        self.publisher.put(json.dumps(jsonable(snap)).encode())
+        running = [n.name for n in root.iterate() if n.status == Status.RUNNING and not n.children]
+        if running:
+            self.running = running[0]
+        return True
+
+    def close(self) -> None:
+        """Close the snapshots file."""
+        self.file.close()
+
+    def __enter__(self) -> "SnapshotLog":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class TruthRecorder:
+    """Records ``truth/mos`` and ``truth/collisions`` for evaluation only (picture, contacts)."""
+
+    def __init__(self, session, robot: str):
+        self.lock = threading.Lock()
+        self.mos: list = []
+        self.collisions: dict = {}
+        self.onsets: list[dict] = []
+        self.dropped = 0
+        self._subs = [
+            session.declare_subscriber(P.key(P.TRUTH_MOS, robot), self._guard(self._mos)),
+            session.declare_subscriber(P.key(P.TRUTH_COLLISIONS, robot), self._guard(self._coll)),
+        ]
+
+    def _guard(self, handler):
+        def cb(sample):
+            try:
+                handler(P.decode_json(sample.payload.to_bytes()))
+            except (P.DecodeError, KeyError, TypeError, ValueError) as exc:
+                with self.lock:  # evaluation data only: a bad sample is counted, not recorded
+                    self.dropped += 1
+                log.debug("truth sample dropped: %s", exc)
+        return cb
+
+    def _mos(self, o: dict) -> None:
+        with self.lock:
+            self.mos = list(o["mos"])
+
+    def _coll(self, o: dict) -> None:
+        with self.lock:
+            before = int(self.collisions.get("total", 0))
+            self.collisions = {k: v for k, v in o.items() if k not in ("schema", "seq", "stamp")}
+            if int(self.collisions.get("total", 0)) > before:
+                self.onsets.append({"stamp": float(o["stamp"]), "with": self.collisions.get("in_contact"),
+                                    "walls": self.collisions.get("walls"), "mos": self.collisions.get("mos")})
+
+    def contacts(self) -> int:
+        """Contact onsets with walls and MOs so far (``total`` of ``truth/collisions``)."""
+        with self.lock:
+            return int(self.collisions.get("total", 0))
