@@ -160,11 +160,12 @@ class EventLog:
         self.publish_errors = 0
 
     def __call__(self, kind: str, **fields: Any) -> None:
-        event = jsonable({"t": round(self.clock(), 3), "event": kind, **fields})
+        raw = {"t": round(self.clock(), 3), "event": kind, **fields}
+        event = jsonable(raw)
         line = json.dumps(event, allow_nan=False)
         self.file.write(line + "\n")
         self.file.flush()
-        self.report.event(event)
+        self.report.event(raw)
         if self.publisher is not None:
             try:
                 self.publisher.put(line.encode())
