@@ -1,0 +1,99 @@
+"""Small fixture worlds for unit tests of the world model, the option costs and the leaves.
+
+No robot process: a :class:`Knowledge` on a hand-made occupancy grid, a bypass-time model whose
+numbers can be computed by hand, and a link that records the commands it is given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from namo_bt import protocol as P
+from namo_bt.behaviours.context import MissionContext
+from namo_bt.behaviours.costs import CostSettings
+from namo_bt.config import load_estimator_config, load_robot_config
+from namo_bt.estimators.bypass import trajectory_features
+from namo_bt.estimators.removal import SuccessBelief
+from namo_bt.knowledge import Knowledge, MoTrack
+from namo_bt.link import Sensing
+from namo_bt.planning.grid import OccupancyGrid
+
+RES = 0.05  # [m]
+SPEED = 0.5  # [m/s] of the linear model
+STD = 0.4  # [s] of the linear model
+
+
+class LinearModel:
+    """T = F_l / 0.5 m/s, σ = 0.4 s: intervals one can compute by hand."""
+
+    def predict(self, X):
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        return X[:, 0] / SPEED, np.full(len(X), STD)
+
+
+def hand_interval(poses) -> tuple[float, float]:
+    """The linear model's [T - 2σ, T + 2σ] of a leg's poses (N, 3), clipped at 0 s."""
+    t = trajectory_features(np.asarray(poses, dtype=float))[0] / SPEED
+    return max(t - 2 * STD, 0.0), t + 2 * STD
+
+
+def corridor_grid(length: float = 10.0, width: float = 6.0, wall: tuple | None = None) -> OccupancyGrid:
+    """A walled room ``length`` x ``width`` [m]; ``wall = (x0, x1, y0, y1)`` adds a block [m]."""
+    rows, cols = int(round(width / RES)), int(round(length / RES))
+    occ = np.zeros((rows, cols), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    if wall is not None:
+        x0, x1, y0, y1 = wall
+        occ[int(y0 / RES):int(y1 / RES), int(x0 / RES):int(x1 / RES)] = True
+    return OccupancyGrid(occ, RES, (0.0, 0.0))
+
+
+def knowledge(grid: OccupancyGrid, mos: dict[int, tuple[float, float]] | None = None,
+              belief: tuple[float, float] = (7.0, 3.0), sigma: float = 0.02) -> Knowledge:
+    """A world model on ``grid`` that knows the MOs ``{marker id: (x, y)}``."""
+    k = Knowledge(grid, load_robot_config(), load_estimator_config(), belief)
+    for mid, xy in (mos or {}).items():
+        k.tracks[mid] = MoTrack(mid, np.array(xy, dtype=float), np.eye(2) * sigma ** 2,
+                                SuccessBelief(*belief))
+    k._forget_known()
+    return k
+
+
+def settings(k: Knowledge, action: bool = True, blockage: bool = True) -> CostSettings:
+    """Cost settings with the linear model."""
+    e = k.estimators
+    return CostSettings(LinearModel(), e.max_attempts, e.confidence, e.mission.time_limit,
+                        action_uncertainty=action, blockage_uncertainty=blockage)
+
+
+@dataclass
+class RecordingLink:
+    """A robot link that records the commands a leaf sends (the leaf is what is tested)."""
+
+    commands: list = field(default_factory=list)
+    stops: int = 0
+
+    def cmd_vel(self, v: float, w: float) -> None:
+        self.commands.append((v, w))
+
+    def stop(self) -> None:
+        self.stops += 1
+
+
+def context(k: Knowledge, pose: tuple[float, float, float], goal: tuple[float, float],
+            clock: float = 0.0) -> tuple[MissionContext, list]:
+    """A mission context around ``k`` with the robot at ``pose``; returns it and its events."""
+    events: list = []
+    ctx = MissionContext(RecordingLink(), k, np.array(goal, dtype=float), 0.3, k.robot, k.estimators,  # type: ignore[arg-type]
+                         settings(k), lambda kind, **f: events.append((kind, f)),
+                         np.random.default_rng(0))
+    place(ctx, pose, clock)
+    return ctx, events
+
+
+def place(ctx: MissionContext, pose: tuple[float, float, float], clock: float) -> None:
+    """Put the robot at ``pose`` at robot time ``clock`` (the tick's sensing snapshot)."""
+    cov = np.diag([1e-4, 1e-4, 1e-4]).tolist()
+    ctx.sensing = Sensing(clock, P.Pose(clock, 0, *pose, cov), None, (), True)

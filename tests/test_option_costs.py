@@ -1,0 +1,108 @@
+"""The option intervals of ``estimate_options`` on a fixture world, term by term (paper 4.5).
+
+The world: a 10 m x 5 m room with a 4 m x 2.2 m block in the middle, so two 1.4 m corridors
+lead from the west to the east; an MO stands in the mouth of the southern one, on the robot's
+way. Its removal opens the southern corridor; the bypass takes the northern one, unexplored, so
+both options carry a blockage term. The bypass-time model is linear (T = length / 0.5 m/s,
+σ = 0.4 s), so every leg's interval is computed here by hand from the plan's legs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from fixtures_world import corridor_grid, hand_interval, knowledge, settings
+from namo_bt.behaviours.costs import BYPASS, estimate_options, path_poses, removal_option
+from namo_bt.estimators import blockage, removal
+from namo_bt.estimators.interval import Interval
+from namo_bt.removal_plan import backout_time
+
+START, GOAL, MO = (1.0, 0.7, 0.0), (9.0, 0.7), (3.6, 0.7)
+ABS = 1e-9
+
+
+def _world(**kw):
+    k = knowledge(corridor_grid(10.0, 5.0, wall=(3.0, 7.0, 1.4, 3.6)), {1: MO})
+    return k, estimate_options(k, START, GOAL, 1, settings(k, **kw))
+
+
+def _same(iv: Interval, lo: float, hi: float) -> None:
+    assert iv.lo == pytest.approx(lo, abs=1e-6) and iv.hi == pytest.approx(hi, abs=1e-6), (iv, lo, hi)
+
+
+def test_the_bypass_costs_its_navigation_interval_plus_its_blockage_term():
+    k, opts = _world()
+    by = opts[BYPASS]
+    _same(by.nav, *hand_interval(path_poses(by.path, START[2])))
+    assert 0.0 < by.p_block < 1.0  # the northern corridor is unexplored and narrow
+    c_ref = opts[removal_option(1)].c_mo  # an unseen MO is priced like the one at hand (eq. 7)
+    _same(by.blocked, by.p_block * c_ref.lo, by.p_block * c_ref.hi)
+    _same(by.cost, by.nav.lo + by.blocked.lo, by.nav.hi + by.blocked.hi)
+
+
+def test_each_leg_of_the_removal_plan_is_priced_from_its_own_path():
+    k, opts = _world()
+    plan = opts[removal_option(1)].removal
+    assert plan is not None and plan.feasible
+    base = k.robot.base
+    p = plan.predicted
+    _same(p["approach"], *hand_interval(plan.to_mo.poses))
+    _same(p["carry"], *hand_interval(plan.carry.poses))
+    _same(p["after"], *hand_interval(plan.after.poses))
+    _same(p["load"], base.load_duration, base.load_duration)
+    _same(p["unload"], base.unload_duration, base.unload_duration)
+    reverse = backout_time(k, math.dist(plan.backout, plan.approach))
+    _same(p["backout"], reverse, reverse)
+    assert p["approach"].hi > 0 and p["carry"].hi > 0 and p["after"].hi > 0
+
+
+def test_the_removal_costs_expected_removal_plus_route_plus_blockage():
+    k, opts = _world()
+    by, re = opts[BYPASS], opts[removal_option(1)]
+    p = re.removal.predicted
+    t_lo = sum(p[n].lo for n in ("approach", "load", "backout", "carry", "unload"))
+    t_hi = sum(p[n].hi for n in ("approach", "load", "backout", "carry", "unload"))
+    _same(re.t_mo, t_lo, t_hi)
+    e = k.estimators
+    c_mo = removal.removal_cost_interval(re.t_mo, 7.0, 3.0, e.max_attempts, by.nav, e.confidence,
+                                         give_up_cost=e.mission.time_limit)
+    _same(re.c_mo, c_mo.lo, c_mo.hi)
+    assert re.c_mo.hi > re.t_mo.hi  # the failed attempts and the bypass after them cost
+    _same(re.nav, p["after"].lo, p["after"].hi)
+    assert 0.0 < re.p_block < 1.0
+    blocked = blockage.blockage_cost(re.p_block, re.c_mo)
+    _same(re.blocked, blocked.lo, blocked.hi)
+    _same(re.cost, re.c_mo.lo + re.nav.lo + re.blocked.lo, re.c_mo.hi + re.nav.hi + re.blocked.hi)
+
+
+def test_without_action_uncertainty_a_removal_costs_t_mo_alone():
+    _, opts = _world(action=False)
+    re = opts[removal_option(1)]
+    _same(re.c_mo, re.t_mo.lo, re.t_mo.hi)
+    assert re.success.lo == re.success.hi == pytest.approx(0.7)
+
+
+def test_without_blockage_uncertainty_no_option_has_a_blockage_term():
+    _, opts = _world(blockage=False)
+    for est in opts.values():
+        assert est.p_block == 0.0
+        assert est.blocked == Interval(0.0, 0.0)
+        assert est.cost == est.nav + (est.c_mo if est.c_mo is not None else 0.0)
+
+
+def test_an_mo_whose_removal_opens_no_shorter_way_is_not_an_option():
+    # beside the southern corridor's mouth, off every way to the goal
+    k = knowledge(corridor_grid(10.0, 5.0, wall=(3.0, 7.0, 1.4, 3.6)), {1: MO, 2: (1.5, 4.2)})
+    opts = estimate_options(k, START, GOAL, 1, settings(k))
+    assert set(opts) == {BYPASS, removal_option(1)}
+
+
+def test_no_stock_region_makes_the_removal_infeasible():
+    # a 1.4 m corridor with no room to put the MO down: removal costs inf
+    k = knowledge(corridor_grid(10.0, 1.4), {1: (5.0, 0.7)})
+    opts = estimate_options(k, (1.0, 0.7, 0.0), (9.0, 0.7), 1, settings(k))
+    assert not opts[BYPASS].cost.is_finite  # no detour either
+    assert not opts[removal_option(1)].cost.is_finite
+    assert opts[removal_option(1)].removal.stock is None
