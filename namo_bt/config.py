@@ -82,7 +82,7 @@ def _check_number(file: str, path: str, value: Any, expect: type, meta: Mapping[
 
 def _convert(file: str, path: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
     origin = typing.get_origin(tp)
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return from_mapping(tp, value, file, path)
     if origin in (typing.Union, types.UnionType):
         args = typing.get_args(tp)
@@ -120,7 +120,7 @@ def from_mapping(cls: type[T], data: Any, file: str | Path = "<memory>", prefix:
     if not isinstance(data, Mapping):
         raise ConfigError(file, prefix, data, f"expected a mapping for {cls.__name__}")
     hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]  # T is a dataclass by contract
     for key in data:
         if key not in fields:
             where = f"{prefix}.{key}" if prefix else str(key)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Iterable
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -89,7 +89,7 @@ class Knowledge:
     estimators: EstimatorConfig
     prior: tuple[float, float]
     tracks: dict[int, MoTrack] = field(default_factory=dict)
-    store: object = None  # namo_bt.state.BeliefStore, beliefs learned in earlier missions
+    store: Any = None  # namo_bt.state.BeliefStore, beliefs learned in earlier missions
 
     def __post_init__(self) -> None:
         self.robot_radius = self.robot.base.radius
@@ -98,7 +98,7 @@ class Knowledge:
         self.mo_radius = self.estimators.mo_size.mu / math.sqrt(2.0)
         self._inflations: dict[float, OccupancyGrid] = {}
         self._regions: dict[tuple, tuple] = {}
-        self._static_routes: dict[tuple, object] = {}
+        self._static_routes: dict[tuple, RoutesTo | None] = {}
         self.inflated = self._inflated_by(self.clearance)
         self.explored = ExploredMap.from_config(self.static, self.robot)
         # lidar obstacle layer: returns where the static map is free and no known MO stands

@@ -35,7 +35,7 @@ from namo_bt.behaviours.costs import CostSettings
 from namo_bt.behaviours.registry import mission_leaves
 from namo_bt.config import ConfigError, load_estimator_config, load_robot_config
 from namo_bt.knowledge import Knowledge
-from namo_bt.link import LinkError, RobotLink
+from namo_bt.link import LinkError, RobotLink, Sensing
 from namo_bt.planning.grid import load_map
 from namo_bt.recording import EventLog, ReportBuilder, SnapshotLog, TruthRecorder, jsonable
 from namo_bt.robot_process import RobotProcess, start_robot_process
@@ -280,9 +280,9 @@ class TickLoop:
             return f"robot lost ({exc})"
         return ""
 
-    def tick(self) -> None:
-        """Tick the tree once on this tick's sensing and record what changed."""
-        sensing = self.ctx.sensing
+    def tick(self, sensing: Sensing) -> None:
+        """Tick the tree once on this tick's sensing (with a pose) and record what changed."""
+        assert sensing.pose is not None
         self.trajectory.append((sensing.clock, sensing.pose.x, sensing.pose.y))
         self.report.pose(sensing.pose.x, sensing.pose.y)
         self.bt.tick()
@@ -322,7 +322,7 @@ class TickLoop:
                     if self.start_clock is None:
                         self.start_clock = sensing.clock
                         on_start()
-                    self.tick()
+                    self.tick(sensing)
                     self.reason = self.outcome()
         finally:
             self.bt.interrupt()

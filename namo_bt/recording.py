@@ -23,6 +23,7 @@ from typing import Any, Callable
 
 import numpy as np
 import py_trees
+import zenoh
 from py_trees.common import Status
 
 from namo_bt import protocol as P
@@ -169,7 +170,7 @@ class EventLog:
         if self.publisher is not None:
             try:
                 self.publisher.put(line.encode())
-            except Exception as exc:  # noqa: BLE001 - zenoh raises its own ZError; the file is the record
+            except zenoh.ZError as exc:  # the live view is best effort; the file is the record
                 self.publish_errors += 1
                 log.warning("mission/events not published (%d so far): %s", self.publish_errors, exc)
         if self.echo is not None:

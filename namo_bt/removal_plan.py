@@ -185,11 +185,12 @@ def carry_leg(carrier: GridPlanner, stock: StockPose, backout: np.ndarray, stand
     """The carry path from the back-out point to the unload stand, traced back in the stock
     search (rooted at the back-out point) when the stand lies in its window; planned otherwise."""
     g = snap_to_free(carrier.grid, stand, carrier.snap_radius)
-    found = stock.search.cells_to(g) if stock.search is not None and g is not None else None
-    if found is None:
+    search = stock.search
+    found = search.cells_to(g) if search is not None and g is not None else None
+    if search is None or g is None or found is None:
         return carrier.plan(backout, stand)
     cells, cost = found
-    return carrier.build(cells, cost, stock.search.start, g, backout, stand)
+    return carrier.build(cells, cost, search.start, g, backout, stand)
 
 
 def stock_and_carry(k: Knowledge, track: MoTrack, backout: np.ndarray, through: np.ndarray,

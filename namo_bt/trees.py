@@ -55,14 +55,15 @@ def node_registry(clock, leaves: Mapping[str, Any] | None = None) -> dict[str, A
     return registry
 
 
-def _node_class(entry: Any) -> type:
+def _node_class(entry: Any) -> Any:
+    """The behaviour class of a registry entry (a class or a ``functools.partial`` of one)."""
     return entry.func if isinstance(entry, functools.partial) else entry
 
 
 _NOT_ATTRIBUTES = ("self", "name", "child", "children", "behaviour_class_name", "context", "clock")
 
 
-def _parameters(cls: type) -> dict[str, inspect.Parameter]:
+def _parameters(cls: Any) -> dict[str, inspect.Parameter]:
     """Constructor parameters that XML attributes set (BT.CPP treats them as input ports)."""
     params = inspect.signature(cls.__init__).parameters
     return {n: p for n, p in params.items() if n not in _NOT_ATTRIBUTES
@@ -144,7 +145,7 @@ def check_tree_file(path: str | Path, registry: Mapping[str, Any]) -> ET.Element
         if len(body) != 1:
             raise TreeError(path, _describe(tree, ""), "a BehaviorTree holds exactly one root node",
                             len(body))
-        _check_node(path, body[0], _describe(tree, ""), registry, set(ids))
+        _check_node(path, body[0], _describe(tree, ""), registry, {i for i in ids if i is not None})
     check_dataflow(path, root, registry)
     return root
 
@@ -156,7 +157,7 @@ def _blackboard_key(value: str | None) -> str | None:
     return None
 
 
-def _required_inputs(cls: type, attributes: Mapping[str, str]) -> set[str]:
+def _required_inputs(cls: Any, attributes: Mapping[str, str]) -> set[str]:
     """The input ports a node needs wired: its own rule, or every required port without default."""
     rule = getattr(cls, "required_inputs", None)
     if rule is not None:
@@ -169,7 +170,7 @@ def check_dataflow(path: str | Path, root: ET.Element, registry: Mapping[str, An
     port of some node of the file (or by the mission, :data:`MISSION_KEYS`); else a
     :class:`TreeError` naming the node, the port and the key. So a removed or rewired node is a
     load-time error, not a misbehaviour at run time."""
-    nodes: list[tuple[ET.Element, str, type]] = []
+    nodes: list[tuple[ET.Element, str, Any]] = []
 
     def walk(elem: ET.Element, trail: str) -> None:
         where = _describe(elem, trail)
@@ -232,7 +233,7 @@ def resolve_tree_path(name: str | Path) -> Path:
 # ------------------------------------------------------------------------ TreeNodesModel
 
 
-def _kind(cls: type) -> str:
+def _kind(cls: Any) -> str:
     if issubclass(cls, py_trees.decorators.Decorator):
         return "Decorator"
     if issubclass(cls, py_trees.composites.Composite):

@@ -183,6 +183,7 @@ class ActionLeaf(MissionLeaf):
                 return self.finished(False, "timeout")
             self.feedback_message = f"{self.ACTION} {state}"
             return Status.RUNNING
+        assert status is not None  # a final state was read from it
         ok = state == "succeeded"
         self.feedback_message = f"{self.ACTION} {state}: {status.get('reason', '')}".rstrip(": ")
         return self.finished(ok, status.get("reason", state))

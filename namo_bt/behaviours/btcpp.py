@@ -121,6 +121,7 @@ class Parallel(PortsMixin, py_trees.composites.Parallel, register=False):
         success_count, failure_count = int(success_count), int(failure_count)
         if failure_count != 1:
             raise ValueError(f"Parallel '{name}': failure_count={failure_count}; only 1 is supported")
+        policy: ParallelPolicy.Base
         if success_count == 1:
             policy = ParallelPolicy.SuccessOnOne()
         elif success_count in (-1, len(children)):
@@ -273,7 +274,8 @@ class ForceFailure(PortsMixin, py_trees.decorators.SuccessIsFailure, register=Fa
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
 
-class AlwaysSuccess(PortsMixin, py_trees.behaviours.Success, register=False):
+# py_trees makes Success and Failure with meta.create_behaviour_from_function: no static type
+class AlwaysSuccess(PortsMixin, py_trees.behaviours.Success, register=False):  # type: ignore[valid-type, misc]
     """BT.CPP ``AlwaysSuccess`` leaf.
 
     Args:
@@ -284,7 +286,7 @@ class AlwaysSuccess(PortsMixin, py_trees.behaviours.Success, register=False):
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 
 
-class AlwaysFailure(PortsMixin, py_trees.behaviours.Failure, register=False):
+class AlwaysFailure(PortsMixin, py_trees.behaviours.Failure, register=False):  # type: ignore[valid-type, misc]
     """BT.CPP ``AlwaysFailure`` leaf.
 
     Args:

@@ -161,7 +161,8 @@ class _LegPrices:
     def __init__(self, model: Any):
         self.model = model
         self.rows: list = []
-        self.mean = self.std = None
+        self.mean: np.ndarray | None = None
+        self.std: np.ndarray | None = None
 
     def add(self, poses: np.ndarray | None) -> int | None:
         if poses is None:
@@ -176,6 +177,7 @@ class _LegPrices:
     def __getitem__(self, i: int | None) -> Interval:
         if i is None:
             return INFEASIBLE
+        assert self.mean is not None and self.std is not None, "run() before reading a price"
         return duration_interval(self.mean[i], self.std[i])
 
 
@@ -201,7 +203,8 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     if to_goal is not None:
         # an MO whose region no way shorter than the detour crosses cannot open a shorter way
         candidates = [t for t in candidates
-                      if k.removal_lower_bound(t, here, to_goal) < by_path.grid_length]
+                      if by_path is not None
+                      and k.removal_lower_bound(t, here, to_goal) < by_path.grid_length]
     for track in candidates:
         plan = _removal_geometry(k, track, here, goal, by_path, static)
         if plan is not None:
@@ -239,6 +242,7 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
                                       path=by_path)}
     for _, est in sorted(removals.items()):
         est.blocked = _blocked(est.p_block, c_ref)
+        assert est.c_mo is not None  # every removal option has its C_MO
         est.cost = est.c_mo + est.nav + est.blocked
         options[est.name] = est
     return options

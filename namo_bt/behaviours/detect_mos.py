@@ -49,7 +49,7 @@ class DetectMOs(MissionLeaf, register=False):
         super().__init__(name=name, context=context, behaviour_class_name=behaviour_class_name)
         self.horizon = float(horizon)
         self.unknown_horizon = float(unknown_horizon)
-        self._looked = None
+        self._looked: tuple[float, float, float] | None = None
 
     def initialise(self) -> None:
         """Start with the current path; no blockage yet."""
@@ -71,7 +71,7 @@ class DetectMOs(MissionLeaf, register=False):
                 or abs(math.remainder(th - self._looked[2], 2 * math.pi)) > self.LOOK_STEP[1]):
             k.look(self.ctx.pose)
             self._looked = (x, y, th)
-        scan = self.ctx.sensing.scan
+        scan = self.ctx.sensing.scan if self.ctx.sensing is not None else None
         if scan is not None and scan.seq != self._scan_seq:
             k.scan(self.ctx.pose, scan)
             self._scan_seq = scan.seq

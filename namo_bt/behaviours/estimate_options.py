@@ -40,7 +40,8 @@ class EstimateOptions(MissionLeaf, register=False):
         self.ctx.link.stop()
         blocking = self.get_input("blocking_mo")
         with self.ctx.deliberate() as watch:
-            estimates = estimate_options(self.ctx.knowledge, self.ctx.pose_tuple(), self.ctx.goal,
+            estimates = estimate_options(self.ctx.knowledge, self.ctx.pose_tuple(),
+                                         (float(self.ctx.goal[0]), float(self.ctx.goal[1])),
                                          blocking, self.ctx.costs)
         self._set_output("options", {n: e.cost for n, e in estimates.items()})
         self._set_output("plans", {e.removal.marker_id: e.removal for e in estimates.values()
