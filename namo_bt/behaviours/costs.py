@@ -188,55 +188,24 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     Two passes: the geometry of every option (paths, stock regions), then one batched GLR
     prediction for all their legs and the interval arithmetic."""
     here = np.array(pose[:2], dtype=float)
-    heading = float(pose[2])
-    spacing = k.estimators.blockage.waypoint_spacing
     # every option's routes are first read off the static map's (cached per goal), searched
     # on the option's own grid only when the static route is blocked there
     static = k.static_routes_to(goal)
-    routes = GridPlanner(k.planning_grid(), spacing=spacing).routes_to(goal, base=static)
+    routes = GridPlanner(k.planning_grid(), spacing=k.estimators.blockage.waypoint_spacing
+                         ).routes_to(goal, base=static)
     by_path = routes.path_from(here) if routes is not None else None
+    plans = _removal_plans(k, here, goal, by_path, static)
     prices = _LegPrices(s.model)
-    by_leg = prices.add(None if by_path is None else path_poses(by_path, heading))
-    plans: dict[int, RemovalPlan] = {}
-    candidates = k.obstacles()
-    to_goal = static if by_path is not None and candidates else None
-    if to_goal is not None:
-        # an MO whose region no way shorter than the detour crosses cannot open a shorter way
-        candidates = [t for t in candidates
-                      if by_path is not None
-                      and k.removal_lower_bound(t, here, to_goal) < by_path.grid_length]
-    for track in candidates:
-        plan = _removal_geometry(k, track, here, goal, by_path, static)
-        if plan is not None:
-            plans[track.marker_id] = plan
+    by_leg = prices.add(None if by_path is None else path_poses(by_path, float(pose[2])))
     legs = {mid: [prices.add(None if leg is None else leg.poses)
                   for leg in (plan.to_mo, plan.carry, plan.after)] for mid, plan in plans.items()}
     prices.run()
 
     by_nav = prices[by_leg]
+    removals = {mid: _removal_estimate(k, plan, [prices[i] for i in legs[mid]], by_nav, s)
+                for mid, plan in sorted(plans.items())}
+    c_ref = blockage_reference(removals, blocking_id, s.time_limit)
     by_p = path_blockage(k, by_path) if s.blockage_uncertainty else 0.0
-    removals: dict[int, OptionEstimate] = {}
-    base = k.robot.base
-    for mid, plan in sorted(plans.items()):
-        to_mo, carry, after = (prices[i] for i in legs[mid])
-        predicted = {"approach": to_mo, "load": Interval.point(base.load_duration),
-                     "backout": Interval.point(plan.reverse_time), "carry": carry,
-                     "unload": Interval.point(base.unload_duration), "after": after}
-        plan = plan.priced(predicted)
-        t_mo = removal_time(plan)
-        track = k.tracks[mid]
-        c_mo, success = removal_cost(t_mo, track, by_nav, s)
-        p_block = path_blockage(k, plan.after) if s.blockage_uncertainty else 0.0
-        removals[mid] = OptionEstimate(removal_option(mid), INFEASIBLE, after, p_block,
-                                       Interval(0.0, 0.0), c_mo, t_mo, success, path=plan.after,
-                                       removal=plan)
-
-    # The blockage term prices meeting an unseen MO like the MO at hand (paper eq. 7).
-    ref = removals.get(blocking_id) if blocking_id is not None else None
-    c_ref = ref.c_mo if ref is not None and ref.c_mo is not None and ref.c_mo.is_finite else None
-    if c_ref is None:
-        finite = [e.c_mo for e in removals.values() if e.c_mo is not None and e.c_mo.is_finite]
-        c_ref = min(finite, key=lambda iv: iv.mid) if finite else Interval(s.time_limit, s.time_limit)
     by_blocked = _blocked(by_p, c_ref)
     options = {BYPASS: OptionEstimate(BYPASS, by_nav + by_blocked, by_nav, by_p, by_blocked,
                                       path=by_path)}
@@ -246,6 +215,48 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
         est.cost = est.c_mo + est.nav + est.blocked
         options[est.name] = est
     return options
+
+
+def _removal_plans(k: Knowledge, here: np.ndarray, goal: tuple[float, float], by_path: Path | None,
+                   static: RoutesTo | None) -> dict[int, RemovalPlan]:
+    """The removal plan of every known MO whose removal opens a shorter way than the detour."""
+    candidates = k.obstacles()
+    if by_path is not None and static is not None and candidates:
+        # an MO whose region no way shorter than the detour crosses cannot open a shorter way
+        candidates = [t for t in candidates
+                      if k.removal_lower_bound(t, here, static) < by_path.grid_length]
+    plans = {}
+    for track in candidates:
+        plan = _removal_geometry(k, track, here, goal, by_path, static)
+        if plan is not None:
+            plans[track.marker_id] = plan
+    return plans
+
+
+def _removal_estimate(k: Knowledge, plan: RemovalPlan, leg_prices: list[Interval], by_nav: Interval,
+                      s: CostSettings) -> OptionEstimate:
+    """One removal option priced on its plan, without its blockage term yet."""
+    to_mo, carry, after = leg_prices
+    base = k.robot.base
+    plan = plan.priced({"approach": to_mo, "load": Interval.point(base.load_duration),
+                        "backout": Interval.point(plan.reverse_time), "carry": carry,
+                        "unload": Interval.point(base.unload_duration), "after": after})
+    t_mo = removal_time(plan)
+    c_mo, success = removal_cost(t_mo, k.tracks[plan.marker_id], by_nav, s)
+    p_block = path_blockage(k, plan.after) if s.blockage_uncertainty else 0.0
+    return OptionEstimate(removal_option(plan.marker_id), INFEASIBLE, after, p_block,
+                          Interval(0.0, 0.0), c_mo, t_mo, success, path=plan.after, removal=plan)
+
+
+def blockage_reference(removals: dict[int, OptionEstimate], blocking_id: int | None,
+                       time_limit: float) -> Interval:
+    """The C_MO an unseen MO on a way is priced at (paper eq. 7): that of the blocking MO, else
+    the cheapest finite one, else the mission time limit (giving up) [s]."""
+    ref = removals.get(blocking_id) if blocking_id is not None else None
+    if ref is not None and ref.c_mo is not None and ref.c_mo.is_finite:
+        return ref.c_mo
+    finite = [e.c_mo for e in removals.values() if e.c_mo is not None and e.c_mo.is_finite]
+    return min(finite, key=lambda iv: iv.mid) if finite else Interval(time_limit, time_limit)
 
 
 def _removal_geometry(k: Knowledge, track: MoTrack, here: np.ndarray, goal: tuple[float, float],
