@@ -36,6 +36,18 @@ def test_room_namounc_removes_the_mo_and_arrives(tmp_path):
     assert _loads(events, success=True), "the only way is through the MO: it was loaded"
     assert any(e["event"] == "unload" and e["success"] for e in events)
     assert r["decisions"] and r["decisions"][0]["choice"].startswith("remove:")
+    # the legs executed after the decision, each with the interval it was priced at
+    legs = r["decisions"][0]["legs"]
+    names = [leg["name"] for leg in legs]
+    loads = names.count("load")
+    assert names == ["approach", "load"] * loads + ["backout", "carry", "unload", "after"], names
+    for leg in legs:
+        lo, hi = leg["predicted"]
+        assert 0.0 <= lo <= hi and leg["actual"] >= 0.0, leg
+    assert legs[-1]["ok"], "the route after the removal reached the goal"
+    assert sum(leg["actual"] for leg in legs) <= r["mission_time"]
+    plan = [e for e in events if e["event"] == "estimate"][0]["options"][r["decisions"][0]["choice"]]["plan"]
+    assert legs[0]["predicted"] == plan["predicted"]["approach"]
     for name in ("report.json", "events.jsonl", "tree.dot", "snapshots.txt", "trajectory.png"):
         assert (result.out / name).stat().st_size > 0, name
 
