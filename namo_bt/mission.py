@@ -214,9 +214,11 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
             "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
             "success": loop.success, "reason": loop.reason, "mission_time": round(loop.mission_time, 3),
             "deliberation_time": round(ctx.deliberation_time, 4),
-            "distance": round(builder.distance, 3), "collisions": truth.contacts(),
+            "distance": round(builder.distance, 3),
+            "true_distance": None if truth.true_distance is None else round(truth.true_distance, 3),
+            "collisions": truth.contacts(),
             "load_attempts": builder.load_attempts, "decisions": builder.decisions,
-            "contacts": truth.onsets,
+            "contacts": builder.contacts(truth.onsets),
             "goal": list(mission.goal), "start": list(mission.start),
             "mos": {str(k): t.to_dict(ctx.estimators.confidence) for k, t in knowledge.tracks.items()},
             "dropped_messages": {f"{k[0]}:{k[1]}": v for k, v in link.dropped.items()},
@@ -287,7 +289,8 @@ class TickLoop:
         self.report.pose(sensing.pose.x, sensing.pose.y)
         self.bt.tick()
         self.ticks += 1
-        self.snapshots.record(self.bt.root, self.ticks, sensing.clock)
+        if self.snapshots.record(self.bt.root, self.ticks, sensing.clock):
+            self.report.phase(sensing.clock, self.snapshots.running.rsplit(".", 1)[-1])
         if not self.quiet and self.ticks % self.PROGRESS_EVERY == 0:
             print(f"[t={self.mission_time:7.2f} s] running: {self.snapshots.running}", flush=True)
 

@@ -14,6 +14,7 @@ Each writer is a context manager that closes its file on every path.
 
 from __future__ import annotations
 
+import bisect
 import json
 import logging
 import math
@@ -79,20 +80,53 @@ class ReportBuilder:
     unload, ``bypass`` from a bypass plan), timed until the next blockage or the mission end
     (``ok`` false when a blockage cut it short)."""
 
+    #: the distance follows the pose estimates smoothed by this exponential-average weight
+    #: (a 0.25 s time constant at 20 Hz), counted in steps of at least ``DISTANCE_STEP`` [m]:
+    #: fifteen standard deviations of the smoothed noise of a standing robot, which adds nothing
+    DISTANCE_SMOOTHING = 0.2
+    DISTANCE_STEP = 0.1
+
     def __init__(self) -> None:
         self.decisions: list[dict] = []
         self.load_attempts = 0
         self.distance = 0.0
+        self.phases: list[tuple[float, str]] = []  # (robot time [s], running leaf) at each change
         self._last_xy: tuple[float, float] | None = None
+        self._smooth_xy: tuple[float, float] | None = None
         self._options: dict = {}
         self._route: dict | None = None
         self._unloaded = False
 
     def pose(self, x: float, y: float) -> None:
-        """Add the way from the previous pose estimate [m]."""
-        if self._last_xy is not None:
-            self.distance += math.dist((x, y), self._last_xy)
-        self._last_xy = (x, y)
+        """Add the way driven to the pose estimate ``(x, y)`` [m]: the smoothed estimates,
+        counted in steps of at least :attr:`DISTANCE_STEP`, so that pose noise around a standing
+        robot adds nothing."""
+        if self._smooth_xy is None or self._last_xy is None:
+            self._smooth_xy = self._last_xy = (x, y)
+            return
+        a = self.DISTANCE_SMOOTHING
+        sx, sy = self._smooth_xy
+        self._smooth_xy = (sx + a * (x - sx), sy + a * (y - sy))
+        step = math.dist(self._smooth_xy, self._last_xy)
+        if step >= self.DISTANCE_STEP:
+            self.distance += step
+            self._last_xy = self._smooth_xy
+
+    def phase(self, stamp: float, leaf: str) -> None:
+        """The tree's running leaf from robot time ``stamp`` [s] on."""
+        if not self.phases or self.phases[-1][1] != leaf:
+            self.phases.append((stamp, leaf))
+
+    def phase_at(self, stamp: float) -> str:
+        """The leaf that was running when the step ending at ``stamp`` [s] began (the commands
+        of the tick before ``stamp`` moved the robot then)."""
+        i = bisect.bisect_left([t for t, _ in self.phases], stamp) - 1
+        return self.phases[i][1] if i >= 0 else ""
+
+    def contacts(self, onsets: list[dict]) -> list[dict]:
+        """The contact onsets with their phase: ``[{stamp, phase, what, walls, mos}]``."""
+        return [{"stamp": o["stamp"], "phase": self.phase_at(o["stamp"]), "what": o.get("with"),
+                 "walls": o.get("walls"), "mos": o.get("mos")} for o in onsets]
 
     def event(self, e: dict) -> None:
         """Take one event (as written to ``events.jsonl``)."""
@@ -231,8 +265,7 @@ class SnapshotLog:
         snap = {"stamp": stamp, "tick": tick, "nodes": tree_snapshot(root)}
         self.publisher.put(json.dumps(jsonable(snap)).encode())
         running = [n.name for n in root.iterate() if n.status == Status.RUNNING and not n.children]
-        if running:
-            self.running = running[0]
+        self.running = running[0] if running else ""
         return True
 
     def close(self) -> None:
@@ -247,7 +280,8 @@ class SnapshotLog:
 
 
 class TruthRecorder:
-    """Records ``truth/mos`` and ``truth/collisions`` for evaluation only (picture, contacts)."""
+    """Records ``truth/pose`` (the distance driven), ``truth/mos`` and ``truth/collisions`` for
+    evaluation only (picture, contacts)."""
 
     def __init__(self, session, robot: str):
         self.lock = threading.Lock()
@@ -255,7 +289,9 @@ class TruthRecorder:
         self.collisions: dict = {}
         self.onsets: list[dict] = []
         self.dropped = 0
+        self.true_distance: float | None = None  # [m] driven, as the robot process integrates it
         self._subs = [
+            session.declare_subscriber(P.key(P.TRUTH_POSE, robot), self._guard(self._pose)),
             session.declare_subscriber(P.key(P.TRUTH_MOS, robot), self._guard(self._mos)),
             session.declare_subscriber(P.key(P.TRUTH_COLLISIONS, robot), self._guard(self._coll)),
         ]
@@ -269,6 +305,12 @@ class TruthRecorder:
                     self.dropped += 1
                 log.debug("truth sample dropped: %s", exc)
         return cb
+
+    def _pose(self, o: dict) -> None:
+        distance = float(o["distance"])
+        if math.isfinite(distance):
+            with self.lock:
+                self.true_distance = distance
 
     def _mos(self, o: dict) -> None:
         with self.lock:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from namo_bt.recording import EventLog, ReportBuilder
 
 
@@ -58,9 +60,32 @@ def test_a_bypass_is_timed_until_the_next_blockage_and_marked_cut_short():
 
 def test_the_distance_adds_the_way_between_poses():
     b = ReportBuilder()
-    for x, y in [(0.0, 0.0), (3.0, 4.0), (3.0, 4.0), (3.0, 5.0)]:
-        b.pose(x, y)
-    assert b.distance == 6.0
+    for x in [0.025 * i for i in range(201)] + [5.0] * 40:  # 5 m at 0.5 m/s and 20 Hz, then stop
+        b.pose(x, 2.0)
+    assert b.distance == pytest.approx(5.0, abs=0.1)
+
+
+def test_pose_noise_around_a_standing_robot_adds_no_distance():
+    import numpy as np
+
+    b = ReportBuilder()
+    rng = np.random.default_rng(3)
+    for x, y in rng.normal(0.0, 0.02, size=(2000, 2)):  # 100 s at 20 Hz, sigma 2 cm
+        b.pose(float(x), float(y))
+    assert b.distance == 0.0
+
+
+def test_a_contact_is_given_the_leaf_that_was_running_when_it_began():
+    b = ReportBuilder()
+    b.phase(0.1, "follow_path")
+    b.phase(3.5, "estimate")
+    b.phase(3.6, "approach")
+    b.phase(8.0, "load")
+    onsets = [{"stamp": 3.5, "with": ["walls"], "walls": 1, "mos": 0},
+              {"stamp": 7.9, "with": ["walls"], "walls": 2, "mos": 0},
+              {"stamp": 8.0, "with": ["mos"], "walls": 2, "mos": 1}]
+    assert [c["phase"] for c in b.contacts(onsets)] == ["follow_path", "approach", "approach"]
+    assert b.contacts(onsets)[2]["what"] == ["mos"]
 
 
 def test_the_event_log_writes_strict_json_and_feeds_the_report(tmp_path):
