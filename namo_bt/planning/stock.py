@@ -207,21 +207,27 @@ def find_stock_pose(
     to_path = path_distance_field(win, path_points)
     ok = near & np.isfinite(carry) & ~win.occupied & (to_path >= path_clearance) & (clear >= wall_clearance)
     rows, cols = np.nonzero(ok)
-    if len(rows) == 0:
+    # best first: the shortest carry that ends farthest off the path
+    order = np.argsort(carry[rows, cols] + to_path[rows, cols], kind="stable")
+    rows, cols = rows[order], cols[order]
+    found = _first_wide_enough(static_grid, centres[rows, cols], min_width, batch)
+    if found is None:
         return None
-    score = carry[rows, cols] + to_path[rows, cols]
-    order = np.argsort(score, kind="stable")
-    pts = centres[rows[order], cols[order]]
-    for i in range(0, len(order), batch):
-        chunk = pts[i : i + batch]
-        width = narrowest_chord(static_grid, chunk, max_range=min_width)
+    j, width = found
+    x, y = (float(v) for v in centres[rows[j], cols[j]])
+    rk, ck = rows[j], cols[j]
+    return StockPose(x, y, math.atan2(y - start[1], x - start[0]), float(carry[rk, ck]),
+                     float(to_path[rk, ck]), width, float(clear[rk, ck]),
+                     CarrySearch(start, win, mcp, cum, r_off, c_off))
+
+
+def _first_wide_enough(static_grid: OccupancyGrid, points: np.ndarray, min_width: float,
+                       batch: int) -> tuple[int, float] | None:
+    """Index and width [m] of the first of ``points`` (N, 2) whose narrowest chord is at least
+    ``min_width``, checked ``batch`` at a time; None when none is."""
+    for i in range(0, len(points), batch):
+        width = narrowest_chord(static_grid, points[i : i + batch], max_range=min_width)
         good = np.flatnonzero(width >= min_width - 1e-9)
         if len(good):
-            j = int(good[0])
-            k = order[i + j]
-            x, y = (float(v) for v in chunk[j])
-            theta = math.atan2(y - start[1], x - start[0])
-            rk, ck = rows[k], cols[k]
-            return StockPose(x, y, theta, float(carry[rk, ck]), float(to_path[rk, ck]), float(width[j]),
-                             float(clear[rk, ck]), CarrySearch(start, win, mcp, cum, r_off, c_off))
+            return i + int(good[0]), float(width[int(good[0])])
     return None
