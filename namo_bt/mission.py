@@ -169,9 +169,10 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     return MissionResult(report, code, out)
 
 
-def _wait_for_token(link: RobotLink, timeout: float = TOKEN_TIMEOUT) -> bool:
-    """Wait (wall clock: the robot clock does not run yet) for the robot's liveliness token."""
-    deadline = time.perf_counter() + timeout
+def _wait_for_token(link: RobotLink, timeout: float | None = None) -> bool:
+    """Wait (wall clock: the robot clock does not run yet) for the robot's liveliness token,
+    at most ``timeout`` [s] (default :data:`TOKEN_TIMEOUT`)."""
+    deadline = time.perf_counter() + (TOKEN_TIMEOUT if timeout is None else timeout)
     while not link.alive and time.perf_counter() < deadline:
         time.sleep(0.02)
     return link.alive
