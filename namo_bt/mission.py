@@ -77,6 +77,8 @@ class MissionOptions:
         zenoh_config: Zenoh JSON5 file of the executive's session (secured transport)
         reset: with ``connect``, load the scenario and seed in the robot process first
             (``sim/reset``: experiment workers reuse one robot process)
+        forced: decision number (from 0) -> the option Decide takes there instead of its rule
+            (``namo-bench calibration`` executes every option of a decision this way)
     """
 
     scenario: str = "warehouse-ABE"
@@ -94,6 +96,7 @@ class MissionOptions:
     state: Path | None = None
     zenoh_config: str | None = None
     reset: bool = False
+    forced: dict[int, str] | None = None
 
 
 @dataclass
@@ -201,6 +204,7 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
         root = trees.load_tree(tree_path, trees.node_registry(lambda: ctx.clock, mission_leaves(ctx)))
         py_trees.blackboard.Blackboard.set("/max_attempts", est_cfg.max_attempts)
         py_trees.blackboard.Blackboard.set("/max_decisions", est_cfg.mission.max_decisions)
+        py_trees.blackboard.Blackboard.set("/forced_choices", {str(k): v for k, v in (opts.forced or {}).items()})
         bt = py_trees.trees.BehaviourTree(root)
         (out / "tree.dot").write_text(py_trees.display.dot_tree(root).to_string())
         _render_svg(out / "tree.dot")
@@ -222,6 +226,7 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
             "contacts": builder.contacts(truth.onsets),
             "goal": list(mission.goal), "start": list(mission.start),
             "mos": {str(k): t.to_dict(ctx.estimators.confidence) for k, t in knowledge.tracks.items()},
+            "true_mos_at_start": truth.first_mos,
             "dropped_messages": {f"{k[0]}:{k[1]}": v for k, v in link.dropped.items()},
             "wall_time": round(time.perf_counter() - wall0, 3), "ticks": loop.ticks,
         }

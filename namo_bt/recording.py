@@ -286,6 +286,7 @@ class TruthRecorder:
     def __init__(self, session, robot: str):
         self.lock = threading.Lock()
         self.mos: list = []
+        self.first_mos: list | None = None  # the MOs as the mission found them
         self.collisions: dict = {}
         self.onsets: list[dict] = []
         self.dropped = 0
@@ -315,6 +316,8 @@ class TruthRecorder:
     def _mos(self, o: dict) -> None:
         with self.lock:
             self.mos = list(o["mos"])
+            if self.first_mos is None:
+                self.first_mos = list(o["mos"])
 
     def _coll(self, o: dict) -> None:
         with self.lock:

@@ -28,7 +28,7 @@ from namo_bt.resources import trees_dir
 
 STRUCTURAL_TAGS = {"BehaviorTree", "SubTree", "TreeNodesModel"}
 #: blackboard entries the mission writes before the first tick (``{max_attempts}`` in a file)
-MISSION_KEYS = frozenset({"max_attempts", "max_decisions"})
+MISSION_KEYS = frozenset({"max_attempts", "max_decisions", "forced_choices"})
 
 
 class TreeError(ConfigError):

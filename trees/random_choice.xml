@@ -13,7 +13,7 @@
               <DetectMOs name="detect_mos" path="{path}" blocking_mo="{blocking_mo}" />
             </Parallel>
             <Sequence name="on_blockage">
-              <Decide name="decide" blocking_mo="{blocking_mo}" choice="{choice}" strategy="random" />
+              <Decide name="decide" blocking_mo="{blocking_mo}" choice="{choice}" forced="{forced_choices}" strategy="random" />
               <Fallback name="remove_or_bypass">
                 <Sequence name="remove">
                   <IsRemoval name="removal_chosen" choice="{choice}" target="{target_mo}" />
@@ -51,6 +51,7 @@
     <Action ID="Decide">
       <input_port name="strategy" type="str" default="laplace">node parameter</input_port>
       <input_port name="blocking_mo" type="int">the blocking MO</input_port>
+      <input_port name="forced" type="dict" default="{}">decision number (from 0) -&gt; option to take instead (namo-bench calibration)</input_port>
       <input_port name="options" type="dict" default="{}">option name -&gt; cost Interval [s]</input_port>
       <output_port name="choice" type="str">'bypass' or 'remove:&lt;marker id&gt;'</output_port>
     </Action>

@@ -23,7 +23,9 @@ class Decide(MissionLeaf, register=False):
 
     ``laplace`` (NAMOUnc, paper eq. 11): the smallest interval midpoint; ``random``: bypass or
     remove the blocking MO with probability 0.5 each (seeded); ``remove_blocking``: always remove
-    the blocking MO (priority removal); ``bypass``: always bypass (priority bypass).
+    the blocking MO (priority removal); ``bypass``: always bypass (priority bypass). ``forced``
+    overrides the rule for the decisions it names (``{"0": "bypass"}``: the first decision
+    bypasses), so that ``namo-bench calibration`` can execute every option from one state.
 
     Args:
         name: node name
@@ -35,6 +37,9 @@ class Decide(MissionLeaf, register=False):
         "options": PortInformation(dict, required=False, default_value={},
                                    description="option name -> cost Interval [s]"),
         "blocking_mo": PortInformation(int, required=True, description="the blocking MO"),
+        "forced": PortInformation(dict, required=False, default_value={},
+                                  description="decision number (from 0) -> option to take instead "
+                                              "(namo-bench calibration)"),
     }
     OUTPUT_PORTS = {"choice": PortInformation(str, required=True,
                                               description="'bypass' or 'remove:<marker id>'")}
@@ -44,6 +49,7 @@ class Decide(MissionLeaf, register=False):
         if strategy not in STRATEGIES:
             raise ValueError(f"Decide '{name}': strategy={strategy!r}; known: {list(STRATEGIES)}")
         self.strategy = strategy
+        self.decisions = 0  # made by this node so far
 
     @classmethod
     def required_inputs(cls, attributes: dict[str, str]) -> set[str]:
@@ -71,10 +77,18 @@ class Decide(MissionLeaf, register=False):
                 choice = removal_option(blocking)
             else:
                 choice = BYPASS
+        forced = self.get_input("forced").get(str(self.decisions))
+        self.decisions += 1
+        if forced is not None:
+            if forced not in options:
+                self.feedback_message = f"forced option {forced} is not an option here: {sorted(options)}"
+                return Status.FAILURE
+            choice = forced
         self._set_output("choice", choice)
         record = {"stamp": self.ctx.clock, "mo": blocking,
                   "options": {n: iv.to_list() for n, iv in options.items()},
-                  "utilities": utilities, "choice": choice, "strategy": self.strategy}
+                  "utilities": utilities, "choice": choice, "strategy": self.strategy,
+                  "forced": forced is not None}
         self.emit("decision", **record)
         self.feedback_message = f"{choice} (" + ", ".join(
             f"{n}: U={u:.1f}" for n, u in utilities.items()) + ")"

@@ -46,8 +46,10 @@ class EstimateOptions(MissionLeaf, register=False):
         self._set_output("options", {n: e.cost for n, e in estimates.items()})
         self._set_output("plans", {e.removal.marker_id: e.removal for e in estimates.values()
                                    if e.removal is not None})
+        tracks = self.ctx.knowledge.tracks
         self.emit("estimate", mo=blocking, compute_ms=1e3 * watch.elapsed,
-                  options={n: e.to_dict() for n, e in estimates.items()})
+                  options={n: e.to_dict() for n, e in estimates.items()},
+                  beliefs={mid: {"mean": t.mean.tolist(), "cov": t.cov.tolist()} for mid, t in tracks.items()})
         finite = [n for n, e in estimates.items() if e.cost.is_finite]
         self.feedback_message = "; ".join(
             f"{n} [{e.cost.lo:.1f}, {e.cost.hi:.1f}] s" for n, e in estimates.items())

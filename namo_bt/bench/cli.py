@@ -1,6 +1,6 @@
 """``namo-bench``: experiments and benchmarks (design section 8).
 
-``namo-bench perf|collect|regression|action|sr-bias|blockage|overall|all [--trials N]
+``namo-bench perf|collect|regression|action|sr-bias|blockage|overall|calibration|all [--trials N]
 [--workers N] [--out DIR] [--seed N]``. This build implements ``perf``; the other subcommands
 are recognised and exit 2 naming the issue that brings them, so scripts fail loudly rather than
 silently producing nothing.
@@ -13,7 +13,7 @@ import sys
 
 # subcommand -> the issue that implements it
 PENDING: dict[str, int] = {}
-COMMANDS = ("perf", "collect", "regression", "action", "sr-bias", "blockage", "overall", "all")
+COMMANDS = ("perf", "collect", "regression", "action", "sr-bias", "blockage", "overall", "calibration", "all")
 
 
 def _positive_int(text: str) -> int:
@@ -147,8 +147,21 @@ def run_experiment_command(args: argparse.Namespace, parser: argparse.ArgumentPa
     return 0
 
 
+def run_calibration_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``namo-bench calibration``: see :mod:`namo_bt.bench.calibration`."""
+    import json
+    from pathlib import Path
+
+    from namo_bt.bench.calibration import run_calibration
+
+    out = Path(args.out or "results/calibration")
+    summary = run_calibration(out, trials=args.trials or 5, workers=args.workers, seed=args.seed)
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
 HANDLERS = {"perf": run_perf_command, "collect": run_collect_command,
-            "regression": run_regression_command,
+            "regression": run_regression_command, "calibration": run_calibration_command,
             **{name: run_experiment_command for name in ("action", "sr-bias", "blockage", "overall", "all")}}
 
 

@@ -1,0 +1,195 @@
+"""``namo-bench calibration``: does each interval meet what its option really costs?
+
+For every draw (a warehouse configuration and a seed), NAMOUnc runs to its first decision and
+on; then every other option of that decision is executed in turn from the same seeded state
+(lockstep, the choice forced with ``MissionOptions.forced``), so that each option's interval
+meets the cost its option realised: the robot time from the decision to the goal [s] (the
+mission time limit when the goal is not reached). The draw's first decision also tells whether
+the blocking MO's 95% belief region held its true centre.
+
+``results.csv`` has a row per executed option; ``summary.json`` has
+
+- ``belief_coverage``: share of decisions whose 95% region of the blocking MO holds its true centre,
+- ``interval_coverage``: share of executed options whose realised cost lies in its interval,
+- ``n_options``: executed options, ``n_decisions``: draws with a decision,
+- ``chose_fastest``: share of decisions whose choice was the fastest executed option,
+- ``mean_regret_s``: mean of (chosen minus fastest) realised cost [s].
+
+Each draw is kept in ``draws/<scenario>-<seed>.json`` as soon as it is done, so an interrupted
+run resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import multiprocessing
+import time
+from pathlib import Path
+
+import numpy as np
+
+from namo_bt.bench.experiments import WAREHOUSE
+
+FIELDS = ["experiment", "scenario", "seed", "trial", "option", "lo", "hi", "realised", "covered",
+          "chosen", "success", "decision_t"]
+
+
+def _events(run_dir: Path) -> list[dict]:
+    return [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()]
+
+
+def realised_cost(events: list[dict], time_limit: float) -> tuple[float, bool] | None:
+    """Robot time [s] from the first decision to the goal (to the time limit when the goal was
+    not reached) and whether it was reached; None without a decision."""
+    decision = next((e for e in events if e["event"] == "decision"), None)
+    end = next((e for e in events if e["event"] == "mission_end"), None)
+    if decision is None or end is None:
+        return None
+    start = next(e for e in events if e["event"] == "mission_start")["t"]
+    if end["success"]:
+        return end["t"] - decision["t"], True
+    return start + time_limit - decision["t"], False
+
+
+def belief_holds_truth(events: list[dict], report: dict, confidence: float = 0.95) -> bool | None:
+    """Whether the blocking MO's belief region at the first decision holds its true centre."""
+    from namo_bt.estimators.observation import belief_ellipse
+
+    estimate = next((e for e in events if e["event"] == "estimate"), None)
+    truth = {m["marker_id"]: m for m in report.get("true_mos_at_start") or []}
+    if estimate is None or estimate["mo"] not in truth:
+        return None
+    belief = estimate["beliefs"].get(str(estimate["mo"])) or estimate["beliefs"].get(estimate["mo"])
+    if belief is None:
+        return None
+    ellipse = belief_ellipse(np.array(belief["mean"]), np.array(belief["cov"]), confidence)
+    true_xy = np.array([[truth[estimate["mo"]]["x"], truth[estimate["mo"]]["y"]]])
+    return bool(ellipse.contains(true_xy)[0])
+
+
+def _first_decision(events: list[dict]) -> dict | None:
+    return next((e for e in events if e["event"] == "decision"), None)
+
+
+def run_draw(scenario: str, seed: int, trial: int, out: Path, endpoint: str) -> dict:
+    """One draw: NAMOUnc, then every other option of its first decision forced."""
+    from namo_bt.mission import MissionOptions, run_mission
+
+    def mission(forced: dict | None, name: str):
+        run_dir = out / "runs" / f"{scenario}-{seed}-{name}"
+        result = run_mission(MissionOptions(scenario=scenario, strategy="namounc", seed=seed, out=run_dir,
+                                            connect=endpoint, reset=True, quiet=True, forced=forced))
+        return result.report, _events(run_dir)
+
+    report, events = mission(None, "namounc")
+    limit = 300.0
+    executed: list[dict] = []
+    draw: dict = {"scenario": scenario, "seed": seed, "trial": trial, "options": executed,
+                  "belief_holds": None}
+    decision = _first_decision(events)
+    if decision is None:
+        return draw
+    draw["belief_holds"] = belief_holds_truth(events, report)
+    chosen = decision["choice"]
+    runs = {chosen: events}
+    for option, (lo, hi) in decision["options"].items():
+        if option == chosen or not (math.isfinite(_num(lo)) and math.isfinite(_num(hi))):
+            continue
+        runs[option] = mission({0: option}, option.replace(":", "-"))[1]
+    for option, evs in runs.items():
+        cost = realised_cost(evs, limit)
+        forced_decision = _first_decision(evs)
+        lo, hi = (_num(v) for v in decision["options"][option])
+        if cost is None or forced_decision is None:
+            continue
+        # the same seeded state: the forced run met the same options
+        same = forced_decision["options"] == decision["options"]
+        executed.append({"option": option, "lo": lo, "hi": hi, "realised": round(cost[0], 3),
+                         "success": cost[1], "chosen": option == chosen, "same_state": same,
+                         "decision_t": decision["t"]})
+    return draw
+
+
+def _num(v) -> float:
+    return float("inf") if v == "inf" else float(v)
+
+
+def _run_chunk(args: tuple[list[tuple[str, int, int]], str]) -> None:
+    """A worker: one robot process, its draws one after another."""
+    from namo_bt.robot_process import start_robot_process
+
+    draws, out_dir = args
+    out = Path(out_dir)
+    (out / "draws").mkdir(parents=True, exist_ok=True)
+    with start_robot_process(draws[0][0], draws[0][1], log_dir=out / "logs") as robot:
+        for scenario, seed, trial in draws:
+            draw = run_draw(scenario, seed, trial, out, robot.endpoint)
+            path = out / "draws" / f"{scenario}-{seed}.json"
+            path.write_text(json.dumps(draw, indent=1) + "\n")
+            n = len(draw["options"])
+            print(f"  calibration {scenario} seed {seed}: {n} options executed", flush=True)
+
+
+def summarise(draws: list[dict]) -> dict:
+    """The ``summary.json`` figures of a list of draws (see the module docstring)."""
+    options = [o for d in draws for o in d["options"]]
+    covered = [o["lo"] <= o["realised"] <= o["hi"] for o in options]
+    beliefs = [d["belief_holds"] for d in draws if d["belief_holds"] is not None]
+    fastest, regret = [], []
+    for d in draws:
+        if len(d["options"]) < 2:
+            continue
+        best = min(o["realised"] for o in d["options"])
+        chosen = [o["realised"] for o in d["options"] if o["chosen"]]
+        if chosen:
+            fastest.append(chosen[0] <= best + 1e-9)
+            regret.append(chosen[0] - best)
+    return {"belief_coverage": _share(beliefs), "interval_coverage": _share(covered),
+            "n_options": len(options), "n_decisions": sum(1 for d in draws if d["options"]),
+            "n_compared": len(fastest), "chose_fastest": _share(fastest),
+            "mean_regret_s": round(float(np.mean(regret)), 3) if regret else None,
+            "same_state": _share([o["same_state"] for o in options])}
+
+
+def _share(flags: list[bool]) -> float | None:
+    return round(sum(flags) / len(flags), 4) if flags else None
+
+
+def write_results(out: Path, draws: list[dict]) -> dict:
+    """``results.csv`` (a row per executed option) and ``summary.json``."""
+    with open(out / "results.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FIELDS)
+        w.writeheader()
+        for d in draws:
+            for o in d["options"]:
+                w.writerow({"experiment": "calibration", "scenario": d["scenario"], "seed": d["seed"],
+                            "trial": d["trial"], "option": o["option"], "lo": o["lo"], "hi": o["hi"],
+                            "realised": o["realised"], "covered": int(o["lo"] <= o["realised"] <= o["hi"]),
+                            "chosen": int(o["chosen"]), "success": int(o["success"]),
+                            "decision_t": o["decision_t"]})
+    summary = summarise(draws)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def run_calibration(out: Path, trials: int, workers: int, seed: int = 0,
+                    scenarios: list[str] | None = None) -> dict:
+    """Run the draws not yet in ``out/draws``, then write the results."""
+    out.mkdir(parents=True, exist_ok=True)
+    scenarios = scenarios or WAREHOUSE
+    todo = [(sc, seed + t, t) for sc in scenarios for t in range(trials)
+            if not (out / "draws" / f"{sc}-{seed + t}.json").exists()]
+    started = time.monotonic()
+    print(f"namo-bench calibration: {len(todo)} draws to run, {workers} workers", flush=True)
+    if todo:
+        chunks = [todo[i::workers] for i in range(workers) if todo[i::workers]]
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(len(chunks)) as pool:
+            pool.map(_run_chunk, [(c, str(out)) for c in chunks])
+    draws = [json.loads(p.read_text()) for p in sorted((out / "draws").glob("*.json"))]
+    summary = write_results(out, draws)
+    print(f"namo-bench calibration: {len(draws)} draws in {(time.monotonic() - started) / 60:.1f} min: "
+          f"{json.dumps(summary)}", flush=True)
+    return summary

@@ -1,0 +1,65 @@
+"""``namo-bench calibration``: realised costs, coverage figures, and the forced choice."""
+
+from __future__ import annotations
+
+import py_trees
+import pytest
+
+from namo_bt.bench.calibration import belief_holds_truth, realised_cost, summarise
+from namo_bt.estimators.interval import Interval
+from test_removal_leaves import GOAL, START, _leaf, _world
+from fixtures_world import context
+
+
+def _events(success: bool):
+    return [{"t": 0.1, "event": "mission_start"}, {"t": 3.5, "event": "decision", "choice": "bypass"},
+            {"t": 27.5, "event": "mission_end", "success": success}]
+
+
+def test_the_realised_cost_runs_from_the_decision_to_the_goal_or_the_time_limit():
+    assert realised_cost(_events(True), 300.0) == (pytest.approx(24.0), True)
+    assert realised_cost(_events(False), 300.0) == (pytest.approx(296.6), False)
+    assert realised_cost([{"t": 0.1, "event": "mission_start"}], 300.0) is None
+
+
+def test_belief_coverage_checks_the_blocking_mos_95_percent_region():
+    estimate = {"event": "estimate", "mo": 2, "beliefs": {"2": {"mean": [1.0, 2.0],
+                                                                "cov": [[0.01, 0.0], [0.0, 0.01]]}}}
+    inside = {"true_mos_at_start": [{"marker_id": 2, "x": 1.2, "y": 2.0}]}  # 2 sigma along x
+    outside = {"true_mos_at_start": [{"marker_id": 2, "x": 1.3, "y": 2.0}]}  # 3 sigma: beyond 2.45
+    assert belief_holds_truth([estimate], inside) is True
+    assert belief_holds_truth([estimate], outside) is False
+    assert belief_holds_truth([estimate], {"true_mos_at_start": []}) is None
+
+
+def test_the_summary_figures():
+    draws = [
+        {"belief_holds": True, "options": [
+            {"option": "bypass", "lo": 20.0, "hi": 30.0, "realised": 24.0, "chosen": True, "same_state": True},
+            {"option": "remove:1", "lo": 25.0, "hi": 50.0, "realised": 22.0, "chosen": False, "same_state": True}]},
+        {"belief_holds": False, "options": [
+            {"option": "bypass", "lo": 20.0, "hi": 30.0, "realised": 21.0, "chosen": False, "same_state": True},
+            {"option": "remove:1", "lo": 25.0, "hi": 50.0, "realised": 30.0, "chosen": True, "same_state": True}]},
+        {"belief_holds": None, "options": []},
+    ]
+    s = summarise(draws)
+    assert s["belief_coverage"] == 0.5
+    assert s["interval_coverage"] == 0.75  # 24 in [20, 30], 22 not in [25, 50], 21 and 30 in theirs
+    assert s["n_options"] == 4 and s["n_decisions"] == 2
+    assert s["chose_fastest"] == 0.0
+    assert s["mean_regret_s"] == pytest.approx((2.0 + 9.0) / 2)
+
+
+def test_decide_takes_the_forced_option_at_the_decision_it_names(tmp_path):
+    k, _ = _world()
+    ctx, events = context(k, START, GOAL)
+    options = {"bypass": Interval(20.0, 22.0), "remove:1": Interval(10.0, 40.0)}
+    xml = ('<Decide name="decide" options="{options}" blocking_mo="{blocking_mo}" choice="{choice}" '
+           'forced="{forced_choices}"/>')
+    leaf = _leaf(tmp_path, ctx, xml, {"/options": options, "/blocking_mo": 1,
+                                      "/forced_choices": {"1": "remove:1"}})
+    leaf.tick_once()
+    assert py_trees.blackboard.Blackboard.get("/choice") == "bypass"  # decision 0: the rule
+    leaf.tick_once()
+    assert py_trees.blackboard.Blackboard.get("/choice") == "remove:1"  # decision 1: forced
+    assert [f["forced"] for kind, f in events if kind == "decision"] == [False, True]
