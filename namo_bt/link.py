@@ -27,6 +27,8 @@ from namo_bt import protocol as P
 
 log = logging.getLogger("namo_bt.link")
 
+ZENOH_OPEN_TIMEOUT_MS = 10_000  # Zenoh's default transport/unicast/open_timeout
+
 
 class LinkError(RuntimeError):
     """The robot process did not answer, refused a request, or is gone."""
@@ -96,13 +98,24 @@ class RobotLink:
         query_timeout: how long a goal, cancel, reset or step query may take [s]
         zenoh_file: a Zenoh JSON5 file under the generated configuration (TLS, credentials;
             see ``configs/zenoh/``)
+        open_timeout_ms: how long the Zenoh opening handshake with the robot may take [ms];
+            default the lease (a robot that cannot answer a handshake within a lease would be
+            declared gone anyway), Zenoh's 10 s without one. It also bounds :meth:`close` after
+            a hung robot: once its lease expired the client reconnects, the stopped process's
+            kernel still accepts the TCP connection, and closing the session waits for that
+            handshake to time out.
     """
 
     def __init__(self, connect: str, robot: str = P.DEFAULT_ROBOT, lease_ms: int | None = 1000,
-                 query_timeout: float = 5.0, zenoh_file: str | None = None):
+                 query_timeout: float = 5.0, zenoh_file: str | None = None,
+                 open_timeout_ms: int | None = None):
         self.robot = robot
         self.query_timeout = query_timeout
+        if open_timeout_ms is None:
+            open_timeout_ms = lease_ms if lease_ms is not None else ZENOH_OPEN_TIMEOUT_MS
+        self.open_timeout = open_timeout_ms / 1000.0
         cfg = P.zenoh_config(listen=[], connect=[connect], mode="client", lease_ms=lease_ms)
+        cfg.setdefault("transport", {}).setdefault("unicast", {})["open_timeout"] = int(open_timeout_ms)
         self._lock = threading.Lock()
         self._clock_cv = threading.Condition(self._lock)
         self._pose: P.Pose | None = None
@@ -113,15 +126,14 @@ class RobotLink:
         self._lockstep = False
         self._alive = False
         self._lost = False
-        self._streams = collections.defaultdict(_Stream)
-        self.dropped: collections.Counter = collections.Counter()
-        self.received: collections.Counter = collections.Counter()
+        self._streams: collections.defaultdict[str, _Stream] = collections.defaultdict(_Stream)
+        self.dropped: collections.Counter[tuple[str, str]] = collections.Counter()
+        self.received: collections.Counter[str] = collections.Counter()
         self._cmd_seq = 0
+        config = P.zenoh_session_config(cfg, zenoh_file)  # ValueError: a bad file is bad input
         try:
-            self.session = zenoh.open(P.zenoh_session_config(cfg, zenoh_file))
-        except ValueError:
-            raise
-        except Exception as exc:  # zenoh raises its own ZError for a bad endpoint
+            self.session = zenoh.open(config)
+        except zenoh.ZError as exc:  # nobody at the endpoint, a refused handshake, a bad endpoint
             raise LinkError(f"cannot open Zenoh session to {connect}: {exc}") from None
         k = lambda name: P.key(name, robot)  # noqa: E731
         self._subs = [
@@ -151,9 +163,10 @@ class RobotLink:
             except P.DecodeError as exc:
                 self.dropped[(name, exc.kind)] += 1
                 log.debug("dropped %s: %s", name, exc.reason)
-            except Exception as exc:  # a callback must never raise into Zenoh
+            except Exception as exc:  # a callback must never raise into Zenoh: counted, logged
                 self.dropped[(name, "error")] += 1
-                log.warning("dropped %s: unexpected %s: %s", name, type(exc).__name__, exc)
+                log.warning("dropped %s: unexpected %s: %s", name, type(exc).__name__, exc,
+                            exc_info=True)
         return callback
 
     def _admit(self, name: str, seq: int, stamp: float) -> None:
@@ -265,12 +278,17 @@ class RobotLink:
     # -------------------------------------------------------------------- commands
 
     def cmd_vel(self, v: float, w: float) -> None:
-        """Publish a velocity command: v [m/s] forward, w [rad/s] counter-clockwise."""
+        """Publish a velocity command: v [m/s] forward, w [rad/s] counter-clockwise.
+
+        Raises :class:`LinkError` once the session is closed."""
         self._cmd_seq += 1
-        self._cmd_pub.put(P.encode_cmd_vel(P.CmdVel(self._cmd_seq, float(v), float(w))))
+        try:
+            self._cmd_pub.put(P.encode_cmd_vel(P.CmdVel(self._cmd_seq, float(v), float(w))))
+        except zenoh.ZError as exc:  # the session is closed
+            raise LinkError(f"cmd/vel: {exc}") from None
 
     def stop(self) -> None:
-        """Command zero velocity."""
+        """Command zero velocity (:class:`LinkError` once the session is closed)."""
         self.cmd_vel(0.0, 0.0)
 
     def _query(self, key_expr: str, payload: bytes) -> dict:
@@ -279,13 +297,13 @@ class RobotLink:
         deadline = time.monotonic() + self.query_timeout
         try:
             replies = self.session.get(key_expr, payload=payload, timeout=self.query_timeout)
-        except Exception as exc:
+        except zenoh.ZError as exc:  # the session is closed
             raise LinkError(f"{key_expr}: query failed: {exc}") from None
         polls = 0
         while time.monotonic() < deadline:
             try:
                 reply = replies.try_recv()
-            except Exception:  # the query finished: every reply has been received
+            except zenoh.ZError:  # "channel is empty and closed": every reply has been received
                 break
             if reply is None:
                 if self.lost:
@@ -392,21 +410,36 @@ class RobotLink:
             self._clock = float(answer.get("stamp", 0.0))
         return answer
 
-    def close(self, timeout: float = 1.0) -> None:
-        """Stop the robot, withdraw the executive's token and close the session.
+    def close(self, timeout: float | None = None) -> None:
+        """Stop the robot, withdraw the executive's token and close the session; never raises
+        for a robot that is gone, and closing twice is harmless.
 
-        Closing waits for the peer to acknowledge; a hung robot never does, so the close runs
-        on a daemon thread and is given ``timeout`` [s] before the executive goes on."""
+        Closing a session to a hung robot waits for the reconnection handshake in flight (up to
+        ``open_timeout_ms``), so the close runs on its own thread and is given ``timeout`` [s]
+        (default: the open timeout and half a second) before the executive goes on. The thread
+        is not a daemon: a Zenoh call still running while the interpreter finalises aborts the
+        process ("FATAL: exception not rethrown", exit -6); at exit Python waits for it instead,
+        at most the open timeout."""
         try:
             self.stop()
+        except LinkError as exc:  # closed twice: nothing left to stop
+            log.debug("stop on close: %s", exc)
         finally:
             try:
                 self._token.undeclare()
-            except Exception:  # the session may already be closed
-                pass
-            closer = threading.Thread(target=self.session.close, name="zenoh-close", daemon=True)
+            except zenoh.ZError as exc:  # the session is closed already
+                log.debug("executive token: %s", exc)
+            closer = threading.Thread(target=self._close_session, name="zenoh-close")
             closer.start()
-            closer.join(timeout)
+            closer.join(self.open_timeout + 0.5 if timeout is None else timeout)
+            if closer.is_alive():
+                log.warning("the Zenoh session is still closing (robot hung?); exit waits for it")
+
+    def _close_session(self) -> None:
+        try:
+            self.session.close()
+        except zenoh.ZError as exc:  # "close operation timed out": the peer never answered
+            log.warning("closing the Zenoh session: %s", exc)
 
     def __enter__(self) -> "RobotLink":
         return self

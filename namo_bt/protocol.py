@@ -135,7 +135,7 @@ def zenoh_session_config(base: Mapping[str, Any], file: str | Path | None = None
         cfg = zenoh.Config.from_json5(text.replace("${CERTS}", str(certs)))
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: cannot read the Zenoh configuration: {exc}") from None
-    except Exception as exc:  # zenoh's own parse error
+    except zenoh.ZError as exc:  # JSON5 syntax, an unknown key or a value of the wrong type
         raise ValueError(f"{path}: bad Zenoh configuration: {exc}") from None
 
     def leaves(prefix: str, value: Any):
