@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 import zenoh
 
+from waits import wait_until
+
 from namo_bt import protocol as P
 from namo_bt.link import RobotLink
 from namo_bt.robot_process import start_robot_process
@@ -60,14 +62,16 @@ def robot():
 
 
 def _truth_pose(session, link) -> tuple[float, float, float]:
-    """The true pose after a 0.2 s lockstep step (truth is published only when stepping)."""
+    """The true pose, stepping the lockstep robot by 0.2 s until one arrives (truth is published
+    only when stepping, and only once the new subscription has reached the robot)."""
     got = []
     sub = session.declare_subscriber(P.key(P.TRUTH_POSE), lambda s: got.append(json.loads(s.payload.to_bytes())))
-    time.sleep(0.2)
-    link.step(0.2)
-    deadline = time.monotonic() + 5
-    while not got and time.monotonic() < deadline:
-        time.sleep(0.01)
+
+    def stepped_and_got() -> bool:
+        link.step(0.2)
+        return wait_until(lambda: bool(got), 0.2)
+
+    wait_until(stepped_and_got, 10.0, interval=0.0, message="no truth/pose")
     sub.undeclare()
     return got[-1]["x"], got[-1]["y"], got[-1]["theta"]
 
@@ -79,9 +83,7 @@ def test_ten_thousand_hostile_payloads_change_nothing(robot):
         cfg = P.zenoh_config(listen=[], connect=[robot.endpoint], mode="client")
         intruder = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
         try:
-            time.sleep(0.5)
-            link.step(0.1)
-            before = _truth_pose(intruder, link)
+            before = _truth_pose(intruder, link)  # also: the intruder's session is routed
             pubs = {k: intruder.declare_publisher(P.key(k)) for k in ROBOT_SUBSCRIBES + LINK_SUBSCRIBES}
             t0 = time.monotonic()
             answered = 0
@@ -100,7 +102,8 @@ def test_ten_thousand_hostile_payloads_change_nothing(robot):
                             answer = json.loads(reply.ok.payload.to_bytes())
                             assert answer.get("ok") is False or answer.get("accepted") is False \
                                 or key.endswith("mission") or key.endswith("cancel"), (key, answer)
-            time.sleep(0.5)
+            link_min = 0.5 * N_PUTS * len(LINK_SUBSCRIBES) / len(pubs)
+            wait_until(lambda: sum(link.dropped.values()) >= link_min, 10.0)  # puts still in flight
             assert answered >= 0.95 * N_GETS, "every query is answered, with its error"
             # the robot process is alive and the robot has not moved
             assert link.alive
@@ -110,18 +113,24 @@ def test_ten_thousand_hostile_payloads_change_nothing(robot):
             assert abs(after[2] - before[2]) < 1e-3
             # both sides counted what they dropped
             dropped = sum(link.dropped.values())
-            assert dropped >= 0.5 * N_PUTS * len(LINK_SUBSCRIBES) / len(pubs)
+            assert dropped >= link_min
             diag = []
             sub = intruder.declare_subscriber(P.key(P.DIAGNOSTICS), lambda s: diag.append(json.loads(s.payload.to_bytes())))
-            link.step(1.5)
-            deadline = time.monotonic() + 5
-            while not diag and time.monotonic() < deadline:
-                time.sleep(0.02)
+
+            robot_min = 0.5 * N_PUTS * len(ROBOT_SUBSCRIBES) / len(pubs)
+
+            def rejected() -> int:
+                return sum(v for k, v in diag[-1]["cmd_vel"].items() if k not in ("accepted", "clamped"))
+
+            def stepped_and_diagnosed() -> bool:  # the robot may still be taking the last puts
+                link.step(1.5)
+                return wait_until(lambda: bool(diag), 0.5) and rejected() >= robot_min
+
+            wait_until(stepped_and_diagnosed, 20.0, interval=0.0)
             sub.undeclare()
             assert diag, "diagnostics are published"
             cmd = diag[-1]["cmd_vel"]
-            rejected = sum(v for k, v in cmd.items() if k not in ("accepted", "clamped"))
-            assert rejected >= 0.5 * N_PUTS * len(ROBOT_SUBSCRIBES) / len(pubs)
+            assert rejected() >= robot_min
             assert cmd["accepted"] <= 5  # a random payload is almost never a valid command
         finally:
             intruder.close()

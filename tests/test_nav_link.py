@@ -9,6 +9,8 @@ import time
 import pytest
 import zenoh
 
+from waits import wait_until
+
 from namo_bt import protocol as P
 from namo_bt.link import LinkError, RobotLink
 from namo_bt.robot_process import start_robot_process
@@ -35,15 +37,15 @@ def intruder(robot):
     """A second, plain Zenoh session that publishes onto the executive's keys."""
     cfg = P.zenoh_config(listen=[], connect=[robot.endpoint], mode="client")
     session = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
-    time.sleep(0.5)  # let the router learn the new session before it publishes
+    # a client publishes only to subscribers it has heard of: wait until the router told it of
+    # the link's subscriptions on every key the tests write
+    pubs = [session.declare_publisher(P.key(k)) for k in (P.POSE, P.SCAN, P.MARKERS)]
+    wait_until(lambda: all(p.matching_status for p in pubs), 10.0,
+               message="the intruder never learnt of the link's subscribers")
+    for pub in pubs:
+        pub.undeclare()
     yield session
     session.close()
-
-
-def _settle(link: RobotLink, seconds: float = 0.3) -> None:
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        time.sleep(0.02)
 
 
 def test_step_advances_the_robot_clock_and_delivers_that_steps_sensing(link):
@@ -82,10 +84,15 @@ def test_malformed_and_replayed_messages_are_dropped_and_counted(link, intruder)
         intruder.put(key, payload)
     intruder.put(P.key(P.SCAN), b"NSCN short")
     intruder.put(P.key(P.MARKERS), b'{"stamp": 0, "seq": 1, "detections": "many"}')
-    _settle(link)
+
+    def pose_drops() -> int:
+        return sum(v for (k, _), v in dict(link.dropped).items() if k == P.POSE)  # a copy: Zenoh threads write it
+
+    wait_until(lambda: pose_drops() >= len(garbage) and link.dropped[(P.SCAN, "malformed")] >= 1
+               and link.dropped[(P.MARKERS, "malformed")] >= 1, 5.0)  # the puts are in flight
     after = link.snapshot().pose
     assert (after.x, after.y, after.seq) == (before.x, before.y, before.seq)
-    assert sum(v for (k, _), v in link.dropped.items() if k == P.POSE) >= len(garbage)
+    assert pose_drops() >= len(garbage)
     assert link.dropped[(P.SCAN, "malformed")] >= 1
     assert link.dropped[(P.MARKERS, "malformed")] >= 1
     link.step(0.1)  # and the link still works

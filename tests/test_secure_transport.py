@@ -9,11 +9,12 @@ import math
 import os
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 import zenoh
+
+from waits import wait_until
 
 from namo_bt import protocol as P
 from namo_bt.link import LinkError, RobotLink
@@ -36,10 +37,9 @@ def secure_robot(tmp_path_factory):
     proc = subprocess.Popen([str(Path(sys.executable).with_name("namo-sim")), "--scenario", "warehouse-AB",
                              "--seed", "2", "--listen", endpoint, "--zenoh-config", str(SECURE)],
                             stdout=log, stderr=subprocess.STDOUT, env=env)
-    deadline = time.monotonic() + 60
-    while "namo-sim ready" not in (certs / "sim.log").read_text():
-        assert proc.poll() is None and time.monotonic() < deadline, (certs / "sim.log").read_text()
-        time.sleep(0.05)
+    ready = wait_until(lambda: "namo-sim ready" in (certs / "sim.log").read_text() or proc.poll() is not None,
+                       60.0, interval=0.05)
+    assert ready and proc.poll() is None, (certs / "sim.log").read_text()
     yield certs, f"tls/localhost:{port}"
     proc.terminate()
     proc.wait(10)
@@ -52,18 +52,18 @@ def _client(certs: Path, endpoint: str, who: str | None):
 
 def test_a_session_without_credentials_cannot_connect(secure_robot):
     certs, endpoint = secure_robot
-    with pytest.raises(Exception):
+    with pytest.raises(zenoh.ZError, match="Unable to connect"):
         _client(certs, endpoint, None)  # TLS without a CA and without a user
     (certs / "nopass.json5").write_text(
         '{transport: {link: {tls: {root_ca_certificate: "%s"}}}}' % (certs / "ca.crt"))
-    with pytest.raises(Exception):
+    with pytest.raises(zenoh.ZError, match="Unable to connect"):
         _client(certs, endpoint, "nopass")
     (certs / "wrongpass.json5").write_text(
         '{transport: {link: {tls: {root_ca_certificate: "%s"}}, auth: {usrpwd: {user: "executive", '
         'password: "guess"}}}}' % (certs / "ca.crt"))
-    with pytest.raises(Exception):
+    with pytest.raises(zenoh.ZError, match="Unable to connect"):
         _client(certs, endpoint, "wrongpass")
-    with pytest.raises(LinkError):
+    with pytest.raises(LinkError, match="cannot open Zenoh session"):
         RobotLink(endpoint)  # plain client: no TLS at all
 
 
@@ -75,7 +75,13 @@ def test_an_observer_can_watch_but_not_move_the_robot(secure_robot):
         try:
             seen = []
             observer.declare_subscriber(P.key(P.POSE), lambda s: seen.append(P.decode_pose(s.payload.to_bytes())))
-            time.sleep(0.5)
+            # the robot publishes only when stepped: step until the observer's subscription is
+            # in place and it sees a pose
+            def stepped_and_seen() -> bool:
+                link.step(0.1)
+                return bool(seen)
+
+            wait_until(stepped_and_seen, 20.0, message="the observer sees no pose")
             start = link.snapshot().pose
             for i in range(20):  # the observer commands full speed for 2 s
                 observer.put(P.key(P.CMD_VEL), P.encode_cmd_vel(P.CmdVel(10_000 + i, 0.5, 0.0)))
