@@ -142,7 +142,7 @@ def watch_main(argv: list[str] | None = None) -> int:
 
     try:
         session = zenoh.open(P.zenoh_session_config(cfg, args.zenoh_config))
-    except Exception as exc:
+    except (ValueError, zenoh.ZError) as exc:  # a bad file; nobody at the endpoint
         print(f"namo-watch: cannot connect to {args.connect}: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     subs = [session.declare_subscriber(P.key(P.BT_SNAPSHOT, args.robot), on_snapshot),

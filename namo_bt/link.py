@@ -339,6 +339,8 @@ class RobotLink:
 
     def goal_status(self, handle: GoalHandle) -> dict | None:
         """Latest status of ``handle`` (``{state, reason, stamp}``) or None before the first."""
+        if handle.goal_id is None:  # a refused goal has no status
+            return None
         with self._lock:
             return self._statuses.get(handle.goal_id)
 

@@ -24,7 +24,7 @@ def plot_trajectory(path, knowledge, mission, trajectory, truth, report) -> None
     grid = knowledge.static
     h, w = grid.shape
     ox, oy = grid.origin
-    extent = [ox, ox + w * grid.resolution, oy, oy + h * grid.resolution]
+    extent = (ox, ox + w * grid.resolution, oy, oy + h * grid.resolution)
     fig, ax = plt.subplots(figsize=(11, 8.5))
     img = np.ones((h, w, 3))
     img[knowledge.explored.explored] = (0.85, 0.92, 1.0)

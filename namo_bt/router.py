@@ -30,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         session = zenoh.open(P.zenoh_session_config(P.zenoh_config(listen=listen, mode="router"),
                                                     args.zenoh_config))
-    except Exception as exc:
+    except (ValueError, zenoh.ZError) as exc:  # a bad file; a listener that cannot bind
         print(f"namo-router: error: {exc}", file=sys.stderr)
         return 2
     stop = threading.Event()

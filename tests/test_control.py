@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -39,7 +40,7 @@ def _drive(path, pose, params=PARAMS, max_steps=4000):
 
 def _cross_track(trace, path):
     path = np.asarray(path, float)
-    dense = np.concatenate([np.linspace(a, b, 50) for a, b in zip(path[:-1], path[1:])])
+    dense = np.concatenate([np.linspace(a, b, 50) for a, b in pairwise(path)])
     d = np.hypot(trace[:, None, 0] - dense[None, :, 0], trace[:, None, 1] - dense[None, :, 1])
     return d.min(axis=1)
 

@@ -23,10 +23,13 @@ def test_bad_arguments_exit_2(capsys):
     assert "unknown" in capsys.readouterr().err
 
 
+def _small_estimators(trials=None, seed=0):
+    """A small GP keeps these tests fast; the command itself uses 1500 training points."""
+    return perf.perf_estimators(trials=trials, seed=seed, n_train=150)
+
+
 def test_run_perf_writes_summary(tmp_path, monkeypatch):
-    # a small GP keeps this test fast; the command itself uses 1500 training points
-    small = lambda trials=None, seed=0: perf.perf_estimators(trials=trials, seed=seed, n_train=150)
-    monkeypatch.setitem(perf.SECTIONS, "estimators", small)
+    monkeypatch.setitem(perf.SECTIONS, "estimators", _small_estimators)
     lines = []
     summary = perf.run_perf(tmp_path, ["estimators"], trials=5, echo=lines.append)
     written = json.loads((tmp_path / "summary.json").read_text())
@@ -52,8 +55,7 @@ def test_sections_registered():
 
 
 def test_cli_perf(tmp_path, monkeypatch, capsys):
-    small = lambda trials=None, seed=0: perf.perf_estimators(trials=trials, seed=seed, n_train=150)
-    monkeypatch.setitem(perf.SECTIONS, "estimators", small)
+    monkeypatch.setitem(perf.SECTIONS, "estimators", _small_estimators)
     assert cli.main(["perf", "--out", str(tmp_path / "p"), "--trials", "3", "--sections", "estimators"]) == 0
     assert (tmp_path / "p" / "summary.json").exists()
     assert "removal_cost_interval_ms" in capsys.readouterr().out

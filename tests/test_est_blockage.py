@@ -49,7 +49,9 @@ def test_given_size_is_the_marginal_over_the_offset(l_mo):
 
 
 def reference_corridor(w, r, mu, sigma):
-    f = lambda l: float(blockage.blockage_given_size(max(l, 0.0), w, r)) * norm.pdf(l, mu, sigma)
+    def f(size: float) -> float:
+        return float(blockage.blockage_given_size(max(size, 0.0), w, r)) * norm.pdf(size, mu, sigma)
+
     lo, hi = mu - 12 * sigma, mu + 12 * sigma
     pts = [x for x in (w - 4 * r, w - 2 * r, w) if lo < x < hi]
     return quad(f, lo, hi, points=pts or None, limit=400, epsabs=1e-12)[0]

@@ -45,8 +45,8 @@ def test_infinite_ends():
     assert iv.mid == math.inf and not iv.is_finite
     assert Interval(math.inf, math.inf).mid == math.inf
     assert (iv + 5.0) == Interval(15.0, math.inf)
-    with pytest.raises(ValueError):
-        Interval(-math.inf, math.inf).mid
+    with pytest.raises(ValueError, match="undefined"):
+        _ = Interval(-math.inf, math.inf).mid
 
 
 def test_add_interval_and_number():

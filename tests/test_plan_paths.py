@@ -205,11 +205,11 @@ def test_crossed_cells_match_dense_sampling(seed):
     p1[5] = p0[5]  # zero length
     seg, rows, cols = crossed_cells(g, p0, p1)
     for i in range(len(p0)):
-        got = set(zip(rows[seg == i].tolist(), cols[seg == i].tolist()))
+        got = set(zip(rows[seg == i].tolist(), cols[seg == i].tolist(), strict=True))
         t = np.linspace(0.0, 1.0, 20001)
         pts = p0[i] + t[:, None] * (p1[i] - p0[i])
         r, c = g.world_to_cell(pts)
-        assert got == set(zip(r.tolist(), c.tolist())), i
+        assert got == set(zip(r.tolist(), c.tolist(), strict=True)), i
 
 
 def test_segments_free_through_vertex_between_diagonal_obstacles():
@@ -345,7 +345,7 @@ try:
         s1, r1, c1 = traversed_cells(g, p[:-1], p[1:])
         s2, r2, c2 = crossed_cells(g, p[:-1], p[1:])
         for i in range(len(p) - 1):
-            assert set(zip(r1[s1 == i].tolist(), c1[s1 == i].tolist())) == \
-                set(zip(r2[s2 == i].tolist(), c2[s2 == i].tolist())), i
+            assert set(zip(r1[s1 == i].tolist(), c1[s1 == i].tolist(), strict=True)) == \
+                set(zip(r2[s2 == i].tolist(), c2[s2 == i].tolist(), strict=True)), i
 except ImportError:  # pragma: no cover - hypothesis is a test extra
     pass

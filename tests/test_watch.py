@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from itertools import pairwise
 from pathlib import Path
 
 from namo_bt import protocol as P
@@ -33,7 +34,7 @@ def test_namo_watch_prints_the_live_tree_of_a_connected_mission(tmp_path):
     assert any("follow_path" in line and "m to go" in line for line in lines)
     # parents before children: each node is indented one level under its parent
     depths = [(len(line) - len(line.lstrip())) // 4 for line in lines[1:]]
-    assert all(b <= a + 1 for a, b in zip(depths, depths[1:]))
+    assert all(b <= a + 1 for a, b in pairwise(depths))
 
 
 def test_events_on_the_wire_match_the_run_directory(tmp_path):

@@ -28,12 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
+from namo_bt import protocol as P
 from namo_bt import world as W
 from namo_bt.behaviours.costs import path_poses
 from namo_bt.config import load_robot_config
 from namo_bt.control import FollowerParams, PurePursuit
 from namo_bt.estimators import bypass
-from namo_bt.link import RobotLink
+from namo_bt.link import LinkError, RobotLink
 from namo_bt.planning.grid import grid_from_map
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.robot_process import start_robot_process
@@ -70,13 +71,21 @@ class Drive:
                 "F_l": f_l, "F_s": f_s, "F_v": f_v, "duration": self.duration}
 
 
+def _pose(link: RobotLink) -> P.Pose:
+    """The robot's latest pose (there is one once ``wait_ready`` returned True)."""
+    pose = link.snapshot().pose
+    if pose is None:
+        raise LinkError("no pose from the robot")
+    return pose
+
+
 def drive_path(link: RobotLink, polyline: np.ndarray, params: FollowerParams,
                time_limit: float, dt: float = CONTROL_DT) -> tuple[bool, float]:
     """Follow ``polyline`` in lockstep until the robot is at rest at its end; (arrived, duration)."""
     follower = PurePursuit(polyline, params)
     t0 = link.clock()
     while link.clock() - t0 < time_limit:
-        pose = link.snapshot().pose
+        pose = _pose(link)
         cmd = follower.command((pose.x, pose.y, pose.theta), dt)
         if cmd.arrived and abs(cmd.v) < 1e-6 and abs(cmd.w) < 1e-6:
             link.stop()
@@ -108,7 +117,7 @@ def collect_drives(seeds: list[int], legs_per_seed: int, spacing: float = 0.25,
                 raise RuntimeError(f"no pose after reset to seed {seed}:\n{proc.log_tail()}")
             rng = np.random.default_rng([seed, 17])
             for leg in range(legs_per_seed):
-                pose = link.snapshot().pose
+                pose = _pose(link)
                 here = np.array([pose.x, pose.y])
                 dist = planner.distances_from(here)
                 if dist is None:

@@ -205,7 +205,7 @@ def write_summary(out: Path, rows: list[dict], elapsed: float) -> None:
     took = elapsed / 60 if minutes is None else minutes
     lines = ["# namo-bench results", "", f"Missions: {len(rows)}; the runs that made them took {took:.1f} min.",
              "Failures count as 300 s, as in the paper.", ""]
-    by = {}
+    by: dict[tuple[str, str], dict[str, list[dict]]] = {}
     for r in rows:
         by.setdefault((r["experiment"], r["scenario"]), {}).setdefault(r["strategy"], []).append(r)
     for (exp, sc), strategies in sorted(by.items()):

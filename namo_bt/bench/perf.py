@@ -219,7 +219,7 @@ def machine_info() -> dict:
             for p in threadpool_info()
             if p.get("user_api") == "blas"
         ]
-    except Exception:  # threadpoolctl is optional: sklearn's dependency, not ours
+    except ImportError:  # threadpoolctl is optional (sklearn's dependency, not ours): no "blas" entry
         pass
     return info
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -43,7 +44,8 @@ def run_regression(out: Path, data_dir: Path = DATA_DIR) -> dict:
         "average_speed": bypass.AverageSpeedModel(),
         "trapezoid": bypass.TrapezoidModel(),
     }
-    errors, summary = {}, {"n_train": int(len(y_train)), "n_test": int(len(y_test))}
+    errors: dict[str, np.ndarray] = {}
+    summary: dict[str, Any] = {"n_train": int(len(y_train)), "n_test": int(len(y_test))}
     predictions = {}
     for name, model in models.items():
         model.fit(X_train, y_train)

@@ -10,7 +10,9 @@ t-test on the differences; their 95% CI is given too). Failures count as 300 s, 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -65,8 +67,9 @@ def iqr(x) -> float:
     return float(q3 - q1)
 
 
-def paired(a: dict[int, float], b: dict[int, float]) -> tuple[float, float, float, int]:
-    """(mean of a − b, its 95% CI half-width, two-sided paired t-test p, n) over common seeds."""
+def paired(a: Mapping[Any, float], b: Mapping[Any, float]) -> tuple[float, float, float, int]:
+    """(mean of a − b, its 95% CI half-width, two-sided paired t-test p, n) over common keys
+    (seeds, or ``(setup, seed)`` pairs)."""
     from scipy.stats import ttest_rel
 
     seeds = sorted(set(a) & set(b))
@@ -118,7 +121,7 @@ def blockage_section(rows: list[dict], img: Path) -> list[str]:
     out = ["### Blockage uncertainty (paper Table III)", "",
            "Mean ± std [s]; w/ − w/o is the paired difference with its 95% CI and paired t-test p.", "",
            "| env | w/o (ours) | w/ (ours) | w/ − w/o | w/o (paper) | w/ (paper) |", "|---|---|---|---|---|---|"]
-    both = {"w/": [], "w/o": []}
+    both: dict[str, list[float]] = {"w/": [], "w/o": []}
     panels = {}
     for env in ("AB", "ABE"):
         sc = f"warehouse-{env}"
@@ -178,7 +181,7 @@ def sr_bias_section(rows: list[dict]) -> list[str]:
            "Mean ± std [s]; w/ − w/o paired, 95% CI and p.", "",
            "| | estimated SR | real SR | w/o (ours) | w/ (ours) | w/ − w/o | w/o (paper) | w/ (paper) |",
            "|---|---|---|---|---|---|---|---|"]
-    groups = {"unbiased": ([], []), "biased": ([], [])}
+    groups: dict[str, tuple[list[float], list[float]]] = {"unbiased": ([], []), "biased": ([], [])}
     order = [("0.9", "0.9"), ("0.5", "0.5"), ("0.2", "0.2"),  # the paper's rows
              ("0.9", "0.2"), ("0.9", "0.5"), ("0.5", "0.2"), ("0.5", "0.9"), ("0.2", "0.5"), ("0.2", "0.9")]
     for e, r in order:
@@ -194,10 +197,10 @@ def sr_bias_section(rows: list[dict]) -> list[str]:
                    f"{fmt_diff(paired(w, wo))} | {pwo} | {pw} |")
     if not groups["unbiased"][1] and not groups["biased"][1]:
         return []
-    for kind, (wo, w) in groups.items():
-        if w:
+    for kind, (wo_all, w_all) in groups.items():
+        if w_all:
             p_wo, p_w = PAPER_SR_BIAS[(kind, "overall")]
-            out.append(f"| {kind} | overall | | {np.mean(wo):.1f} | {np.mean(w):.1f} | | {p_wo} | {p_w} |")
+            out.append(f"| {kind} | overall | | {np.mean(wo_all):.1f} | {np.mean(w_all):.1f} | | {p_wo} | {p_w} |")
     return out + [""]
 
 
@@ -210,8 +213,10 @@ def overall_section(rows: list[dict], img: Path) -> list[str]:
            "random start and goal draws, the same draws for every strategy.", "",
            "| env | " + " | ".join(SHORT[s] for s in strategies) + " |",
            "|---|" + "---|" * len(strategies)]
-    fails = lambda sc, st: sum(1 for r in rows if r["experiment"] == "overall" and r["scenario"] == sc
-                               and r["strategy"] == st and str(r["success"]) in ("0", "False"))
+    def fails(sc: str, st: str) -> int:
+        return sum(1 for r in rows if r["experiment"] == "overall" and r["scenario"] == sc
+                   and r["strategy"] == st and str(r["success"]) in ("0", "False"))
+
     envs = ["room"] + [f"warehouse-{c}" for c in CONFIGS]
     for sc in envs:
         cells = []
@@ -229,13 +234,13 @@ def overall_section(rows: list[dict], img: Path) -> list[str]:
             "| strategy | n | mean ± 95% CI [s] | failures | ratio to oracle | NAMOUnc − strategy |",
             "|---|---|---|---|---|---|"]
     for st in strategies:
-        t = np.array(list(pooled[st].values()))
-        if len(t) == 0:
+        pooled_t = np.array(list(pooled[st].values()))
+        if len(pooled_t) == 0:
             continue
         f = sum(fails(sc, st) for sc in envs[1:])
-        ratio = f"{t.mean() / np.mean(list(oracle.values())):.3f}" if oracle else "–"
+        ratio = f"{pooled_t.mean() / np.mean(list(oracle.values())):.3f}" if oracle else "–"
         diff = "" if st == "namounc" else fmt_diff(paired(pooled["namounc"], pooled[st]))
-        out.append(f"| {SHORT[st]} | {len(t)} | {t.mean():.1f} ± {ci95(t):.1f} | {f} | {ratio} | {diff} |")
+        out.append(f"| {SHORT[st]} | {len(pooled_t)} | {pooled_t.mean():.1f} ± {ci95(pooled_t):.1f} | {f} | {ratio} | {diff} |")
     room = {st: times(rows, "overall", "room", st) for st in strategies}
     out += ["", "Room: " + "; ".join(
         f"{SHORT[st]} {np.mean(list(room[st].values())):.1f} s, {fails('room', st)}/{len(room[st])} failed"
@@ -264,7 +269,7 @@ def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bo
     cols = min(cols or n, n)
     rows_ = math.ceil(n / cols)
     fig, axes = plt.subplots(rows_, cols, figsize=(3.4 * cols + 0.5, 3.4 * rows_ + 0.6), squeeze=False)
-    for ax, (name, series) in zip(axes.ravel(), panels.items()):
+    for ax, (name, series) in zip(axes.ravel(), panels.items(), strict=False):  # spare axes stay empty
         labels = [k for k, v in series.items() if len(v)]
         ax.boxplot([series[k] for k in labels], tick_labels=labels)
         ax.set_title(name)

@@ -20,12 +20,16 @@ import functools
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.optimize import least_squares
 
 from namo_bt.estimators.interval import Interval, check_real
+
+if TYPE_CHECKING:  # sklearn is imported when a model is fitted or loaded, not with the module
+    from sklearn.gaussian_process import GaussianProcessRegressor
 
 __all__ = [
     "FEATURES",
@@ -169,6 +173,10 @@ class _Model(abc.ABC):
     kind = ""
 
     @abc.abstractmethod
+    def fit(self, X, y) -> _Model:
+        """Fit on features ``X`` (n, 3) and durations ``y`` (n,) [s]; returns the model."""
+
+    @abc.abstractmethod
     def predict(self, X) -> tuple[np.ndarray, np.ndarray]:
         """Mean and standard deviation [s] of the duration of each feature row."""
 
@@ -195,7 +203,7 @@ class _Model(abc.ABC):
         Path(path).write_text(json.dumps(self.to_dict(), indent=1), encoding="utf-8")
 
     @_class_or_instance
-    def load(cls, self, path: str | Path):
+    def load(cls: type[_Model], self: _Model | None, path: str | Path) -> _Model:
         """Read a model written by :meth:`save`: ``Model.load(path)`` returns a new model,
         ``model.load(path)`` loads into ``model`` and returns it."""
         data = json.loads(Path(path).read_text(encoding="utf-8"))
@@ -234,7 +242,7 @@ class BypassTimeModel(_Model):
         self.max_optimize_points = max_optimize_points
         self.n_restarts_optimizer = n_restarts_optimizer
         self.random_state = random_state
-        self.gp_ = None
+        self.gp_: GaussianProcessRegressor | None = None
 
     # -- construction ------------------------------------------------------------------------
     @staticmethod
@@ -252,7 +260,7 @@ class BypassTimeModel(_Model):
         self._prepare()
 
     def _prepare(self) -> None:
-        gp = self.gp_
+        gp = self._fitted()
         self._k_cross = gp.kernel_.k1  # C · RBF: the noise-free part for cross covariances
         self._noise = float(gp.kernel_.k2.noise_level)
         self._prior_var = float(gp.kernel_.k1.k1.constant_value)
@@ -288,9 +296,11 @@ class BypassTimeModel(_Model):
         self.y_train_ = y
         return self
 
-    def _check_fitted(self) -> None:
+    def _fitted(self) -> GaussianProcessRegressor:
+        """The fitted regressor; ``RuntimeError`` before :meth:`fit` or :meth:`load`."""
         if self.gp_ is None:
             raise RuntimeError("BypassTimeModel is not fitted: call fit() or load()")
+        return self.gp_
 
     # -- prediction --------------------------------------------------------------------------
     def predict(self, X) -> tuple[np.ndarray, np.ndarray]:
@@ -299,8 +309,7 @@ class BypassTimeModel(_Model):
         Same numbers as ``GaussianProcessRegressor.predict(X, return_std=True)``:
         ``μ = k*ᵀ α``, ``σ² = k(x, x) + σ_n² - |L⁻¹ k*|²``, both un-normalised.
         """
-        self._check_fitted()
-        gp = self.gp_
+        gp = self._fitted()
         Xs = (_features(X) - self.x_mean_) / self.x_scale_
         k_trans = self._k_cross(Xs, gp.X_train_)  # (n, n_train)
         mean = k_trans @ gp.alpha_
@@ -317,8 +326,7 @@ class BypassTimeModel(_Model):
         fitted on; raw features are ``X_train_scaled * x_scale + x_mean``), the durations
         ``y_train`` [s], the scaler and the kernel hyperparameters (``theta`` is sklearn's
         log-transformed vector, ``params`` the same in readable units)."""
-        self._check_fitted()
-        gp = self.gp_
+        gp = self._fitted()
         k = gp.kernel_
         Xs = gp.X_train_
         return {
@@ -437,10 +445,11 @@ class TrapezoidModel(_Model):
             return self
         length = X[:, 0]
         speed0 = float(np.sum(length) / max(float(np.sum(y)), 1e-9))
-        v0 = self.v_max if not self._fit_v else max(speed0, 1e-3)
-        a0 = self.accel if not self._fit_a else 0.5
+        # a limit not fitted was given (_fit_v is "v_max was None"), so it is a float here
+        v0 = max(speed0, 1e-3) if self._fit_v or self.v_max is None else self.v_max
+        a0 = 0.5 if self._fit_a or self.accel is None else self.accel
 
-        def unpack(p):
+        def unpack(p: np.ndarray) -> tuple[float, float]:
             i = 0
             v, a = v0, a0
             if self._fit_v:
@@ -453,9 +462,9 @@ class TrapezoidModel(_Model):
         x0 = [math.log(v0)] * self._fit_v + [math.log(a0)] * self._fit_a
         lo = [math.log(1e-3)] * len(x0)
         hi = [math.log(10.0)] * self._fit_v + [math.log(100.0)] * self._fit_a
-        x0 = np.clip(x0, lo, hi)
+        start = np.clip(x0, lo, hi)
         res = least_squares(
-            lambda p: _trapezoid_time(length, *unpack(p), self.phases) - y, x0, bounds=(lo, hi), method="trf"
+            lambda p: _trapezoid_time(length, *unpack(p), self.phases) - y, start, bounds=(lo, hi), method="trf"
         )
         self.v_max, self.accel = unpack(res.x)
         return self

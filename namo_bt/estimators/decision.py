@@ -12,14 +12,14 @@ and the option with the smaller ``U`` is chosen.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 from namo_bt.estimators.interval import Interval
 
 __all__ = ["laplace_utility", "utilities", "rank", "decide", "is_feasible"]
 
 
-def _as_interval(name: str, value: object) -> Interval:
+def _as_interval(name: str, value: Interval | Iterable[float]) -> Interval:
     if isinstance(value, Interval):
         return value
     try:

@@ -213,7 +213,7 @@ def region_mask(grid: OccupancyGrid, region: Any, margin: float) -> tuple[slice,
 
 
 def draw_regions(
-    grid: OccupancyGrid, regions: Iterable[Any], margin: float | Sequence[float]
+    grid: OccupancyGrid, regions: Iterable[Any], margin: float | Sequence[float] | np.ndarray
 ) -> OccupancyGrid:
     """A copy of ``grid`` with each region (dilated by its margin [m]) marked occupied.
 
@@ -223,7 +223,7 @@ def draw_regions(
     regions = list(regions)
     margins = np.broadcast_to(np.asarray(margin, dtype=float), (len(regions),))
     occ = grid.occupied.copy()
-    for region, m in zip(regions, margins):
+    for region, m in zip(regions, margins, strict=True):
         rs, cs, inside = region_mask(grid, region, float(m))
         occ[rs, cs] |= inside
     return grid.with_occupied(occ)

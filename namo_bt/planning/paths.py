@@ -380,9 +380,14 @@ class RoutesTo:
 
     def __init__(self, planner: GridPlanner, mcp: MCP_Geometric, cum: np.ndarray, goal: np.ndarray,
                  goal_in: np.ndarray, remember: bool = True):
-        self.planner, self._mcp, self.cum = planner, mcp, cum
+        self.planner, self._mcp, self._cum = planner, mcp, cum
         self.goal, self._goal_in = goal, goal_in
         self._traces: dict[tuple[int, int], tuple[np.ndarray, float]] | None = {} if remember else None
+
+    @property
+    def cum(self) -> np.ndarray:
+        """Cumulative cost [cells] to the goal of every cell (inf where it cannot be reached)."""
+        return self._cum
 
     def _trace(self, s: np.ndarray) -> tuple[np.ndarray, float] | None:
         """Cells (K, 2) [row, col] from the free point ``s`` to the goal and their length
