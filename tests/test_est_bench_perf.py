@@ -59,3 +59,14 @@ def test_cli_perf(tmp_path, monkeypatch, capsys):
     assert cli.main(["perf", "--out", str(tmp_path / "p"), "--trials", "3", "--sections", "estimators"]) == 0
     assert (tmp_path / "p" / "summary.json").exists()
     assert "removal_cost_interval_ms" in capsys.readouterr().out
+
+
+def test_faults_section_times_the_notice_and_the_exit():
+    faults = perf.perf_faults(trials=1)["faults"]
+    lease = faults["lease_ms"]
+    for kind in ("kill", "hang"):
+        notice, exit_ = faults[f"{kind}_notice_ms"], faults[f"{kind}_exit_ms"]
+        assert notice["n"] == exit_["n"] == 1
+        assert 0.0 < notice["p50"] < exit_["p50"]
+    # a killed robot's connection closes at once; a hung one is noticed only at its lease
+    assert faults["kill_notice_ms"]["p50"] < lease <= faults["hang_notice_ms"]["p50"] + 0.5 * lease

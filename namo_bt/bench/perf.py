@@ -31,6 +31,7 @@ __all__ = [
     "perf_gp_predict",
     "perf_estimators",
     "perf_planner",
+    "perf_faults",
     "SECTIONS",
     "TARGETS_MS",
     "machine_info",
@@ -46,6 +47,9 @@ TARGETS_MS = {
     "estimators.gp_predict_100_1thread_ms": 10.0,
     "planner_query_ms": 25.0,  # issue 4
     "decision_cycle_ms": 50.0,  # issue 5 (and <= 4 planner queries: see decision_vs_planner)
+    # issue 11: the executive gone after a lost robot process (the tests check only the notice)
+    "faults.kill_exit_ms": 3000.0,
+    "faults.hang_exit_ms": 4000.0,
 }
 
 
@@ -190,8 +194,18 @@ def perf_sim(trials: int | None = None, seed: int = 0) -> dict:
             "sim": {k: v for k, v in result.items() if k not in ("sim_rtf", "step_rtt_ms")}}
 
 
+def perf_faults(trials: int | None = None, seed: int = 0) -> dict:
+    """The lost-robot section (issue 11): ``{"faults": {kill_notice_ms, kill_exit_ms,
+    hang_notice_ms, hang_exit_ms, lease_ms}}`` from :mod:`namo_bt.bench.perf_faults`, 3 missions
+    of each kind by default."""
+    from namo_bt.bench.perf_faults import robot_lost_times
+
+    return {"faults": robot_lost_times(trials=3 if trials is None else trials, seed=seed + 1)}
+
+
 SECTIONS: dict[str, Callable[..., dict]] = {"estimators": perf_estimators, "planner": perf_planner,
-                                            "decision": perf_decision, "sim": perf_sim}
+                                            "decision": perf_decision, "sim": perf_sim,
+                                            "faults": perf_faults}
 
 
 def machine_info() -> dict:
