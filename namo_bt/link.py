@@ -135,7 +135,9 @@ class RobotLink:
             self.session = zenoh.open(config)
         except zenoh.ZError as exc:  # nobody at the endpoint, a refused handshake, a bad endpoint
             raise LinkError(f"cannot open Zenoh session to {connect}: {exc}") from None
-        k = lambda name: P.key(name, robot)  # noqa: E731
+        def k(name: str) -> str:
+            return P.key(name, robot)
+
         self._subs = [
             self.session.declare_subscriber(k(P.POSE), self._guard(P.POSE, self._on_pose)),
             self.session.declare_subscriber(k(P.SCAN), self._guard(P.SCAN, self._on_scan)),

@@ -60,7 +60,8 @@ class OccupancyGrid:
     # ------------------------------------------------------------------ geometry
     @property
     def shape(self) -> tuple[int, int]:
-        return self.occupied.shape  # type: ignore[return-value]
+        rows, cols = self.occupied.shape  # 2-D, checked in __post_init__
+        return rows, cols
 
     @property
     def width(self) -> float:
