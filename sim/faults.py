@@ -7,11 +7,14 @@
 - ``dup=P``: sent twice with probability P;
 - ``reorder=P``: held back and sent after the next message of its key with probability P;
 - ``mute-actions``: action goals are accepted but never finish and never report a status
-  (a hung manipulator); a cancel still ends them.
+  (a hung manipulator); a cancel still ends them. This one is a fault of the robot, not of the
+  transport: :class:`sim.actions.Manipulator` plays it.
 
-Draws come from ``numpy.random.default_rng([seed, 21])``, so a faulty lockstep run repeats too.
-The step reply's ``last`` names the last seq really *sent* per key, so a client never waits for
-a message the injector dropped.
+The injector acts on delivery only: every payload it puts is byte for byte the payload the
+simulator emitted, and every reply (``sim/step`` with its ``statuses`` included) is the one
+production sends. Draws come from ``numpy.random.default_rng([seed, 21])``, so a faulty
+lockstep run repeats too. The step reply's ``last`` names the last seq really *sent* per key
+(in production: every seq published), so a client never waits for a message that was dropped.
 """
 
 from __future__ import annotations
@@ -58,33 +61,38 @@ def parse_faults(text: str | None) -> dict:
 
 
 class FaultInjector:
-    """Sits between the simulator's publications and Zenoh.
+    """The delivery of the robot process's publications: sits between the simulator's
+    ``emit`` and Zenoh's ``put``, in production too (a spec of zeros delivers everything once,
+    in order). It changes only whether and when a payload is put, never the payload.
 
     Args:
-        spec: from :func:`parse_faults`
+        spec: from :func:`parse_faults` (``mute_actions`` is not a delivery fault: the
+            server hands it to the simulator's manipulator)
         seed: the scenario seed
     """
 
     def __init__(self, spec: dict, seed: int):
         self.spec = spec
-        self.seed(seed)
+        self.faulty = any(spec.get(k, 0.0) > 0.0 for k in ("drop", "dup", "reorder"))
         self.counts = {"dropped": 0, "duplicated": 0, "reordered": 0}
+        self.seed(seed)
 
     def seed(self, seed: int) -> None:
-        """Restart the streams (on ``sim/reset``): seqs start at 0 again."""
+        """Restart the fault stream (on ``sim/reset``): seqs start at 0 again."""
         self.rng = np.random.default_rng([int(seed), FAULT_STREAM])
-        self.emitted = {k: 0 for k in SENSING}
         self.sent = {k: -1 for k in SENSING}
         self.held: dict[str, tuple[int, bytes]] = {}
         self.step_sent: dict[str, int] = {}
 
-    def send(self, name: str, data: bytes, put: Callable[[bytes], None]) -> None:
-        """Publish ``data`` on ``name`` through the faults."""
+    def send(self, name: str, data: bytes, seq: int, put: Callable[[bytes], None]) -> None:
+        """Deliver ``data``, the message ``seq`` of key ``name``, through ``put`` and the faults."""
         if name not in SENSING:
             put(data)
             return
-        seq = self.emitted[name]
-        self.emitted[name] += 1
+        if not self.faulty:
+            put(data)
+            self._sent(name, seq)
+            return
         u = float(self.rng.random())
         drop, dup, reorder = self.spec["drop"], self.spec["dup"], self.spec["reorder"]
         held = self.held.pop(name, None)
@@ -109,6 +117,6 @@ class FaultInjector:
             self.step_sent[name] = seq
 
     def take_step_sent(self) -> dict[str, int]:
-        """The last seq sent per key since the previous call (for the step reply's ``last``)."""
+        """The last seq sent per sensing key since the previous call (the step reply's ``last``)."""
         out, self.step_sent = self.step_sent, {}
         return out

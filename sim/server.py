@@ -12,26 +12,38 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import queue
 import signal
 import sys
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
+
+import zenoh
 
 from namo_bt import protocol as P
 from namo_bt.config import ConfigError, load_robot_config
 from sim.faults import FaultInjector, FaultSpecError, parse_faults
+from sim.physics import DT
 
-import os
 TRACE = bool(os.environ.get("NAMO_SIM_TRACE"))
 QUERY_TIMEOUT = 120.0  # [s wall] a query waits at most this long for the main loop
 CMD_WAIT = 1.0  # [s wall] a step with cmd_seq waits at most this long for that cmd/vel
+SENSING_SEQ = {P.POSE: "pose", P.SCAN: "scan", P.MARKERS: "markers"}  # key -> Simulator.seqs name
+
+
+def _log(msg: str) -> None:
+    print(f"namo-sim: {msg}", file=sys.stderr, flush=True)
 
 
 @dataclass
 class Request:
+    """One input for the main loop, in arrival order: ``kind`` (a key of
+    :attr:`Server.handlers`), ``arg`` (the action name of goal / cancel), the payload; a query
+    waits on ``done`` for ``reply``."""
+
     kind: str
     arg: Any
     payload: bytes | None
@@ -39,7 +51,7 @@ class Request:
     reply: bytes = b""
 
 
-def _payload(sample_or_query) -> bytes | None:
+def _payload(sample_or_query: Any) -> bytes | None:
     p = getattr(sample_or_query, "payload", None)
     if p is None:
         return None
@@ -47,10 +59,14 @@ def _payload(sample_or_query) -> bytes | None:
 
 
 class Server:
-    def __init__(self, args: argparse.Namespace):
-        import zenoh
+    """``namo-sim``: one :class:`sim.engine.Simulator` served on one Zenoh session.
 
-        from sim.engine import Simulator
+    Args:
+        args: the parsed command line (:func:`parse_args`)
+    """
+
+    def __init__(self, args: argparse.Namespace):
+        from sim.engine import Simulator  # PyBullet loads here, after the arguments were checked
 
         self.args = args
         self.robot = args.robot
@@ -58,17 +74,23 @@ class Server:
         self.deferred: list[Request] = []
         self.stop = threading.Event()
         self.lockstep = args.clock == "lockstep"
+        self.handlers: dict[str, Callable[[Request], None]] = {
+            "cmd": self._on_cmd_request, "step": self._on_step, "reset": self._on_reset,
+            "mission": self._on_mission, "goal": self._on_goal, "cancel": self._on_cancel,
+        }
         spec = parse_faults(args.faults)  # FaultSpecError -> exit 2
-        self.faults = FaultInjector(spec, args.seed) if any(spec.values()) else None
+        self.delivery = FaultInjector(spec, args.seed)
+        self.pubs: dict[str, Any] = {}
+        self.session: Any = None
         self.sim = Simulator(load_robot_config(args.robot_config), gui=args.gui, emit=self._emit)
+        self.sim.hung_manipulator = spec["mute_actions"]
         self.sim.reset(args.scenario, args.seed)  # ConfigError -> exit 2 before any Zenoh
-        self.sim.mute_actions = spec["mute_actions"]
+        self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
         cfg = P.zenoh_config(listen=[args.listen], connect=args.connect or None, mode=args.mode,
                              lease_ms=args.lease_ms)
         self.session = zenoh.open(P.zenoh_session_config(cfg, args.zenoh_config))
         s = self.session
         k = lambda name: P.key(name, self.robot)  # noqa: E731
-        self.pubs: dict[str, Any] = {}
         self.subs = [s.declare_subscriber(k(P.CMD_VEL), self._on_cmd)]
         self.queryables = [
             s.declare_queryable(k(P.SIM_STEP), self._query_cb("step", None)),
@@ -85,117 +107,106 @@ class Server:
     # ------------------------------------------------------------ zenoh side
 
     def _emit(self, name: str, data: bytes) -> None:
-        pubs = getattr(self, "pubs", None)
-        if pubs is None:  # during the first reset, before the session exists
-            if getattr(self, "faults", None) is not None:
-                self.faults.send(name, data, lambda _: None)  # keep its seq count in step
+        """The simulator's output: through the delivery (faults) to the key's publisher."""
+        if self.session is None:  # during the first reset, before the session exists
             return
-        pub = pubs.get(name)
+        pub = self.pubs.get(name)
         if pub is None:
-            import zenoh
-
             # action status and diagnostics must not be dropped under load; sensing may be
             cc = (zenoh.CongestionControl.BLOCK if name.startswith("actions/") or name == P.DIAGNOSTICS
                   else zenoh.CongestionControl.DROP)
-            pub = pubs[name] = self.session.declare_publisher(P.key(name, self.robot), congestion_control=cc)
-        if self.faults is not None:
-            self.faults.send(name, data, pub.put)
-        else:
-            pub.put(data)
+            pub = self.pubs[name] = self.session.declare_publisher(P.key(name, self.robot), congestion_control=cc)
+        seq_name = SENSING_SEQ.get(name)
+        seq = self.sim.seqs[seq_name] - 1 if seq_name else -1
+        self.delivery.send(name, data, seq, pub.put)
 
-    def _on_cmd(self, sample) -> None:
-        try:
-            self.q.put(Request("cmd", None, _payload(sample)))
-        except Exception:  # never let a callback raise
-            pass
+    def _on_cmd(self, sample: Any) -> None:
+        self.q.put(Request("cmd", None, _payload(sample)))  # an unbounded queue: never raises
 
-    def _query_cb(self, kind: str, arg: Any):
-        def cb(query) -> None:
-            try:
-                req = Request(kind, arg, _payload(query))
-                self.q.put(req)
-                if req.done.wait(QUERY_TIMEOUT):
-                    reply = req.reply
-                else:
-                    reply = P.error_reply("timeout: the simulator did not answer")
-            except Exception as exc:  # pragma: no cover - defensive
-                reply = P.error_reply(f"internal error: {type(exc).__name__}: {exc}")
+    def _query_cb(self, kind: str, arg: Any) -> Callable[[Any], None]:
+        def cb(query: Any) -> None:
+            req = Request(kind, arg, _payload(query))
+            self.q.put(req)
+            if req.done.wait(QUERY_TIMEOUT):
+                reply = req.reply
+            else:
+                reply = P.error_reply("timeout: the simulator did not answer")
             try:
                 query.reply(query.key_expr, reply)
-            except Exception:
-                pass
+            except zenoh.ZError as exc:  # the querier left or the session closed
+                _log(f"reply on {query.key_expr} not sent: {type(exc).__name__}: {exc}")
         return cb
 
     # ------------------------------------------------------------- main loop
 
     def _handle(self, req: Request) -> None:
-        sim = self.sim
+        """Run ``req``'s handler on the main thread; any error becomes an error reply."""
         if TRACE:
-            print(f"trace {req.kind} {sim.stamp:.2f} {req.payload[:40] if req.payload else b''}", file=sys.stderr, flush=True)
+            _log(f"trace {req.kind} {self.sim.stamp:.2f} {req.payload[:40] if req.payload else b''!r}")
         try:
-            if req.kind == "cmd":
-                sim.on_cmd_vel(req.payload if req.payload is not None else b"")
-                return
-            if req.kind == "step":
-                if not self.lockstep:
-                    req.reply = P.error_reply("sim/step refused: the clock is realtime")
-                    return
-                try:
-                    dt, cmd_seq = P.decode_step_request(req.payload or b"")
-                except P.DecodeError as exc:
-                    sim.counters.queries["malformed"] += 1
-                    req.reply = P.error_reply(f"bad step: {exc.reason}")
-                    return
-                if cmd_seq is not None and sim.cmd_seq_seen < cmd_seq:
-                    self._await_cmd(cmd_seq)
-                before = dict(sim.seqs)
-                sim.step_statuses.clear()
-                if self.faults is not None:
-                    self.faults.take_step_sent()
-                stamp = sim.step(dt)
-                # the last seq published during this step on each sensing key: a client waits
-                # for these, so its next read holds exactly this step's sensing whatever order
-                # its callbacks ran in (with faults: the last one really sent)
-                keys = {"pose": P.POSE, "scan": P.SCAN, "markers": P.MARKERS}
-                if self.faults is not None:
-                    last = self.faults.take_step_sent()
-                else:
-                    last = {key: sim.seqs[n] - 1 for n, key in keys.items() if sim.seqs[n] > before[n]}
-                reply = {"ok": True, "stamp": stamp, "last": last}
-                if self.faults is None:
-                    # the action statuses of this step ride on the reply too: Zenoh may deliver
-                    # the status put after the reply, and a lockstep run must see it this step
-                    reply["statuses"] = list(sim.step_statuses)
-                req.reply = P.encode_json(reply)
-            elif req.kind == "reset":
-                try:
-                    r = P.decode_reset(req.payload or b"")
-                except P.DecodeError as exc:
-                    sim.counters.queries["malformed"] += 1
-                    req.reply = P.error_reply(f"bad reset: {exc.reason}")
-                    return
-                if self.faults is not None:
-                    self.faults.seed(r["seed"])
-                try:
-                    sim.reset(r["scenario"], r["seed"])
-                except ConfigError as exc:
-                    # files are read and checked before the world is touched: the running
-                    # scenario continues unchanged
-                    req.reply = P.error_reply(str(exc))
-                    return
-                self.t_wall0, self.t_sim0 = time.monotonic(), sim.stamp
-                req.reply = P.encode_json(sim.mission_reply())
-            elif req.kind == "mission":
-                req.reply = P.encode_json(sim.mission_reply())
-            elif req.kind == "goal":
-                req.reply = sim.goal(req.arg, req.payload if req.payload is not None else b"")
-            elif req.kind == "cancel":
-                req.reply = sim.cancel(req.arg, req.payload)
-        except Exception as exc:
-            sim.counters.queries["errors"] += 1
+            self.handlers[req.kind](req)
+        except Exception as exc:  # counted, logged and answered: a query never goes unanswered
+            self.sim.counters.queries["errors"] += 1
+            _log(f"{req.kind} failed: {type(exc).__name__}: {exc}")
             req.reply = P.error_reply(f"internal error: {type(exc).__name__}: {exc}")
         finally:
             req.done.set()
+
+    def _on_cmd_request(self, req: Request) -> None:
+        self.sim.on_cmd_vel(req.payload if req.payload is not None else b"")
+
+    def _on_step(self, req: Request) -> None:
+        """``sim/step {dt[, cmd_seq]}`` -> ``{ok, stamp, last, statuses}`` (lockstep only)."""
+        sim = self.sim
+        if not self.lockstep:
+            req.reply = P.error_reply("sim/step refused: the clock is realtime")
+            return
+        try:
+            dt, cmd_seq = P.decode_step_request(req.payload or b"")
+        except P.DecodeError as exc:
+            sim.counters.queries["malformed"] += 1
+            req.reply = P.error_reply(f"bad step: {exc.reason}")
+            return
+        if cmd_seq is not None and sim.cmd_seq_seen < cmd_seq:
+            self._await_cmd(cmd_seq)
+        sim.step_statuses.clear()
+        self.delivery.take_step_sent()
+        stamp = sim.step(dt)
+        # the last seq sent during this step on each sensing key: a client waits for these, so
+        # its next read holds exactly this step's sensing whatever order its callbacks ran in;
+        # the action statuses of this step ride on the reply too: Zenoh may deliver the status
+        # put after the reply, and a lockstep run must see it this step
+        req.reply = P.encode_json({"ok": True, "stamp": stamp, "last": self.delivery.take_step_sent(),
+                                   "statuses": list(sim.step_statuses)})
+
+    def _on_reset(self, req: Request) -> None:
+        """``sim/reset {scenario, seed}`` -> the new mission; a bad file leaves the old one."""
+        try:
+            r = P.decode_reset(req.payload or b"")
+        except P.DecodeError as exc:
+            self.sim.counters.queries["malformed"] += 1
+            req.reply = P.error_reply(f"bad reset: {exc.reason}")
+            return
+        self.delivery.seed(r["seed"])
+        try:
+            self.sim.reset(r["scenario"], r["seed"])
+        except ConfigError as exc:
+            # files are read and checked before the world is touched: the running scenario
+            # continues unchanged
+            req.reply = P.error_reply(str(exc))
+            return
+        self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
+        req.reply = P.encode_json(self.sim.mission_reply())
+
+    def _on_mission(self, req: Request) -> None:
+        """``sim/mission`` -> the current mission."""
+        req.reply = P.encode_json(self.sim.mission_reply())
+
+    def _on_goal(self, req: Request) -> None:
+        req.reply = self.sim.goal(req.arg, req.payload if req.payload is not None else b"")
+
+    def _on_cancel(self, req: Request) -> None:
+        req.reply = self.sim.cancel(req.arg, req.payload)
 
     def _await_cmd(self, cmd_seq: int) -> None:
         """Apply cmd/vel messages still in flight up to ``cmd_seq`` (bounded wait); other
@@ -216,6 +227,8 @@ class Server:
                 self.deferred.append(req)
 
     def run(self) -> None:
+        """Print the ready line, then serve until :attr:`stop` is set."""
+        assert self.sim.scenario is not None  # loaded in __init__
         print(f"namo-sim ready: robot={self.robot} listen={self.args.listen} "
               f"scenario={self.sim.scenario.name} seed={self.sim.seed} clock={self.args.clock}"
               + (f" rtf={self.args.rtf}" if not self.lockstep else ""), flush=True)
@@ -233,8 +246,6 @@ class Server:
             self._run_realtime()
 
     def _run_realtime(self) -> None:
-        from sim.engine import DT
-
         rtf = self.args.rtf
         self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
         while not self.stop.is_set():
@@ -246,7 +257,7 @@ class Server:
             due = self.t_sim0 + (time.monotonic() - self.t_wall0) * rtf
             n = 0
             while self.sim.stamp + DT <= due + 1e-9 and n < 50:
-                self.sim._tick()
+                self.sim.advance()
                 n += 1
             if n == 50:  # cannot keep up: do not accumulate a backlog
                 self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
@@ -255,22 +266,24 @@ class Server:
                 time.sleep(min(wait, 0.05))
 
     def close(self) -> None:
-        for req in self.deferred + list(self.q.queue):  # answer queries still waiting
+        """Answer the queries still waiting, withdraw every declaration, close the session."""
+        for req in self.deferred + list(self.q.queue):
             req.reply = P.error_reply("shutting down")
             req.done.set()
         for obj in [self.token, *self.subs, *self.queryables, *self.pubs.values()]:
             try:
                 obj.undeclare()
-            except Exception:
-                pass
+            except zenoh.ZError as exc:
+                _log(f"undeclare at shutdown: {exc}")
         try:
             self.session.close()
-        except Exception:
-            pass
+        except zenoh.ZError as exc:
+            _log(f"session close at shutdown: {exc}")
         self.sim.close()
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The ``namo-sim`` command line (exits 2 on a bad one)."""
     ap = argparse.ArgumentParser(prog="namo-sim", description="namo-bt PyBullet robot process over Zenoh")
     ap.add_argument("--scenario", default="room", help="scenario name (configs/scenarios) or YAML file")
     ap.add_argument("--seed", type=int, default=0)
@@ -300,10 +313,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``namo-sim``: 0 after a clean stop (SIGINT / SIGTERM), 2 on bad input."""
     args = parse_args(argv)
     if args.gui:
-        import os
-
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             print("namo-sim: warning: --gui without a display; running headless", file=sys.stderr)
             args.gui = False

@@ -1,4 +1,5 @@
-"""Build the PyBullet scene from a :class:`namo_bt.world.World` and a :class:`Mission`.
+"""The world part of the simulator: PyBullet bodies from a :class:`namo_bt.world.World` and a
+:class:`Mission`, in the map frame (REP-103: x, y on the floor, z up; the floor's top is z = 0).
 
 Static boxes (walls, shelves, furniture) are mass-0 bodies standing on a floor box whose top
 is z = 0: a ``GEOM_BOX`` visual each, and together one static triangle-mesh collision body
@@ -9,10 +10,12 @@ with exactly their geometry. MOs are dynamic cubes: ``GEOM_BOX`` collision, text
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from namo_bt.world import Mission, MoTruth, World
 
 from sim.assets_gen import MO_OBJ, marker_texture
+from sim.physics import GRAVITY
 
 COLOURS = {"wall": [0.75, 0.75, 0.72, 1], "shelf": [0.9, 0.75, 0.15, 1], "furniture": [0.55, 0.4, 0.25, 1]}
 MO_FRICTION = 0.8
@@ -21,6 +24,9 @@ FLOOR_FRICTION = 1.0
 
 @dataclass
 class MoBody:
+    """One MO in PyBullet: its hidden truth (pose drawn, success rate), body id, edge [m],
+    mass [kg]."""
+
     truth: MoTruth
     body: int
     size: float
@@ -29,12 +35,27 @@ class MoBody:
 
 @dataclass
 class Scene:
+    """The bodies of a built world: the floor, the static collision body, the MOs by marker id."""
+
     floor: int
     static: dict  # body id -> box name
     mos: dict  # marker id -> MoBody
 
+    def mo_pose(self, pb: Any, marker_id: int) -> tuple[float, float, float, float]:
+        """True ``(x [m], y [m], z [m], yaw [rad])`` of an MO's centre in map."""
+        pos, orn = pb.getBasePositionAndOrientation(self.mos[marker_id].body)
+        return pos[0], pos[1], pos[2], pb.getEulerFromQuaternion(orn)[2]
 
-def build(pb, world: World, mission: Mission, floor_visual: bool = False) -> Scene:
+    def apply_weights(self, pb: Any, carried: int | None) -> None:
+        """Before a physics tick: push every MO on the floor down with its weight (PyBullet's
+        gravity is zero, see :mod:`sim.physics`); a carried MO hangs on its constraint."""
+        for mid, mo in self.mos.items():
+            if mid != carried:
+                pos, _ = pb.getBasePositionAndOrientation(mo.body)
+                pb.applyExternalForce(mo.body, -1, [0, 0, -mo.mass * GRAVITY], pos, pb.WORLD_FRAME)
+
+
+def build(pb: Any, world: World, mission: Mission, floor_visual: bool = False) -> Scene:
     """Create floor, static boxes and MOs in the (freshly reset) client ``pb``.
 
     The floor has no visual shape unless ``floor_visual`` (GUI): the software renderer's cost
@@ -88,7 +109,8 @@ def static_mesh(world: World) -> tuple[list, list]:
     return verts, idx
 
 
-def spawn_mo(pb, m: MoTruth) -> int:
+def spawn_mo(pb: Any, m: MoTruth) -> int:
+    """Create MO ``m`` standing on the floor at its drawn pose; returns the body id."""
     s = m.size
     vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(MO_OBJ), meshScale=[s, s, s])
     col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[s / 2] * 3)

@@ -32,7 +32,7 @@ def test_injector_rates_and_the_last_sent_seq():
     inj = FaultInjector(parse_faults("drop=0.1,dup=0.01,reorder=0.01"), seed=3)
     sent = []
     for i in range(20000):
-        inj.send("state/pose", str(i).encode(), sent.append)
+        inj.send("state/pose", str(i).encode(), i, sent.append)
     n = 20000
     assert abs(inj.counts["dropped"] / n - 0.1) < 0.01
     assert abs(inj.counts["duplicated"] / n - 0.01) < 0.004
@@ -40,8 +40,18 @@ def test_injector_rates_and_the_last_sent_seq():
     seqs = [int(x) for x in sent]
     assert max(seqs) == inj.take_step_sent()["state/pose"]
     assert any(b < a for a, b in zip(seqs, seqs[1:])), "some messages come late"
-    inj.send("actions/load/status", b"s", sent.append)
+    inj.send("actions/load/status", b"s", -1, sent.append)
     assert sent[-1] == b"s", "only sensing is faulty"
+    assert set(sent) <= {str(i).encode() for i in range(n)} | {b"s"}, "payloads are never changed"
+
+
+def test_without_faults_every_message_goes_out_once_in_order():
+    inj = FaultInjector(parse_faults(None), seed=3)
+    sent = []
+    for i in range(100):
+        inj.send("sensors/scan", str(i).encode(), i, sent.append)
+    assert sent == [str(i).encode() for i in range(100)]
+    assert inj.take_step_sent() == {"sensors/scan": 99} and inj.take_step_sent() == {}
 
 
 @pytest.mark.parametrize("scenario,seed", [("warehouse-AB", 2), ("room", 1)])

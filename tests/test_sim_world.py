@@ -134,9 +134,10 @@ def test_pybullet_world_agrees_with_the_map(world):
         for seed in range(4):
             m = draw_mission(sc, seed)
             x, y, th = m.start
-            sim.pb.resetBasePositionAndOrientation(sim.robot, [x, y, 0.0], sim.pb.getQuaternionFromEuler([0, 0, th]))
-            r = sim.lidar.scan(sim.pb, rng, sim.robot)
-            ang = sim.lidar.angle_min + sim.lidar.angle_increment * np.arange(len(r)) + th
+            sim.pb.resetBasePositionAndOrientation(sim.base.body, [x, y, 0.0], sim.pb.getQuaternionFromEuler([0, 0, th]))
+            lidar = sim.sensing.lidar
+            r = lidar.scan(sim.pb, rng, sim.base.body)
+            ang = lidar.angle_min + lidar.angle_increment * np.arange(len(r)) + th
             for i in range(0, len(r), 15):
                 expect = om.ray_march(x, y, float(ang[i]), cfg.lidar.range_max)
                 if math.isinf(expect) or math.isinf(r[i]):
