@@ -1,9 +1,12 @@
 """Start and stop a ``namo-sim`` robot process on loopback (the embedded default of the commands).
 
-``namo-mission`` without ``--connect``, every ``namo-bench`` worker and the scenario tests start
-their own robot process with :func:`start_robot_process`: a child on a free 127.0.0.1 port,
-waited for (bounded) until it prints its ready line, stopped with SIGTERM (then SIGKILL) at the
-end. Its output goes to a log file so that a failure can be read afterwards.
+The one launcher of the robot process: ``namo-mission`` without ``--connect``, every
+``namo-bench`` worker, the sim benchmark and the tests start their robot process with
+:func:`start_robot_process`: a child on a free 127.0.0.1 port, waited for (bounded) until it
+prints its ready line (``namo-sim ready: robot=... listen=... scenario=... seed=... clock=...``),
+stopped with SIGTERM, a bounded wait, then SIGKILL. Its stdout and stderr go to one log file (a
+file never fills up like a pipe), so that a failure can be read afterwards; a child that dies
+while starting is reported with the tail of that log.
 """
 
 from __future__ import annotations
@@ -38,15 +41,19 @@ class RobotProcess:
         proc: the child process
         endpoint: where it listens (``tcp/127.0.0.1:PORT``)
         log_path: the file holding its stdout and stderr
+        robot: its robot id (keys ``namo/<robot>/...``)
     """
 
-    def __init__(self, proc: subprocess.Popen, endpoint: str, log_path: Path):
+    def __init__(self, proc: subprocess.Popen, endpoint: str, log_path: Path, robot: str = "robot0"):
         self.proc = proc
         self.endpoint = endpoint
         self.log_path = log_path
+        self.robot = robot
+        self.ready_line = ""  # the child's ready line, once seen
 
     @property
     def pid(self) -> int:
+        """The child's process id."""
         return self.proc.pid
 
     def running(self) -> bool:
@@ -60,18 +67,35 @@ class RobotProcess:
         except OSError:
             return ""
 
+    def find_ready_line(self) -> str:
+        """The ready line if the child printed it by now (also kept in :attr:`ready_line`)."""
+        if not self.ready_line:
+            try:
+                text = self.log_path.read_text(errors="replace")
+            except OSError:
+                return ""
+            for line in text.split("\n")[:-1]:  # whole lines only
+                if line.startswith(READY_MARK):
+                    self.ready_line = line.strip()
+                    break
+        return self.ready_line
+
     def stop(self, timeout: float = 5.0) -> int | None:
-        """SIGTERM, wait up to ``timeout`` [s], then SIGKILL; returns the exit code."""
+        """SIGTERM, wait up to ``timeout`` [s], then SIGKILL and wait up to ``timeout`` [s]
+        again; returns the exit code (None if even SIGKILL did not end it in time)."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
             try:
                 self.proc.wait(timeout)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
-                self.proc.wait(timeout)
+                try:
+                    self.proc.wait(timeout)
+                except subprocess.TimeoutExpired:
+                    return None
         return self.proc.returncode
 
-    def __enter__(self) -> "RobotProcess":
+    def __enter__(self) -> RobotProcess:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -83,7 +107,7 @@ def sim_command() -> list[str]:
     script = Path(sys.executable).with_name("namo-sim")
     if script.exists():
         return [str(script)]
-    return [sys.executable, "-c", "import sys; from sim.server import main; sys.exit(main())"]
+    return [sys.executable, "-m", "sim.server"]
 
 
 def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", rtf: float | None = None,
@@ -117,15 +141,14 @@ def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", r
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="namo-sim-"))
     log_dir.mkdir(parents=True, exist_ok=True)
     log_path = log_dir / f"namo-sim-{port}.log"
-    log = open(log_path, "w", encoding="utf-8")
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                            env=env, start_new_session=True)
-    log.close()
-    child = RobotProcess(proc, endpoint, log_path)
+    with open(log_path, "w", encoding="utf-8") as log:  # the child keeps its own descriptor
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                env=env, start_new_session=True)
+    child = RobotProcess(proc, endpoint, log_path, robot)
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if READY_MARK in log_path.read_text(errors="replace"):
+        if child.find_ready_line():
             return child
         if proc.poll() is not None:
             raise RobotProcessError(

@@ -27,6 +27,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import cv2
 import numpy as np
@@ -42,7 +43,10 @@ WINDOW_MARGIN = 6  # [px] around an MO's projection
 BIN_MARKER_PX = 64  # [px] a marker larger than this is rendered with 2x2 binning (>= 32 px left)
 
 
-def localisation(rng: np.random.Generator, cfg: RobotConfig, x: float, y: float, th: float):
+def localisation(rng: np.random.Generator, cfg: RobotConfig, x: float, y: float,
+                 th: float) -> tuple[float, float, float, list[list[float]]]:
+    """The localiser's estimate of the true pose (x [m], y [m], th [rad]) of base_link in map:
+    ``(x, y, theta, cov)`` with the 3x3 covariance it reports ([m^2], [rad^2])."""
     lc = cfg.localisation
     n = rng.normal(0.0, 1.0, 3) * [lc.sigma_xy, lc.sigma_xy, lc.sigma_theta]
     est_th = math.atan2(math.sin(th + n[2]), math.cos(th + n[2]))
@@ -51,6 +55,12 @@ def localisation(rng: np.random.Generator, cfg: RobotConfig, x: float, y: float,
 
 
 class Lidar:
+    """The 360-ray planar lidar at ``lidar.height`` [m], centred on base_link.
+
+    Args:
+        cfg: robot.yaml (``lidar`` rays, range_min / range_max [m], sigma [m]; ``base.radius``)
+    """
+
     def __init__(self, cfg: RobotConfig):
         lc = cfg.lidar
         self.cfg = lc
@@ -60,11 +70,14 @@ class Lidar:
         a = self.angle_min + self.angle_increment * np.arange(lc.rays)
         self.cos, self.sin = np.cos(a), np.sin(a)
         self.r0 = cfg.base.radius + 0.02
-        self._rays = None
+        self._rays: tuple[list, list, float] | None = None
 
-    def scan(self, pb, rng: np.random.Generator, robot: int, frame_z: float = 0.0) -> np.ndarray:
-        """One scan; rays are given in the robot's base frame (``parentObjectUniqueId``), so
-        the ray lists are built once. ``frame_z``: height of that frame above the floor."""
+    def scan(self, pb: Any, rng: np.random.Generator, robot: int, frame_z: float = 0.0) -> np.ndarray:
+        """One scan: float32 ranges [m] from base_link, ray i at ``angle_min + i *
+        angle_increment`` [rad] counter-clockwise from base_link x; ``+inf`` for no return.
+
+        Rays are given in the robot's base frame (``parentObjectUniqueId``), so the ray lists
+        are built once. ``frame_z``: height of that frame above the floor [m]."""
         if self._rays is None or self._rays[2] != frame_z:
             h, R = self.cfg.height - frame_z, self.cfg.range_max
             self._rays = (np.stack([self.r0 * self.cos, self.r0 * self.sin, np.full(self.n, h)], 1).tolist(),
@@ -81,6 +94,13 @@ class Lidar:
 
 
 class Camera:
+    """The forward RGB-D camera and its ArUco detector (see the module's notes).
+
+    Args:
+        cfg: robot.yaml (``camera`` width / height [px], horizontal_fov [rad], mount_height
+            [m], range_max [m], noise model)
+    """
+
     def __init__(self, cfg: RobotConfig):
         cc = cfg.camera
         self.cfg = cc
@@ -100,9 +120,11 @@ class Camera:
         self.pixels = 0
 
     def eye(self, x: float, y: float, th: float) -> tuple[float, float, float]:
+        """The camera's optical centre [m] in map for the robot pose (x [m], y [m], th [rad])."""
         return x + CAMERA_X * math.cos(th), y + CAMERA_X * math.sin(th), self.cfg.mount_height
 
-    def to_optical(self, x: float, y: float, th: float, px: float, py: float, pz: float):
+    def to_optical(self, x: float, y: float, th: float, px: float, py: float,
+                   pz: float) -> tuple[float, float, float]:
         """A map point in the camera's optical frame (x right, y down, z forward)."""
         ex, ey, ez = self.eye(x, y, th)
         c, s = math.cos(th), math.sin(th)
@@ -111,7 +133,7 @@ class Camera:
         cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
         return -lat, -(sp * fwd + cp * dz), cp * fwd - sp * dz
 
-    def _optical(self, x: float, y: float, th: float, pts: np.ndarray):
+    def _optical(self, x: float, y: float, th: float, pts: np.ndarray) -> tuple[Any, Any, Any]:
         ex, ey, ez = self.eye(x, y, th)
         c, s = math.cos(th), math.sin(th)
         cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
@@ -139,7 +161,7 @@ class Camera:
         side = np.hypot(np.diff(u, axis=1, append=u[:, :1]), np.diff(v, axis=1, append=v[:, :1])).min(axis=1)
         return float(side[ok].max())
 
-    def windows(self, x: float, y: float, th: float, objects) -> list[tuple[int, int, int, int]]:
+    def windows(self, x: float, y: float, th: float, objects: Any) -> list[tuple[int, ...]]:
         """Pixel windows (u0, v0, u1, v1, scale) of the full image holding each object in view
         within range, plus a margin; overlapping windows are merged. An object is an (N, 3)
         array of its corners in the map frame (a cube's 8), or a tuple (corners, marker quads,
@@ -187,7 +209,7 @@ class Camera:
                     break
         return [tuple(b) for b in boxes]
 
-    def render(self, pb, x: float, y: float, th: float, window=None):
+    def render(self, pb: Any, x: float, y: float, th: float, window: Any = None) -> tuple[Any, Any, tuple]:
         """Render the pixel window (u0, v0, u1, v1[, scale]) (default: the whole image) of the
         320x240 camera; returns (rgb, depth, (u0, v0, scale)).
 
@@ -227,8 +249,8 @@ class Camera:
         if ids is None:
             return {}
         centres: dict[int, list[np.ndarray]] = {}
-        for c, mid in zip(corners, ids.ravel()):
-            mid = int(mid)
+        for c, raw_id in zip(corners, ids.ravel(), strict=True):
+            mid = int(raw_id)
             if mid not in sizes:
                 continue
             size = sizes[mid]
@@ -264,7 +286,7 @@ class Camera:
             out[mid] = (float(math.hypot(m[0], m[1])), float(math.atan2(m[1], m[0])))
         return out
 
-    def _backproject(self, pts: np.ndarray, depth: np.ndarray, offset=(0, 0, 1)) -> np.ndarray | None:
+    def _backproject(self, pts: np.ndarray, depth: np.ndarray, offset: tuple = (0, 0, 1)) -> np.ndarray | None:
         """3D optical-frame points of image points, from the depth buffer (None if off-image)."""
         centre = pts.mean(axis=0)
         out = []
@@ -282,7 +304,10 @@ class Camera:
             out.append([(u - self.cx) * z / self.fx, (v - self.cy) * z / self.fx, z])
         return np.array(out)
 
-    def noisy(self, rng: np.random.Generator, rng_m: float, bearing: float):
+    def noisy(self, rng: np.random.Generator, rng_m: float,
+              bearing: float) -> tuple[float, float, list[list[float]]]:
+        """The stated noise model on a noise-free (range [m], bearing [rad]): returns
+        ``(range, bearing, cov)`` with cov = diag(sigma_d^2 [m^2], sigma_phi^2 [rad^2])."""
         cc = self.cfg
         sd = cc.sigma_range_base + cc.sigma_range_per_m * rng_m
         sb = cc.sigma_bearing

@@ -11,6 +11,7 @@ robot clock at X times the wall clock (``sim/step`` is then refused).
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import os
 import queue
@@ -34,8 +35,7 @@ CMD_WAIT = 1.0  # [s wall] a step with cmd_seq waits at most this long for that 
 SENSING_SEQ = {P.POSE: "pose", P.SCAN: "scan", P.MARKERS: "markers"}  # key -> Simulator.seqs name
 
 
-def _log(msg: str) -> None:
-    print(f"namo-sim: {msg}", file=sys.stderr, flush=True)
+log = logging.getLogger("namo-sim")
 
 
 @dataclass
@@ -134,7 +134,7 @@ class Server:
             try:
                 query.reply(query.key_expr, reply)
             except zenoh.ZError as exc:  # the querier left or the session closed
-                _log(f"reply on {query.key_expr} not sent: {type(exc).__name__}: {exc}")
+                log.warning("reply on %s not sent: %s", query.key_expr, exc)
         return cb
 
     # ------------------------------------------------------------- main loop
@@ -142,12 +142,12 @@ class Server:
     def _handle(self, req: Request) -> None:
         """Run ``req``'s handler on the main thread; any error becomes an error reply."""
         if TRACE:
-            _log(f"trace {req.kind} {self.sim.stamp:.2f} {req.payload[:40] if req.payload else b''!r}")
+            log.warning("trace %s %.2f %r", req.kind, self.sim.stamp, req.payload[:40] if req.payload else b"")
         try:
             self.handlers[req.kind](req)
         except Exception as exc:  # counted, logged and answered: a query never goes unanswered
             self.sim.counters.queries["errors"] += 1
-            _log(f"{req.kind} failed: {type(exc).__name__}: {exc}")
+            log.error("%s request failed", req.kind, exc_info=True)
             req.reply = P.error_reply(f"internal error: {type(exc).__name__}: {exc}")
         finally:
             req.done.set()
@@ -274,11 +274,11 @@ class Server:
             try:
                 obj.undeclare()
             except zenoh.ZError as exc:
-                _log(f"undeclare at shutdown: {exc}")
+                log.warning("undeclare at shutdown: %s", exc)
         try:
             self.session.close()
         except zenoh.ZError as exc:
-            _log(f"session close at shutdown: {exc}")
+            log.warning("session close at shutdown: %s", exc)
         self.sim.close()
 
 
@@ -315,6 +315,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     """``namo-sim``: 0 after a clean stop (SIGINT / SIGTERM), 2 on bad input."""
     args = parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="namo-sim: %(levelname)s: %(message)s", stream=sys.stderr)
     if args.gui:
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             print("namo-sim: warning: --gui without a display; running headless", file=sys.stderr)
@@ -325,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, FaultSpecError) as exc:
         print(f"namo-sim: error: {exc}", file=sys.stderr)
         return 2
-    except Exception as exc:  # e.g. an endpoint that cannot be opened
+    except Exception as exc:  # noqa: BLE001 - reported with its reason: e.g. an endpoint that cannot be opened
         print(f"namo-sim: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
 

@@ -39,7 +39,7 @@ def test_injector_rates_and_the_last_sent_seq():
     assert abs(inj.counts["reordered"] / n - 0.01) < 0.004
     seqs = [int(x) for x in sent]
     assert max(seqs) == inj.take_step_sent()["state/pose"]
-    assert any(b < a for a, b in zip(seqs, seqs[1:])), "some messages come late"
+    assert any(b < a for a, b in zip(seqs, seqs[1:], strict=False)), "some messages come late"
     inj.send("actions/load/status", b"s", -1, sent.append)
     assert sent[-1] == b"s", "only sensing is faulty"
     assert set(sent) <= {str(i).encode() for i in range(n)} | {b"s"}, "payloads are never changed"
@@ -73,7 +73,7 @@ def test_a_load_that_never_reports_times_out_and_the_tree_goes_on(tmp_path):
     loads = [e for e in events if e["event"] == "load"]
     assert len(loads) >= 5 and all(e["reason"] == "timeout" and not e["success"] for e in loads)
     assert not result.report["success"]
-    gaps = [b["stamp"] - a["stamp"] for a, b in zip(loads, loads[1:])]
+    gaps = [b["stamp"] - a["stamp"] for a, b in zip(loads, loads[1:], strict=False)]
     assert all(g >= 30.0 for g in gaps), "each attempt waited its 30 s on the robot clock"
     later = [e for e in events if e["t"] > loads[-1]["t"] and e["event"] in ("plan", "decision", "mission_end")]
     assert later, "the tree went on after the timeouts"

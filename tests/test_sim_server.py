@@ -15,12 +15,13 @@ import time
 import numpy as np
 import pytest
 import yaml
+from simclient import SimClient
+from waits import wait_until
 
 from namo_bt import protocol as P
 from namo_bt.config import load_robot_config
+from namo_bt.robot_process import RobotProcessError, sim_command, start_robot_process
 from sim.actions import LoadOutcomes
-from sim.bench import SimProcess, namo_sim_command
-from sim.client import SimClient
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -79,11 +80,11 @@ def scenes(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def sim(scenes):
-    proc = SimProcess(scenes["empty"], 0, ready_timeout=60)
+    proc = start_robot_process(scenes["empty"], 0, timeout=60)
     client = SimClient(proc.endpoint)
     yield proc, client
     client.close()
-    proc.close()
+    proc.stop()
 
 
 def expected_distance(v: float, t_cmd: float, a: float) -> float:
@@ -420,44 +421,57 @@ def test_bad_scenario_exits_2_with_the_field(tmp_path):
     bad.write_text(yaml.safe_dump({"name": "bad", "world": "room", "start": {"area": "start"},
                                    "goal": {"area": "G"},
                                    "mos": [{"region": "MO", "marker_id": 7, "success_rate": 1.7}]}))
-    r = subprocess.run(namo_sim_command() + ["--scenario", str(bad), "--listen", "tcp/127.0.0.1:0"],
+    r = subprocess.run(sim_command() + ["--scenario", str(bad), "--listen", "tcp/127.0.0.1:0"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert "mos[0].success_rate" in r.stderr and "1.7" in r.stderr and str(bad) in r.stderr
     assert "Traceback" not in r.stderr
-    r = subprocess.run(namo_sim_command() + ["--scenario", "no-such", "--listen", "tcp/127.0.0.1:0"],
+    r = subprocess.run(sim_command() + ["--scenario", "no-such", "--listen", "tcp/127.0.0.1:0"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "no such scenario" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_realtime_clock_and_clean_sigterm():
-    proc = SimProcess("room", 0, clock="realtime", extra=["--rtf", "4"], robot="rt1", ready_timeout=60)
+    proc = start_robot_process("room", 0, clock="realtime", rtf=4, robot="rt1", timeout=60)
     try:
         c = SimClient(proc.endpoint, robot="rt1")
         assert "clock=realtime" in proc.ready_line
         r = c.get(P.SIM_STEP, P.encode_step(0.1))
         assert r["ok"] is False and "realtime" in r["error"]
-        c.wait_for(lambda: c.last(P.SIM_CLOCK) is not None, 5)
+        assert c.wait_for(lambda: c.last(P.SIM_CLOCK) is not None, 5)
         t0, w0 = c.last(P.SIM_CLOCK)["stamp"], time.monotonic()
-        time.sleep(1.0)
+        # 4 robot seconds take about 1 s of wall time at rtf 4
+        assert c.wait_for(lambda: c.last(P.SIM_CLOCK)["stamp"] >= t0 + 4.0, 10)
         t1, w1 = c.last(P.SIM_CLOCK)["stamp"], time.monotonic()
         assert (t1 - t0) / (w1 - w0) == pytest.approx(4.0, rel=0.3)
         seen = []
         tok = c.session.liveliness().declare_subscriber(P.key(P.ALIVE, "rt1"), lambda s: seen.append(str(s.kind)))
         proc.proc.terminate()
         assert proc.proc.wait(10) == 0
-        c.wait_for(lambda: any("DELETE" in k for k in seen), 5)
-        assert any("DELETE" in k for k in seen)
+        assert wait_until(lambda: any("DELETE" in k for k in seen), 5)
         tok.undeclare()
         c.close()
     finally:
-        proc.close()
+        proc.stop()
+
+
+def test_a_child_that_dies_while_starting_is_reported_with_its_log(tmp_path):
+    with pytest.raises(RobotProcessError, match=r"exited with code 2 while starting:(.|\n)*no such scenario"):
+        start_robot_process("no-such", 0, log_dir=tmp_path)
+    assert list(tmp_path.glob("namo-sim-*.log")), "the log stays for reading"
+
+
+def test_stop_terminates_then_reports_the_exit_code(scenes):
+    proc = start_robot_process(scenes["empty"], 0, timeout=60)
+    assert proc.running() and proc.ready_line.startswith("namo-sim ready: robot=robot0")
+    assert proc.stop(timeout=10) == 0, proc.log_tail()
+    assert not proc.running() and proc.stop() == 0, "stopping twice is harmless"
 
 
 def test_bench_measure_reports_rtf_and_step_rtt():
-    """sim.bench.measure (wired into namo-bench perf): the numbers exist; >= 20x is a benchmark,
-    not a timed test."""
-    from sim.bench import measure
+    """perf_sim.measure (namo-bench perf's sim section): the numbers exist; >= 20x is a
+    benchmark, not a timed test."""
+    from namo_bt.bench.perf_sim import measure
 
     r = measure(2.0)
     assert r["sim_seconds"] == pytest.approx(2.0)

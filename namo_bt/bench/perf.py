@@ -182,8 +182,8 @@ def perf_decision(trials: int | None = None, seed: int = 0) -> dict:
 
 def perf_sim(trials: int | None = None, seed: int = 0) -> dict:
     """The robot-process section (issue 3): lockstep ``sim_rtf`` with lidar 10 Hz and camera
-    5 Hz, and the ``sim/step`` round trip ``step_rtt_ms`` (:func:`sim.bench.measure`)."""
-    from sim.bench import measure
+    5 Hz, and the ``sim/step`` round trip ``step_rtt_ms`` (:func:`namo_bt.bench.perf_sim.measure`)."""
+    from namo_bt.bench.perf_sim import measure
 
     result = measure(seconds=60.0 if trials is None else float(trials), seed=seed)
     return {"sim_rtf": result["sim_rtf"], "step_rtt_ms": result["step_rtt_ms"],

@@ -1,7 +1,9 @@
-"""A small reference client of ``namo-sim`` (tests, benchmarks, examples in docs/protocol.md).
+"""A raw test client of ``namo-sim``, for the robot-process tests.
 
-Not the executive's link (``namo_bt/link.py``): this one keeps every message it receives and
-offers blocking helpers for lockstep use.
+Not the executive's link (:class:`namo_bt.link.RobotLink`, which the mission and the other
+tests use): this one keeps every message it receives, truth and diagnostics included, sends raw
+payloads and reads raw replies (malformed commands, error replies), which is what the tests of
+the robot process need.
 """
 
 from __future__ import annotations
@@ -11,9 +13,29 @@ import threading
 import time
 from typing import Any, Callable
 
+import zenoh
+from waits import wait_until
+
 from namo_bt import protocol as P
 
-from sim.bench import open_client, query
+
+class QueryError(RuntimeError):
+    """A query that got no reply or an error reply."""
+
+
+def open_client(endpoint: str) -> zenoh.Session:
+    """A Zenoh peer that connects to ``endpoint`` and listens nowhere."""
+    cfg = P.zenoh_config(listen=[], connect=[endpoint])
+    return zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+
+
+def query(session: Any, key: str, payload: bytes = b"", timeout: float = 30.0) -> dict:
+    """One ``get``; returns the decoded JSON reply, raises QueryError on no / error reply."""
+    for r in session.get(key, payload=payload, timeout=timeout):
+        if r.ok is not None:
+            return json.loads(r.ok.payload.to_bytes())
+        raise QueryError(f"error reply on {key}: {r.err.payload.to_bytes()!r}")
+    raise QueryError(f"no reply on {key}")
 
 
 class SimClient:
@@ -37,10 +59,9 @@ class SimClient:
         self.session = open_client(endpoint)
         self.lock = threading.Lock()
         self.msgs: dict[str, list] = {k: [] for k in self.TOPICS}
+        self.undecodable = 0
         self.subs = [self.session.declare_subscriber(P.key(k, robot), self._cb(k, dec))
                      for k, dec in self.TOPICS.items()]
-        import zenoh
-
         self.cmd_pub = self.session.declare_publisher(P.key(P.CMD_VEL, robot), express=True,
                                                       congestion_control=zenoh.CongestionControl.BLOCK)
         self.seq = 0
@@ -49,16 +70,18 @@ class SimClient:
             try:
                 self.mission = self.get(P.SIM_MISSION, timeout=2.0)
                 break
-            except RuntimeError:
+            except QueryError:
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.1)
 
-    def _cb(self, k: str, dec: Callable[[bytes], Any]):
-        def cb(sample) -> None:
+    def _cb(self, k: str, dec: Callable[[bytes], Any]) -> Callable[[Any], None]:
+        def cb(sample: Any) -> None:
             try:
                 m = dec(sample.payload.to_bytes())
-            except Exception:
+            except (P.DecodeError, ValueError):  # counted: the tests check the robot sends none
+                with self.lock:
+                    self.undecodable += 1
                 return
             with self.lock:
                 self.msgs[k].append(m)
@@ -82,13 +105,8 @@ class SimClient:
         with self.lock:
             return list(self.msgs[k])
 
-    def wait_for(self, pred: Callable[[], bool], timeout: float = 5.0) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if pred():
-                return True
-            time.sleep(0.002)
-        return pred()
+    def wait_for(self, pred: Callable[[], object], timeout: float = 5.0) -> bool:
+        return wait_until(pred, timeout)
 
     def wait_stamp(self, k: str, stamp: float, timeout: float = 2.0) -> bool:
         """Wait until a message on ``k`` with ``stamp`` >= the given one has arrived (Zenoh
@@ -102,7 +120,7 @@ class SimClient:
         """Advance the lockstep clock by dt; waits until the truth/pose of the new stamp arrived."""
         r = self.get(P.SIM_STEP, P.encode_step(dt, self.seq if self.seq > 0 else None))
         if not r.get("ok"):
-            raise RuntimeError(r)
+            raise QueryError(str(r))
         stamp = r["stamp"]
         self.wait_for(lambda: (m := self.last(P.TRUTH_POSE)) is not None and m["stamp"] >= stamp - 1e-9
                       or round(stamp * 100) % 5 != 0, 5.0)
@@ -145,11 +163,5 @@ class SimClient:
 
     def close(self) -> None:
         for s in self.subs:
-            try:
-                s.undeclare()
-            except Exception:
-                pass
-        try:
-            self.session.close()
-        except Exception:
-            pass
+            s.undeclare()
+        self.session.close()
