@@ -8,7 +8,8 @@ prior map, so the two cannot disagree.
 
 Frames: REP-103 ``map`` frame, x east, y north, z up, metres, yaw CCW from x.
 
-numpy, PyYAML and the standard library only (the robot process imports this module).
+numpy, PyYAML and the standard library only (the robot process imports this module); the map
+files are read and written by :mod:`namo_bt.planning.grid` (cv2), imported when needed.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import yaml
 
 from namo_bt.config import ConfigError, from_mapping, read_yaml, spec
 from namo_bt.resources import config_path
@@ -124,7 +124,9 @@ class World:
     source: str = ""  # the file it came from (set by load_world)
 
     def validate(self, file: str, prefix: str) -> None:
-        for kind, items in (("boxes", self.boxes), ("regions", self.regions), ("areas", self.areas)):
+        groups: tuple[tuple[str, list[Any]], ...] = (("boxes", self.boxes), ("regions", self.regions),
+                                                     ("areas", self.areas))
+        for kind, items in groups:
             seen: set[str] = set()
             for i, it in enumerate(items):
                 if it.name in seen:
@@ -427,9 +429,6 @@ def draw_mission(scenario: Scenario | str, seed: int, world: World | None = None
 
 # -------------------------------------------------------------------- occupancy map
 
-FREE, OCCUPIED = 254, 0  # PGM pixel values (map_server trinary, negate: 0)
-
-
 @dataclass
 class OccupancyMap:
     """Static occupancy grid. ``grid[iy, ix]`` is True when occupied; row 0 is the SOUTH edge
@@ -476,87 +475,28 @@ class OccupancyMap:
         return float(d[idx[0]]) if len(idx) else math.inf
 
     def write(self, stem: str | Path, image_format: Literal["pgm", "png"] = "pgm") -> tuple[Path, Path]:
-        """Write ``<stem>.pgm`` (or .png) and ``<stem>.yaml`` in ROS map_server form."""
+        """Write ``<stem>.pgm`` (or .png) and ``<stem>.yaml`` in ROS map_server form
+        (:func:`namo_bt.planning.grid.save_map`, cv2); returns (image path, YAML path)."""
+        from namo_bt.planning.grid import grid_from_map, save_map
+
         stem = Path(stem)
         stem.parent.mkdir(parents=True, exist_ok=True)
-        img = np.where(self.grid, OCCUPIED, FREE).astype(np.uint8)[::-1]
         img_path = stem.with_suffix(f".{image_format}")
-        if image_format == "pgm":
-            h, w = img.shape
-            img_path.write_bytes(f"P5\n{w} {h}\n255\n".encode() + img.tobytes())
-        else:
-            _write_png(img_path, img)
-        meta = {
-            "image": img_path.name,
-            "mode": "trinary",
-            "resolution": float(self.resolution),
-            "origin": [float(self.origin[0]), float(self.origin[1]), float(self.origin[2])],
-            "negate": 0,
-            "occupied_thresh": 0.65,
-            "free_thresh": 0.196,
-        }
-        yaml_path = stem.with_suffix(".yaml")
-        yaml_path.write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
+        yaml_path = save_map(grid_from_map(self), stem.with_suffix(".yaml"), image_name=img_path.name)
         return img_path, yaml_path
 
 
-def _write_png(path: Path, img: np.ndarray) -> None:
-    import struct
-    import zlib
-
-    h, w = img.shape
-    raw = b"".join(b"\x00" + img[r].tobytes() for r in range(h))
-
-    def chunk(tag: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
-
-    png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0))
-    png += chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
-    path.write_bytes(png)
-
-
-def _read_pgm(path: Path) -> np.ndarray:
-    data = path.read_bytes()
-    tokens: list[bytes] = []
-    i = 0
-    while len(tokens) < 4:
-        while data[i:i + 1].isspace():
-            i += 1
-        if data[i:i + 1] == b"#":
-            while data[i:i + 1] not in (b"\n", b""):
-                i += 1
-            continue
-        j = i
-        while not data[j:j + 1].isspace():
-            j += 1
-        tokens.append(data[i:j])
-        i = j
-    i += 1
-    if tokens[0] != b"P5" or int(tokens[3]) > 255:
-        raise ValueError(f"{path}: only 8-bit binary PGM (P5) is supported")
-    w, h = int(tokens[1]), int(tokens[2])
-    return np.frombuffer(data, np.uint8, count=w * h, offset=i).reshape(h, w)
-
-
 def read_map(yaml_path: str | Path) -> OccupancyMap:
-    """Read a map_server YAML + PGM (P5) written by :meth:`OccupancyMap.write` (or ROS)."""
-    yaml_path = Path(yaml_path)
-    meta = read_yaml(yaml_path)
-    if not isinstance(meta, dict):
-        raise ConfigError(yaml_path, "", meta, "expected a map_server mapping")
-    for k in ("image", "resolution", "origin"):
-        if k not in meta:
-            raise ConfigError(yaml_path, k, None, "missing required key")
-    img_path = yaml_path.parent / meta["image"]
-    if img_path.suffix.lower() != ".pgm":
-        raise ConfigError(yaml_path, "image", meta["image"], "only PGM images can be read here")
-    img = _read_pgm(img_path).astype(float) / 255.0
-    if meta.get("negate", 0):
-        img = 1.0 - img
-    occ_p = 1.0 - img  # map_server: p = (255 - value) / 255 with negate 0
-    grid = (occ_p > float(meta.get("occupied_thresh", 0.65)))[::-1].copy()
-    o = meta["origin"]
-    return OccupancyMap(grid, float(meta["resolution"]), (float(o[0]), float(o[1]), float(o[2])))
+    """Read a map_server YAML + image (:func:`namo_bt.planning.grid.load_map`, cv2; unknown
+    cells count as occupied) as an :class:`OccupancyMap`.
+
+    Raises:
+        ConfigError(file, field, value): a bad YAML or an unreadable image.
+    """
+    from namo_bt.planning.grid import load_map
+
+    g = load_map(yaml_path)
+    return OccupancyMap(g.occupied.copy(), float(g.resolution), (float(g.origin[0]), float(g.origin[1]), 0.0))
 
 
 def rasterise(world: World | str, resolution: float | None = None) -> OccupancyMap:

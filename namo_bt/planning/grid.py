@@ -17,6 +17,9 @@ Conventions (units [m]):
   centre is at ``ox + (col + 0.5) * res``.
 * Unknown map cells are treated as occupied for planning.
 
+Map files: :func:`load_map` / :func:`save_map` are the one implementation of map_server I/O
+(``namo_bt.world`` writes the run directory's ``map.pgm`` + ``map.yaml`` through them).
+
 Only numpy and OpenCV; every operation is vectorised (no Python loop over cells).
 """
 
@@ -29,8 +32,11 @@ from typing import Any, Iterable, Sequence
 
 import cv2
 import numpy as np
+import yaml
 
 from namo_bt.config import ConfigError, read_yaml
+
+OCCUPIED_VALUE, FREE_VALUE, UNKNOWN_VALUE = 0, 254, 205  # map_server trinary pixels (negate: 0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -346,25 +352,34 @@ def save_map(
     image_name: str | None = None,
     unknown: np.ndarray | None = None,
 ) -> Path:
-    """Write ``grid`` as a map_server map (trinary PGM: 0 occupied, 254 free, 205 unknown).
+    """Write ``grid`` as a ROS map_server map: the trinary image (0 occupied, 254 free, 205
+    unknown) with ``cv2.imwrite`` (PGM, or PNG when ``image_name`` ends in ``.png``) beside
+    the YAML (``image, mode: trinary, resolution, origin, negate: 0, occupied_thresh: 0.65,
+    free_thresh: 0.196``).
 
     The grid's last row becomes the image's top row. Returns the YAML path.
+
+    Raises:
+        OSError: the image cannot be written.
     """
     path = Path(yaml_path)
     image_name = image_name or path.with_suffix(".pgm").name
-    img = np.where(grid.occupied, 0, 254).astype(np.uint8)
+    img = np.where(grid.occupied, OCCUPIED_VALUE, FREE_VALUE).astype(np.uint8)
     if unknown is not None:
-        img[np.asarray(unknown, dtype=bool)] = 205
+        img[np.asarray(unknown, dtype=bool)] = UNKNOWN_VALUE
     img = np.flipud(img)
     if not cv2.imwrite(str(path.parent / image_name), img):
         raise OSError(f"cannot write {path.parent / image_name}")
-    text = (
-        f"image: {image_name}\n"
-        f"resolution: {grid.resolution!r}\n"
-        f"origin: [{grid.origin[0]!r}, {grid.origin[1]!r}, 0.0]\n"
-        "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
-    )
-    path.write_text(text, encoding="utf-8")
+    meta = {
+        "image": image_name,
+        "mode": "trinary",
+        "resolution": float(grid.resolution),
+        "origin": [float(grid.origin[0]), float(grid.origin[1]), 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+    }
+    path.write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
     return path
 
 
