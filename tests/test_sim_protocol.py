@@ -140,3 +140,16 @@ def test_action_server_bookkeeping():
     assert g2.goal_id == "unload-2"
     srv.finish("succeeded", "")
     assert srv.history[-1].state == "succeeded" and not srv.busy()
+
+
+def test_the_robot_process_imports_no_executive_module():
+    """sim/ reads the shared contract (protocol, and the config and world file formats) and
+    nothing of the executive: no link, leaves, tree, planner or py_trees."""
+    import subprocess
+    import sys
+
+    code = ("import sys, sim.server, sim.engine, sim.faults; "
+            "print(' '.join(sorted(m for m in sys.modules if m.startswith(('namo_bt', 'py_trees', 'skimage')))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    loaded = set(out.stdout.split())
+    assert loaded <= {"namo_bt", "namo_bt.protocol", "namo_bt.config", "namo_bt.world", "namo_bt.resources"}, loaded
