@@ -10,9 +10,10 @@ import sys
 from pathlib import Path
 
 import pytest
-
+from simclient import SimClient
 from sim.faults import FaultInjector, FaultSpecError, parse_faults
 
+from namo_bt import protocol as P
 from namo_bt.mission import MissionOptions, run_mission
 from namo_bt.robot_process import start_robot_process
 
@@ -52,6 +53,35 @@ def test_without_faults_every_message_goes_out_once_in_order():
         inj.send("sensors/scan", str(i).encode(), i, sent.append)
     assert sent == [str(i).encode() for i in range(100)]
     assert inj.take_step_sent() == {"sensors/scan": 99} and inj.take_step_sent() == {}
+
+
+def _drive_and_record(extra: list[str]) -> tuple[list[dict], list]:
+    """Step a lockstep room robot 4 s with one command sequence; the step replies and the
+    poses received."""
+    with start_robot_process("room", seed=3, extra_args=extra) as robot:
+        c = SimClient(robot.endpoint)
+        try:
+            replies = []
+            for i in range(80):
+                c.cmd(0.3, 0.2 if i < 40 else -0.2)
+                replies.append(c.get(P.SIM_STEP, P.encode_step(0.05, c.seq)))
+            c.wait_stamp(P.TRUTH_POSE, 4.0)
+            return replies, c.all(P.POSE)
+        finally:
+            c.close()
+
+
+def test_faults_change_delivery_not_payloads():
+    """With --faults the step replies have the production form (statuses included) and every
+    pose that arrives is one production published, byte for byte the same values."""
+    clean_replies, clean_poses = _drive_and_record([])
+    faulty_replies, faulty_poses = _drive_and_record(["--faults", "drop=0.3,dup=0.1,reorder=0.1"])
+    for a, b in zip(clean_replies, faulty_replies, strict=True):
+        assert set(a) == set(b) == {"schema", "ok", "stamp", "last", "statuses"}
+        assert a["stamp"] == b["stamp"] and a["statuses"] == b["statuses"]
+        assert all(b["last"][k] <= a["last"][k] for k in b["last"]), "last names a message sent"
+    assert faulty_poses and all(p in clean_poses for p in faulty_poses)
+    assert len({p.seq for p in faulty_poses}) < len({p.seq for p in clean_poses}), "some were dropped"
 
 
 @pytest.mark.parametrize("scenario,seed", [("warehouse-AB", 2), ("room", 1)])
