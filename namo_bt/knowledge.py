@@ -23,7 +23,8 @@ from namo_bt.estimators import observation
 from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.planning.explored import ExploredMap
 from namo_bt.planning.grid import OccupancyGrid, region_mask
-from namo_bt.planning.paths import GridPlanner, RoutesTo
+from namo_bt.planning.paths import GridPlanner
+from namo_bt.planning.routes import RoutesTo
 
 SEEN, BYPASSED, CARRIED, REMOVED = "seen", "bypassed", "carried", "removed"
 UNKNOWN_STATIC_MARGIN = 0.15  # [m] lidar returns this close to the static map are the map

@@ -19,7 +19,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from namo_bt.estimators.interval import Interval
-from namo_bt.planning.paths import GridPlanner, Path, RoutesTo, snap_to_free
+from namo_bt.planning.paths import GridPlanner, Path, snap_to_free
+from namo_bt.planning.routes import RoutesTo
 from namo_bt.planning.stock import StockPose, find_stock_pose
 
 if TYPE_CHECKING:

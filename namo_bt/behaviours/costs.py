@@ -34,7 +34,8 @@ from namo_bt.estimators import blockage, removal
 from namo_bt.estimators.bypass import trajectory_features
 from namo_bt.estimators.interval import INFEASIBLE, Interval, duration_interval
 from namo_bt.knowledge import Knowledge, MoTrack
-from namo_bt.planning.paths import GridPlanner, Path, RoutesTo
+from namo_bt.planning.paths import GridPlanner, Path
+from namo_bt.planning.routes import RoutesTo
 from namo_bt.planning.widths import passage_widths
 from namo_bt.removal_plan import RemovalPlan, plan_removal
 

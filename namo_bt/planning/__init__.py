@@ -5,6 +5,7 @@ Modules (import them directly; this package imports nothing, to stay light):
 - ``grid``: :class:`~namo_bt.planning.grid.OccupancyGrid`, map_server I/O, exact inflation,
   MO belief regions (Minkowski-dilated ellipses), ``planning_grid``;
 - ``paths``: MCP_Geometric shortest paths, line-of-sight shortcutting, fixed-spacing poses;
+- ``routes``: routes from anywhere to one goal from one search, and read off the static map's;
 - ``widths``: passage widths by perpendicular ray casting;
 - ``explored``: the camera's explored map;
 - ``stock``: stock-region search;
