@@ -17,25 +17,7 @@ import zenoh
 from waits import wait_until
 
 from namo_bt import protocol as P
-
-
-class QueryError(RuntimeError):
-    """A query that got no reply or an error reply."""
-
-
-def open_client(endpoint: str) -> zenoh.Session:
-    """A Zenoh peer that connects to ``endpoint`` and listens nowhere."""
-    cfg = P.zenoh_config(listen=[], connect=[endpoint])
-    return zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
-
-
-def query(session: Any, key: str, payload: bytes = b"", timeout: float = 30.0) -> dict:
-    """One ``get``; returns the decoded JSON reply, raises QueryError on no / error reply."""
-    for r in session.get(key, payload=payload, timeout=timeout):
-        if r.ok is not None:
-            return json.loads(r.ok.payload.to_bytes())
-        raise QueryError(f"error reply on {key}: {r.err.payload.to_bytes()!r}")
-    raise QueryError(f"no reply on {key}")
+from namo_bt.bench.perf_sim import QueryError, open_client, query
 
 
 class SimClient:
