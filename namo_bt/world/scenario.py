@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from namo_bt.config import ConfigError, from_mapping, read_yaml, spec
+from namo_bt.config import ConfigError, PriorConfig, from_mapping, read_yaml, spec
 from namo_bt.resources import config_path
 from namo_bt.world.model import Area, Box, World, _resolve, load_world
 
@@ -50,10 +50,8 @@ class GoalSpec:
     tolerance: float = spec(0.3, lo=0.01, hi=5.0, unit="m", doc="goal reached within this distance")
 
 
-@dataclass(frozen=True)
-class BetaPrior:
-    alpha: float = spec(7.0, lo=0.0, hi=1e6, lo_open=True)
-    beta: float = spec(3.0, lo=0.0, hi=1e6, lo_open=True)
+#: a scenario's prior Beta counts: the same schema as ``estimators.yaml``'s ``prior``
+BetaPrior = PriorConfig
 
 
 @dataclass(frozen=True)
