@@ -15,10 +15,16 @@ base:
   carry_offset: -0.08        # [m] a carried MO sits on the lift above the base, its centre this far along x
   reverse_speed: 0.2         # [m/s] backing out with a loaded MO
   stuck_time: 15.0           # [s] robot time without 5 cm of progress before a drive gives up
+  speed_scale_sigma: 0.0     # std of the per-drive ratio of true to commanded speed (0: exact drive)
+  yaw_rate_bias_sigma: 0.0   # [rad/s] std of the per-drive yaw-rate bias while moving
+  slip_per_kg: 0.0           # [1/kg] speed lost per kg carried
 localisation:
   rate: 20.0                 # [Hz] state/pose
   sigma_xy: 0.02             # [m]
   sigma_theta: 0.01          # [rad]
+  correlation_time: 0.0      # [s] of the drifting error; 0: white noise (the ideal localiser)
+  jitter_xy: 0.0             # [m] white noise on top of the drift
+  jitter_theta: 0.0          # [rad]
 lidar:
   rate: 10.0                 # [Hz]
   rays: 360

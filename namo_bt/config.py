@@ -184,15 +184,28 @@ class BaseConfig:
                                 doc="speed of backing out with a loaded MO")
     stuck_time: float = spec(15.0, lo=0.1, hi=600.0, unit="s",
                              doc="robot time without 5 cm of progress before a drive gives up")
+    speed_scale_sigma: float = spec(0.0, lo=0.0, hi=0.5,
+                                    doc="std of the per-drive ratio of true to commanded speed")
+    yaw_rate_bias_sigma: float = spec(0.0, lo=0.0, hi=1.0, unit="rad/s",
+                                      doc="std of the per-drive yaw-rate bias while moving")
+    slip_per_kg: float = spec(0.0, lo=0.0, hi=0.02, unit="1/kg",
+                              doc="speed lost per kg of the carried MO")
 
 
 @dataclass(frozen=True)
 class LocalisationConfig:
-    """Localisation estimate: truth plus Gaussian noise of the covariance it reports."""
+    """Localisation estimate: truth plus an error that is a first-order Gauss-Markov process
+    of stationary standard deviations ``sigma_xy``, ``sigma_theta`` and correlation time
+    ``correlation_time`` (0: white, a fresh error every message), plus white jitter; the
+    covariance it reports is the error's stationary covariance."""
 
     rate: float = spec(20.0, lo=1.0, hi=200.0, unit="Hz")
     sigma_xy: float = spec(0.02, lo=0.0, hi=1.0, unit="m")
     sigma_theta: float = spec(0.01, lo=0.0, hi=1.0, unit="rad")
+    correlation_time: float = spec(0.0, lo=0.0, hi=600.0, unit="s",
+                                   doc="of the drifting error (0: white noise, the ideal localiser)")
+    jitter_xy: float = spec(0.0, lo=0.0, hi=1.0, unit="m", doc="white noise on top of the drift")
+    jitter_theta: float = spec(0.0, lo=0.0, hi=1.0, unit="rad")
 
 
 @dataclass(frozen=True)

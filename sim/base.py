@@ -19,6 +19,8 @@ import json
 import math
 from typing import Any
 
+import numpy as np
+
 from namo_bt import protocol as P
 from namo_bt.config import RobotConfig
 
@@ -31,6 +33,7 @@ WINDUP_XY = 0.05  # [m] max lead of the drive target over the actual pose
 WINDUP_TH = 0.1  # [rad]
 DRIVE_ERP = 0.9  # error reduction of the drive constraint: the base lags its target by ~v*dt/erp
 JOINT_FORCE = 2000  # [N] the lift's position motor
+DRIVE_STREAM = 14  # seeded stream of the drive imperfection (default_rng([seed, 14]))
 
 
 def wrap(a: float) -> float:
@@ -46,11 +49,17 @@ class Base:
         cfg: robot.yaml
         start: start pose ``(x [m], y [m], theta [rad])`` in map
         counts: the ``cmd/vel`` counters (accepted, stale, clamped, malformed, ...) to update
+        rng: the seeded stream of the drive's imperfection (``base.speed_scale_sigma``,
+            ``yaw_rate_bias_sigma``): each drive, from rest to rest, tracks its commands with
+            its own speed scale and yaw-rate bias; a carried MO slows it by ``slip_per_kg``
     """
 
     def __init__(self, pb: BulletClient, cfg: RobotConfig, start: tuple[float, float, float],
-                 counts: dict[str, int]):
+                 counts: dict[str, int], rng: np.random.Generator | None = None):
         self.pb, self.cfg, self.counts = pb, cfg, counts
+        self.rng = rng
+        self.speed_scale, self.yaw_rate_bias = 1.0, 0.0  # of the current drive
+        self.load_mass = 0.0  # [kg] carried now
         sx, sy, sth = start
         orn = pb.getQuaternionFromEuler([0, 0, sth])
         self.body = pb.loadURDF(str(robot_urdf(cfg.base.radius, cfg.base.lift_travel)), [sx, sy, 0.0], orn,
@@ -147,20 +156,40 @@ class Base:
         constraint's target by one tick."""
         b = self.cfg.base
         v_c, w_c = (0.0, 0.0) if (hold or self.watchdog(stamp)) else self.cmd
+        if self.v == 0.0 and self.w == 0.0 and (v_c != 0.0 or w_c != 0.0):
+            self._new_drive()
         self.v += min(max(v_c - self.v, -b.max_linear_accel * DT), b.max_linear_accel * DT)
         self.w += min(max(w_c - self.w, -b.max_angular_accel * DT), b.max_angular_accel * DT)
         if abs(self.v) < 1e-9:
             self.v = 0.0
         if abs(self.w) < 1e-9:
             self.w = 0.0
+        v, w = self._tracked(self.v, self.w)
         tx, ty, tth = self.target
-        mid = tth + 0.5 * self.w * DT
-        tx += self.v * math.cos(mid) * DT
-        ty += self.v * math.sin(mid) * DT
-        self.target = self._limit_windup(tx, ty, wrap(tth + self.w * DT))
+        mid = tth + 0.5 * w * DT
+        tx += v * math.cos(mid) * DT
+        ty += v * math.sin(mid) * DT
+        self.target = self._limit_windup(tx, ty, wrap(tth + w * DT))
         tx, ty, tth = self.target
         self.pb.changeConstraint(self.drive_constraint, [tx, ty, 0.0], self.pb.getQuaternionFromEuler([0, 0, tth]),
                                  maxForce=b.max_push_force, erp=DRIVE_ERP)
+
+    def _new_drive(self) -> None:
+        """The robot sets off from rest: this drive's speed scale and yaw-rate bias."""
+        b = self.cfg.base
+        if self.rng is None or (b.speed_scale_sigma == 0.0 and b.yaw_rate_bias_sigma == 0.0):
+            return
+        scale, bias = self.rng.normal(0.0, 1.0, 2)
+        self.speed_scale = max(1.0 + b.speed_scale_sigma * float(scale), 0.5)
+        self.yaw_rate_bias = b.yaw_rate_bias_sigma * float(bias)
+
+    def _tracked(self, v: float, w: float) -> tuple[float, float]:
+        """The velocities ``(v [m/s], w [rad/s])`` the wheels really give for the commanded
+        profile: scaled, slowed by the load, with the drive's yaw-rate bias while moving."""
+        if v == 0.0 and w == 0.0:
+            return v, w
+        slip = max(1.0 - self.cfg.base.slip_per_kg * self.load_mass, 0.2)
+        return v * self.speed_scale * slip, w + self.yaw_rate_bias
 
     def _limit_windup(self, tx: float, ty: float, tth: float) -> list[float]:
         """Keep the target within WINDUP_XY [m] / WINDUP_TH [rad] of the actual pose."""

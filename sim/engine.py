@@ -18,13 +18,15 @@ from __future__ import annotations
 
 from typing import Callable
 
+import numpy as np
+
 from namo_bt import protocol as P
 from namo_bt.config import RobotConfig
 from namo_bt.world import Mission, Scenario, World, draw_mission, load_scenario, load_world
 
 from sim import physics, world_builder
 from sim.actions import Goal, Manipulator
-from sim.base import Base
+from sim.base import DRIVE_STREAM, Base
 from sim.physics import DT, PHYSICS_HZ
 from sim.sensing import Sensing
 
@@ -100,7 +102,8 @@ class Simulator:
         physics.reset_world(self.pb)
         self.scene = world_builder.build(self.pb, world, mission, floor_visual=self.gui)
         self.counters = Counters()
-        self.base = Base(self.pb, self.cfg, mission.start, self.counters.cmd_vel)
+        self.base = Base(self.pb, self.cfg, mission.start, self.counters.cmd_vel,
+                         rng=np.random.default_rng([int(seed), DRIVE_STREAM]))
         self.scenario, self.world, self.mission, self.seed = sc, world, mission, int(seed)
         self.tick = 0
         self.actions = Manipulator(self.pb, self.cfg, world, self.scene, self.base, self.seed,
@@ -156,6 +159,7 @@ class Simulator:
         """One physics tick: MO weights, drive, physics, contacts, actions, sensing due."""
         carried = self.actions.carried
         self.scene.apply_weights(self.pb, carried)
+        self.base.load_mass = self.scene.mos[carried].mass if carried is not None else 0.0
         self.base.drive(self.stamp, hold=self.actions.busy())
         self.pb.stepSimulation()
         self.tick += 1
@@ -192,7 +196,7 @@ class Simulator:
         return s
 
     def _pub_pose(self) -> None:
-        ex, ey, eth, cov = self.sensing.pose_estimate(self.base)
+        ex, ey, eth, cov = self.sensing.pose_estimate(self.base, self.stamp)
         self.emit(P.POSE, P.encode_pose(P.Pose(self.stamp, self._next("pose"), ex, ey, eth, cov)))
 
     def _pub_scan(self) -> None:

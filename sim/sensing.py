@@ -18,7 +18,7 @@ from namo_bt.config import RobotConfig
 from sim.assets_gen import MARKER_FRACTION
 from sim.base import Base
 from sim.physics import BulletClient
-from sim.sensors import Camera, Lidar, localisation
+from sim.sensors import Camera, Lidar, Localiser
 from sim.world_builder import Scene
 
 LOC_STREAM, LIDAR_STREAM, CAMERA_STREAM = 10, 11, 12
@@ -76,15 +76,17 @@ class Sensing:
     def reset(self, seed: int) -> None:
         """A new mission: restart the noise streams and the camera's counters and cache."""
         self.rng_loc = np.random.default_rng([seed, LOC_STREAM])
+        self.localiser = Localiser(self.cfg, self.rng_loc)
         self.rng_lidar = np.random.default_rng([seed, LIDAR_STREAM])
         self.rng_cam = np.random.default_rng([seed, CAMERA_STREAM])
         self.camera.frames = self.camera.skipped = self.camera.pixels = self.camera.reused = 0
         self._last_frame: tuple[tuple | None, dict] = (None, {})
 
-    def pose_estimate(self, base: Base) -> tuple[float, float, float, list]:
-        """The localiser's estimate ``(x [m], y [m], theta [rad], cov 3x3)`` of base_link in map."""
+    def pose_estimate(self, base: Base, stamp: float) -> tuple[float, float, float, list]:
+        """The localiser's estimate ``(x [m], y [m], theta [rad], cov 3x3)`` of base_link in map
+        at robot time ``stamp`` [s]."""
         x, y, th = base.pose()
-        return localisation(self.rng_loc, self.cfg, x, y, th)
+        return self.localiser.estimate(x, y, th, stamp)
 
     def scan(self, pb: BulletClient, base: Base) -> np.ndarray:
         """One lidar scan: float32 ranges [m] from base_link, counter-clockwise from

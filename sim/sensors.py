@@ -1,7 +1,8 @@
 """Sensors: localisation estimate, 360-ray lidar, forward camera with ArUco detection.
 
-- Localisation: truth + N(0, diag(sigma_xy^2, sigma_xy^2, sigma_theta^2)), the covariance it
-  reports (``localisation`` of robot.yaml).
+- Localisation: truth + a drifting (Gauss-Markov) error of stationary covariance
+  diag(sigma_xy^2, sigma_xy^2, sigma_theta^2) and correlation time ``correlation_time`` (0: white
+  noise), the covariance it reports (``localisation`` of robot.yaml); :class:`Localiser`.
 - Lidar: ``rayTestBatch`` in the plane z = ``lidar.height``; rays start just outside the
   robot's footprint, ranges are measured from the base_link origin, + N(0, sigma^2); no
   return within ``range_max`` is ``+inf``.
@@ -43,15 +44,47 @@ WINDOW_MARGIN = 6  # [px] around an MO's projection
 BIN_MARKER_PX = 64  # [px] a marker larger than this is rendered with 2x2 binning (>= 32 px left)
 
 
-def localisation(rng: np.random.Generator, cfg: RobotConfig, x: float, y: float,
-                 th: float) -> tuple[float, float, float, list[list[float]]]:
-    """The localiser's estimate of the true pose (x [m], y [m], th [rad]) of base_link in map:
-    ``(x, y, theta, cov)`` with the 3x3 covariance it reports ([m^2], [rad^2])."""
-    lc = cfg.localisation
-    n = rng.normal(0.0, 1.0, 3) * [lc.sigma_xy, lc.sigma_xy, lc.sigma_theta]
-    est_th = math.atan2(math.sin(th + n[2]), math.cos(th + n[2]))
-    cov = [[lc.sigma_xy ** 2, 0.0, 0.0], [0.0, lc.sigma_xy ** 2, 0.0], [0.0, 0.0, lc.sigma_theta ** 2]]
-    return x + float(n[0]), y + float(n[1]), est_th, cov
+class Localiser:
+    """The localisation estimate: truth plus a drifting error, as a real localiser's (AMCL's
+    error is correlated over seconds, not fresh every message).
+
+    The error ``e`` (x [m], y [m], theta [rad], in map) is a first-order Gauss-Markov process:
+    ``e_k = phi e_(k-1) + sqrt(1 - phi^2) sigma xi_k`` with ``phi = exp(-dt / tau)``, so its
+    stationary standard deviations are ``sigma_xy``, ``sigma_theta`` whatever the rate, and its
+    autocorrelation after ``dt`` is ``phi``; white jitter is added on top. ``tau = 0`` is white
+    noise (the ideal localiser). The covariance reported is the stationary one, which the
+    error really has: the truth lies in the reported 95% region 95% of the time.
+
+    Args:
+        cfg: robot.yaml (``localisation``)
+        rng: the seeded localisation stream
+    """
+
+    def __init__(self, cfg: RobotConfig, rng: np.random.Generator):
+        self.cfg = cfg.localisation
+        self.rng = rng
+        lc = self.cfg
+        self.sigma = np.array([lc.sigma_xy, lc.sigma_xy, lc.sigma_theta])
+        self.jitter = np.array([lc.jitter_xy, lc.jitter_xy, lc.jitter_theta])
+        self.error: np.ndarray | None = None
+        self.stamp = 0.0
+        var = self.sigma ** 2 + self.jitter ** 2
+        self.cov = [[float(var[0]), 0.0, 0.0], [0.0, float(var[1]), 0.0], [0.0, 0.0, float(var[2])]]
+
+    def estimate(self, x: float, y: float, th: float, stamp: float) -> tuple[float, float, float, list[list[float]]]:
+        """The estimate of the true pose (x [m], y [m], th [rad]) at ``stamp`` [s]:
+        ``(x, y, theta, cov)`` with the 3x3 covariance it reports ([m^2], [rad^2])."""
+        tau = self.cfg.correlation_time
+        xi = self.rng.normal(0.0, 1.0, 3)
+        if self.error is None or tau <= 0.0:
+            e = xi * self.sigma
+        else:
+            phi = math.exp(-max(stamp - self.stamp, 0.0) / tau)
+            e = phi * self.error + math.sqrt(1.0 - phi * phi) * self.sigma * xi
+        self.error, self.stamp = e, stamp
+        n = e + (self.rng.normal(0.0, 1.0, 3) * self.jitter if self.jitter.any() else 0.0)
+        est_th = math.atan2(math.sin(th + n[2]), math.cos(th + n[2]))
+        return x + float(n[0]), y + float(n[1]), est_th, self.cov
 
 
 class Lidar:
