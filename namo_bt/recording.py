@@ -331,3 +331,8 @@ class TruthRecorder:
         """Contact onsets with walls and MOs so far (``total`` of ``truth/collisions``)."""
         with self.lock:
             return int(self.collisions.get("total", 0))
+
+    def near_misses(self) -> int:
+        """Onsets of coming within Bullet's contact threshold (about 1 cm) without touching."""
+        with self.lock:
+            return int(self.collisions.get("near", 0))

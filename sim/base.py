@@ -34,6 +34,7 @@ WINDUP_TH = 0.1  # [rad]
 DRIVE_ERP = 0.9  # error reduction of the drive constraint: the base lags its target by ~v*dt/erp
 JOINT_FORCE = 2000  # [N] the lift's position motor
 DRIVE_STREAM = 14  # seeded stream of the drive imperfection (default_rng([seed, 14]))
+TOUCH_DISTANCE = 0.0  # [m] Bullet contact distance at or below which two bodies touch
 
 
 def wrap(a: float) -> float:
@@ -81,7 +82,8 @@ class Base:
         self.last_cmd_seq = -1
         self.cmd_seq_seen = -1  # highest decodable cmd/vel seq received (accepted or stale)
         self.contacts_now: set = set()
-        self.collisions = {"walls": 0, "mos": 0, "total": 0}
+        self.collisions = {"walls": 0, "mos": 0, "total": 0, "near": 0}
+        self.near_now: set = set()
         self.collisions_changed = False
         self.distance = 0.0  # [m] driven (true pose)
         self._last_xy = (sx, sy)
@@ -211,8 +213,12 @@ class Base:
         self._contacts(scene, carried_body)
 
     def _contacts(self, scene: Scene, carried_body: int | None) -> None:
-        """Contacts of the base and of the carried MO with walls and other MOs; onsets count."""
-        now = set()
+        """Contacts of the base and of the carried MO with walls and other MOs; onsets count.
+
+        A contact is a touch (contact distance <= 0); Bullet also reports pairs closer than its
+        contact threshold (about 1 cm) that do not touch: those count apart, as ``near``."""
+        now: set[tuple[int, str, int]] = set()
+        near: set[tuple[int, str, int]] = set()
         bodies = [self.body] + ([carried_body] if carried_body is not None else [])
         mo_bodies = {m.body: mid for mid, m in scene.mos.items()}
         for who in bodies:
@@ -220,13 +226,14 @@ class Base:
                 other = c[2]
                 if other in (self.body, carried_body, scene.floor):
                     continue
-                if other in scene.static:
-                    now.add((who, "walls", other))
-                elif other in mo_bodies:
-                    now.add((who, "mos", other))
+                kind = "walls" if other in scene.static else "mos" if other in mo_bodies else None
+                if kind is not None:
+                    (now if c[8] <= TOUCH_DISTANCE else near).add((who, kind, other))
         for key in now - self.contacts_now:  # onsets only
             self.collisions[key[1]] += 1
             self.collisions["total"] += 1
+        near -= now
+        self.collisions["near"] += len(near - self.near_now - self.contacts_now)
         if now != self.contacts_now:
             self.collisions_changed = True
-        self.contacts_now = now
+        self.contacts_now, self.near_now = now, near
