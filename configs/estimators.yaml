@@ -13,3 +13,5 @@ prior:                       # Beta(alpha, beta) counts of load outcomes from pr
 mission:
   time_limit: 300.0          # [s] robot clock
   max_decisions: 20
+observation:
+  shared_pose_error: false   # true with a drifting localiser: the pose error of successive sightings is one

@@ -277,6 +277,15 @@ class PriorConfig:
 
 
 @dataclass(frozen=True)
+class ObservationConfig:
+    """How sightings of an MO are fused (paper section 4.1)."""
+
+    shared_pose_error: bool = spec(False, doc="the robot's own pose error is common to successive "
+                                              "sightings (a drifting localiser): fusion narrows only the "
+                                              "camera's part and keeps the latest pose part")
+
+
+@dataclass(frozen=True)
 class MissionConfig:
     """Mission-level limits."""
 
@@ -294,6 +303,7 @@ class EstimatorConfig:
     mo_size: MoSizeConfig = field(default_factory=MoSizeConfig)
     prior: PriorConfig = field(default_factory=PriorConfig)
     mission: MissionConfig = field(default_factory=MissionConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
 
     def validate(self, file: str, prefix: str) -> None:
         if self.confidence >= 1.0:

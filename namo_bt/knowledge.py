@@ -45,6 +45,8 @@ class MoTrack:
         state: ``seen``, ``bypassed``, ``carried`` or ``removed`` (put down off the path)
         attempts: load attempts made on it
         moved_at: robot-clock stamp of its last pick-up or put-down [s]
+        cov_camera: with a shared pose error, the fused camera part of ``cov`` [m²]; ``cov`` is
+            it plus the pose part of the latest sighting
     """
 
     marker_id: int
@@ -56,6 +58,7 @@ class MoTrack:
     state: str = SEEN
     attempts: int = 0
     moved_at: float = -math.inf
+    cov_camera: np.ndarray | None = None  # the camera's part of ``cov``, fused (shared pose error)
 
     def moved(self, stamp: float) -> None:
         """The MO was picked up or put down at ``stamp``: older observations no longer apply."""
@@ -116,16 +119,23 @@ class Knowledge:
         robot_pose = np.array([pose.x, pose.y, pose.theta])
         robot_cov = np.asarray(pose.cov, dtype=float)
         updated = []
+        shared = self.estimators.observation.shared_pose_error
         for det in detections:
-            mean, cov = observation.observe(robot_pose, robot_cov, (det.range, det.bearing),
-                                            np.asarray(det.cov, dtype=float))
+            measurement, meas_cov = (det.range, det.bearing), np.asarray(det.cov, dtype=float)
+            mean, cov = observation.observe(robot_pose, robot_cov, measurement, meas_cov)
+            camera = observation.observe(robot_pose, np.zeros((3, 3)), measurement, meas_cov)[1] if shared else None
             track = self.tracks.get(det.id)
             if track is None:
                 counts = self.store.belief(det.id, self.prior) if self.store is not None else self.prior
                 self.tracks[det.id] = MoTrack(det.id, mean, cov, SuccessBelief(*counts),
-                                              last_seen=stamp)
+                                              last_seen=stamp, cov_camera=camera)
             elif track.state != CARRIED and stamp > track.moved_at:
-                track.mean, track.cov = observation.fuse(track.mean, track.cov, mean, cov)
+                if camera is not None and track.cov_camera is not None:
+                    # the pose error is common to the sightings: only the camera's errors average out
+                    track.mean, track.cov_camera = observation.fuse(track.mean, track.cov_camera, mean, camera)
+                    track.cov = track.cov_camera + (cov - camera)
+                else:
+                    track.mean, track.cov = observation.fuse(track.mean, track.cov, mean, cov)
                 track.n_obs += 1
                 track.last_seen = stamp
             updated.append(det.id)

@@ -53,6 +53,8 @@ class UnloadMO(ActionLeaf, register=False):
             pose_cov = np.asarray(self.ctx.pose.cov, dtype=float)[:2, :2]
             self.track.mean = self.drop.copy()
             self.track.cov = pose_cov + np.eye(2) * 1e-4
+            if self.track.cov_camera is not None:  # the drop point is the robot's pose: no camera part
+                self.track.cov_camera = np.eye(2) * 1e-4
             self.track.state = REMOVED
             self.track.moved(self.ctx.clock)
         self.emit("unload", mo=self.track.marker_id, success=ok, reason=reason, stamp=self.ctx.clock)
