@@ -140,3 +140,11 @@ def test_room_an_obstacle_only_the_lidar_sees_is_driven_towards_until_identified
     assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
     assert result.report["decisions"][0]["choice"] == "remove:7"
     assert not [e for e in events if e["event"] == "estimate" and e["mo"] == -1]
+
+
+def test_warehouse_abde_blocks_every_way_so_bypassing_alone_fails_and_namounc_arrives(tmp_path):
+    result, _ = _run(tmp_path, "warehouse-ABDE", seed=0, name="namounc")
+    assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
+    assert any(d["choice"].startswith("remove:") for d in result.report["decisions"])
+    bypass, events = _run(tmp_path, "warehouse-ABDE", strategy="priority_bypass", seed=0, name="bypass")
+    assert bypass.exit_code == EXIT_FAILED and not _loads(events)

@@ -23,6 +23,8 @@ FIELDS = ["experiment", "scenario", "strategy", "seed", "trial", "success", "mis
 TIME_LIMIT = 300.0
 WAREHOUSE = ["warehouse-ABC", "warehouse-AB", "warehouse-BC", "warehouse-ABE", "warehouse-ABD",
              "warehouse-BCE"]
+#: beside the paper's six: every way to the goal blocked (A, B, D and E), where bypassing alone fails
+ALL_BLOCKED = ["warehouse-ABDE"]
 ALL_STRATEGIES = ["namounc", "priority_bypass", "priority_removal", "random_choice",
                   "namounc_no_action_unc", "namounc_no_blockage_unc", "oracle"]
 
@@ -72,7 +74,7 @@ def cells_for(experiment: str, trials: int, seed: int = 0) -> list[Cell]:
         biased = [f"warehouse-ABC-est{e}-sr{r}" for e in ("0.9", "0.5", "0.2") for r in ("0.9", "0.5", "0.2") if e != r]
         add(unbiased + biased, ["namounc", "namounc_no_action_unc"])
     elif experiment == "overall":
-        add(["room"] + WAREHOUSE, ALL_STRATEGIES)
+        add(["room"] + WAREHOUSE + ALL_BLOCKED, ALL_STRATEGIES)
     else:
         raise ValueError(f"unknown experiment {experiment!r}")
     return out

@@ -22,6 +22,8 @@ END = "<!-- namo-bench all: generated up to here -->"
 W_ACTION, WO_ACTION = "namounc", "namounc_no_action_unc"
 W_BLOCK, WO_BLOCK = "namounc", "namounc_no_blockage_unc"
 CONFIGS = ["ABC", "AB", "BC", "ABE", "ABD", "BCE"]
+#: configurations beside the paper's six, not pooled with them: every way to the goal blocked
+ALL_BLOCKED = ["ABDE"]
 STRATEGIES = ["namounc", "priority_bypass", "priority_removal", "random_choice",
               "namounc_no_action_unc", "namounc_no_blockage_unc", "oracle"]
 SHORT = {"namounc": "NAMOUnc", "priority_bypass": "prio. bypass", "priority_removal": "prio. removal",
@@ -217,7 +219,8 @@ def overall_section(rows: list[dict], img: Path) -> list[str]:
         return sum(1 for r in rows if r["experiment"] == "overall" and r["scenario"] == sc
                    and r["strategy"] == st and str(r["success"]) in ("0", "False"))
 
-    envs = ["room"] + [f"warehouse-{c}" for c in CONFIGS]
+    six = [f"warehouse-{c}" for c in CONFIGS]
+    envs = ["room"] + six + [f"warehouse-{c}" for c in ALL_BLOCKED]
     for sc in envs:
         cells = []
         for st in strategies:
@@ -227,7 +230,7 @@ def overall_section(rows: list[dict], img: Path) -> list[str]:
         if any(c != "–" for c in cells):
             out.append(f"| {sc} | " + " | ".join(cells) + " |")
     # the warehouse pooled: paired over (config, seed)
-    pooled = {st: {(sc, s): t for sc in envs[1:] for s, t in times(rows, "overall", sc, st).items()}
+    pooled = {st: {(sc, s): t for sc in six for s, t in times(rows, "overall", sc, st).items()}
               for st in strategies}
     oracle = pooled.get("oracle", {})
     out += ["", "Warehouse, all six configurations pooled:", "",
@@ -237,7 +240,7 @@ def overall_section(rows: list[dict], img: Path) -> list[str]:
         pooled_t = np.array(list(pooled[st].values()))
         if len(pooled_t) == 0:
             continue
-        f = sum(fails(sc, st) for sc in envs[1:])
+        f = sum(fails(sc, st) for sc in six)
         ratio = f"{pooled_t.mean() / np.mean(list(oracle.values())):.3f}" if oracle else "–"
         diff = "" if st == "namounc" else fmt_diff(paired(pooled["namounc"], pooled[st]))
         out.append(f"| {SHORT[st]} | {len(pooled_t)} | {pooled_t.mean():.1f} ± {ci95(pooled_t):.1f} | {f} | {ratio} | {diff} |")
