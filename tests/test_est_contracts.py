@@ -1,0 +1,250 @@
+"""The estimators' documented contracts that the mutation run (docs/mutation.md) found untested:
+every out-of-domain argument raises ``ValueError`` whose message starts with the argument's
+name, the exact bounds of each check, the persistence format, and edge cases of the pure
+functions (degenerate ellipses, scalar inputs, the Monte Carlo reference path)."""
+
+import json
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from namo_bt.estimators import blockage, bypass, decision, observation, removal
+from namo_bt.estimators.interval import Interval
+from namo_bt.estimators.observation import Ellipse
+
+INF = math.inf
+Z2, Z3 = np.zeros((2, 2)), np.zeros((3, 3))
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        # blockage
+        (lambda: blockage.trajectory_blockage([-1.0], 0.3, 0.45, 0.05, 1.0, 10.0), "widths"),
+        (lambda: blockage.trajectory_blockage([1.0], -0.3, 0.45, 0.05, 1.0, 10.0), "robot_radius"),
+        (lambda: blockage.trajectory_blockage([1.0], 0.3, 0.45, 0.05, -1.0, 10.0), "k"),
+        (lambda: blockage.trajectory_blockage([1.0], 0.3, 0.45, 0.05, 1.0, 0.0), "free_area"),
+        (lambda: blockage.trajectory_blockage([1.0], 0.3, -0.45, 0.05, 1.0, 1.0), "mu"),
+        (lambda: blockage.blockage_cost(1.5, Interval(1.0, 2.0)), "p_block"),
+        (lambda: blockage.blockage_cost(0.5, -1.0), "c_mo"),
+        (lambda: blockage.blockage_cost(0.5, float("nan")), "c_mo"),
+        # bypass
+        (lambda: bypass.trajectory_features(np.zeros((0, 3))), "poses"),
+        (lambda: bypass.trajectory_features([[0.0, 0.0, np.inf]]), "poses"),
+        (lambda: bypass.poses_from_points([[0.0, np.nan]]), "points"),
+        (lambda: bypass.poses_from_points(np.zeros((3, 3))), "points"),
+        (lambda: bypass.AverageSpeedModel(speed=1.0).interval([1.0, 0.0, 0.0], n_sigma=-1.0), "n_sigma"),
+        (lambda: bypass.AverageSpeedModel(speed=1.0).intervals([[1.0, 0.0, 0.0]], n_sigma=-1.0), "n_sigma"),
+        (lambda: bypass.AverageSpeedModel(speed=1.0).interval(np.ones((2, 3))), r"interval\(\) takes a single"),
+        (lambda: bypass.sample_segments(np.zeros((5, 3)), np.arange(4.0), 3, np.random.default_rng(0)), "stamps"),
+        # decision and interval
+        (lambda: decision.is_feasible(3.0), "interval"),
+        (lambda: decision.laplace_utility("ab c"), "interval"),
+        (lambda: Interval(1.0, 2.0) + float("nan"), "other"),
+        (lambda: Interval(1.0, 2.0) * -1.0, "k"),
+        # observation
+        (lambda: observation.observe([0.0, 0.0], Z3, [1.0, 0.0], Z2), "robot_pose"),
+        (lambda: observation.observe([0.0, 0.0, 0.0], -np.eye(3), [1.0, 0.0], Z2), "robot_cov"),
+        (lambda: observation.observe([0.0, 0.0, 0.0], Z3, [1.0], Z2), "measurement"),
+        (lambda: observation.observe([0.0, 0.0, 0.0], Z3, [-1.0, 0.0], Z2), "measurement range"),
+        (lambda: observation.observe([0.0, 0.0, 0.0], Z3, [1.0, 0.0], -np.eye(2)), "measurement_cov"),
+        (lambda: observation.fuse([0.0], Z2, [0.0, 0.0], Z2), "mean"),
+        (lambda: observation.fuse([0.0, 0.0], -np.eye(2), [0.0, 0.0], Z2), "cov"),
+        (lambda: observation.fuse([0.0, 0.0], Z2, [0.0, np.inf], Z2), "obs_mean"),
+        (lambda: observation.fuse([0.0, 0.0], Z2, [0.0, 0.0], np.ones((3, 3))), "obs_cov"),
+        (lambda: observation.belief_ellipse([0.0, np.nan], Z2), "mean"),
+        (lambda: observation.belief_ellipse([0.0, 0.0], [[0.0, 1.0], [1.0, 0.0]]), "cov"),
+        (lambda: observation.belief_ellipse([0.0, 0.0], Z2, 0.0), "confidence"),
+        (lambda: Ellipse(np.zeros(2), (1.0, 0.5), 0.0).boundary(8, margin=-0.1), "margin"),
+        (lambda: Ellipse(np.zeros(2), (1.0, 0.5), 0.0).boundary(2), "n must be >= 3"),
+        (lambda: Ellipse(np.zeros(2), (1.0, 0.5), 0.0).contains([[0.0, 0.0]], margin=-0.1), "margin"),
+        # removal
+        (lambda: removal.expected_attempts(1.5, 2), "p_success"),
+        (lambda: removal.expected_attempts(0.5, 0), "max_attempts"),
+        (lambda: removal.expected_removal_cost(-1.0, 0.5, 2, 1.0), "t_mo"),
+        (lambda: removal.expected_removal_cost(1.0, -0.5, 2, 1.0), "p_success"),
+        (lambda: removal.expected_removal_cost(1.0, 0.5, 0, 1.0), "max_attempts"),
+        (lambda: removal.expected_removal_cost(1.0, 0.5, 2, -1.0), "c_bypass"),
+        (lambda: removal.expected_removal_cost(1.0, 0.5, 2, INF, give_up_cost=-1.0), "give_up_cost"),
+        (lambda: removal.success_interval(1.0, 1.0, 1.5), "confidence"),
+        (lambda: removal.removal_cost_interval(-1.0, 1.0, 1.0, 1, 1.0), "t_mo"),
+        (lambda: removal.removal_cost_interval(Interval(-1.0, 1.0), 1.0, 1.0, 1, 1.0), "t_mo"),
+        (lambda: removal.removal_cost_interval(1.0, 1.0, 1.0, 0, 1.0), "max_attempts"),
+        (lambda: removal.removal_cost_interval(1.0, 1.0, 1.0, 1, -1.0), "c_bypass"),
+        (lambda: removal.removal_cost_interval(1.0, 1.0, 1.0, 1, 1.0, 0.0), "confidence"),
+        (lambda: removal.removal_cost_interval(1.0, 1.0, 1.0, 1, INF, give_up_cost=-1.0), "give_up_cost"),
+        (lambda: removal.SuccessBelief(1.0, 1.0).update("yes"), "success"),
+    ],
+)
+def test_errors_start_with_the_argument_name(call, name):
+    with pytest.raises(ValueError, match=rf"^{name}"):
+        call()
+
+
+# ------------------------------------------------------------------------- exact bounds
+
+
+def test_bounds_are_inclusive_where_documented():
+    # a zero give-up cost, zero attempts time and zero radius are legal
+    assert removal.expected_removal_cost(10.0, 0.6, 1, INF, give_up_cost=0.0) == 10.0
+    assert removal.expected_removal_cost(10.0, 0.6, 1, INF, give_up_cost=0.5) == pytest.approx(10.2)
+    iv = removal.removal_cost_interval(10.0, 1.0, 1.0, 1, INF, 0.9, give_up_cost=0.5)
+    assert iv.lo == pytest.approx(10.025) and iv.hi == pytest.approx(10.475)
+    assert removal.removal_cost_interval(0.0, 1.0, 1.0, 1, 0.0) == Interval(0.0, 0.0)
+    assert blockage.trajectory_blockage([0.5], 0.0, 0.45, 0.05, 1.0, 1.0) == 0.0
+    # a cost below 1 s and an infinite one are legal costs
+    assert blockage.blockage_cost(0.5, 0.5) == Interval(0.25, 0.25)
+    assert blockage.blockage_cost(0.5, INF) == Interval(INF, INF)
+    assert blockage.blockage_cost(0.5, 0) == Interval(0.0, 0.0)
+    # a range of 0 m (the MO at the camera) and below 1 m are legal measurements
+    m, _ = observation.observe([1.0, 2.0, 0.3], Z3, [0.0, 0.0], Z2)
+    assert m.tolist() == [1.0, 2.0]
+    m, _ = observation.observe([1.0, 2.0, 0.0], Z3, [0.5, 0.0], Z2)
+    assert m == pytest.approx([1.5, 2.0])
+    # the ±nσ interval takes any n >= 0
+    m = bypass.AverageSpeedModel(speed=1.0)
+    assert m.interval([3.0, 0.0, 0.0], n_sigma=0.5) == Interval(3.0, 3.0)
+    assert m.interval([3.0, 0.0, 0.0], n_sigma=0.0) == Interval(3.0, 3.0)
+    # scaling by an infinite count
+    assert Interval(1.0, 2.0) * INF == Interval(INF, INF)
+    # a boundary of 3 points
+    assert Ellipse(np.zeros(2), (1.0, 0.5), 0.0).boundary(3).shape == (3, 2)
+
+
+def test_covariance_tolerances_are_relative_to_the_largest_entry():
+    # asymmetry tolerance 1e-9 x max(1, max |entry|): exactly at the tolerance is accepted
+    observation.belief_ellipse([0.0, 0.0], [[1.0, 1e-9], [0.0, 1.0]])
+    with pytest.raises(ValueError, match="^cov must be symmetric"):
+        observation.belief_ellipse([0.0, 0.0], [[1.0, 1.5e-9], [0.0, 1.0]])
+    # scaled by the largest entry: 1e-8 on entries of 100 is within 1e-7
+    observation.belief_ellipse([0.0, 0.0], [[100.0, 1e-8], [0.0, 100.0]])
+    # the smallest eigenvalue may be -tol, not less
+    e = observation.belief_ellipse([0.0, 0.0], np.diag([1.0, -1e-9]))
+    assert e.semi_axes[1] == 0.0  # clipped before the square root
+    with pytest.raises(ValueError, match="^cov must be positive semi-definite"):
+        observation.belief_ellipse([0.0, 0.0], np.diag([1.0, -2e-9]))
+    e = observation.belief_ellipse([0.0, 0.0], np.diag([-1e-12, 0.0]))
+    assert e.semi_axes == (0.0, 0.0)
+
+
+def test_interval_multiplication_by_a_non_number_is_a_type_error():
+    with pytest.raises(TypeError):
+        Interval(1.0, 2.0) * "2"  # type: ignore[operator]
+    with pytest.raises(TypeError):
+        "2" * Interval(1.0, 2.0)  # type: ignore[operator]
+
+
+def test_success_belief_interval_passes_its_confidence():
+    b = removal.SuccessBelief(1.0, 1.0)
+    assert b.interval(0.9).lo == pytest.approx(0.05) and b.interval(0.9).hi == pytest.approx(0.95)
+    assert b.interval(0.5).lo == pytest.approx(0.25)
+
+
+# ------------------------------------------------------------------- ellipse edge cases
+
+
+def test_belief_ellipse_angle_is_in_the_half_open_range_for_any_orientation():
+    for theta in np.linspace(-math.pi / 2 + 0.05, math.pi / 2 - 0.05, 37):
+        rot = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+        e = observation.belief_ellipse([0.0, 0.0], rot @ np.diag([0.09, 0.01]) @ rot.T)
+        assert -math.pi / 2 < e.angle <= math.pi / 2
+        assert e.angle == pytest.approx(theta, abs=1e-9), theta
+
+
+def test_boundary_of_degenerate_ellipses_is_the_offset_curve():
+    # a point dilated by 0.5: a circle of radius 0.5 (the normal falls back to (cos u, sin u))
+    dot = Ellipse(np.array([1.0, -1.0]), (0.0, 0.0), 0.0).boundary(12, margin=0.5)
+    assert np.hypot(dot[:, 0] - 1.0, dot[:, 1] + 1.0) == pytest.approx(np.full(12, 0.5))
+    assert dot[0] == pytest.approx([1.5, -1.0])
+    assert dot[3] == pytest.approx([1.0, -0.5])  # u = π/2
+    # a segment: its end cap at u = 0 is offset along the axis, every point lies at the margin
+    e = Ellipse(np.zeros(2), (1.0, 0.0), 0.0)
+    seg = e.boundary(4, margin=0.2)
+    assert seg[0] == pytest.approx([1.2, 0.0]) and seg[1] == pytest.approx([0.0, 0.2])
+    assert e.distance(seg) == pytest.approx(np.full(4, 0.2))
+
+
+def test_boundary_samples_the_whole_curve_evenly():
+    e = Ellipse(np.zeros(2), (2.0, 1.0), 0.0)
+    pts = e.boundary()
+    assert pts.shape == (64, 2)
+    # u in [0, 2π) without repeating the first point: the 17th point is at u = π/2
+    assert pts[16] == pytest.approx([0.0, 1.0], abs=1e-12)
+    assert pts[32] == pytest.approx([-2.0, 0.0], abs=1e-12)
+    assert not np.allclose(pts[0], pts[-1])
+    four = e.boundary(4)
+    assert four == pytest.approx(np.array([[2.0, 0.0], [0.0, 1.0], [-2.0, 0.0], [0.0, -1.0]]), abs=1e-12)
+
+
+# ------------------------------------------------------------------ bypass edge cases
+
+
+def test_poses_from_points_keeps_the_last_heading_and_a_lone_point():
+    poses = bypass.poses_from_points([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    assert poses[:, 2] == pytest.approx([0.0, math.pi / 2, math.pi, math.pi])
+    assert bypass.poses_from_points([[1.0, 2.0]]).tolist() == [[1.0, 2.0, 0.0]]
+
+
+def test_sample_segments_draws_every_sub_segment():
+    # stamps i²: every (first, last) pair of 5 poses has its own duration
+    t = np.arange(5.0) ** 2
+    poses = np.column_stack([t, np.zeros(5), np.zeros(5)])
+    _, y = bypass.sample_segments(poses, t, 400, np.random.default_rng(0))
+    pairs = {float(t[j] - t[i]) for i in range(5) for j in range(i + 1, 5)}
+    assert set(y.tolist()) == pairs
+    _, y3 = bypass.sample_segments(poses, t, 400, np.random.default_rng(0), min_points=3)
+    assert set(y3.tolist()) == {float(t[j] - t[i]) for i in range(5) for j in range(i + 2, 5)}
+    # min_points may be the whole drive; repeated stamps (a stop) are fine
+    X, y5 = bypass.sample_segments(poses, t, 3, np.random.default_rng(0), min_points=5)
+    assert y5.tolist() == [16.0] * 3 and X[:, 0].tolist() == [16.0] * 3
+    still = np.array([0.0, 1.0, 1.0, 2.0, 3.0])
+    _, ys = bypass.sample_segments(poses, still, 5, np.random.default_rng(0))
+    assert np.all(ys >= 0.0)
+
+
+def test_gp_file_format_and_round_trip(tmp_path):
+    rng = np.random.default_rng(8)
+    X = np.column_stack([rng.uniform(1.0, 8.0, 30), rng.uniform(0.0, 0.5, 30), rng.uniform(0.0, 0.05, 30)])
+    y = 2.0 * X[:, 0] + rng.normal(0.0, 0.2, 30)
+    gp = bypass.BypassTimeModel(max_optimize_points=20, n_restarts_optimizer=0, random_state=3).fit(X, y)
+    data = gp.to_dict()
+    assert data["features"] == ["F_l", "F_s", "F_v"]
+    assert isinstance(data["kernel"]["expr"], str) and "RBF" in data["kernel"]["expr"]
+    ls = data["kernel"]["params"]["length_scale"]
+    assert len(ls) == 3 and all(isinstance(v, float) and v > 0 for v in ls)
+    assert (data["max_optimize_points"], data["random_state"]) == (20, 3)
+    back = bypass.BypassTimeModel.from_dict(json.loads(json.dumps(data)))
+    assert (back.max_optimize_points, back.random_state) == (20, 3)
+    assert back.to_dict() == data  # load-save keeps the file
+    # older files without the optional fields get the defaults
+    for key in ("max_optimize_points", "random_state"):
+        del data[key]
+    old = bypass.BypassTimeModel.from_dict(data)
+    assert (old.max_optimize_points, old.random_state) == (None, 0)
+    with pytest.raises(ValueError, match="version 99"):
+        bypass.load_model(dict(data, version=99))
+
+
+# ---------------------------------------------------------------- blockage edge cases
+
+
+def test_monte_carlo_reference_is_used_and_keeps_the_shape():
+    w = np.array([[2.0, 1.8], [1.6, np.inf]])
+    cf = blockage.corridor_blockage(w, 0.3, 1.2, 0.05)
+    mc = blockage.corridor_blockage(w, 0.3, 1.2, 0.05, rng=np.random.default_rng(5), n_samples=20_000)
+    assert mc.shape == (2, 2) and cf.shape == (2, 2)
+    np.testing.assert_allclose(mc, cf, atol=0.02)
+    assert mc[1, 1] == 0.0
+    # the trajectory's sampling reference really samples (it differs from the closed form by noise)
+    t_cf = blockage.trajectory_blockage([2.0, 1.8], 0.3, 1.2, 0.05, 1.0, 10.0)
+    t_mc = blockage.trajectory_blockage([2.0, 1.8], 0.3, 1.2, 0.05, 1.0, 10.0, rng=np.random.default_rng(1))
+    assert t_mc != t_cf and abs(t_mc - t_cf) < 0.01
+
+
+def test_trajectory_blockage_takes_a_scalar_width_and_a_certain_block_quietly():
+    assert blockage.trajectory_blockage(2.0, 0.3, 1.2, 0.0, 1.0, 10.0) == pytest.approx(0.1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert blockage.trajectory_blockage([1.7, 2.0], 0.3, 1.2, 0.0, 10.0, 1.0) == 1.0
