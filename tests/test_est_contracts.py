@@ -154,8 +154,11 @@ def test_belief_ellipse_angle_is_in_the_half_open_range_for_any_orientation():
 
 
 def test_boundary_of_degenerate_ellipses_is_the_offset_curve():
-    # a point dilated by 0.5: a circle of radius 0.5 (the normal falls back to (cos u, sin u))
-    dot = Ellipse(np.array([1.0, -1.0]), (0.0, 0.0), 0.0).boundary(12, margin=0.5)
+    # a point dilated by 0.5: a circle of radius 0.5 (the normal falls back to (cos u, sin u)),
+    # without a division by zero on the way
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        dot = Ellipse(np.array([1.0, -1.0]), (0.0, 0.0), 0.0).boundary(12, margin=0.5)
     assert np.hypot(dot[:, 0] - 1.0, dot[:, 1] + 1.0) == pytest.approx(np.full(12, 0.5))
     assert dot[0] == pytest.approx([1.5, -1.0])
     assert dot[3] == pytest.approx([1.0, -0.5])  # u = π/2
@@ -248,3 +251,96 @@ def test_trajectory_blockage_takes_a_scalar_width_and_a_certain_block_quietly():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert blockage.trajectory_blockage([1.7, 2.0], 0.3, 1.2, 0.0, 10.0, 1.0) == 1.0
+
+
+# --------------------------------------------------------------------- bypass models
+
+
+@pytest.mark.parametrize(
+    "call, exc, message",
+    [
+        (lambda: bypass.BypassTimeModel().predict([[1.0, 0.0, 0.0]]), RuntimeError, "BypassTimeModel is not fitted"),
+        (lambda: bypass.BypassTimeModel().to_dict(), RuntimeError, "BypassTimeModel is not fitted"),
+        (lambda: bypass.AverageSpeedModel().predict([[1.0, 0.0, 0.0]]), RuntimeError, "AverageSpeedModel is not fitted"),
+        (lambda: bypass.TrapezoidModel().predict([[1.0, 0.0, 0.0]]), RuntimeError, "TrapezoidModel is not fitted"),
+        (lambda: bypass.TrapezoidModel(v_max=1.0).predict([[1.0, 0.0, 0.0]]), RuntimeError, "TrapezoidModel is not fitted"),
+        (lambda: bypass.TrapezoidModel(accel=1.0).predict([[1.0, 0.0, 0.0]]), RuntimeError, "TrapezoidModel is not fitted"),
+        (lambda: bypass.BypassTimeModel().fit([[1.0, 0.0, 0.0]], [1.0]), ValueError, "X must hold at least 2"),
+        (lambda: bypass.AverageSpeedModel().fit([[1.0, 0.0, 0.0]], [-1.0]), ValueError, "y must be finite durations"),
+        (lambda: bypass.AverageSpeedModel().fit([[1.0, 0.0, 0.0]], [np.nan]), ValueError, "y must be finite durations"),
+        (lambda: bypass.AverageSpeedModel().fit([[1.0, 0.0, 0.0]], [0.0]), ValueError, r"y and X\[:, 0\] must have positive"),
+        (lambda: bypass.AverageSpeedModel().fit([[0.0, 0.0, 0.0]], [1.0]), ValueError, r"y and X\[:, 0\] must have positive"),
+        (lambda: bypass.TrapezoidModel(v_max=0.0, accel=1.0), ValueError, "v_max"),
+        (lambda: bypass.TrapezoidModel(v_max=-1.0, accel=1.0), ValueError, "v_max"),
+        (lambda: bypass.TrapezoidModel(v_max=1.0, accel=0.0), ValueError, "accel"),
+        (lambda: bypass.TrapezoidModel(v_max=1.0, accel=-1.0), ValueError, "accel"),
+        (lambda: bypass.TrapezoidModel(v_max=1.0, accel=1.0, a=1.0), ValueError, "give accel or its alias"),
+        (lambda: bypass.TrapezoidModel(v_max=1.0, accel=1.0, phases=2.0), ValueError, "phases"),
+        (lambda: bypass.TrapezoidModel(v_max=1.0, accel=1.0, phases=True), ValueError, "phases"),
+    ],
+)
+def test_model_errors(call, exc, message):
+    with pytest.raises(exc, match=rf"^{message}"):
+        call()
+
+
+def test_model_defaults_and_small_legal_inputs():
+    m = bypass.BypassTimeModel()
+    assert (m.max_optimize_points, m.n_restarts_optimizer, m.random_state) == (500, 1, 0)
+    # the smallest training set is 2 samples; half a second and half a metre are legal sums
+    X2 = np.array([[1.0, 0.0, 0.0], [3.0, 0.1, 0.0]])
+    two = bypass.BypassTimeModel(n_restarts_optimizer=0).fit(X2, [2.0, 6.0])
+    assert np.all(np.isfinite(two.predict(X2)[0]))
+    assert bypass.AverageSpeedModel().fit([[1.0, 0.0, 0.0]], [0.5]).speed == 2.0
+    assert bypass.AverageSpeedModel().fit([[0.5, 0.0, 0.0]], [2.0]).speed == 0.25
+    lo, hi = bypass.AverageSpeedModel(speed=1.0).intervals([[3.0, 0.0, 0.0]], n_sigma=0.5)
+    assert lo.tolist() == [3.0] and hi.tolist() == [3.0]
+
+
+def test_gp_standardises_each_feature_and_keeps_constant_ones():
+    rng = np.random.default_rng(4)
+    X = np.column_stack([rng.uniform(1.0, 9.0, 25), rng.uniform(0.0, 0.4, 25), np.zeros(25)])
+    y = 2.0 * X[:, 0] + rng.normal(0.0, 0.2, 25)
+    gp = bypass.BypassTimeModel(n_restarts_optimizer=0).fit(X, y)
+    np.testing.assert_allclose(gp.x_mean_, X.mean(axis=0))
+    np.testing.assert_allclose(gp.x_scale_, [X[:, 0].std(), X[:, 1].std(), 1.0])  # F_v constant: 1
+    assert np.all(np.isfinite(gp.predict(X)[0]))
+    # the hyperparameter search space of the kernel
+    bounds = np.exp(gp.gp_.kernel_.bounds)
+    np.testing.assert_allclose(bounds, [[1e-3, 1e3], [1e-2, 1e3], [1e-2, 1e3], [1e-2, 1e3], [1e-6, 10.0]], rtol=1e-9)
+
+
+def test_gp_hyperparameters_come_from_the_seeded_subset():
+    from sklearn.gaussian_process import GaussianProcessRegressor
+
+    rng = np.random.default_rng(6)
+    X = np.column_stack([rng.uniform(1.0, 9.0, 40), rng.uniform(0.0, 0.4, 40), rng.uniform(0.0, 0.04, 40)])
+    y = 2.0 * X[:, 0] + 3.0 * X[:, 1] + rng.normal(0.0, 0.3, 40)
+    gp = bypass.BypassTimeModel(max_optimize_points=12, n_restarts_optimizer=1, random_state=7).fit(X, y)
+    # the documented procedure: standardise, draw 12 of the 40 without replacement (seed 7),
+    # maximise the marginal likelihood there with one restart (seed 7), then fit all 40
+    Xs = (X - X.mean(axis=0)) / X.std(axis=0)
+    sub = np.sort(np.random.default_rng(7).choice(40, 12, replace=False))
+    ref = GaussianProcessRegressor(kernel=bypass.BypassTimeModel._kernel(), normalize_y=True,
+                                   n_restarts_optimizer=1, random_state=7).fit(Xs[sub], y[sub])
+    np.testing.assert_allclose(gp.gp_.kernel_.theta, ref.kernel_.theta, rtol=1e-7, atol=1e-9)
+    assert len(gp.gp_.X_train_) == 40
+    # on all 40 points the optimum is another one
+    full = bypass.BypassTimeModel(max_optimize_points=None, n_restarts_optimizer=1, random_state=7).fit(X, y)
+    assert not np.allclose(full.gp_.kernel_.theta, gp.gp_.kernel_.theta)
+
+
+def test_trapezoid_fit_stays_within_its_physical_bounds():
+    lengths = np.linspace(100.0, 1000.0, 20)
+    X = np.column_stack([lengths, np.zeros(20), np.zeros(20)])
+    # a 20 m/s robot: v_max is capped at 10 m/s (and the start point is clipped into the box)
+    fast = bypass.TrapezoidModel(accel=1.0).fit(X, bypass.TrapezoidModel(v_max=20.0, accel=1.0).predict(X)[0])
+    assert fast.v_max == pytest.approx(10.0, rel=1e-4)
+    # a 0.1 mm/s robot: capped at 1 mm/s from below
+    slow_X = np.column_stack([np.linspace(0.01, 0.1, 20), np.zeros(20), np.zeros(20)])
+    slow_y = bypass.TrapezoidModel(v_max=1e-4, accel=1.0).predict(slow_X)[0]
+    slow = bypass.TrapezoidModel(accel=1.0).fit(slow_X, slow_y)
+    assert slow.v_max == pytest.approx(1e-3, rel=1e-4)
+    # a 200 m/s² robot: the acceleration is capped at 100 m/s²
+    quick = bypass.TrapezoidModel(v_max=1.0).fit(X, bypass.TrapezoidModel(v_max=1.0, accel=500.0).predict(X)[0])
+    assert quick.accel == pytest.approx(100.0, rel=1e-4)
