@@ -344,3 +344,59 @@ def test_trapezoid_fit_stays_within_its_physical_bounds():
     # a 200 m/s² robot: the acceleration is capped at 100 m/s²
     quick = bypass.TrapezoidModel(v_max=1.0).fit(X, bypass.TrapezoidModel(v_max=1.0, accel=500.0).predict(X)[0])
     assert quick.accel == pytest.approx(100.0, rel=1e-4)
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda: blockage.blockage_given_size(-0.1, 2.0, 0.3), "l_mo"),
+        (lambda: blockage.blockage_given_size(0.1, np.inf, 0.3), "width"),
+        (lambda: blockage.blockage_given_size(0.1, 2.0, -0.3), "robot_radius"),
+        (lambda: bypass.AverageSpeedModel(speed=1.0).predict([[np.inf, 0.0, 0.0]]), "X must be finite"),
+        (lambda: bypass.AverageSpeedModel(speed=1.0).predict([[1.0, -0.1, 0.0]]), "X must be non-negative"),
+        (lambda: bypass.AverageSpeedModel(speed=-1.0), "speed"),
+        (lambda: Ellipse(np.array([0.0, np.nan]), (1.0, 0.5), 0.0), "center"),
+        (lambda: Ellipse(np.zeros(2), (-1.0, 0.0), 0.0), r"semi_axes\[0\]"),
+        (lambda: Ellipse(np.zeros(2), (1.0, -0.5), 0.0), r"semi_axes\[1\]"),
+        (lambda: Ellipse(np.zeros(2), (1.0, 0.5), 0.0).contains([[0.0, np.inf]]), "points must be finite"),
+        (lambda: removal.success_interval(0.0, 1.0), "alpha"),
+        (lambda: removal.success_interval(1.0, 0.0), "beta"),
+    ],
+)
+def test_more_errors_start_with_the_argument_name(call, name):
+    with pytest.raises(ValueError, match=rf"^{name}"):
+        call()
+
+
+def test_one_second_attempts_are_paid():
+    # T = 1 s is no special case: 1 (1 + q) with q = 0.5
+    assert removal.expected_removal_cost(1.0, 0.5, 2, 0.0) == 1.5
+
+
+def test_ellipse_centre_is_read_only():
+    e = Ellipse(np.array([1.0, 2.0]), (1.0, 0.5), 0.0)
+    with pytest.raises(ValueError):
+        e.center[0] = 5.0
+
+
+def test_contains_tolerance_is_relative_to_the_largest_length():
+    # 1e-12 x max(1, margin, a): a 1e6 m semi-axis or margin allows 1e-6 m, a unit one 1e-12 m
+    long = Ellipse(np.zeros(2), (1e6, 1.0), 0.0)
+    assert long.contains([[1e6 + 5e-7, 0.0]]).tolist() == [True]
+    assert long.contains([[1e6 + 2e-6, 0.0]]).tolist() == [False]
+    dot = Ellipse(np.zeros(2), (0.0, 0.0), 0.0)
+    assert dot.contains([[1e6 + 5e-7, 0.0]], margin=1e6).tolist() == [True]
+    unit = Ellipse(np.zeros(2), (0.5, 0.5), 0.0)
+    assert unit.contains([[0.5 + 0.5e-12, 0.0]]).tolist() == [True]
+    assert unit.contains([[0.5 + 1.5e-12, 0.0]]).tolist() == [False]
+    assert unit.contains([[0.8 + 0.7e-12, 0.0]], margin=0.3).tolist() == [True]
+
+
+def test_degenerate_ellipse_distances_raise_no_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        dot = Ellipse(np.array([1.0, 1.0]), (0.0, 0.0), 0.0)
+        assert dot.distance([[4.0, 5.0], [1.0, 1.0]]) == pytest.approx([5.0, 0.0])
+        assert dot.contains([[1.0, 1.0]]).tolist() == [True]
+        seg = Ellipse(np.zeros(2), (1.0, 0.0), 0.3)
+        assert seg.distance([[0.0, 0.0], [0.5 * math.cos(0.3), 0.5 * math.sin(0.3)]]) == pytest.approx([0.0, 0.0], abs=1e-12)
