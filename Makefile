@@ -43,7 +43,7 @@ mutants: $(MUTATION_STAMP)
 	rm -rf mutants
 	env -u PYTHONPATH OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 \
 	    nice -n 10 $(VENV)/bin/mutmut run --max-children 1 $(if $(MUTATE),"$(MUTATE)")
-	$(VENV)/bin/mutmut results
+	$(VENV)/bin/mutmut results | grep -v ': not checked$$' || true
 	$(PY) -c "$$MUTATION_SCORE"
 
 define MUTATION_SCORE
