@@ -321,7 +321,11 @@ def test_gp_hyperparameters_come_from_the_seeded_subset():
     # maximise the marginal likelihood there with one restart (seed 7), then fit all 40
     Xs = (X - X.mean(axis=0)) / X.std(axis=0)
     sub = np.sort(np.random.default_rng(7).choice(40, 12, replace=False))
-    ref = GaussianProcessRegressor(kernel=bypass.BypassTimeModel._kernel(), normalize_y=True,
+    from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+
+    # the kernel as the model documents it, written out here (not taken from the module)
+    kernel = ConstantKernel(1.0, (1e-3, 1e3)) * RBF(np.ones(3), (1e-2, 1e3)) + WhiteKernel(1e-2, (1e-6, 1e1))
+    ref = GaussianProcessRegressor(kernel=kernel, normalize_y=True,
                                    n_restarts_optimizer=1, random_state=7).fit(Xs[sub], y[sub])
     np.testing.assert_allclose(gp.gp_.kernel_.theta, ref.kernel_.theta, rtol=1e-7, atol=1e-9)
     assert len(gp.gp_.X_train_) == 40
@@ -400,3 +404,25 @@ def test_degenerate_ellipse_distances_raise_no_warning():
         assert dot.contains([[1.0, 1.0]]).tolist() == [True]
         seg = Ellipse(np.zeros(2), (1.0, 0.0), 0.3)
         assert seg.distance([[0.0, 0.0], [0.5 * math.cos(0.3), 0.5 * math.sin(0.3)]]) == pytest.approx([0.0, 0.0], abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda: blockage.corridor_blockage(np.nan, 0.3, 0.45, 0.05), "width"),
+        (lambda: blockage.corridor_blockage(2.0, -0.3, 0.45, 0.05), "robot_radius"),
+        (lambda: blockage.corridor_blockage(2.0, 0.3, 0.45, 0.05, rng=np.random.default_rng(0), n_samples=2.5), "n_samples"),
+        (lambda: blockage.corridor_blockage(2.0, 0.3, 0.45, 0.05, rng=np.random.default_rng(0), n_samples=True), "n_samples"),
+        (lambda: decision.decide({}), "options must not be empty"),
+        (lambda: decision.rank([("a", Interval(0.0, 1.0))]), "options must be a mapping name -> Interval, got list"),
+    ],
+)
+def test_corridor_and_decision_errors(call, message):
+    with pytest.raises(ValueError, match=rf"^{message}"):
+        call()
+
+
+def test_corridor_monte_carlo_takes_a_single_sample():
+    # one draw of l ~ N(1.2, 0.05) on W = 2: p(b | l) for that l, strictly between 0 and 1
+    p = blockage.corridor_blockage(2.0, 0.3, 1.2, 0.05, rng=np.random.default_rng(0), n_samples=1)
+    assert 0.0 < p < 1.0
