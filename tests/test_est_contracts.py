@@ -426,3 +426,23 @@ def test_corridor_monte_carlo_takes_a_single_sample():
     # one draw of l ~ N(1.2, 0.05) on W = 2: p(b | l) for that l, strictly between 0 and 1
     p = blockage.corridor_blockage(2.0, 0.3, 1.2, 0.05, rng=np.random.default_rng(0), n_samples=1)
     assert 0.0 < p < 1.0
+
+
+def test_gp_search_is_seeded_with_the_models_restarts(monkeypatch):
+    # the hyperparameter search runs with the model's restarts and seed (on the test data above a
+    # restart finds the same optimum, so only the arguments show it)
+    import sklearn.gaussian_process as skgp
+
+    seen = []
+
+    class Spy(skgp.GaussianProcessRegressor):
+        def fit(self, X, y):
+            seen.append((self.n_restarts_optimizer, self.random_state, self.optimizer is None))
+            return super().fit(X, y)
+
+    monkeypatch.setattr(skgp, "GaussianProcessRegressor", Spy)
+    rng = np.random.default_rng(3)
+    X = np.column_stack([rng.uniform(1.0, 9.0, 15), rng.uniform(0.0, 0.4, 15), rng.uniform(0.0, 0.04, 15)])
+    bypass.BypassTimeModel(n_restarts_optimizer=2, random_state=11).fit(X, 2.0 * X[:, 0])
+    assert seen[0] == (2, 11, False)  # the search
+    assert seen[-1][2]  # then the fixed-kernel fit on all samples
