@@ -446,3 +446,27 @@ def test_gp_search_is_seeded_with_the_models_restarts(monkeypatch):
     bypass.BypassTimeModel(n_restarts_optimizer=2, random_state=11).fit(X, 2.0 * X[:, 0])
     assert seen[0] == (2, 11, False)  # the search
     assert seen[-1][2]  # then the fixed-kernel fit on all samples
+
+
+def test_ellipse_normalises_what_it_is_given():
+    e = Ellipse([1, 2], [2, 1], np.float32(0.5))
+    assert isinstance(e.center, np.ndarray) and e.center.dtype == float and e.center.tolist() == [1.0, 2.0]
+    assert not e.center.flags.writeable
+    assert e.semi_axes == (2.0, 1.0) and isinstance(e.semi_axes, tuple)
+    assert all(type(v) is float for v in e.semi_axes)
+    assert type(e.angle) is float and e.angle == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda: Ellipse(np.zeros(2), (1.0, 0.5), float("nan")), "angle"),
+        (lambda: blockage.corridor_blockage(2.0, 0.3, 0.45, -0.05), "sigma"),
+        (lambda: Interval(float("nan"), 1.0), "lo"),
+        (lambda: Interval(0.0, float("nan")), "hi"),
+        (lambda: Interval(2.0, 1.0), "hi must be >= lo"),
+    ],
+)
+def test_last_errors_start_with_the_argument_name(call, name):
+    with pytest.raises(ValueError, match=rf"^{name}"):
+        call()
