@@ -10,11 +10,14 @@ both options carry a blockage term. The bypass-time model is linear (T = length 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from fixtures_world import corridor_grid, hand_interval, knowledge, settings
-from namo_bt.behaviours.costs import BYPASS, estimate_options, path_poses, removal_option
+from namo_bt.behaviours.costs import (BYPASS, OptionEstimate, blockage_reference, estimate_options,
+                                     option_target, path_poses, removal_option, removal_time)
 from namo_bt.estimators import blockage, removal
 from namo_bt.estimators.interval import Interval
 from namo_bt.removal_plan import backout_time
@@ -106,3 +109,94 @@ def test_no_stock_region_makes_the_removal_infeasible():
     assert not opts[BYPASS].cost.is_finite  # no detour either
     assert not opts[removal_option(1)].cost.is_finite
     assert opts[removal_option(1)].removal.stock is None
+
+
+# ----------------------------------------------------------------- the parts, one at a time
+
+
+def _est(name: str, c_mo: Interval | None) -> OptionEstimate:
+    return OptionEstimate(name, Interval(0.0, 0.0), Interval(0.0, 0.0), c_mo=c_mo)
+
+
+def test_the_blockage_reference_is_the_blocking_mos_removal_else_the_cheapest_else_giving_up():
+    removals = {1: _est("remove:1", Interval(30.0, 50.0)), 2: _est("remove:2", Interval(10.0, 60.0)),
+                3: _est("remove:3", Interval(math.inf, math.inf))}
+    assert blockage_reference(removals, 1, 300.0) == Interval(30.0, 50.0)
+    # the blocking MO cannot be removed, or none blocks: the cheapest by midpoint (35 < 40)
+    assert blockage_reference(removals, 3, 300.0) == Interval(10.0, 60.0)
+    assert blockage_reference(removals, None, 300.0) == Interval(10.0, 60.0)
+    assert blockage_reference(removals, 9, 300.0) == Interval(10.0, 60.0)
+    assert blockage_reference({3: removals[3]}, 3, 300.0) == Interval(300.0, 300.0)
+    assert blockage_reference({}, None, 250.0) == Interval(250.0, 250.0)
+
+
+def test_path_poses_start_with_the_robots_heading_unwrapped_next_to_the_paths():
+    path = type("P", (), {"poses": np.array([[1.0, 2.0, 0.1], [2.0, 2.0, 0.1], [3.0, 2.5, 0.4]])})()
+    poses = path_poses(path, 6.0)  # 6.0 rad is -0.283 rad: next to 0.1, not 2 pi away
+    assert poses.shape == (4, 3)
+    assert poses[0] == pytest.approx([1.0, 2.0, 0.1 + math.remainder(6.0 - 0.1, 2 * math.pi)])
+    assert poses[0, 2] == pytest.approx(6.0 - 2 * math.pi)
+    assert poses[1:] == pytest.approx(path.poses)
+    single = type("P", (), {"poses": np.array([[1.0, 2.0, 0.1]])})()
+    assert path_poses(single, 6.0)[0] == pytest.approx([1.0, 2.0, 6.0])
+
+
+def test_option_names_and_their_targets():
+    assert removal_option(7) == "remove:7"
+    assert option_target("remove:7") == 7 and option_target("remove:12") == 12
+    assert option_target(BYPASS) is None
+
+
+def test_an_option_as_plain_data():
+    k, opts = _world()
+    d = opts[removal_option(1)].to_dict()
+    re = opts[removal_option(1)]
+    assert d["cost"] == re.cost.to_list() and d["nav"] == re.nav.to_list()
+    assert d["p_block"] == re.p_block and d["blocked"] == re.blocked.to_list()
+    assert d["c_mo"] == re.c_mo.to_list() and d["t_mo"] == re.t_mo.to_list()
+    assert d["success"] == re.success.to_list()
+    assert d["plan"]["mo"] == 1 and d["plan"]["predicted"]["carry"] == re.removal.predicted["carry"].to_list()
+    by = opts[BYPASS].to_dict()
+    assert set(by) == {"cost", "nav", "p_block", "blocked"}
+
+
+def test_a_plan_with_a_leg_that_has_no_path_costs_inf_at_both_ends():
+    _, opts = _world()
+    plan = opts[removal_option(1)].removal
+    broken = plan.priced({**plan.predicted, "carry": Interval(1.0, math.inf)})
+    assert removal_time(broken) == Interval(math.inf, math.inf)
+    assert removal_time(plan) == opts[removal_option(1)].t_mo
+
+
+def test_the_removal_interval_uses_the_settings_confidence():
+    k = knowledge(corridor_grid(10.0, 5.0, wall=(3.0, 7.0, 1.4, 3.6)), {1: MO})
+    s = replace(settings(k), confidence=0.8)
+    opts = estimate_options(k, START, GOAL, 1, s)
+    re = opts[removal_option(1)]
+    c_mo = removal.removal_cost_interval(re.t_mo, 7.0, 3.0, s.max_attempts, opts[BYPASS].nav, 0.8,
+                                         give_up_cost=s.time_limit)
+    _same(re.c_mo, c_mo.lo, c_mo.hi)
+    _same(re.success, *removal.success_interval(7.0, 3.0, 0.8))
+
+
+def test_with_no_detour_the_failed_removal_is_priced_at_the_mission_time_limit():
+    # a 1.4 m corridor with a bay above it west of the MO: no way round, room to put it down
+    from namo_bt.planning.grid import OccupancyGrid
+
+    res = 0.05
+    occ = np.zeros((80, 200), dtype=bool)
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    occ[28:, :] = True
+    occ[28:-1, 40:100] = False
+    k = knowledge(OccupancyGrid(occ, res, (0.0, 0.0)), {1: (6.0, 0.7)})
+    s = settings(k)
+    opts = estimate_options(k, (1.0, 0.7, 0.0), (9.0, 0.7), 1, s)
+    assert not opts[BYPASS].cost.is_finite
+    re = opts[removal_option(1)]
+    assert re.cost.is_finite
+    c_mo = removal.removal_cost_interval(re.t_mo, 7.0, 3.0, s.max_attempts, opts[BYPASS].nav,
+                                         s.confidence, give_up_cost=s.time_limit)
+    _same(re.c_mo, c_mo.lo, c_mo.hi)
+    half = removal.removal_cost_interval(re.t_mo, 7.0, 3.0, s.max_attempts, opts[BYPASS].nav,
+                                         s.confidence, give_up_cost=s.time_limit / 2)
+    assert re.c_mo.hi > half.hi  # the give-up cost is in it
