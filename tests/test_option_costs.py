@@ -17,7 +17,8 @@ import pytest
 
 from fixtures_world import corridor_grid, hand_interval, knowledge, settings
 from namo_bt.behaviours.costs import (BYPASS, OptionEstimate, blockage_reference, estimate_options,
-                                     option_target, path_poses, removal_option, removal_time)
+                                     option_target, path_blockage, path_poses, removal_option,
+                                     removal_time)
 from namo_bt.estimators import blockage, removal
 from namo_bt.estimators.interval import Interval
 from namo_bt.removal_plan import backout_time
@@ -131,7 +132,7 @@ def test_the_blockage_reference_is_the_blocking_mos_removal_else_the_cheapest_el
 
 
 def test_path_poses_start_with_the_robots_heading_unwrapped_next_to_the_paths():
-    path = type("P", (), {"poses": np.array([[1.0, 2.0, 0.1], [2.0, 2.0, 0.1], [3.0, 2.5, 0.4]])})()
+    path = type("P", (), {"poses": np.array([[1.0, 2.0, 0.1], [2.0, 2.0, 0.3], [3.0, 2.5, 0.4]])})()
     poses = path_poses(path, 6.0)  # 6.0 rad is -0.283 rad: next to 0.1, not 2 pi away
     assert poses.shape == (4, 3)
     assert poses[0] == pytest.approx([1.0, 2.0, 0.1 + math.remainder(6.0 - 0.1, 2 * math.pi)])
@@ -139,6 +140,21 @@ def test_path_poses_start_with_the_robots_heading_unwrapped_next_to_the_paths():
     assert poses[1:] == pytest.approx(path.poses)
     single = type("P", (), {"poses": np.array([[1.0, 2.0, 0.1]])})()
     assert path_poses(single, 6.0)[0] == pytest.approx([1.0, 2.0, 6.0])
+    two = type("P", (), {"poses": np.array([[1.0, 2.0, 0.1], [2.0, 2.0, 0.3]])})()
+    assert path_poses(two, 6.0)[0, 2] == pytest.approx(6.0 - 2 * math.pi)
+
+
+def test_a_path_blocks_only_where_it_is_unexplored():
+    k, opts = _world()
+    assert path_blockage(k, None) == 0.0
+    by = opts[BYPASS].path
+    p = path_blockage(k, by)
+    assert 0.0 < p < 1.0
+    i = len(by.waypoints) // 2  # mid-way along the northern corridor
+    one = type("P", (), {"waypoints": by.waypoints[i:i + 1], "poses": by.poses[i:i + 1]})()
+    assert path_blockage(k, one) > 0.0  # one unexplored waypoint in a narrow corridor
+    k.explored.explored[:] = True
+    assert path_blockage(k, by) == 0.0
 
 
 def test_option_names_and_their_targets():
@@ -189,7 +205,7 @@ def test_with_no_detour_the_failed_removal_is_priced_at_the_mission_time_limit()
     occ[28:, :] = True
     occ[28:-1, 40:100] = False
     k = knowledge(OccupancyGrid(occ, res, (0.0, 0.0)), {1: (6.0, 0.7)})
-    s = settings(k)
+    s = replace(settings(k), time_limit=200.0)
     opts = estimate_options(k, (1.0, 0.7, 0.0), (9.0, 0.7), 1, s)
     assert not opts[BYPASS].cost.is_finite
     re = opts[removal_option(1)]
