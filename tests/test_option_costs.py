@@ -216,3 +216,26 @@ def test_with_no_detour_the_failed_removal_is_priced_at_the_mission_time_limit()
     half = removal.removal_cost_interval(re.t_mo, 7.0, 3.0, s.max_attempts, opts[BYPASS].nav,
                                          s.confidence, give_up_cost=s.time_limit / 2)
     assert re.c_mo.hi > half.hi  # the give-up cost is in it
+
+
+def test_an_unseen_mo_is_priced_like_the_blocking_one_not_the_cheapest():
+    # both corridors closed: A in the southern mouth, a second MO in the northern one
+    k = knowledge(corridor_grid(10.0, 5.0, wall=(3.0, 7.0, 1.4, 3.6)), {1: MO, 2: (3.6, 4.3)})
+    opts = estimate_options(k, START, GOAL, 2, settings(k))  # MO 2 blocks
+    one, two = opts[removal_option(1)], opts[removal_option(2)]
+    assert one.c_mo.mid < two.c_mo.mid  # removing MO 1 is cheaper, yet MO 2 is the reference
+    blocked = blockage.blockage_cost(one.p_block, two.c_mo)
+    _same(one.blocked, blocked.lo, blocked.hi)
+
+
+def test_each_option_keeps_its_name_and_path_at_the_configured_spacing():
+    k = knowledge(corridor_grid(10.0, 5.0, wall=(3.0, 7.0, 1.4, 3.6)), {1: MO})
+    spacing = 0.2
+    k.estimators = replace(k.estimators, blockage=replace(k.estimators.blockage, waypoint_spacing=spacing))
+    opts = estimate_options(k, START, GOAL, 1, settings(k))
+    by, re = opts[BYPASS], opts[removal_option(1)]
+    assert by.name == BYPASS and re.name == removal_option(1)
+    assert re.path is re.removal.after
+    for path in (by.path, re.path):
+        steps = np.hypot(*np.diff(np.asarray(path.waypoints), axis=0).T)
+        assert np.median(steps) == pytest.approx(spacing, abs=0.01)
