@@ -130,12 +130,9 @@ def test_interval_midpoint_width_and_ends():
 
 
 def test_interval_construction_checks():
+    # order and NaN: tests/test_est_interval.py
     with pytest.raises(ValueError, match="hi must be >= lo"):
         Interval(2.0, 1.0)
-    with pytest.raises(ValueError, match="lo"):
-        Interval(float("nan"), 1.0)
-    with pytest.raises(ValueError, match="hi"):
-        Interval(0.0, float("nan"))
     with pytest.raises(ValueError, match="lo"):
         Interval(True, 1.0)
     iv = Interval(1, 2)
