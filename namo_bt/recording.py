@@ -174,7 +174,24 @@ class ReportBuilder:
         self._route = None
 
 
-class EventLog:
+class _RecordFile:
+    """A record written to one file, closed on every path (a context manager)."""
+
+    def __init__(self, path: Path):
+        self.file = open(path, "w", encoding="utf-8")
+
+    def close(self) -> None:
+        """Close the file."""
+        self.file.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class EventLog(_RecordFile):
     """``events.jsonl`` plus the ``mission/events`` publication, the terminal lines and the
     report builder.
 
@@ -187,7 +204,7 @@ class EventLog:
 
     def __init__(self, path: Path, report: ReportBuilder, publisher=None,
                  echo: Callable[[str], None] | None = None):
-        self.file = open(path, "w", encoding="utf-8")
+        super().__init__(path)
         self.report = report
         self.publisher = publisher
         self.echo = echo
@@ -212,15 +229,6 @@ class EventLog:
             if text:
                 self.echo(text)
 
-    def close(self) -> None:
-        """Close the events file."""
-        self.file.close()
-
-    def __enter__(self) -> "EventLog":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 def tree_snapshot(root: py_trees.behaviour.Behaviour) -> list[dict]:
@@ -240,7 +248,7 @@ def tree_snapshot(root: py_trees.behaviour.Behaviour) -> list[dict]:
     return out
 
 
-class SnapshotLog:
+class SnapshotLog(_RecordFile):
     """``snapshots.txt`` and ``bt/snapshot``: the tree after each tick that changed a status.
 
     Args:
@@ -249,7 +257,7 @@ class SnapshotLog:
     """
 
     def __init__(self, path: Path, publisher) -> None:
-        self.file = open(path, "w", encoding="utf-8")
+        super().__init__(path)
         self.publisher = publisher
         self.last: list | None = None
         self.running = ""
@@ -268,15 +276,6 @@ class SnapshotLog:
         self.running = running[0] if running else ""
         return True
 
-    def close(self) -> None:
-        """Close the snapshots file."""
-        self.file.close()
-
-    def __enter__(self) -> "SnapshotLog":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 class TruthRecorder:

@@ -73,18 +73,13 @@ class CarryToStock(DriveLeaf, register=False):
         here = np.array(self.ctx.pose_tuple()[:2])
         with self.ctx.deliberate():
             self.replanned = self._why_replan(here)
-            plan = self.plan
-            if self.replanned:
-                through = plan.through if plan.through is not None else np.empty((0, 2))
-                found = stock_and_carry(k, self.track, here, through, self.carry_grid)
-                if found is not None:
-                    stock, stand, carry = found
-                    plan = plan.with_stock(stock, stand, carry, here)
+            plan = self._replan(k, here) if self.replanned else self.plan
         if self.replanned:
-            self.emit("replan", mo=plan.marker_id, leg="carry", reason=self.replanned,
-                      ok=plan.stock is not None and plan.carry is not None and plan is not self.plan)
-            if plan is self.plan:
-                return False
+            self.emit("replan", mo=self.plan.marker_id, leg="carry", reason=self.replanned,
+                      ok=plan is not None and plan.carry is not None)
+        if plan is None:
+            return False
+        assert plan.stock is not None  # a priced plan is feasible, a replanned one has its stock
         self.plan = plan
         self._set_output("stock", plan.stock)
         self.emit("stock", mo=plan.marker_id, x=plan.stock.x, y=plan.stock.y, ok=plan.carry is not None)
@@ -92,6 +87,15 @@ class CarryToStock(DriveLeaf, register=False):
             return False
         self.start_drive(plan.carry.vertices)
         return True
+
+    def _replan(self, k, here: np.ndarray) -> RemovalPlan | None:
+        """The plan with a stock region and carry leg searched from ``here``; None without one."""
+        through = self.plan.through if self.plan.through is not None else np.empty((0, 2))
+        found = stock_and_carry(k, self.track, here, through, self.carry_grid)
+        if found is None:
+            return None
+        stock, stand, carry = found
+        return self.plan.with_stock(stock, stand, carry, here)
 
     def update(self) -> Status:
         """Back out, take the carry leg, drive, face the drop point."""

@@ -252,7 +252,8 @@ def overall_section(rows: list[dict], img: Path) -> list[str]:
               "warehouse": {SHORT[s]: list(pooled[s].values()) for s in strategies if pooled[s]}}
     boxes(img / "overall.png", "Overall comparison", panels, rotate=True)
     per_config = {c: {SHORT[s]: list(times(rows, "overall", f"warehouse-{c}", s).values()) for s in strategies}
-                  for c in CONFIGS}
+                  for c in CONFIGS + ALL_BLOCKED}
+    per_config = {c: panel for c, panel in per_config.items() if c in CONFIGS or any(panel.values())}
     boxes(img / "overall_configs.png", "Warehouse configurations", per_config, rotate=True, cols=3)
     out += ["", "![overall](results/overall.png)", "", "![configurations](results/overall_configs.png)"]
     return out + [""]
