@@ -33,8 +33,6 @@ APPROACH_DISC_SLACK = 0.1  # [m] the approach keeps this much inside the stand-o
 STOCK_BATCH = 32  # stock candidates whose passage widths are checked at a time (best first)
 STOCK_UNLOAD_SLACK = 0.35  # [m] room for the robot's unload position error beside the opened way
 CARRY_MARGIN = 0.05  # [m] added to the loaded footprint's radius
-#: the legs of a removal in the order they are executed
-LEGS = ("approach", "load", "backout", "carry", "unload", "after")
 
 
 @dataclass(frozen=True)
@@ -55,8 +53,9 @@ class RemovalPlan:
         through: the route (N, 2) from the approach stand to the goal that the stock region keeps
             clear of
         reverse_time: the back-out's duration [s]
-        predicted: each leg's predicted duration interval [s] (name in :data:`LEGS`), filled in
-            by the estimate
+        predicted: each leg's predicted duration interval [s] by name (``approach``, ``load``,
+            ``backout``, ``carry``, ``unload``, ``after``, the order they are executed in),
+            filled in by the estimate
     """
 
     marker_id: int

@@ -13,7 +13,6 @@ publishing while other leaves run).
 from __future__ import annotations
 
 import collections
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Sequence
@@ -122,11 +121,6 @@ class MissionContext:
         """Latest pose estimate as ``(x [m], y [m], theta [rad])``."""
         p = self.pose
         return (p.x, p.y, p.theta)
-
-    def at_goal(self) -> bool:
-        """Whether the pose estimate is within the goal tolerance."""
-        p = self.pose
-        return p is not None and math.hypot(p.x - self.goal[0], p.y - self.goal[1]) <= self.goal_tolerance
 
     def deliberate(self) -> Lap:
         """Context manager adding the wall-clock time inside it to the deliberation time."""
