@@ -7,6 +7,7 @@ blockage:
 mo_size:                     # MO diameter l_MO ~ N(mu, sigma)
   mu: 0.45                   # [m]
   sigma: 0.05                # [m]
+mo_mass: 40.0               # [kg] nominal MO mass: loaded legs (back-out, carry) are slower by robot.yaml slip_per_kg per kg
 prior:                       # Beta(alpha, beta) counts of load outcomes from prior trials
   alpha: 7.0
   beta: 3.0
@@ -14,4 +15,4 @@ mission:
   time_limit: 300.0          # [s] robot clock
   max_decisions: 20
 observation:
-  shared_pose_error: false   # true with a drifting localiser: the pose error of successive sightings is one
+  shared_pose_error: true    # with a drifting localiser: the pose error of successive sightings is one

@@ -15,16 +15,21 @@ base:
   carry_offset: -0.08        # [m] a carried MO sits on the lift above the base, its centre this far along x
   reverse_speed: 0.2         # [m/s] backing out with a loaded MO
   stuck_time: 15.0           # [s] robot time without 5 cm of progress before a drive gives up
-  speed_scale_sigma: 0.0     # std of the per-drive ratio of true to commanded speed (0: exact drive)
-  yaw_rate_bias_sigma: 0.0   # [rad/s] std of the per-drive yaw-rate bias while moving
-  slip_per_kg: 0.0           # [1/kg] speed lost per kg carried
+  speed_scale_sigma: 0.06    # std of the per-drive ratio of true to commanded speed (0: exact drive)
+  yaw_rate_bias_sigma: 0.02  # [rad/s] std of the per-drive yaw-rate bias while moving
+  slip_per_kg: 0.004         # [1/kg] speed lost per kg carried (a 40 kg MO: 16% slower)
+# The localiser's error drifts like AMCL's: correlated over seconds (tau 2.5 s), stationary
+# sigma 2.5 cm per axis and 0.8 deg, so that its 95th percentile is about 6 cm and 1.6 deg, inside
+# the 5-15 cm and 1-3 deg that laser Monte Carlo localisation gives on a warehouse floor without
+# scan matching at taught-in spots (Rowekamper et al., IROS 2012). configs/robot-ideal.yaml is the
+# white-noise localiser and exact drive for tests that need them.
 localisation:
   rate: 20.0                 # [Hz] state/pose
-  sigma_xy: 0.02             # [m]
-  sigma_theta: 0.01          # [rad]
-  correlation_time: 0.0      # [s] of the drifting error; 0: white noise (the ideal localiser)
-  jitter_xy: 0.0             # [m] white noise on top of the drift
-  jitter_theta: 0.0          # [rad]
+  sigma_xy: 0.025            # [m] stationary, per axis
+  sigma_theta: 0.014         # [rad] stationary
+  correlation_time: 2.5      # [s] of the drifting error; 0: white noise (the ideal localiser)
+  jitter_xy: 0.005           # [m] white noise on top of the drift
+  jitter_theta: 0.002        # [rad]
 lidar:
   rate: 10.0                 # [Hz]
   rays: 360

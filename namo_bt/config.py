@@ -184,11 +184,11 @@ class BaseConfig:
                                 doc="speed of backing out with a loaded MO")
     stuck_time: float = spec(15.0, lo=0.1, hi=600.0, unit="s",
                              doc="robot time without 5 cm of progress before a drive gives up")
-    speed_scale_sigma: float = spec(0.0, lo=0.0, hi=0.5,
+    speed_scale_sigma: float = spec(0.06, lo=0.0, hi=0.5,
                                     doc="std of the per-drive ratio of true to commanded speed")
-    yaw_rate_bias_sigma: float = spec(0.0, lo=0.0, hi=1.0, unit="rad/s",
+    yaw_rate_bias_sigma: float = spec(0.02, lo=0.0, hi=1.0, unit="rad/s",
                                       doc="std of the per-drive yaw-rate bias while moving")
-    slip_per_kg: float = spec(0.0, lo=0.0, hi=0.02, unit="1/kg",
+    slip_per_kg: float = spec(0.004, lo=0.0, hi=0.02, unit="1/kg",
                               doc="speed lost per kg of the carried MO")
 
 
@@ -200,12 +200,12 @@ class LocalisationConfig:
     covariance it reports is the error's stationary covariance."""
 
     rate: float = spec(20.0, lo=1.0, hi=200.0, unit="Hz")
-    sigma_xy: float = spec(0.02, lo=0.0, hi=1.0, unit="m")
-    sigma_theta: float = spec(0.01, lo=0.0, hi=1.0, unit="rad")
-    correlation_time: float = spec(0.0, lo=0.0, hi=600.0, unit="s",
+    sigma_xy: float = spec(0.025, lo=0.0, hi=1.0, unit="m")
+    sigma_theta: float = spec(0.014, lo=0.0, hi=1.0, unit="rad")
+    correlation_time: float = spec(2.5, lo=0.0, hi=600.0, unit="s",
                                    doc="of the drifting error (0: white noise, the ideal localiser)")
-    jitter_xy: float = spec(0.0, lo=0.0, hi=1.0, unit="m", doc="white noise on top of the drift")
-    jitter_theta: float = spec(0.0, lo=0.0, hi=1.0, unit="rad")
+    jitter_xy: float = spec(0.005, lo=0.0, hi=1.0, unit="m", doc="white noise on top of the drift")
+    jitter_theta: float = spec(0.002, lo=0.0, hi=1.0, unit="rad")
 
 
 @dataclass(frozen=True)
@@ -280,7 +280,7 @@ class PriorConfig:
 class ObservationConfig:
     """How sightings of an MO are fused (paper section 4.1)."""
 
-    shared_pose_error: bool = spec(False, doc="the robot's own pose error is common to successive "
+    shared_pose_error: bool = spec(True, doc="the robot's own pose error is common to successive "
                                               "sightings (a drifting localiser): fusion narrows only the "
                                               "camera's part and keeps the latest pose part")
 
@@ -301,6 +301,8 @@ class EstimatorConfig:
     max_attempts: int = spec(5, lo=1, hi=100, doc="M, load attempts before bypassing")
     blockage: BlockageConfig = field(default_factory=BlockageConfig)
     mo_size: MoSizeConfig = field(default_factory=MoSizeConfig)
+    mo_mass: float = spec(40.0, lo=0.0, hi=1e4, unit="kg",
+                          doc="nominal MO mass: a loaded leg is slower by robot.yaml's slip_per_kg per kg")
     prior: PriorConfig = field(default_factory=PriorConfig)
     mission: MissionConfig = field(default_factory=MissionConfig)
     observation: ObservationConfig = field(default_factory=ObservationConfig)

@@ -45,7 +45,7 @@ class FollowerParams:
     max_linear_accel: float = 0.8
     max_angular_accel: float = 2.5
     lookahead: float = 0.4
-    rotate_in_place: float = 0.9
+    rotate_in_place: float = 0.45
     sharp_turn: float = 0.45
     goal_tolerance: float = 0.12
     heading_gain: float = 2.5

@@ -147,7 +147,7 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     if opts.connect is None:
         proc = start_robot_process(str(scenario.source or opts.scenario), opts.seed, clock=opts.clock,
                                    rtf=opts.rtf if opts.clock == "realtime" else None, gui=opts.gui,
-                                   log_dir=out)
+                                   log_dir=out, robot_config=opts.robot_config)
     endpoint = proc.endpoint if proc is not None else str(opts.connect)
     link = None
     try:
@@ -222,6 +222,7 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
             "distance": round(builder.distance, 3),
             "true_distance": None if truth.true_distance is None else round(truth.true_distance, 3),
             "collisions": truth.contacts(), "near_misses": truth.near_misses(),
+            "localisation": truth.localisation,
             "load_attempts": builder.load_attempts, "decisions": builder.decisions,
             "contacts": builder.contacts(truth.onsets),
             "goal": list(mission.goal), "start": list(mission.start),

@@ -290,6 +290,7 @@ class TruthRecorder:
         self.onsets: list[dict] = []
         self.dropped = 0
         self.true_distance: float | None = None  # [m] driven, as the robot process integrates it
+        self.localisation: dict | None = None  # the localiser's score against the truth (sim/sensors)
         self._subs = [
             session.declare_subscriber(P.key(P.TRUTH_POSE, robot), self._guard(self._pose)),
             session.declare_subscriber(P.key(P.TRUTH_MOS, robot), self._guard(self._mos)),
@@ -308,9 +309,12 @@ class TruthRecorder:
 
     def _pose(self, o: dict) -> None:
         distance = float(o["distance"])
-        if math.isfinite(distance):
-            with self.lock:
+        score = o.get("localisation")
+        with self.lock:
+            if math.isfinite(distance):
                 self.true_distance = distance
+            if isinstance(score, dict):
+                self.localisation = score
 
     def _mos(self, o: dict) -> None:
         with self.lock:

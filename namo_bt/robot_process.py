@@ -113,7 +113,7 @@ def sim_command() -> list[str]:
 def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", rtf: float | None = None,
                         robot: str = "robot0", gui: bool = False, extra_args: list[str] | None = None,
                         log_dir: str | Path | None = None, timeout: float = 60.0,
-                        lease_ms: int = 1000) -> RobotProcess:
+                        lease_ms: int = 1000, robot_config: str | Path | None = None) -> RobotProcess:
     """Start ``namo-sim`` on a free loopback port and wait for its ready line.
 
     Args:
@@ -128,6 +128,8 @@ def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", r
         timeout: wall-clock bound on the start [s]
         lease_ms: the child's Zenoh lease: a hung robot process loses its liveliness token
             after about this long [ms]
+        robot_config: the robot.yaml the robot process simulates (default configs/robot.yaml);
+            the executive must read the same file
     """
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -135,6 +137,8 @@ def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", r
                            "--listen", endpoint, "--robot", robot, "--lease-ms", str(int(lease_ms))]
     if rtf is not None:
         cmd += ["--rtf", str(rtf)]
+    if robot_config is not None:
+        cmd += ["--robot-config", str(robot_config)]
     if gui:
         cmd.append("--gui")
     cmd += list(extra_args or [])

@@ -188,7 +188,7 @@ class Simulator:
         if force or t % per["diagnostics"] == 0:
             self.publish_diagnostics()
         if pose_due:
-            self._pub_truth_pose()
+            self._pub_truth_pose(with_score=force or t % PHYSICS_HZ == 0)
 
     def _next(self, name: str) -> int:
         s = self.seqs[name]
@@ -213,12 +213,15 @@ class Simulator:
         dets = self.visible_detections()
         self.emit(P.MARKERS, P.encode_markers(P.Markers(self.stamp, self._next("markers"), dets)))
 
-    def _pub_truth_pose(self) -> None:
+    def _pub_truth_pose(self, with_score: bool = False) -> None:
         x, y, th = self.base.pose()
+        # the localiser's score costs a percentile over the mission: once a second only
+        score = {"localisation": self.sensing.localiser.score()} if with_score else {}
         v, w = self.base.velocity()
         self.emit(P.TRUTH_POSE, P.encode_json({
             "stamp": self.stamp, "seq": self._next("truth"), "x": x, "y": y, "theta": th,
-            "v": v, "w": w, "distance": self.base.distance, "carrying": self.actions.carried}))
+            "v": v, "w": w, "distance": self.base.distance, "carrying": self.actions.carried,
+            **score}))
 
     def _pub_collisions(self) -> None:
         b = self.base

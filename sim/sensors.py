@@ -41,6 +41,7 @@ CAMERA_X = 0.31  # [m] camera ahead of the base centre (base_link x)
 CAMERA_PITCH = 0.25  # [rad] optical axis tilted down (sees a 0.45 m MO face whole from 1 m)
 NEAR, FAR_MARGIN = 0.05, 1.0
 WINDOW_MARGIN = 6  # [px] around an MO's projection
+CHI2_2_95 = 5.991  # 95% quantile of chi-square with 2 degrees of freedom: the 95% region's edge
 BIN_MARKER_PX = 64  # [px] a marker larger than this is rendered with 2x2 binning (>= 32 px left)
 
 
@@ -68,6 +69,7 @@ class Localiser:
         self.jitter = np.array([lc.jitter_xy, lc.jitter_xy, lc.jitter_theta])
         self.error: np.ndarray | None = None
         self.stamp = 0.0
+        self.errors: list[tuple[float, float, float]] = []  # (x [m], y [m], theta [rad]) published
         var = self.sigma ** 2 + self.jitter ** 2
         self.cov = [[float(var[0]), 0.0, 0.0], [0.0, float(var[1]), 0.0], [0.0, 0.0, float(var[2])]]
 
@@ -84,7 +86,21 @@ class Localiser:
         self.error, self.stamp = e, stamp
         n = e + (self.rng.normal(0.0, 1.0, 3) * self.jitter if self.jitter.any() else 0.0)
         est_th = math.atan2(math.sin(th + n[2]), math.cos(th + n[2]))
+        self.errors.append((float(n[0]), float(n[1]), float(n[2])))
         return x + float(n[0]), y + float(n[1]), est_th, self.cov
+
+    def score(self) -> dict:
+        """How the estimates published so far met the truth (evaluation only): ``n``,
+        ``inside_95`` (share whose true position lies in the published 95% region),
+        ``p95_position_error`` [m] and ``p95_heading_error`` [rad]."""
+        if not self.errors:
+            return {"n": 0, "inside_95": None, "p95_position_error": None, "p95_heading_error": None}
+        e = np.asarray(self.errors)
+        inv = np.linalg.inv(np.asarray(self.cov)[:2, :2])
+        d2 = np.einsum("ij,jk,ik->i", e[:, :2], inv, e[:, :2])
+        return {"n": len(e), "inside_95": round(float(np.mean(d2 <= CHI2_2_95)), 4),
+                "p95_position_error": round(float(np.percentile(np.hypot(e[:, 0], e[:, 1]), 95)), 4),
+                "p95_heading_error": round(float(np.percentile(np.abs(e[:, 2]), 95)), 5)}
 
 
 class Lidar:

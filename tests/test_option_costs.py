@@ -52,13 +52,19 @@ def test_each_leg_of_the_removal_plan_is_priced_from_its_own_path():
     assert plan is not None and plan.feasible
     base = k.robot.base
     p = plan.predicted
-    _same(p["approach"], *hand_interval(plan.to_mo.poses))
-    _same(p["carry"], *hand_interval(plan.carry.poses))
-    _same(p["after"], *hand_interval(plan.after.poses))
+    # each driven leg from the heading the robot sets off with: now, facing the MO, facing the drop
+    _same(p["approach"], *hand_interval(path_poses(plan.to_mo, START[2])))
+    to_mo = np.asarray(plan.mo) - np.asarray(plan.approach)
+    loaded = 1.0 / (1.0 - base.slip_per_kg * k.estimators.mo_mass)  # a loaded leg is slower
+    assert loaded > 1.1  # the shipped robot slows by 16% under a 40 kg MO
+    lo, hi = hand_interval(path_poses(plan.carry, math.atan2(to_mo[1], to_mo[0])))
+    _same(p["carry"], lo * loaded, hi * loaded)
+    _same(p["after"], *hand_interval(path_poses(plan.after, plan.stock.theta)))
     _same(p["load"], base.load_duration, base.load_duration)
     _same(p["unload"], base.unload_duration, base.unload_duration)
     reverse = backout_time(k, math.dist(plan.backout, plan.approach))
-    _same(p["backout"], reverse, reverse)
+    s = base.speed_scale_sigma
+    _same(p["backout"], reverse / (1 + 2 * s) * loaded, reverse / (1 - 2 * s) * loaded)
     assert p["approach"].hi > 0 and p["carry"].hi > 0 and p["after"].hi > 0
 
 

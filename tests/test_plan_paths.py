@@ -11,6 +11,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from namo_bt.planning.grid import OccupancyGrid, grid_from_map
+from namo_bt.planning.clearance import DEFAULT_BAND, clearance_at
 from namo_bt.planning.paths import (
     GridPlanner,
     path_length,
@@ -99,7 +100,8 @@ def _reference_dijkstra(occ: np.ndarray, start: tuple[int, int], res: float) -> 
 def test_paths_optimal_collision_free_and_smoothed(seed):
     rng = np.random.default_rng(100 + seed)
     grid = _random_grid(seed)
-    planner = GridPlanner(grid, spacing=0.25)
+    planner = GridPlanner(grid, spacing=0.25, band=0.0)  # the shortest path, tangent to corners
+    banded = GridPlanner(grid, spacing=0.25)
     free = np.argwhere(~grid.occupied)
     labels, _ = ndimage.label(~grid.occupied, structure=np.ones((3, 3)))
     big = np.bincount(labels[~grid.occupied]).argmax()
@@ -126,6 +128,13 @@ def test_paths_optimal_collision_free_and_smoothed(seed):
         # smoothing only shortens, never below the straight line
         assert path.length <= path.grid_length + 1e-9
         assert path.length >= math.dist(start, goal) - 1e-9
+        # the clearance band moves the path off the edges, free and a little longer at most
+        kept = banded.plan(start, goal)
+        assert kept.grid_length == path.grid_length
+        assert polyline_free(grid, kept.vertices)
+        assert kept.length <= 1.2 * path.length + 0.1  # random clutter: up to ~15% in narrow gaps
+        assert kept.vertices[0] == pytest.approx(path.vertices[0])
+        assert kept.vertices[-1] == pytest.approx(path.vertices[-1])
         # collision-free on the grid (exact cell traversal) and densely sampled
         assert polyline_free(grid, path.vertices)
         assert grid.is_free(path.waypoints).all()
@@ -153,11 +162,17 @@ def test_straight_line_in_open_space_and_tie_breaking_independent():
     assert q.length == pytest.approx(p.length)
 
 
-def test_detour_around_wall_hugs_corner():
+def test_detour_around_wall_hugs_corner_without_a_band_and_keeps_the_band_with_one():
     occ = np.zeros((80, 80), bool)
     occ[0:60, 40] = True
     g = OccupancyGrid(occ, RES, (0.0, 0.0))
-    p = plan_path(g, (1.0, 1.0), (3.0, 1.0))
+    kept = plan_path(g, (1.0, 1.0), (3.0, 1.0))
+    inner = resample(kept.vertices, RES / 5)[10:-10]
+    assert clearance_at(g, inner).min() >= DEFAULT_BAND - RES / 2  # off the corner by the band
+    assert polyline_free(g, kept.vertices)
+    p = plan_path(g, (1.0, 1.0), (3.0, 1.0), band=0.0)
+    assert clearance_at(g, resample(p.vertices, RES / 5)[10:-10]).min() < RES  # tangent to it
+    assert kept.length <= p.length + 3 * DEFAULT_BAND  # over the wall and back down: twice the band
     # the wall's top is at y = 3.0; the corner cell centre (2.025, 2.975): shortest via it
     corner = np.array([2.0, 3.0])
     expect = math.dist((1.0, 1.0), corner) + math.dist(corner, (3.0, 1.0))

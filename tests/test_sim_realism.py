@@ -1,8 +1,8 @@
 """The robot's imperfections: a drifting localisation with an honest covariance, and a drive
 that does not track its commands exactly (``robot.yaml`` localisation and base sections).
 
-Both are off in the shipped robot.yaml (correlation time 0, no drive noise), which these tests
-also pin: the ideal settings keep every seeded run as it was.
+Both are on in the shipped robot.yaml; ``configs/robot-ideal.yaml`` is the white-noise
+localiser and exact drive, which these tests also pin.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from namo_bt import protocol as P
-from namo_bt.config import load_robot_config
+from namo_bt.config import config_path, load_robot_config
 from namo_bt.world import load_scenario
 from sim.sensors import Localiser
 
@@ -48,9 +48,40 @@ def test_the_drifting_error_is_correlated_over_its_correlation_time():
     assert e[:, 0].std() == pytest.approx(0.04, rel=0.15)
 
 
+def _ideal():
+    return load_robot_config(config_path("robot-ideal.yaml"))
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_shipped_localiser_errs_like_a_real_one_over_a_mission(seed):
+    # a 300 s mission at 20 Hz: the issue's bands, on the shipped robot.yaml
+    e, cov = _errors(load_robot_config(), 6000, seed=seed)
+    p95 = float(np.percentile(np.hypot(e[:, 0], e[:, 1]), 95))
+    assert 0.05 <= p95 <= 0.15  # [m]
+    p95_th = math.degrees(float(np.percentile(np.abs(e[:, 2]), 95)))
+    assert 1.0 <= p95_th <= 3.0  # [deg]
+    d2 = np.einsum("ij,jk,ik->i", e[:, :2], np.linalg.inv(cov[:2, :2]), e[:, :2])
+    assert 0.85 <= float(np.mean(d2 <= CHI2_2_95)) <= 0.99
+    assert _autocorrelation(e[:, 0], 20) > 0.5  # correlated over a second, not white
+
+
+def test_the_localisers_score_is_what_it_published():
+    loc = Localiser(load_robot_config(), np.random.default_rng(4))
+    for k in range(400):
+        loc.estimate(1.0, 2.0, 0.5, k * 0.05)
+    e = np.array(loc.errors)
+    score = loc.score()
+    assert score["n"] == 400
+    assert score["p95_position_error"] == pytest.approx(np.percentile(np.hypot(e[:, 0], e[:, 1]), 95), abs=1e-4)
+    assert score["p95_heading_error"] == pytest.approx(np.percentile(np.abs(e[:, 2]), 95), abs=1e-5)
+    d2 = np.einsum("ij,jk,ik->i", e[:, :2], np.linalg.inv(np.array(loc.cov)[:2, :2]), e[:, :2])
+    assert score["inside_95"] == pytest.approx(np.mean(d2 <= CHI2_2_95), abs=1e-4)
+    assert Localiser(load_robot_config(), np.random.default_rng(4)).score()["n"] == 0
+
+
 def test_the_ideal_localiser_draws_a_fresh_error_every_message():
-    cfg = load_robot_config()
-    assert cfg.localisation.correlation_time == 0.0  # the shipped setting
+    cfg = _ideal()
+    assert cfg.localisation.correlation_time == 0.0
     e, _ = _errors(cfg, 20000)
     assert abs(_autocorrelation(e[:, 0], 20)) < 0.05
 
@@ -83,7 +114,7 @@ def _drive(cfg, seed: int, ticks: int = 40, v: float = 0.3) -> float:
 
 
 def test_the_exact_drive_covers_the_same_way_every_time_and_the_imperfect_one_does_not():
-    exact = load_robot_config()
+    exact = _ideal()
     assert exact.base.speed_scale_sigma == 0.0 and exact.base.yaw_rate_bias_sigma == 0.0
     a, b = _drive(exact, 1), _drive(exact, 2)
     assert a == pytest.approx(b, abs=1e-6)
@@ -91,3 +122,18 @@ def test_the_exact_drive_covers_the_same_way_every_time_and_the_imperfect_one_do
     runs = [_drive(noisy, s) for s in (1, 2, 3)]
     assert max(runs) - min(runs) > 0.01  # each drive its own speed scale
     assert _drive(noisy, 2) == pytest.approx(runs[1], abs=1e-9)  # seeded: repeats exactly
+
+
+def test_a_carried_mo_slows_the_robot_by_its_mass():
+    from sim.engine import Simulator
+
+    cfg = _ideal()
+    sim = Simulator(replace(cfg, base=replace(cfg.base, slip_per_kg=0.004)))
+    try:
+        sim.reset(replace(load_scenario("warehouse-ABC"), mos=[]), 1)
+        assert sim.base._tracked(0.3, 0.1) == pytest.approx((0.3, 0.1))  # nothing carried
+        sim.base.load_mass = 40.0  # what the engine sets each tick while an MO of 40 kg is carried
+        v, w = sim.base._tracked(0.3, 0.1)
+        assert v == pytest.approx(0.3 * (1.0 - 0.004 * 40.0)) and w == pytest.approx(0.1)
+    finally:
+        sim.close()

@@ -111,6 +111,15 @@ def path_poses(path: Path, heading: float) -> np.ndarray:
     return np.vstack([first, poses])
 
 
+def leg_headings(plan: RemovalPlan, heading: float) -> list[tuple[Path | None, float]]:
+    """The plan's driven legs (approach, carry, after) with the heading [rad] the robot sets
+    off with on each, so that each leg's initial turn is priced: now, facing the MO at the
+    back-out point, facing the drop point at the unload stand."""
+    mo = np.asarray(plan.mo, dtype=float) - np.asarray(plan.approach, dtype=float)
+    at_stand = plan.stock.theta if plan.stock is not None else heading
+    return [(plan.to_mo, heading), (plan.carry, math.atan2(mo[1], mo[0])), (plan.after, at_stand)]
+
+
 def path_blockage(k: Knowledge, path: Path | None) -> float:
     """p(b|T, r) over the path's waypoints in unexplored cells."""
     if path is None or len(path.waypoints) == 0:
@@ -129,6 +138,19 @@ def _blocked(p_block: float, c_mo: Interval) -> Interval:
     if p_block <= 0.0:
         return Interval(0.0, 0.0)
     return blockage.blockage_cost(p_block, c_mo)
+
+
+def loaded_slowdown(slip_per_kg: float, mass: float) -> float:
+    """How much longer a leg takes with an MO of ``mass`` [kg] on the lift (robot.yaml
+    ``base.slip_per_kg``: the speed lost per kg carried)."""
+    return 1.0 / max(1.0 - slip_per_kg * mass, 0.2)
+
+
+def backout_interval(reverse_time: float, speed_scale_sigma: float) -> Interval:
+    """The back-out's duration [s] for a drive whose true speed is the commanded one times a
+    scale of std ``speed_scale_sigma`` (within two of them), unloaded."""
+    fast, slow = 1.0 + 2.0 * speed_scale_sigma, max(1.0 - 2.0 * speed_scale_sigma, 0.2)
+    return Interval(reverse_time / fast, reverse_time / slow)
 
 
 def removal_time(plan: RemovalPlan) -> Interval:
@@ -198,8 +220,8 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     plans = _removal_plans(k, here, goal, by_path, static)
     prices = _LegPrices(s.model)
     by_leg = prices.add(None if by_path is None else path_poses(by_path, float(pose[2])))
-    legs = {mid: [prices.add(None if leg is None else leg.poses)
-                  for leg in (plan.to_mo, plan.carry, plan.after)] for mid, plan in plans.items()}
+    legs = {mid: [prices.add(None if leg is None else path_poses(leg, heading))
+                  for leg, heading in leg_headings(plan, float(pose[2]))] for mid, plan in plans.items()}
     prices.run()
 
     by_nav = prices[by_leg]
@@ -239,8 +261,10 @@ def _removal_estimate(k: Knowledge, plan: RemovalPlan, leg_prices: list[Interval
     """One removal option priced on its plan, without its blockage term yet."""
     to_mo, carry, after = leg_prices
     base = k.robot.base
+    loaded = loaded_slowdown(base.slip_per_kg, k.estimators.mo_mass)
     plan = plan.priced({"approach": to_mo, "load": Interval.point(base.load_duration),
-                        "backout": Interval.point(plan.reverse_time), "carry": carry,
+                        "backout": backout_interval(plan.reverse_time, base.speed_scale_sigma) * loaded,
+                        "carry": carry * loaded,
                         "unload": Interval.point(base.unload_duration), "after": after})
     t_mo = removal_time(plan)
     c_mo, success = removal_cost(t_mo, k.tracks[plan.marker_id], by_nav, s)

@@ -47,7 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--trials",
         type=_positive_int,
         default=None,
-        help="missions per cell; for perf, timed calls per measure (default: per measure)",
+        help="missions per cell (default: the protocol's, 20 a cell in the ablations, 12 a warehouse "
+        "configuration and 70 in the room in the overall comparison); for perf, timed calls per "
+        "measure (default: per measure)",
     )
     parser.add_argument("--workers", type=_positive_int, default=1, help="parallel robot processes (default 1)")
     parser.add_argument("--out", default=None, help="output directory (default results/<command>)")
@@ -141,7 +143,7 @@ def run_experiment_command(args: argparse.Namespace, parser: argparse.ArgumentPa
         except ConfigError as e:
             print(f"namo-bench: error: {e}", file=sys.stderr)
             return 2
-    run_experiment(args.command, out, trials=args.trials or 5, workers=args.workers, seed=args.seed,
+    run_experiment(args.command, out, trials=args.trials, workers=args.workers, seed=args.seed,
                    strategies=strategies, estimator_config=args.estimator_config)
     print((out / "summary.md").read_text())
     return 0

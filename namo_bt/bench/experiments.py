@@ -54,15 +54,28 @@ class Cell:
         return (self.experiment, self.scenario, self.strategy, str(self.seed), str(self.trial))
 
 
-def cells_for(experiment: str, trials: int, seed: int = 0) -> list[Cell]:
-    """The grid of one experiment; ``trials`` start/goal draws per (scenario, strategy)."""
-    seeds = [seed + t for t in range(trials)]
+#: start/goal draws per (scenario, strategy) when ``--trials`` is not given: 20 a cell in the
+#: ablations, 12 a warehouse configuration in the overall comparison (72 a world with the six
+#: configurations of the paper, like its ~70) and 70 in the room
+PROTOCOL_DRAWS = {"blockage": 20, "action": 20, "sr-bias": 20, "overall": 12}
+ROOM_DRAWS = 70
+
+
+def draws_for(experiment: str, scenario: str) -> int:
+    """The protocol's draws per (scenario, strategy) of one experiment."""
+    return ROOM_DRAWS if scenario == "room" else PROTOCOL_DRAWS[experiment]
+
+
+def cells_for(experiment: str, trials: int | None, seed: int = 0) -> list[Cell]:
+    """The grid of one experiment; ``trials`` start/goal draws per (scenario, strategy), or the
+    protocol's (:func:`draws_for`) when None."""
     out: list[Cell] = []
 
     def add(scenarios, strategies):
         for sc in scenarios:
+            n = trials if trials is not None else draws_for(experiment, sc)
             for st in strategies:
-                out.extend(Cell(experiment, sc, st, s, t) for t, s in enumerate(seeds))
+                out.extend(Cell(experiment, sc, st, seed + t, t) for t in range(n))
 
     if experiment == "blockage":
         add(["warehouse-AB", "warehouse-ABE"], ["namounc", "namounc_no_blockage_unc"])
@@ -123,7 +136,7 @@ def _append(path: Path, row: dict) -> None:
         w.writerow(row)
 
 
-def run_experiment(experiment: str, out: Path, trials: int, workers: int, seed: int = 0,
+def run_experiment(experiment: str, out: Path, trials: int | None, workers: int, seed: int = 0,
                    strategies: list[str] | None = None, estimator_config: str | None = None) -> list[dict]:
     """Run what ``results.csv`` does not have yet, then write ``summary.md`` and the plots.
 
@@ -157,7 +170,8 @@ def run_experiment(experiment: str, out: Path, trials: int, workers: int, seed: 
         from namo_bt.bench.results_doc import write_results_doc
 
         doc = out.resolve().parent / "docs" / "results.md"
-        write_results_doc(doc, rows, run_minutes(out), f"namo-bench all --trials {trials} --workers {workers}"
+        write_results_doc(doc, rows, run_minutes(out), "namo-bench all"
+                          + (f" --trials {trials}" if trials is not None else "") + f" --workers {workers}"
                           + (f" --seed {seed}" if seed else ""))
         print(f"namo-bench all: wrote {doc} and its figures", flush=True)
     return rows

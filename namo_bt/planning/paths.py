@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from skimage.graph import MCP_Geometric
 
+from namo_bt.planning.clearance import DEFAULT_BAND, keep_clear
 from namo_bt.planning.grid import OccupancyGrid
 
 if TYPE_CHECKING:
@@ -269,6 +270,8 @@ class GridPlanner:
         grid: the planning grid (static map inflated by the robot radius, MOs drawn)
         spacing: waypoint spacing [m]
         snap_radius: how far [m] an occupied start or goal may be moved to a free cell
+        band: clearance [m] a path keeps beyond the inflated grid where the free space allows
+            (:func:`namo_bt.planning.clearance.keep_clear`; 0: the shortest path, tangent to corners)
     """
 
     def __init__(
@@ -276,10 +279,12 @@ class GridPlanner:
         grid: OccupancyGrid,
         spacing: float = DEFAULT_SPACING,
         snap_radius: float = DEFAULT_SNAP_RADIUS,
+        band: float = DEFAULT_BAND,
     ):
         self.grid = grid
         self.spacing = float(spacing)
         self.snap_radius = float(snap_radius)
+        self.band = float(band)
         self.costs = np.where(grid.occupied, np.inf, 1.0)
         self._mcp_instance: MCP_Geometric | None = None
 
@@ -338,7 +343,7 @@ class GridPlanner:
         # straight run of 8-connected steps is a free segment, and the shortcut checks fewer
         cells = cells[_turns(cells)]
         pts = np.vstack([s, grid.cell_to_world(cells[:, 0], cells[:, 1]), g])
-        vertices = shortcut(grid, pts)
+        vertices = keep_clear(grid, shortcut(grid, pts), self.band)
         waypoints = resample(vertices, self.spacing)
         return Path(
             waypoints=waypoints,
@@ -386,6 +391,7 @@ def plan_path(
     goal: Any,
     spacing: float = DEFAULT_SPACING,
     snap_radius: float = DEFAULT_SNAP_RADIUS,
+    band: float = DEFAULT_BAND,
 ) -> Path | None:
-    """One query: :class:`GridPlanner` ``(grid, spacing, snap_radius).plan(start, goal)``."""
-    return GridPlanner(grid, spacing, snap_radius).plan(start, goal)
+    """One query: :class:`GridPlanner` ``(grid, spacing, snap_radius, band).plan(start, goal)``."""
+    return GridPlanner(grid, spacing, snap_radius, band).plan(start, goal)

@@ -1,0 +1,116 @@
+"""Keep a smoothed path off the edge of the free space where there is room (a clearance band).
+
+Line-of-sight shortcutting gives the shortest path on the inflated grid, so it runs tangent to
+every inflated corner: the robot passes shelf corners at exactly its radius plus the inflation
+margin. A drifting localisation (several centimetres) and the follower's tracking error are
+then enough for a contact. Real planners weigh the distance to obstacles (Nav2's inflation-layer
+cost, the elastic band of Quinlan and Khatib, *Elastic Bands: Connecting Path Planning and
+Control*, ICRA 1993); this is the smallest form of the band's repulsion:
+
+1. sample the path every ``step`` [m] (a cell by default; the first and last ``end_keep`` [m] stay where they are:
+   the start is the robot, the end a stand the robot must reach);
+2. for each sample closer than ``band`` [m] to an occupied cell of the (inflated) grid, move it
+   along the gradient of the grid's distance transform by half the missing clearance, the push
+   fading out over ``TAPER`` of arc length on either side (so the path bends off gently, not in
+   a kink); resample and repeat a few times, so that samples settle on the ridge where a passage is narrower
+   than twice the band;
+3. keep the result only if it is still free on the grid, else the shortcut path; drop the
+   samples of straight stretches (Douglas-Peucker, 1 cm).
+
+The distance transform is the exact Euclidean one of the free cells (SciPy), computed once per
+grid. Units: metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+from skimage.measure import approximate_polygon
+
+from namo_bt.planning.grid import OccupancyGrid
+
+#: [m] extra clearance kept beyond the inflated footprint where the free space allows it
+DEFAULT_BAND = 0.06
+ITERATIONS = 8
+RELAXATION = 0.5
+TAPER = 0.4  # [m] of arc length over which a push fades out
+SIMPLIFY_TOLERANCE = 0.01  # [m]
+
+
+def clearance_field(grid: OccupancyGrid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distance [m] of every cell centre to the nearest occupied cell, and its gradient
+    (d/dx, d/dy, unitless), cached on the grid (grids are immutable)."""
+    cached = getattr(grid, "_clearance_field", None)
+    if cached is not None:
+        return cached
+    dist = ndimage.distance_transform_edt(~grid.occupied) * grid.resolution
+    # the gradient of a cell-quantised field is noisy: taken on a field smoothed over a cell
+    d_rows, d_cols = np.gradient(ndimage.gaussian_filter(dist, 1.0), grid.resolution)
+    field = (dist, d_cols, d_rows)  # rows grow with y, columns with x
+    object.__setattr__(grid, "_clearance_field", field)
+    return field
+
+
+def clearance_at(grid: OccupancyGrid, xy: np.ndarray) -> np.ndarray:
+    """Distance [m] from points (N, 2) to the nearest occupied cell's edge (0 outside the map)."""
+    dist, _, _ = clearance_field(grid)
+    rows, cols = grid.world_to_cell(xy)
+    inside = grid.in_bounds(rows, cols)
+    out = np.zeros(len(rows))
+    out[inside] = np.maximum(dist[rows[inside], cols[inside]] - 0.5 * grid.resolution, 0.0)
+    return out
+
+
+def _sample(vertices: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points (N, 2) every ``step`` [m] along the polyline and its end, and their arc lengths [m]."""
+    seg = np.hypot(*np.diff(vertices, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    s = np.unique(np.concatenate([np.arange(0.0, float(cum[-1]), step), cum[-1:]]))
+    return np.column_stack([np.interp(s, cum, vertices[:, 0]), np.interp(s, cum, vertices[:, 1])]), s
+
+
+def tapered(need: np.ndarray, s: np.ndarray, taper: float) -> np.ndarray:
+    """The push each sample gets [m]: the largest of its neighbours' needs, each falling off
+    linearly to 0 over ``taper`` [m] of arc length, so a pushed stretch joins the rest of the
+    path at a slope of band / taper instead of a kink."""
+    weight = np.clip(1.0 - np.abs(s[:, None] - s[None, :]) / taper, 0.0, None)
+    return (weight * need[None, :]).max(axis=1)
+
+
+def keep_clear(grid: OccupancyGrid, vertices: np.ndarray, band: float = DEFAULT_BAND,
+               step: float | None = None, end_keep: float = 0.15) -> np.ndarray:
+    """The path (N, 2) [m] moved up to ``band`` [m] away from the free space's edge where it
+    runs closer than that (see the module docstring); ``vertices`` itself when nothing is
+    moved or the moved path would leave the free space."""
+    from namo_bt.planning.paths import polyline_free
+
+    v = np.asarray(vertices, dtype=float).reshape(-1, 2)
+    if band <= 0.0 or len(v) < 2:
+        return v
+    # one sample a cell, resampled after every pass: samples pushed off a convex corner fan
+    # out, and the chord between two of them would cut the corner again
+    step = grid.resolution if step is None else step
+    dist, gx, gy = clearance_field(grid)
+    out, changed = v, False
+    for _ in range(ITERATIONS):
+        pts, s = _sample(out, step)
+        rows, cols = grid.world_to_cell(pts)
+        ok = (s > end_keep) & (s < s[-1] - end_keep) & grid.in_bounds(rows, cols)
+        r, c = np.where(ok, rows, 0), np.where(ok, cols, 0)
+        # the distance transform is centre to centre: the free space's edge is half a cell nearer
+        need = np.where(ok, np.clip(band - (dist[r, c] - 0.5 * grid.resolution), 0.0, None), 0.0)
+        if not (need > 1e-6).any():
+            break
+        g = np.column_stack([gx[r, c], gy[r, c]])
+        norm = np.hypot(g[:, 0], g[:, 1])
+        go = ok & (norm > 1e-6)
+        # half the missing clearance a pass: samples settle on the ridge of a passage narrower
+        # than twice the band instead of jumping across it
+        push = RELAXATION * tapered(need, s, TAPER)
+        pts[go] += g[go] / norm[go, None] * push[go, None]
+        out, changed = pts, True
+    if not changed or not polyline_free(grid, out):
+        return v
+    # Douglas-Peucker: the samples of straight stretches go, the bends stay
+    simple = approximate_polygon(out, tolerance=SIMPLIFY_TOLERANCE)
+    return simple if polyline_free(grid, simple) else out
