@@ -130,7 +130,8 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     robot_cfg = load_robot_config(opts.robot_config)
     est_cfg = load_estimator_config(opts.estimator_config)
     scenario = W.load_scenario(opts.scenario)
-    mission = W.draw_mission(scenario, opts.seed)
+    world = W.load_world(scenario.world)  # by the scenario's reference: a world file of its own too
+    mission = W.draw_mission(scenario, opts.seed, world)
     tree_path = trees.resolve_tree_path(opts.tree or tree_name)
     # a bad tree is bad input: find out before any robot process starts
     trees.load_tree(tree_path, trees.node_registry(lambda: 0.0, mission_leaves(context=None)))
@@ -138,7 +139,7 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     model = load_bypass_model()
     out = Path(opts.out) if opts.out else default_run_dir(opts.scenario, opts.strategy)
     out.mkdir(parents=True, exist_ok=True)
-    _, map_yaml = W.write_world_map(mission.world, out / "map")
+    _, map_yaml = W.write_world_map(world, out / "map")
     static = load_map(map_yaml)
     costs = CostSettings(model, est_cfg.max_attempts, est_cfg.confidence, mission.time_limit,
                          action_unc, blockage_unc)

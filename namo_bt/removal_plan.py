@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from namo_bt.estimators.interval import Interval
+from namo_bt.planning.clearance import DEFAULT_BAND, clearance_at
 from namo_bt.planning.paths import GridPlanner, Path, snap_to_free
 from namo_bt.planning.routes import RoutesTo
 from namo_bt.planning.stock import StockPose, find_stock_pose
@@ -33,6 +34,8 @@ APPROACH_DISC_SLACK = 0.1  # [m] the approach keeps this much inside the stand-o
 STOCK_BATCH = 32  # stock candidates whose passage widths are checked at a time (best first)
 STOCK_UNLOAD_SLACK = 0.35  # [m] room for the robot's unload position error beside the opened way
 CARRY_MARGIN = 0.05  # [m] added to the loaded footprint's radius
+STAND_STEP = math.radians(15.0)  # [rad] a loading stand is turned about its MO in these steps
+STAND_TURN_MAX = math.radians(90.0)  # [rad] at most this far from the side the route comes from
 
 
 @dataclass(frozen=True)
@@ -156,6 +159,23 @@ def approach_along(route: np.ndarray | None, mo_xy: Any, here: np.ndarray, off: 
     return approach_point(mo, side, off)
 
 
+def clear_stand(grid, mo_xy: Any, stand: np.ndarray, band: float = DEFAULT_BAND) -> np.ndarray:
+    """The loading stand turned about the MO, in steps of ``STAND_STEP`` [rad] either way up to
+    ``STAND_TURN_MAX``, until it keeps ``band`` [m] of clearance on ``grid`` (the planning
+    grid without this MO): an MO beside a shelf corner is loaded from the open side, not from a
+    stand the robot can only reach by brushing the shelf. The nearest turn that clears wins;
+    with none, the stand of most clearance."""
+    mo = np.asarray(mo_xy, dtype=float).reshape(2)
+    d = np.asarray(stand, dtype=float).reshape(2) - mo
+    off, a0 = float(np.hypot(*d)), math.atan2(d[1], d[0])
+    turns = [0.0] + [sgn * k * STAND_STEP for k in range(1, int(STAND_TURN_MAX / STAND_STEP) + 1)
+                     for sgn in (1.0, -1.0)]
+    cands = mo + off * np.column_stack([np.cos(a0 + np.array(turns)), np.sin(a0 + np.array(turns))])
+    clear = np.where(grid.is_free(cands), clearance_at(grid, cands), -1.0)
+    ok = np.flatnonzero(clear >= band - 1e-9)
+    return cands[ok[0]] if len(ok) else cands[int(np.argmax(clear))]
+
+
 def drop_standpoint(stock: StockPose, off: float) -> np.ndarray:
     """Where the robot stands to unload: ``off`` [m] behind the drop point along the carry."""
     return stock.xy - off * np.array([math.cos(stock.theta), math.sin(stock.theta)])
@@ -220,7 +240,7 @@ def plan_removal(k: Knowledge, track: MoTrack, here: np.ndarray, routes: RoutesT
     None when there is none (removal infeasible).
     """
     here = np.asarray(here, dtype=float).reshape(2)
-    approach = approach_along(opened, track.mean, here, standoff(k))
+    approach = clear_stand(planner.grid, track.mean, approach_along(opened, track.mean, here, standoff(k)))
     grid = carry_grid(k, track.marker_id)
     backout = backout_point(track.mean, approach, grid)
     reverse = backout_time(k, float(np.hypot(*(backout - approach))))
