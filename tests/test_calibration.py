@@ -48,6 +48,22 @@ def test_the_summary_figures():
     assert s["n_options"] == 4 and s["n_decisions"] == 2
     assert s["chose_fastest"] == 0.0
     assert s["mean_regret_s"] == pytest.approx((2.0 + 9.0) / 2)
+    assert s["n_unblocked"] == 0  # these draws carry no blockage terms
+
+
+def test_the_unblocked_coverage_takes_the_blockage_term_off_runs_that_met_no_blockage():
+    def option(realised, blocked, later):
+        return {"option": "bypass", "lo": 20.0, "hi": 40.0, "realised": realised, "chosen": True,
+                "same_state": True, "blocked": blocked, "later_decisions": later}
+
+    draws = [{"belief_holds": True, "options": [
+        option(17.0, [4.0, 6.0], 0),    # in [16, 34] without the expected blockage, not in [20, 40]
+        option(36.0, [4.0, 6.0], 0),    # in [20, 40], not in [16, 34]
+        option(90.0, [4.0, 6.0], 1)]}]  # met another MO: not a run the unblocked interval is for
+    s = summarise(draws)
+    assert s["n_unblocked"] == 2
+    assert s["interval_coverage_unblocked"] == 0.5
+    assert s["interval_coverage"] == pytest.approx(1 / 3, abs=1e-4)
 
 
 def test_decide_takes_the_forced_option_at_the_decision_it_names(tmp_path):

@@ -13,7 +13,13 @@ the blocking MO's 95% belief region held its true centre.
 - ``interval_coverage``: share of executed options whose realised cost lies in its interval,
 - ``n_options``: executed options, ``n_decisions``: draws with a decision,
 - ``chose_fastest``: share of decisions whose choice was the fastest executed option,
-- ``mean_regret_s``: mean of (chosen minus fastest) realised cost [s].
+- ``mean_regret_s``: mean of (chosen minus fastest) realised cost [s],
+- ``interval_coverage_unblocked``, ``n_unblocked``: the options whose run met no further
+  blockage (no later decision), against their interval without its blockage term
+  (``[lo - blocked.lo, hi - blocked.hi]``). An option's interval adds the *expected* cost of
+  unseen MOs on its way (paper eq. 7), p(b|T) times a removal: a run either meets one (and costs
+  far more) or not (and costs less), so the full interval is not a prediction interval for a
+  single run; without the term it is, for the runs that met none.
 
 Each draw is kept in ``draws/<scenario>-<seed>.json`` as soon as it is done, so an interrupted
 run resumes where it stopped.
@@ -30,10 +36,10 @@ from pathlib import Path
 
 import numpy as np
 
-from namo_bt.bench.experiments import WAREHOUSE
+from namo_bt.bench.experiments import ALL_BLOCKED, WAREHOUSE
 
 FIELDS = ["experiment", "scenario", "seed", "trial", "option", "lo", "hi", "realised", "covered",
-          "chosen", "success", "decision_t"]
+          "chosen", "success", "decision_t", "blocked_lo", "blocked_hi", "later_decisions"]
 
 
 def _events(run_dir: Path) -> list[dict]:
@@ -53,13 +59,10 @@ def realised_cost(events: list[dict], time_limit: float) -> tuple[float, bool] |
     return start + time_limit - decision["t"], False
 
 
-def belief_holds_truth(events: list[dict], report: dict, confidence: float = 0.95) -> bool | None:
-    """Whether the blocking MO's belief region at the first decision holds its true centre."""
+def _estimate_holds(estimate: dict, truth: dict, confidence: float) -> bool | None:
     from namo_bt.estimators.observation import belief_ellipse
 
-    estimate = next((e for e in events if e["event"] == "estimate"), None)
-    truth = {m["marker_id"]: m for m in report.get("true_mos_at_start") or []}
-    if estimate is None or estimate["mo"] not in truth:
+    if estimate["mo"] not in truth:
         return None
     belief = estimate["beliefs"].get(str(estimate["mo"])) or estimate["beliefs"].get(estimate["mo"])
     if belief is None:
@@ -69,18 +72,51 @@ def belief_holds_truth(events: list[dict], report: dict, confidence: float = 0.9
     return bool(ellipse.contains(true_xy)[0])
 
 
+def belief_holds_truth(events: list[dict], report: dict, confidence: float = 0.95) -> bool | None:
+    """Whether the blocking MO's belief region at the first decision holds its true centre."""
+    estimate = next((e for e in events if e["event"] == "estimate"), None)
+    truth = {m["marker_id"]: m for m in report.get("true_mos_at_start") or []}
+    return None if estimate is None else _estimate_holds(estimate, truth, confidence)
+
+
+def beliefs_at_decisions(events: list[dict], report: dict, confidence: float = 0.95) -> tuple[int, int]:
+    """``(checked, held)``: of the estimates at a blockage whose MO had not been moved yet, how
+    many had the blocking MO's 95% region hold its true centre (the truth at the start)."""
+    truth = {m["marker_id"]: m for m in report.get("true_mos_at_start") or []}
+    checked = held = 0
+    moved: set = set()
+    for e in events:
+        if e["event"] == "load" and e.get("success"):
+            moved.add(e.get("mo"))
+        elif e["event"] == "estimate" and e.get("mo") not in moved:
+            holds = _estimate_holds(e, truth, confidence)
+            if holds is not None:
+                checked += 1
+                held += int(holds)
+    return checked, held
+
+
 def _first_decision(events: list[dict]) -> dict | None:
     return next((e for e in events if e["event"] == "decision"), None)
 
 
-def run_draw(scenario: str, seed: int, trial: int, out: Path, endpoint: str) -> dict:
+def blockage_term(events: list[dict], option: str) -> tuple[float, float]:
+    """The option's expected blockage cost [lo, hi] [s] at the first estimate ((0, 0) if none)."""
+    estimate = next((e for e in events if e["event"] == "estimate"), None)
+    blocked = ((estimate or {}).get("options", {}).get(option) or {}).get("blocked") or [0.0, 0.0]
+    return _num(blocked[0]), _num(blocked[1])
+
+
+def run_draw(scenario: str, seed: int, trial: int, out: Path, endpoint: str,
+             estimator_config: str | None = None) -> dict:
     """One draw: NAMOUnc, then every other option of its first decision forced."""
     from namo_bt.mission import MissionOptions, run_mission
 
     def mission(forced: dict | None, name: str):
         run_dir = out / "runs" / f"{scenario}-{seed}-{name}"
         result = run_mission(MissionOptions(scenario=scenario, strategy="namounc", seed=seed, out=run_dir,
-                                            connect=endpoint, reset=True, quiet=True, forced=forced))
+                                            connect=endpoint, reset=True, quiet=True, forced=forced,
+                                            estimator_config=estimator_config))
         return result.report, _events(run_dir)
 
     report, events = mission(None, "namounc")
@@ -106,9 +142,11 @@ def run_draw(scenario: str, seed: int, trial: int, out: Path, endpoint: str) -> 
             continue
         # the same seeded state: the forced run met the same options
         same = forced_decision["options"] == decision["options"]
+        b_lo, b_hi = blockage_term(events, option)
+        later = sum(1 for e in evs if e["event"] == "decision") - 1
         executed.append({"option": option, "lo": lo, "hi": hi, "realised": round(cost[0], 3),
                          "success": cost[1], "chosen": option == chosen, "same_state": same,
-                         "decision_t": decision["t"]})
+                         "decision_t": decision["t"], "blocked": [b_lo, b_hi], "later_decisions": later})
     return draw
 
 
@@ -116,16 +154,16 @@ def _num(v) -> float:
     return float("inf") if v == "inf" else float(v)
 
 
-def _run_chunk(args: tuple[list[tuple[str, int, int]], str]) -> None:
+def _run_chunk(args: tuple[list[tuple[str, int, int]], str, str | None]) -> None:
     """A worker: one robot process, its draws one after another."""
     from namo_bt.robot_process import start_robot_process
 
-    draws, out_dir = args
+    draws, out_dir, estimator_config = args
     out = Path(out_dir)
     (out / "draws").mkdir(parents=True, exist_ok=True)
     with start_robot_process(draws[0][0], draws[0][1], log_dir=out / "logs") as robot:
         for scenario, seed, trial in draws:
-            draw = run_draw(scenario, seed, trial, out, robot.endpoint)
+            draw = run_draw(scenario, seed, trial, out, robot.endpoint, estimator_config)
             path = out / "draws" / f"{scenario}-{seed}.json"
             path.write_text(json.dumps(draw, indent=1) + "\n")
             n = len(draw["options"])
@@ -136,6 +174,8 @@ def summarise(draws: list[dict]) -> dict:
     """The ``summary.json`` figures of a list of draws (see the module docstring)."""
     options = [o for d in draws for o in d["options"]]
     covered = [o["lo"] <= o["realised"] <= o["hi"] for o in options]
+    unblocked = [o["lo"] - o["blocked"][0] <= o["realised"] <= o["hi"] - o["blocked"][1]
+                 for o in options if "blocked" in o and o.get("later_decisions", 1) == 0]
     beliefs = [d["belief_holds"] for d in draws if d["belief_holds"] is not None]
     fastest, regret = [], []
     for d in draws:
@@ -150,6 +190,7 @@ def summarise(draws: list[dict]) -> dict:
             "n_options": len(options), "n_decisions": sum(1 for d in draws if d["options"]),
             "n_compared": len(fastest), "chose_fastest": _share(fastest),
             "mean_regret_s": round(float(np.mean(regret)), 3) if regret else None,
+            "interval_coverage_unblocked": _share(unblocked), "n_unblocked": len(unblocked),
             "same_state": _share([o["same_state"] for o in options])}
 
 
@@ -168,17 +209,20 @@ def write_results(out: Path, draws: list[dict]) -> dict:
                             "trial": d["trial"], "option": o["option"], "lo": o["lo"], "hi": o["hi"],
                             "realised": o["realised"], "covered": int(o["lo"] <= o["realised"] <= o["hi"]),
                             "chosen": int(o["chosen"]), "success": int(o["success"]),
-                            "decision_t": o["decision_t"]})
+                            "decision_t": o["decision_t"], "blocked_lo": o.get("blocked", [None])[0],
+                            "blocked_hi": o.get("blocked", [None, None])[1],
+                            "later_decisions": o.get("later_decisions")})
     summary = summarise(draws)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
 
 def run_calibration(out: Path, trials: int, workers: int, seed: int = 0,
-                    scenarios: list[str] | None = None) -> dict:
-    """Run the draws not yet in ``out/draws``, then write the results."""
+                    scenarios: list[str] | None = None, estimator_config: str | None = None) -> dict:
+    """Run the draws not yet in ``out/draws``, then write the results; ``estimator_config`` is
+    every mission's ``estimators.yaml`` (e.g. the fusion of independent sightings)."""
     out.mkdir(parents=True, exist_ok=True)
-    scenarios = scenarios or WAREHOUSE
+    scenarios = scenarios or WAREHOUSE + ALL_BLOCKED
     todo = [(sc, seed + t, t) for sc in scenarios for t in range(trials)
             if not (out / "draws" / f"{sc}-{seed + t}.json").exists()]
     started = time.monotonic()
@@ -187,7 +231,7 @@ def run_calibration(out: Path, trials: int, workers: int, seed: int = 0,
         chunks = [todo[i::workers] for i in range(workers) if todo[i::workers]]
         ctx = multiprocessing.get_context("spawn")
         with ctx.Pool(len(chunks)) as pool:
-            pool.map(_run_chunk, [(c, str(out)) for c in chunks])
+            pool.map(_run_chunk, [(c, str(out), estimator_config) for c in chunks])
     draws = [json.loads(p.read_text()) for p in sorted((out / "draws").glob("*.json"))]
     summary = write_results(out, draws)
     print(f"namo-bench calibration: {len(draws)} draws in {(time.monotonic() - started) / 60:.1f} min: "

@@ -157,7 +157,8 @@ def run_calibration_command(args: argparse.Namespace, parser: argparse.ArgumentP
     from namo_bt.bench.calibration import run_calibration
 
     out = Path(args.out or "results/calibration")
-    summary = run_calibration(out, trials=args.trials or 5, workers=args.workers, seed=args.seed)
+    summary = run_calibration(out, trials=args.trials or 12, workers=args.workers, seed=args.seed,
+                              estimator_config=args.estimator_config)
     print(json.dumps(summary, indent=2))
     return 0
 

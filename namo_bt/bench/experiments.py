@@ -19,7 +19,9 @@ from pathlib import Path
 import numpy as np
 
 FIELDS = ["experiment", "scenario", "strategy", "seed", "trial", "success", "mission_time",
-          "deliberation_time", "decisions", "load_attempts", "collisions", "reason"]
+          "deliberation_time", "decisions", "load_attempts", "collisions", "reason",
+          "true_distance", "loc_inside_95", "loc_p95_position_m", "loc_p95_heading_rad",
+          "beliefs_checked", "beliefs_held"]
 TIME_LIMIT = 300.0
 WAREHOUSE = ["warehouse-ABC", "warehouse-AB", "warehouse-BC", "warehouse-ABE", "warehouse-ABD",
              "warehouse-BCE"]
@@ -104,6 +106,9 @@ def done_keys(path: Path) -> set[tuple]:
 def _run_chunk(args: tuple[list[Cell], str, str | None]) -> list[dict]:
     """A worker: one robot process, its missions one after another."""
     cells, out_dir, estimator_config = args
+    import json
+
+    from namo_bt.bench.calibration import beliefs_at_decisions
     from namo_bt.mission import MissionOptions, run_mission
     from namo_bt.robot_process import start_robot_process
 
@@ -115,11 +120,18 @@ def _run_chunk(args: tuple[list[Cell], str, str | None]) -> list[dict]:
             r = run_mission(MissionOptions(scenario=c.scenario, strategy=c.strategy, seed=c.seed,
                                            out=run_dir, connect=robot.endpoint, reset=True, quiet=True,
                                            estimator_config=estimator_config)).report
+            loc = r.get("localisation") or {}
+            checked, held = beliefs_at_decisions(
+                [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()], r)
             row = {"experiment": c.experiment, "scenario": c.scenario, "strategy": c.strategy,
                    "seed": c.seed, "trial": c.trial, "success": int(bool(r["success"])),
                    "mission_time": r["mission_time"] if r["success"] else TIME_LIMIT,
                    "deliberation_time": r["deliberation_time"], "decisions": len(r["decisions"]),
-                   "load_attempts": r["load_attempts"], "collisions": r["collisions"], "reason": r["reason"]}
+                   "load_attempts": r["load_attempts"], "collisions": r["collisions"], "reason": r["reason"],
+                   "true_distance": r.get("true_distance"), "loc_inside_95": loc.get("inside_95"),
+                   "loc_p95_position_m": loc.get("p95_position_error"),
+                   "loc_p95_heading_rad": loc.get("p95_heading_error"),
+                   "beliefs_checked": checked, "beliefs_held": held}
             _append(out / "results.csv", row)
             rows.append(row)
             print(f"  {c.experiment} {c.scenario} {c.strategy} seed {c.seed}: "
