@@ -6,7 +6,8 @@ raises :class:`ConfigError`, which names the file, the dotted field and the offe
 Commands turn it into exit code 2.
 
 Only the standard library and PyYAML are used so that the robot process (``sim/``) can load
-the same ``robot.yaml`` as the executive; two readers of one file never disagree.
+the same ``robot.yaml`` as the executive; two readers of one file never disagree. Files are
+read by :mod:`namo_bt.inputs` (bounded: size, YAML aliases, nesting, regular files only).
 """
 
 from __future__ import annotations
@@ -19,30 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, TypeVar
 
-import yaml
-
+from namo_bt.inputs import ConfigError, load_yaml
 from namo_bt.resources import config_path
 
 T = TypeVar("T")
-
-
-class ConfigError(ValueError):
-    """A configuration, scenario or tree file is invalid.
-
-    Args:
-        file: the file that was read
-        field: dotted path of the offending field (``"" `` for the whole file)
-        value: the value found there
-        problem: what is wrong, in words
-    """
-
-    def __init__(self, file: str | Path, field: str, value: Any, problem: str):
-        self.file = str(file)
-        self.field = field
-        self.value = value
-        self.problem = problem
-        where = f"{self.file}: {field}" if field else self.file
-        super().__init__(f"{where}: {problem} (got {value!r})")
 
 
 def spec(
@@ -141,16 +122,9 @@ def from_mapping(cls: type[T], data: Any, file: str | Path = "<memory>", prefix:
 
 
 def read_yaml(path: str | Path) -> Any:
-    """Read a YAML file; unreadable or malformed files raise :class:`ConfigError`."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(path, "", str(path), f"cannot read file: {exc}") from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(path, "", text[:80], f"malformed YAML: {exc}") from None
+    """Read a YAML file within the bounds of :mod:`namo_bt.inputs` (size, aliases, nesting,
+    regular files only); unreadable, malformed or oversized files raise :class:`ConfigError`."""
+    return load_yaml(path)
 
 
 def load(cls: type[T], path: str | Path) -> T:

@@ -1,7 +1,8 @@
 """Mission trees from ``trees/*.xml`` (BehaviorTree.CPP v4) with py_trees' own parser.
 
-:func:`load_tree` checks the file first (well-formed XML, ``BTCPP_format="4"``, a main tree, only
-known nodes, every node named, no unknown attribute), then hands it to
+:func:`load_tree` checks the file first (within the bounds of :func:`namo_bt.inputs.read_xml`,
+well-formed XML, ``BTCPP_format="4"``, a main tree, only known nodes, every node named, no
+unknown attribute, no SubTree cycle, within the node and depth limits with SubTrees inlined), then hands it to
 ``py_trees.parsers.behaviour_tree_xml.parse_behaviour_tree_xml`` with an explicit node registry:
 the BT.CPP control nodes of :mod:`namo_bt.behaviours.btcpp` plus the mission's leaves, with
 their dependencies (robot clock, mission context) injected by ``functools.partial``. Any problem
@@ -24,6 +25,7 @@ from py_trees.parsers import behaviour_tree_xml
 
 from namo_bt.behaviours.btcpp import BUILTIN_NODES, Sleep, Timeout
 from namo_bt.config import ConfigError
+from namo_bt.inputs import MAX_XML_DEPTH, MAX_XML_ELEMENTS, read_xml
 from namo_bt.resources import trees_dir
 
 STRUCTURAL_TAGS = {"BehaviorTree", "SubTree", "TreeNodesModel"}
@@ -115,15 +117,21 @@ def _check_node(file: Path, elem: ET.Element, trail: str, registry: Mapping[str,
         _check_node(file, child, where, registry, tree_ids)
 
 
+def _read_tree_xml(path: Path) -> ET.Element:
+    """A tree file's root element, read within the bounds of :func:`namo_bt.inputs.read_xml`
+    (size, nesting, element count, no DTD); a problem is a :class:`TreeError`."""
+    try:
+        return read_xml(path, "tree file")
+    except TreeError:
+        raise
+    except ConfigError as exc:
+        raise TreeError(path, exc.field, exc.problem, exc.value) from None
+
+
 def check_tree_file(path: str | Path, registry: Mapping[str, Any]) -> ET.Element:
     """Validate a tree file against ``registry``; return its XML root."""
     path = Path(path)
-    try:
-        root = ET.parse(path).getroot()
-    except OSError as exc:
-        raise TreeError(path, "", f"cannot read tree file: {exc}") from None
-    except ET.ParseError as exc:
-        raise TreeError(path, "", f"malformed XML: {exc}") from None
+    root = _read_tree_xml(path)
     if root.tag != "root":
         raise TreeError(path, root.tag, "the document element must be <root>", root.tag)
     if root.get("BTCPP_format") != "4":
@@ -146,8 +154,61 @@ def check_tree_file(path: str | Path, registry: Mapping[str, Any]) -> ET.Element
             raise TreeError(path, _describe(tree, ""), "a BehaviorTree holds exactly one root node",
                             len(body))
         _check_node(path, body[0], _describe(tree, ""), registry, {i for i in ids if i is not None})
+    check_subtrees(path, root, str(main))
     check_dataflow(path, root, registry)
     return root
+
+
+def _subtree_uses(body: ET.Element) -> tuple[int, int, list[tuple[int, str]]]:
+    """A BehaviorTree's own nodes, its own depth, and its SubTree references as
+    ``(depth of the SubTree element, tree ID)``; SubTree elements count as nodes of their own."""
+    nodes, depth, uses = 0, 0, []
+    stack = [(body, 1)]  # no recursion: read_xml bounded the depth, this bounds nothing more
+    while stack:
+        elem, level = stack.pop()
+        nodes += 1
+        depth = max(depth, level)
+        if elem.tag == "SubTree":
+            uses.append((level, str(elem.get("ID"))))
+        stack.extend((child, level + 1) for child in elem)
+    return nodes, depth, uses
+
+
+def check_subtrees(path: str | Path, root: ET.Element, main: str) -> None:
+    """The main tree with every SubTree inlined (as py_trees' parser builds it) is finite and
+    within :data:`~namo_bt.inputs.MAX_XML_DEPTH` levels and :data:`~namo_bt.inputs.MAX_XML_ELEMENTS`
+    nodes; else a :class:`TreeError` naming the file and, for a SubTree cycle, the chain of tree
+    IDs (``Main -> Loop -> Main``). A few SubTrees that each use the next several times grow a
+    tree exponentially: the count is of the inlined tree, computed per tree ID once."""
+    bodies = {str(t.get("ID")): _subtree_uses(t[0]) for t in root.findall("BehaviorTree") if len(t)}
+    sizes: dict[str, tuple[int, int]] = {}  # tree ID -> (inlined nodes, inlined depth)
+
+    def inlined(tree_id: str, chain: list[str]) -> tuple[int, int]:
+        if tree_id in chain:
+            cycle = " -> ".join(chain[chain.index(tree_id):] + [tree_id])
+            raise TreeError(path, f"BehaviorTree[{tree_id}]", f"SubTree cycle: {cycle}", cycle)
+        if tree_id not in sizes:
+            if len(chain) > MAX_XML_DEPTH:  # each SubTree is a level: deeper is too deep anyway
+                raise TreeError(path, f"BehaviorTree[{tree_id}]",
+                                f"SubTrees nested deeper than {MAX_XML_DEPTH} levels", " -> ".join(chain))
+            nodes, depth, uses = bodies[tree_id]
+            for level, sub in uses:
+                sub_nodes, sub_depth = inlined(sub, chain + [tree_id])
+                nodes = min(nodes + sub_nodes, MAX_XML_ELEMENTS + 1)  # no huge integers
+                depth = max(depth, level + sub_depth)
+            sizes[tree_id] = (nodes, depth)
+        return sizes[tree_id]
+
+    for tree_id in bodies:  # every tree, used or not: a cycle is an error anywhere
+        nodes, depth = inlined(tree_id, [])
+        if tree_id != main:
+            continue
+        if nodes > MAX_XML_ELEMENTS:
+            raise TreeError(path, f"BehaviorTree[{main}]",
+                            f"more than {MAX_XML_ELEMENTS} nodes with its SubTrees inlined", nodes)
+        if depth > MAX_XML_DEPTH:
+            raise TreeError(path, f"BehaviorTree[{main}]",
+                            f"deeper than {MAX_XML_DEPTH} levels with its SubTrees inlined", depth)
 
 
 def _blackboard_key(value: str | None) -> str | None:
@@ -224,7 +285,7 @@ def resolve_tree_path(name: str | Path) -> Path:
     path = Path(name)
     if path.suffix != ".xml" and not path.exists():
         path = trees_dir() / f"{name}.xml"
-    if not path.is_file():
+    if not path.exists():  # anything else that is not a regular file: read_xml says what it is
         known = sorted(p.stem for p in trees_dir().glob("*.xml"))
         raise TreeError(path, "", f"no such tree file; shipped trees: {known}", str(name))
     return path
@@ -281,7 +342,7 @@ def _canonical(elem: ET.Element | None) -> str:
 
 def check_tree_nodes_model(path: str | Path, registry: Mapping[str, Any]) -> bool:
     """True when the file's ``<TreeNodesModel>`` equals the one generated from ``registry``."""
-    root = ET.parse(path).getroot()
+    root = _read_tree_xml(Path(path))
     return _canonical(root.find("TreeNodesModel")) == _canonical(tree_nodes_model(registry))
 
 

@@ -149,7 +149,7 @@ def _raw_scenario(path: Path, depth: int = 0) -> dict:
         ppath = _resolve("scenarios", parent)
         if not ppath.is_absolute() and not ppath.exists():
             ppath = path.parent / ppath
-        if not ppath.is_file():
+        if not ppath.exists():  # not a regular file: the bounded reader says what it is
             raise ConfigError(path, "extends", parent, f"no such scenario; known: {list_scenarios()}")
         base = _raw_scenario(ppath, depth + 1)
         data = _merge(base, data)
