@@ -45,10 +45,11 @@ def test_killing_the_writer_between_attempts_loses_none(tmp_path):
 def test_a_corrupt_database_is_reported_and_set_aside(tmp_path):
     (tmp_path / BeliefStore.FILE).write_bytes(b"this is not an sqlite database" * 100)
     messages = []
-    store = BeliefStore(tmp_path, report=messages.append)
+    store = BeliefStore(tmp_path, report=lambda kind, message: messages.append((kind, message)))
     assert store.set_aside is not None and store.set_aside.exists()
     assert store.set_aside.read_bytes().startswith(b"this is not")
-    assert messages and "corrupt" in messages[0] and str(store.set_aside) in messages[0]
+    (kind, message), = messages
+    assert kind == "state_set_aside" and "corrupt" in message and str(store.set_aside) in message
     assert store.belief(1, PRIOR) == PRIOR
     store.record(1, True, PRIOR)
     assert sqlite3.connect(tmp_path / BeliefStore.FILE).execute("SELECT COUNT(*) FROM beliefs").fetchone()[0] == 2

@@ -132,6 +132,10 @@ class DriveLeaf(MissionLeaf):
         self.ctx.link.stop()
 
 
+#: the reason an action leaf gives a goal that did not finish within its timeout
+TIMEOUT = "timeout"
+
+
 class ActionLeaf(MissionLeaf):
     """Base of the leaves that run one robot action (load, unload).
 
@@ -180,7 +184,7 @@ class ActionLeaf(MissionLeaf):
             if self.ctx.clock >= self.deadline:
                 self.ctx.link.cancel(self.handle)
                 self.feedback_message = f"{self.ACTION} timed out after {self.timeout:.0f} s"
-                return self.finished(False, "timeout")
+                return self.finished(False, TIMEOUT)
             self.feedback_message = f"{self.ACTION} {state}"
             return Status.RUNNING
         assert status is not None  # a final state was read from it
