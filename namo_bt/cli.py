@@ -30,7 +30,7 @@ def mission_parser() -> argparse.ArgumentParser:
         description="Run one NAMO mission: the behaviour tree drives the robot to its goal, "
                     "deciding at each movable-obstacle blockage whether to bypass or remove it.",
         epilog="Exit codes: 0 goal reached, 1 mission failed (time limit, no way), "
-               "2 bad input, 3 robot process lost.")
+               "2 bad input, 3 robot process lost, 130 / 143 interrupted (SIGINT / SIGTERM).")
     ap.add_argument("--scenario", default="warehouse-ABE", help="scenario name or YAML file (default: %(default)s)")
     ap.add_argument("--strategy", default="namounc", help="namounc, namounc_no_action_unc, "
                     "namounc_no_blockage_unc, priority_bypass, priority_removal, random_choice, oracle")
@@ -56,8 +56,11 @@ def mission_parser() -> argparse.ArgumentParser:
 
 
 def _interrupt(signum, frame) -> None:
-    """SIGTERM ends a mission like Ctrl-C: the tree is stopped and the robot process too."""
-    raise KeyboardInterrupt
+    """Ctrl-C and SIGTERM end a mission alike: the tree is stopped, the robot stopped, the run
+    directory written with reason ``interrupted``; the exit code tells which (130, 143)."""
+    from namo_bt.mission import Interrupted
+
+    raise Interrupted(signum)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -76,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                           estimator_config=args.estimator_config,
                           state=None if args.fresh else args.state, zenoh_config=args.zenoh_config)
     signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, _interrupt)
     try:
         result = run_mission(opts)
     except ConfigError as err:
@@ -87,9 +91,13 @@ def main(argv: list[str] | None = None) -> int:
     except LinkError as err:
         print(f"namo-mission: cannot reach the robot: {err}", file=sys.stderr)
         return 3
-    except KeyboardInterrupt:
-        print("namo-mission: interrupted; robot stopped", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Interrupted from the handlers; plain if raised elsewhere
+        signum = getattr(exc, "signum", signal.SIGINT)
+        ran = getattr(exc, "result", None)
+        where = f"; run directory: {ran.out}" if ran is not None else ""
+        print(f"namo-mission: interrupted ({signal.Signals(signum).name}); robot stopped{where}",
+              file=sys.stderr)
+        return 128 + signum
     r = result.report
     verdict = "GOAL REACHED" if r["success"] else f"FAILED ({r['reason']})"
     print(f"\nnamo-mission: {verdict}: {r['scenario']} / {r['strategy']} / seed {r['seed']}\n"

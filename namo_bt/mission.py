@@ -17,7 +17,9 @@ from __future__ import annotations
 import json
 import logging
 import shutil
+import signal
 import subprocess
+import sys
 import time
 from dataclasses import dataclass
 from datetime import datetime
@@ -39,6 +41,7 @@ from namo_bt.link import LinkError, RobotLink, Sensing
 from namo_bt.planning.grid import load_map
 from namo_bt.recording import EventLog, ReportBuilder, SnapshotLog, TruthRecorder, jsonable
 from namo_bt.robot_process import RobotProcess, start_robot_process
+from namo_bt.state import UNSAVED_FILE, BeliefStore
 from namo_bt import trees
 
 log = logging.getLogger("namo_bt.mission")
@@ -56,6 +59,23 @@ STRATEGIES: dict[str, tuple[str, bool, bool]] = {
 }
 TOKEN_TIMEOUT = 30.0  # [s, wall clock] for the robot's liveliness token and first pose
 EXIT_SUCCESS, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_ROBOT_LOST = 0, 1, 2, 3
+INTERRUPTED = "interrupted"  # the reason of a mission that Ctrl-C or SIGTERM ended
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C or SIGTERM (``signum``): raised by the signal handlers of ``namo-mission``, and
+    again by :func:`run_mission` once the run directory of the interrupted mission is written
+    (``result``), so that a caller running many missions (``namo-bench``) stops as before."""
+
+    def __init__(self, signum: int = signal.SIGINT, result: MissionResult | None = None):
+        super().__init__(signum)
+        self.signum = int(signum)
+        self.result = result
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number, as a shell reports a process the signal ended: 130, 143."""
+        return 128 + self.signum
 
 
 @dataclass
@@ -137,8 +157,11 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     py_trees.blackboard.Blackboard.clear()
     model = load_bypass_model()
     out = Path(opts.out) if opts.out else default_run_dir(opts.scenario, opts.strategy)
-    out.mkdir(parents=True, exist_ok=True)
-    _, map_yaml = W.write_world_map(mission.world, out / "map")
+    try:  # the first writes into the run directory, before any robot process starts
+        out.mkdir(parents=True, exist_ok=True)
+        _, map_yaml = W.write_world_map(mission.world, out / "map")
+    except OSError as exc:
+        raise ConfigError("--out", "", str(out), f"cannot write the run directory: {exc.strerror}") from None
     static = load_map(map_yaml)
     costs = CostSettings(model, est_cfg.max_attempts, est_cfg.confidence, mission.time_limit,
                          action_unc, blockage_unc)
@@ -181,9 +204,21 @@ def _wait_for_token(link: RobotLink, timeout: float | None = None) -> bool:
     return link.alive
 
 
+@dataclass
+class _Run:
+    """What the tick loop leaves for the run directory."""
+
+    report: dict
+    knowledge: Knowledge
+    trajectory: list
+    interrupted: int | None  # the signal that ended the mission, None if it ended by itself
+
+
 def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static, robot_cfg,
               est_cfg, costs: CostSettings, tree_path: Path, out: Path) -> dict:
-    """Build the context and the tree, tick it to the end, write the run directory."""
+    """Build the context and the tree, tick it to the end, write the run directory. An
+    interrupted mission has its run directory written too, then :class:`Interrupted` is
+    raised again."""
     echo = None if opts.quiet else (lambda line: print(line, flush=True))
     builder = ReportBuilder()
     truth = TruthRecorder(link.session, link.robot)
@@ -191,50 +226,80 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
     snap_pub = link.session.declare_publisher(P.key(P.BT_SNAPSHOT, link.robot))
     with EventLog(out / "events.jsonl", builder, events_pub, echo) as events, \
             SnapshotLog(out / "snapshots.txt", snap_pub) as snapshots:
-        store = None
-        if opts.state is not None:
-            from namo_bt.state import BeliefStore
-            store = BeliefStore(opts.state, report=lambda msg: events("state_set_aside", message=msg))
-        knowledge = Knowledge(static, robot_cfg, est_cfg, mission.prior, store=store)
-        ctx = MissionContext(link, knowledge, np.array(mission.goal), mission.goal_tolerance,
-                             robot_cfg, est_cfg, costs, events, np.random.default_rng([opts.seed, 99]),
-                             truth=mission.mos if opts.strategy == "oracle" else None)
-        events.clock = lambda: ctx.clock
-        py_trees.blackboard.Blackboard.clear()
-        root = trees.load_tree(tree_path, trees.node_registry(lambda: ctx.clock, mission_leaves(ctx)))
-        py_trees.blackboard.Blackboard.set("/max_attempts", est_cfg.max_attempts)
-        py_trees.blackboard.Blackboard.set("/max_decisions", est_cfg.mission.max_decisions)
-        py_trees.blackboard.Blackboard.set("/forced_choices", {str(k): v for k, v in (opts.forced or {}).items()})
-        bt = py_trees.trees.BehaviourTree(root)
-        (out / "tree.dot").write_text(py_trees.display.dot_tree(root).to_string())
-        _render_svg(out / "tree.dot")
-        loop = TickLoop(bt, ctx, snapshots, builder, lockstep=opts.clock == "lockstep",
-                        rtf=opts.rtf, time_limit=mission.time_limit, quiet=opts.quiet)
-        wall0 = time.perf_counter()
-        loop.run(on_start=lambda: events("mission_start", scenario=mission.scenario,
-                                         strategy=opts.strategy, seed=opts.seed,
-                                         start=list(mission.start), goal=list(mission.goal),
-                                         tree=str(tree_path)))
-        report = {
-            "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
-            "success": loop.success, "reason": loop.reason, "mission_time": round(loop.mission_time, 3),
-            "deliberation_time": round(ctx.deliberation_time, 4),
-            "distance": round(builder.distance, 3),
-            "true_distance": None if truth.true_distance is None else round(truth.true_distance, 3),
-            "collisions": truth.contacts(), "near_misses": truth.near_misses(),
-            "load_attempts": builder.load_attempts, "decisions": builder.decisions,
-            "contacts": builder.contacts(truth.onsets),
-            "goal": list(mission.goal), "start": list(mission.start),
-            "mos": {str(k): t.to_dict(ctx.estimators.confidence) for k, t in knowledge.tracks.items()},
-            "true_mos_at_start": truth.first_mos,
-            "dropped_messages": {f"{k[0]}:{k[1]}": v for k, v in link.dropped.items()},
-            "wall_time": round(time.perf_counter() - wall0, 3), "ticks": loop.ticks,
-        }
-        events("mission_end", success=loop.success, reason=loop.reason, mission_time=report["mission_time"])
+        store = _open_store(opts.state, events)
+        try:
+            run = _tick_tree(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out,
+                             builder, truth, events, snapshots, store)
+        finally:
+            # every attempt of the mission is in the database or in the run directory
+            summary = store.close(out / UNSAVED_FILE) if store is not None else None
+        report = run.report
+        if store is not None:
+            report["belief_store"] = summary
+        events("mission_end", success=report["success"], reason=report["reason"],
+               mission_time=report["mission_time"])
     (out / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     from namo_bt.plots import plot_trajectory
-    plot_trajectory(out / "trajectory.png", knowledge, mission, loop.trajectory, truth, report)
+    plot_trajectory(out / "trajectory.png", run.knowledge, mission, run.trajectory, truth, report)
+    if run.interrupted is not None:
+        raise Interrupted(run.interrupted, MissionResult(report, 128 + run.interrupted, out))
     return report
+
+
+def _open_store(state: Path | None, events: EventLog) -> BeliefStore | None:
+    """The learned counts in ``state`` (None: the priors, nothing saved). Each of its problems
+    is an event and a warning line, whatever ``--quiet`` says: counts are at stake."""
+    if state is None:
+        return None
+
+    def problem(kind: str, message: str) -> None:
+        print(f"namo-mission: warning: {message}", file=sys.stderr, flush=True)
+        events(kind, message=message)
+
+    return BeliefStore(state, report=problem)
+
+
+def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static, robot_cfg,
+               est_cfg, costs: CostSettings, tree_path: Path, out: Path, builder: ReportBuilder,
+               truth: TruthRecorder, events: EventLog, snapshots: SnapshotLog,
+               store: BeliefStore | None) -> _Run:
+    """Build the context and the tree, tick it until the mission ends, and make the report."""
+    knowledge = Knowledge(static, robot_cfg, est_cfg, mission.prior, store=store)
+    ctx = MissionContext(link, knowledge, np.array(mission.goal), mission.goal_tolerance,
+                         robot_cfg, est_cfg, costs, events, np.random.default_rng([opts.seed, 99]),
+                         truth=mission.mos if opts.strategy == "oracle" else None)
+    events.clock = lambda: ctx.clock
+    py_trees.blackboard.Blackboard.clear()
+    root = trees.load_tree(tree_path, trees.node_registry(lambda: ctx.clock, mission_leaves(ctx)))
+    py_trees.blackboard.Blackboard.set("/max_attempts", est_cfg.max_attempts)
+    py_trees.blackboard.Blackboard.set("/max_decisions", est_cfg.mission.max_decisions)
+    py_trees.blackboard.Blackboard.set("/forced_choices", {str(k): v for k, v in (opts.forced or {}).items()})
+    bt = py_trees.trees.BehaviourTree(root)
+    (out / "tree.dot").write_text(py_trees.display.dot_tree(root).to_string())
+    _render_svg(out / "tree.dot")
+    loop = TickLoop(bt, ctx, snapshots, builder, lockstep=opts.clock == "lockstep",
+                    rtf=opts.rtf, time_limit=mission.time_limit, quiet=opts.quiet)
+    wall0 = time.perf_counter()
+    loop.run(on_start=lambda: events("mission_start", scenario=mission.scenario,
+                                     strategy=opts.strategy, seed=opts.seed,
+                                     start=list(mission.start), goal=list(mission.goal),
+                                     tree=str(tree_path)))
+    report = {
+        "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
+        "success": loop.success, "reason": loop.reason, "mission_time": round(loop.mission_time, 3),
+        "deliberation_time": round(ctx.deliberation_time, 4),
+        "distance": round(builder.distance, 3),
+        "true_distance": None if truth.true_distance is None else round(truth.true_distance, 3),
+        "collisions": truth.contacts(), "near_misses": truth.near_misses(),
+        "load_attempts": builder.load_attempts, "decisions": builder.decisions,
+        "contacts": builder.contacts(truth.onsets),
+        "goal": list(mission.goal), "start": list(mission.start),
+        "mos": {str(k): t.to_dict(ctx.estimators.confidence) for k, t in knowledge.tracks.items()},
+        "true_mos_at_start": truth.first_mos,
+        "dropped_messages": {f"{k[0]}:{k[1]}": v for k, v in link.dropped.items()},
+        "wall_time": round(time.perf_counter() - wall0, 3), "ticks": loop.ticks,
+    }
+    return _Run(report, knowledge, loop.trajectory, loop.interrupted)
 
 
 def _render_svg(dot: Path) -> None:
@@ -266,6 +331,7 @@ class TickLoop:
         self.bt, self.ctx, self.snapshots, self.report = bt, ctx, snapshots, report
         self.lockstep, self.rtf, self.time_limit, self.quiet = lockstep, rtf, time_limit, quiet
         self.success, self.reason = False, ""
+        self.interrupted: int | None = None  # the signal that ended the mission
         self.start_clock: float | None = None
         self.trajectory: list[tuple[float, float, float]] = []
         self.ticks = 0
@@ -313,7 +379,9 @@ class TickLoop:
         return ""
 
     def run(self, on_start: Callable[[], None]) -> None:
-        """Tick until the mission ends; the robot is stopped and the tree interrupted after."""
+        """Tick until the mission ends; the robot is stopped and the tree interrupted after.
+        Ctrl-C or SIGTERM (a ``KeyboardInterrupt``) ends it with reason ``interrupted`` and
+        the signal in :attr:`interrupted`."""
         deadline = time.perf_counter() + TOKEN_TIMEOUT
         _wait_for_token(self.ctx.link)  # the robot process's token, before its clock runs
         try:
@@ -333,6 +401,9 @@ class TickLoop:
                         on_start()
                     self.tick(sensing)
                     self.reason = self.outcome()
+        except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: the run directory is still written
+            self.interrupted = getattr(exc, "signum", signal.SIGINT)
+            self.reason = INTERRUPTED
         finally:
             self.bt.interrupt()
             try:
