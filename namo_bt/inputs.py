@@ -74,9 +74,9 @@ class ConfigError(ValueError):
         self.file = str(file)
         self.field = field
         self.value = value
-        self.problem = problem
+        self.problem = " ".join(str(problem).split())  # one line (a parser's message may have several)
         where = f"{self.file}: {field}" if field else self.file
-        super().__init__(f"{where}: {problem} (got {short_repr(value)})")
+        super().__init__(f"{where}: {self.problem} (got {short_repr(value)})")
 
 
 def _kind_of(mode: int) -> str:
@@ -139,10 +139,11 @@ def _where(mark: Any) -> str:
     return f"line {mark.line + 1}" if mark is not None else ""
 
 
-def check_yaml_events(events, path: str | Path) -> None:
-    """Refuse a YAML event stream nested deeper than :data:`MAX_YAML_DEPTH`, with more than
-    :data:`MAX_YAML_ALIASES` aliases, or more than :data:`MAX_YAML_NODES` nodes once every alias
-    is expanded (a recursive alias expands without end).
+def check_yaml_events(events, path: str | Path) -> int:
+    """The node count of a YAML event stream with every alias expanded. Refuses one nested
+    deeper than :data:`MAX_YAML_DEPTH`, with more than :data:`MAX_YAML_ALIASES` aliases, or with
+    more than :data:`MAX_YAML_NODES` nodes once every alias is expanded (a recursive alias
+    expands without end).
 
     The expanded size is counted as the events go by: each scalar and collection is one node,
     an alias as many as its anchor's node held when it was complete. So the check takes time
@@ -178,6 +179,7 @@ def check_yaml_events(events, path: str | Path) -> None:
             mark = getattr(event, "start_mark", None)
             raise ConfigError(path, _where(mark), expanded,
                               f"more than {MAX_YAML_NODES} YAML nodes with the aliases expanded")
+    return expanded
 
 
 _Loader: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when installed: 10x faster

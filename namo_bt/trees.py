@@ -174,11 +174,13 @@ def _subtree_uses(body: ET.Element) -> tuple[int, int, list[tuple[int, str]]]:
     return nodes, depth, uses
 
 
-def check_subtrees(path: str | Path, root: ET.Element, main: str) -> None:
+def check_subtrees(path: str | Path, root: ET.Element, main: str, max_nodes: int = MAX_XML_ELEMENTS,
+                   max_depth: int = MAX_XML_DEPTH) -> None:
     """The main tree with every SubTree inlined (as py_trees' parser builds it) is finite and
-    within :data:`~namo_bt.inputs.MAX_XML_DEPTH` levels and :data:`~namo_bt.inputs.MAX_XML_ELEMENTS`
-    nodes; else a :class:`TreeError` naming the file and, for a SubTree cycle, the chain of tree
-    IDs (``Main -> Loop -> Main``). A few SubTrees that each use the next several times grow a
+    within ``max_depth`` levels and ``max_nodes`` nodes (by default the bounds of a tree file,
+    :data:`~namo_bt.inputs.MAX_XML_DEPTH` and :data:`~namo_bt.inputs.MAX_XML_ELEMENTS`); else a
+    :class:`TreeError` naming the file and, for a SubTree cycle, the chain of tree IDs
+    (``Main -> Loop -> Main``). A few SubTrees that each use the next several times grow a
     tree exponentially: the count is of the inlined tree, computed per tree ID once."""
     bodies = {str(t.get("ID")): _subtree_uses(t[0]) for t in root.findall("BehaviorTree") if len(t)}
     sizes: dict[str, tuple[int, int]] = {}  # tree ID -> (inlined nodes, inlined depth)
@@ -188,13 +190,13 @@ def check_subtrees(path: str | Path, root: ET.Element, main: str) -> None:
             cycle = " -> ".join(chain[chain.index(tree_id):] + [tree_id])
             raise TreeError(path, f"BehaviorTree[{tree_id}]", f"SubTree cycle: {cycle}", cycle)
         if tree_id not in sizes:
-            if len(chain) > MAX_XML_DEPTH:  # each SubTree is a level: deeper is too deep anyway
+            if len(chain) > max_depth:  # each SubTree is a level: deeper is too deep anyway
                 raise TreeError(path, f"BehaviorTree[{tree_id}]",
-                                f"SubTrees nested deeper than {MAX_XML_DEPTH} levels", " -> ".join(chain))
+                                f"SubTrees nested deeper than {max_depth} levels", " -> ".join(chain))
             nodes, depth, uses = bodies[tree_id]
             for level, sub in uses:
                 sub_nodes, sub_depth = inlined(sub, chain + [tree_id])
-                nodes = min(nodes + sub_nodes, MAX_XML_ELEMENTS + 1)  # no huge integers
+                nodes = min(nodes + sub_nodes, max_nodes + 1)  # no huge integers
                 depth = max(depth, level + sub_depth)
             sizes[tree_id] = (nodes, depth)
         return sizes[tree_id]
@@ -203,12 +205,12 @@ def check_subtrees(path: str | Path, root: ET.Element, main: str) -> None:
         nodes, depth = inlined(tree_id, [])
         if tree_id != main:
             continue
-        if nodes > MAX_XML_ELEMENTS:
+        if nodes > max_nodes:
             raise TreeError(path, f"BehaviorTree[{main}]",
-                            f"more than {MAX_XML_ELEMENTS} nodes with its SubTrees inlined", nodes)
-        if depth > MAX_XML_DEPTH:
+                            f"more than {max_nodes} nodes with its SubTrees inlined", nodes)
+        if depth > max_depth:
             raise TreeError(path, f"BehaviorTree[{main}]",
-                            f"deeper than {MAX_XML_DEPTH} levels with its SubTrees inlined", depth)
+                            f"deeper than {max_depth} levels with its SubTrees inlined", depth)
 
 
 def _blackboard_key(value: str | None) -> str | None:
