@@ -125,8 +125,9 @@ def test_deep_yaml_nesting_is_refused(tmp_path):
 def test_an_oversized_yaml_is_refused_unread(tmp_path):
     big = tmp_path / "big.yaml"
     big.write_text("# padding\n" * (inputs.MAX_YAML_BYTES // 10 + 1))
-    with pytest.raises(ConfigError, match=f"larger than its limit of {inputs.MAX_YAML_BYTES} bytes"):
+    with pytest.raises(ConfigError, match=f"larger than its limit of {inputs.MAX_YAML_BYTES} bytes") as err:
         read_yaml(big)
+    assert err.value.value == big.stat().st_size, "refused on its size, before a byte was read"
 
 
 @pytest.mark.parametrize("kind", ["device", "fifo", "directory"])
@@ -182,8 +183,11 @@ def test_a_25_mb_tree_is_refused_by_its_size(tmp_path):
         for start in range(0, 740_000, 10_000):
             f.write("".join(node % i for i in range(start, start + 10_000)))
         f.write("</Sequence>" + TREE_TAIL)
-    assert path.stat().st_size > 25_000_000
-    _assert_refused(_load_in_child("tree", path), path, f"larger than its limit of {inputs.MAX_XML_BYTES} bytes")
+    size = path.stat().st_size
+    assert size > 25_000_000
+    # its size is known before a byte is read: the message gives it
+    _assert_refused(_load_in_child("tree", path), path, f"larger than its limit of {inputs.MAX_XML_BYTES} bytes",
+                    f"(got {size})")
 
 
 def test_a_tree_with_too_many_nodes_within_the_size_is_refused(tmp_path):
