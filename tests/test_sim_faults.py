@@ -16,6 +16,7 @@ from sim.faults import FaultInjector, FaultSpecError, parse_faults
 from namo_bt import protocol as P
 from namo_bt.mission import MissionOptions, run_mission
 from namo_bt.robot_process import start_robot_process
+from namo_bt.state import BeliefStore
 
 
 def test_fault_spec_parsing():
@@ -96,12 +97,17 @@ def test_missions_reach_the_goal_over_a_lossy_link(tmp_path, scenario, seed):
 
 def test_a_load_that_never_reports_times_out_and_the_tree_goes_on(tmp_path):
     # the room: removal is the only way, so loads are tried
+    state = tmp_path / "state"
     with start_robot_process("room", seed=1, extra_args=["--faults", "mute-actions"]) as robot:
         result = run_mission(MissionOptions(scenario="room", seed=1, connect=robot.endpoint,
-                                            out=tmp_path / "run", quiet=True))
+                                            out=tmp_path / "run", quiet=True, state=state))
     events = [json.loads(line) for line in (result.out / "events.jsonl").read_text().splitlines()]
     loads = [e for e in events if e["event"] == "load"]
     assert len(loads) >= 5 and all(e["reason"] == "timeout" and not e["success"] for e in loads)
+    # a hung manipulator says nothing of how well the MO loads: not learned, here or on disk
+    assert not any(e["learned"] for e in loads)
+    assert len({(e["alpha"], e["beta"]) for e in loads}) == 1, "the belief did not move"
+    assert BeliefStore(state).belief(7, (1.0, 1.0)) == (1.0, 1.0), "nothing stored: no row of the MO or its class"
     assert not result.report["success"]
     gaps = [b["stamp"] - a["stamp"] for a, b in zip(loads, loads[1:], strict=False)]
     assert all(g >= 30.0 for g in gaps), "each attempt waited its 30 s on the robot clock"

@@ -230,6 +230,7 @@ def test_a_read_only_database_or_folder_runs_from_the_priors(tmp_path, what):
         summary = store.close(run / UNSAVED_FILE)
         after = {p.name: p.read_bytes() for p in state.iterdir()} if state.exists() else {}
     assert [k for k, _ in said][0] == "state_unavailable", said
+    assert not any("corrupt" in m for _, m in said), "read-only is not corrupt"
     assert counts == [PRIOR, (PRIOR[0] + 1, PRIOR[1]), (PRIOR[0] + 1, PRIOR[1] + 1)]
     assert summary["from_priors"] and summary["set_aside"] is None
     assert summary["unsaved_attempts"] == 2
