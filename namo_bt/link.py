@@ -7,8 +7,17 @@ goals (send, poll status, cancel), steps the lockstep clock and watches the robo
 token. Zenoh callbacks run on Zenoh's threads: every cache write holds one lock, and
 :meth:`RobotLink.snapshot` hands the tree one consistent copy per tick.
 
+Command authority (``docs/operations.md``): the link claims the robot when it opens
+(:func:`claim`), signs every command with the lease's key, and believes only messages signed by
+the robot process it claimed. A message on a robot key that does not verify comes from another
+publisher: it is dropped, counted ``foreign``, and :attr:`Sensing.conflict` names the key (the
+mission fails on it, "conflicting sensing"). The robot's ``diagnostics`` say who holds it; when
+that is no longer this link, or the robot refused its commands, :attr:`Sensing.refused` says
+why (the mission fails on it too).
+
 Malformed, non-finite, oversized, stale or duplicate messages are dropped and counted in
-:attr:`RobotLink.dropped` (by key and reason); a callback never raises.
+:attr:`RobotLink.dropped` (by key and reason), and so are the messages that never came (gaps in
+``seq``: ``lost``); a callback never raises.
 """
 
 from __future__ import annotations
@@ -16,6 +25,9 @@ from __future__ import annotations
 import collections
 import json
 import logging
+import os
+import secrets
+import socket
 import threading
 import time
 from dataclasses import dataclass, field
@@ -32,6 +44,80 @@ ZENOH_OPEN_TIMEOUT_MS = 10_000  # Zenoh's default transport/unicast/open_timeout
 
 class LinkError(RuntimeError):
     """The robot process did not answer, refused a request, or is gone."""
+
+
+class AuthorityError(LinkError):
+    """The robot is held by another executive (the claim was refused).
+
+    Args:
+        message: the robot's reason
+        holder: who holds the robot (None when the robot did not say)
+    """
+
+    def __init__(self, message: str, holder: str | None = None):
+        super().__init__(message)
+        self.holder = holder
+
+
+def executive_name() -> str:
+    """How this executive names itself to the robot and to other operators."""
+    return f"namo-mission pid {os.getpid()} on {socket.gethostname()}"
+
+
+def claim(session: zenoh.Session, robot: str = P.DEFAULT_ROBOT, holder: str | None = None,
+          take_over: bool = False, timeout: float = 5.0) -> tuple[P.Grant, Any]:
+    """Claim the robot: declare the liveliness token ``authority/holder/<token>`` that keeps the
+    lease alive, then query ``authority/claim``. Returns the grant and the token (undeclare it,
+    or close the session, to give the robot up).
+
+    Every robot process on the key answers (``QueryTarget.ALL``, no consolidation): more than
+    one answer means a second process pretends to be the robot, and nothing is claimed. A query
+    right after connecting may find no route yet: it is repeated until ``timeout`` [s].
+
+    Raises :class:`AuthorityError` when another executive holds the robot, :class:`LinkError`
+    when nobody answers or two processes do.
+    """
+    token_id = secrets.token_hex(8)
+    token = session.liveliness().declare_token(f"{P.key(P.HOLDER_TOKEN, robot)}/{token_id}")
+    payload = P.encode_claim(holder or executive_name(), token_id, take_over)
+    deadline = time.monotonic() + timeout
+    try:
+        while True:
+            left = max(0.1, deadline - time.monotonic())
+            replies = list(session.get(P.key(P.AUTHORITY_CLAIM, robot), payload=payload,
+                                       target=zenoh.QueryTarget.ALL,
+                                       consolidation=zenoh.ConsolidationMode.NONE,
+                                       timeout=min(left, 2.0)))
+            answers = []
+            for reply in replies:
+                if reply.ok is None:
+                    continue
+                try:
+                    answers.append(P.decode_json(reply.ok.payload.to_bytes()))
+                except P.DecodeError:
+                    continue
+            if len(answers) > 1:
+                raise LinkError(f"{len(answers)} processes answer {P.AUTHORITY_CLAIM}: another session "
+                                "pretends to be the robot; nothing claimed")
+            if answers:
+                answer = answers[0]
+                if answer.get("ok") is not True:
+                    holder_name = answer.get("holder")
+                    raise AuthorityError(str(answer.get("error", "claim refused")),
+                                         holder_name if isinstance(holder_name, str) else None)
+                try:
+                    return P.decode_grant(answer), token
+                except P.DecodeError as exc:
+                    raise LinkError(f"{P.AUTHORITY_CLAIM}: bad reply: {exc.reason}") from None
+            if time.monotonic() >= deadline:
+                raise LinkError(f"{P.AUTHORITY_CLAIM}: no reply (is the robot process there?)")
+            time.sleep(0.1)
+    except BaseException:
+        try:
+            token.undeclare()
+        except zenoh.ZError:  # the session is closing
+            pass
+        raise
 
 
 @dataclass(frozen=True)
@@ -62,6 +148,10 @@ class Sensing:
         markers: every marker message received since the previous snapshot, oldest first
         alive: the robot's liveliness token is present
         statuses: latest action status per goal id
+        conflict: a robot key on which messages came that the claimed robot did not sign
+            (another publisher: "" while there is none)
+        refused: why the robot no longer obeys this link ("" while it does): taken over,
+            the lease lapsed, or commands refused
     """
 
     clock: float
@@ -70,21 +160,37 @@ class Sensing:
     markers: tuple
     alive: bool
     statuses: dict = field(default_factory=dict)
+    conflict: str = ""
+    refused: str = ""
 
 
 class _Stream:
-    """Drops repeated or reordered messages by ``seq`` (and ``stamp`` going backwards)."""
+    """Drops repeated or reordered messages by ``seq`` (and ``stamp`` going backwards), and
+    counts the seqs skipped (``lost``); one that comes later after all is taken off ``lost``
+    (and counted ``reordered``: it is dropped, its news is old)."""
+
+    MISSING_KEPT = 256  # skipped seqs remembered, so a late one is not counted twice
 
     def __init__(self):
         self.seq = -1
         self.stamp = float("-inf")
+        self.started = False
+        self.lost = 0
+        self.missing: collections.deque[int] = collections.deque(maxlen=self.MISSING_KEPT)
 
     def accept(self, seq: int, stamp: float) -> str | None:
         if seq <= self.seq:
+            if seq in self.missing:
+                self.missing.remove(seq)
+                self.lost -= 1
+                return "reordered"
             return "duplicate" if seq == self.seq else "reordered"
         if stamp < self.stamp:
             return "stale"
-        self.seq, self.stamp = seq, stamp
+        if self.started and seq > self.seq + 1:
+            self.lost += seq - self.seq - 1
+            self.missing.extend(range(max(self.seq + 1, seq - self.MISSING_KEPT), seq))
+        self.seq, self.stamp, self.started = seq, stamp, True
         return None
 
 
@@ -98,6 +204,10 @@ class RobotLink:
         query_timeout: how long a goal, cancel, reset or step query may take [s]
         zenoh_file: a Zenoh JSON5 file under the generated configuration (TLS, credentials;
             see ``configs/zenoh/``)
+        take_over: claim the robot even when another live executive holds it (an operator's
+            deliberate act: ``namo-mission --take-over``)
+        claim_timeout: how long to wait for the robot's liveliness token and the claim's reply
+            [s, wall clock]
         open_timeout_ms: how long the Zenoh opening handshake with the robot may take [ms];
             default the lease (a robot that cannot answer a handshake within a lease would be
             declared gone anyway), Zenoh's 10 s without one. It also bounds :meth:`close` after
@@ -108,7 +218,8 @@ class RobotLink:
 
     def __init__(self, connect: str, robot: str = P.DEFAULT_ROBOT, lease_ms: int | None = 1000,
                  query_timeout: float = 5.0, zenoh_file: str | None = None,
-                 open_timeout_ms: int | None = None):
+                 open_timeout_ms: int | None = None, take_over: bool = False,
+                 claim_timeout: float = 30.0):
         self.robot = robot
         self.query_timeout = query_timeout
         if open_timeout_ms is None:
@@ -130,6 +241,9 @@ class RobotLink:
         self.dropped: collections.Counter[tuple[str, str]] = collections.Counter()
         self.received: collections.Counter[str] = collections.Counter()
         self._cmd_seq = 0
+        self._conflict = ""
+        self._refused = ""
+        self._announce_seq = 0  # diagnostics from this seq on name this link's lease
         config = P.zenoh_session_config(cfg, zenoh_file)  # ValueError: a bad file is bad input
         try:
             self.session = zenoh.open(config)
@@ -138,11 +252,21 @@ class RobotLink:
         def k(name: str) -> str:
             return P.key(name, robot)
 
+        self._alive_sub = self.session.liveliness().declare_subscriber(
+            k(P.ALIVE), self._on_liveliness, history=True)
+        self._holder_token = None
+        try:
+            self.grant = self._claim(take_over, claim_timeout)
+        except BaseException:
+            self._close_session()
+            raise
+        # subscribed after the claim: the sensing key it brings verifies every message
         self._subs = [
             self.session.declare_subscriber(k(P.POSE), self._guard(P.POSE, self._on_pose)),
             self.session.declare_subscriber(k(P.SCAN), self._guard(P.SCAN, self._on_scan)),
             self.session.declare_subscriber(k(P.MARKERS), self._guard(P.MARKERS, self._on_markers)),
             self.session.declare_subscriber(k(P.SIM_CLOCK), self._guard(P.SIM_CLOCK, self._on_clock)),
+            self.session.declare_subscriber(k(P.DIAGNOSTICS), self._guard(P.DIAGNOSTICS, self._on_diagnostics)),
         ]
         for action in P.ACTIONS:
             self._subs.append(self.session.declare_subscriber(
@@ -151,16 +275,45 @@ class RobotLink:
         # a hung robot must not block the executive (the robot's watchdog stops it)
         self._cmd_pub = self.session.declare_publisher(
             k(P.CMD_VEL), congestion_control=zenoh.CongestionControl.DROP)
-        self._alive_sub = self.session.liveliness().declare_subscriber(
-            k(P.ALIVE), self._on_liveliness, history=True)
         self._token = self.session.liveliness().declare_token(k(P.EXECUTIVE_ALIVE))
+
+    def _claim(self, take_over: bool, timeout: float) -> P.Grant:
+        """Wait (bounded) for the robot's token, then claim it; keeps the holder token."""
+        deadline = time.monotonic() + timeout
+        while not self.alive and time.monotonic() < deadline:
+            time.sleep(0.02)
+        if not self.alive:
+            raise LinkError(f"no robot {self.robot} (no liveliness token after {timeout:.0f} s)")
+        grant, self._holder_token = claim(self.session, self.robot, take_over=take_over,
+                                          timeout=max(1.0, min(self.query_timeout, deadline - time.monotonic())))
+        self._announce_seq = grant.announce_seq
+        if grant.previous:
+            log.warning("took the robot over from %s", grant.previous)
+        log.info("lease %s of robot %s", grant.lease, self.robot)
+        return grant
+
+    @property
+    def lease(self) -> str:
+        """This link's lease id (named in its commands)."""
+        return self.grant.lease
+
+    def _signed(self, payload: bytes) -> bytes:
+        """The attachment of a command: its signature under the lease's key."""
+        return P.sign(self.grant.command_key, payload)
 
     # ------------------------------------------------------------------ callbacks
 
     def _guard(self, name: str, handler: Callable[[bytes], None]):
+        key = self.grant.sensing_key
+
         def callback(sample: zenoh.Sample) -> None:
             try:
-                handler(sample.payload.to_bytes())
+                data = sample.payload.to_bytes()
+                mac = sample.attachment
+                if not P.verify(key, data, None if mac is None else mac.to_bytes()):
+                    self._foreign(name)
+                    return
+                handler(data)
                 self.received[name] += 1
             except P.DecodeError as exc:
                 self.dropped[(name, exc.kind)] += 1
@@ -171,12 +324,41 @@ class RobotLink:
                             exc_info=True)
         return callback
 
+    def _foreign(self, name: str) -> None:
+        """A message on ``name`` that the claimed robot did not sign: another publisher."""
+        with self._lock:
+            self.dropped[(name, "foreign")] += 1
+            first = not self._conflict
+            if first:
+                self._conflict = name
+        if first:
+            log.warning("a message on %s not signed by the claimed robot: another publisher", name)
+
     def _admit(self, name: str, seq: int, stamp: float) -> None:
         """Called with the lock held: drop repeats, then wake a waiting :meth:`step`."""
-        reason = self._streams[name].accept(seq, stamp)
+        stream = self._streams[name]
+        reason = stream.accept(seq, stamp)
         if reason is not None:
             raise P.DecodeError(f"{name} seq {seq}: {reason}", reason)
         self._clock_cv.notify_all()
+
+    def _on_diagnostics(self, data: bytes) -> None:
+        """The robot's ``authority`` block: does it still take this link's commands?"""
+        diag = P.decode_json(data)
+        seq, auth = diag.get("seq"), diag.get("authority")
+        if not isinstance(seq, int) or not isinstance(auth, dict):
+            raise P.DecodeError("diagnostics without seq or authority")
+        with self._lock:
+            if seq < self._announce_seq or self._refused:
+                return  # from before the grant (or a reset): says nothing about this lease
+            if auth.get("lease") != self.grant.lease:
+                holder = auth.get("holder")
+                self._refused = (f"the robot was taken over by {holder}" if holder
+                                 else "the lease lapsed (the robot no longer counts this executive alive)")
+            elif isinstance(auth.get("stale"), int) and auth["stale"] > 0:
+                self._refused = f"{auth['stale']} commands refused as stale"
+        if self._refused:
+            log.warning("the robot no longer obeys: %s", self._refused)
 
     def _on_pose(self, data: bytes) -> None:
         pose = P.decode_pose(data)
@@ -252,7 +434,18 @@ class RobotLink:
             markers = tuple(self._markers)
             self._markers.clear()
             return Sensing(self._clock, self._pose, self._scan, markers, self._alive,
-                           dict(self._statuses))
+                           dict(self._statuses), self._conflict, self._refused)
+
+    def drop_report(self) -> dict[str, int]:
+        """Every message dropped or never received, as ``{"<key>:<reason>": count}`` (the
+        report's ``dropped_messages``): the decoders' and the streams' reasons, ``foreign``
+        for what the claimed robot did not sign, and ``lost`` for the gaps in ``seq``."""
+        with self._lock:
+            out = {f"{name}:{reason}": n for (name, reason), n in self.dropped.items()}
+            for name, stream in self._streams.items():
+                if stream.lost:
+                    out[f"{name}:lost"] = stream.lost
+            return out
 
     def clock(self) -> float:
         """The robot clock [s] as last heard."""
@@ -284,8 +477,9 @@ class RobotLink:
 
         Raises :class:`LinkError` once the session is closed."""
         self._cmd_seq += 1
+        payload = P.encode_cmd_vel(P.CmdVel(self._cmd_seq, float(v), float(w), self.grant.lease))
         try:
-            self._cmd_pub.put(P.encode_cmd_vel(P.CmdVel(self._cmd_seq, float(v), float(w))))
+            self._cmd_pub.put(payload, attachment=self._signed(payload))
         except zenoh.ZError as exc:  # the session is closed
             raise LinkError(f"cmd/vel: {exc}") from None
 
@@ -298,7 +492,8 @@ class RobotLink:
         token goes (a hung robot loses it at its Zenoh lease), whichever comes first."""
         deadline = time.monotonic() + self.query_timeout
         try:
-            replies = self.session.get(key_expr, payload=payload, timeout=self.query_timeout)
+            replies = self.session.get(key_expr, payload=payload, attachment=self._signed(payload),
+                                       timeout=self.query_timeout)
         except zenoh.ZError as exc:  # the session is closed
             raise LinkError(f"{key_expr}: query failed: {exc}") from None
         polls = 0
@@ -333,11 +528,11 @@ class RobotLink:
 
     def load(self, marker_id: int) -> GoalHandle:
         """Start a load attempt on the MO carrying ``marker_id``."""
-        return self.send_goal("load", P.encode_load_goal(marker_id))
+        return self.send_goal("load", P.encode_load_goal(marker_id, self.grant.lease))
 
     def unload(self, x: float, y: float, theta: float | None = None) -> GoalHandle:
         """Start putting the carried MO down at (x, y) [m] in the map frame."""
-        return self.send_goal("unload", P.encode_unload_goal(x, y, theta))
+        return self.send_goal("unload", P.encode_unload_goal(x, y, theta, self.grant.lease))
 
     def goal_status(self, handle: GoalHandle) -> dict | None:
         """Latest status of ``handle`` (``{state, reason, stamp}``) or None before the first."""
@@ -409,6 +604,7 @@ class RobotLink:
             self._statuses.clear()
             self._streams.clear()
             self._clock = 0.0
+            self._announce_seq = 0  # the robot's counters restart: its next diagnostics name us
         answer = self._query(P.key(P.SIM_RESET, self.robot), P.encode_reset(scenario, seed))
         with self._lock:
             self._clock = float(answer.get("stamp", 0.0))
@@ -429,10 +625,13 @@ class RobotLink:
         except LinkError as exc:  # closed twice: nothing left to stop
             log.debug("stop on close: %s", exc)
         finally:
-            try:
-                self._token.undeclare()
-            except zenoh.ZError as exc:  # the session is closed already
-                log.debug("executive token: %s", exc)
+            for token in (self._token, self._holder_token):
+                if token is None:
+                    continue
+                try:
+                    token.undeclare()  # the holder token going ends the lease at once
+                except zenoh.ZError as exc:  # the session is closed already
+                    log.debug("executive token: %s", exc)
             closer = threading.Thread(target=self._close_session, name="zenoh-close")
             closer.start()
             closer.join(self.open_timeout + 0.5 if timeout is None else timeout)

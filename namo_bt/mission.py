@@ -227,7 +227,7 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
             "goal": list(mission.goal), "start": list(mission.start),
             "mos": {str(k): t.to_dict(ctx.estimators.confidence) for k, t in knowledge.tracks.items()},
             "true_mos_at_start": truth.first_mos,
-            "dropped_messages": {f"{k[0]}:{k[1]}": v for k, v in link.dropped.items()},
+            "dropped_messages": link.drop_report(),
             "wall_time": round(time.perf_counter() - wall0, 3), "ticks": loop.ticks,
         }
         events("mission_end", success=loop.success, reason=loop.reason, mission_time=report["mission_time"])

@@ -15,6 +15,8 @@ versioned payload; a receiver drops such messages and counts them.
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import json
 import math
 import os
@@ -53,6 +55,8 @@ TRUTH_COLLISIONS = "truth/collisions"
 DIAGNOSTICS = "diagnostics"
 ALIVE = "alive"
 EXECUTIVE_ALIVE = "executive/alive"
+AUTHORITY_CLAIM = "authority/claim"
+HOLDER_TOKEN = "authority/holder"  # liveliness: authority/holder/<token> of the claiming executive
 BT_SNAPSHOT = "bt/snapshot"
 MISSION_EVENTS = "mission/events"
 ACTIONS = ("load", "unload")
@@ -392,34 +396,139 @@ def decode_markers(payload: Any) -> Markers:
 
 @dataclass(frozen=True)
 class CmdVel:
-    """``cmd/vel``: linear v [m/s] along base_link x, angular w [rad/s] CCW."""
+    """``cmd/vel``: linear v [m/s] along base_link x, angular w [rad/s] CCW; ``lease``: the
+    lease of the executive that sends it (``authority/claim``), None for none."""
 
     seq: int
     v: float
     w: float
+    lease: str | None = None
 
 
 def encode_cmd_vel(c: CmdVel) -> bytes:
-    return encode_json({"seq": c.seq, "v": c.v, "w": c.w})
+    d: dict[str, Any] = {"seq": c.seq, "v": c.v, "w": c.w}
+    if c.lease is not None:
+        d["lease"] = c.lease
+    return encode_json(d)
 
 
 def decode_cmd_vel(payload: Any) -> CmdVel:
     o = decode_json(payload, MAX_COMMAND_BYTES)
     _need(o, "seq", "v", "w")
-    return CmdVel(_int(o["seq"], "seq"), _finite(o["v"], "v"), _finite(o["w"], "w"))
+    lease = o.get("lease")
+    return CmdVel(_int(o["seq"], "seq"), _finite(o["v"], "v"), _finite(o["w"], "w"),
+                  None if lease is None else _str(lease, "lease", LEASE_ID_MAX))
+
+
+# --------------------------------------------------------------------- authority
+#
+# One executive commands the robot at a time. It declares the liveliness token
+# ``authority/holder/<token>`` and claims the robot on ``authority/claim``; the reply (seen by
+# the claimant only: Zenoh routes a reply to its querier) names the lease and two secrets. Its
+# commands (cmd/vel, action goals and cancels, sim/step and sim/reset while it holds the robot)
+# carry ``lease`` in the payload and, as the Zenoh attachment, HMAC-SHA256(command_key,
+# payload). Everything the robot publishes carries HMAC-SHA256(sensing_key, payload) as its
+# attachment: the executive believes only what verifies. A stranger can read every payload but
+# can forge neither.
+
+LEASE_ID_MAX = 64
+MAC_BYTES = 32  # HMAC-SHA256 digest
+
+
+def sign(key: bytes, payload: bytes) -> bytes:
+    """The attachment of ``payload``: HMAC-SHA256 under ``key`` (32 bytes)."""
+    return hmac.new(key, payload, hashlib.sha256).digest()
+
+
+def verify(key: bytes | None, payload: bytes, mac: bytes | None) -> bool:
+    """True when ``mac`` is ``payload``'s HMAC-SHA256 under ``key`` (constant-time compare)."""
+    if key is None or mac is None or len(mac) != MAC_BYTES:
+        return False
+    return hmac.compare_digest(sign(key, payload), mac)
+
+
+def lease_of(payload: bytes) -> str | None:
+    """The ``lease`` a command names, without validating the rest (None: none, or unreadable):
+    tells a command for no lease from one for somebody else's."""
+    if len(payload) > MAX_GOAL_BYTES:
+        return None
+    try:
+        obj = json.loads(payload.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    lease = obj.get("lease") if isinstance(obj, dict) else None
+    return lease if isinstance(lease, str) else None
+
+
+def encode_claim(holder: str, token: str, take_over: bool = False) -> bytes:
+    """``authority/claim`` request: who claims (a name for people), its liveliness token's last
+    chunk, and whether to take the robot from a current holder."""
+    return encode_json({"holder": holder, "token": token, "take_over": bool(take_over)})
+
+
+def decode_claim(payload: Any) -> dict:
+    o = decode_json(payload, MAX_GOAL_BYTES)
+    _need(o, "holder", "token")
+    token = _str(o["token"], "token", LEASE_ID_MAX)
+    if not token or any(not (c.isalnum() or c in "_-") for c in token):
+        raise DecodeError(f"token must be letters, digits, '_' or '-', got {token!r}")
+    take_over = o.get("take_over", False)
+    if not isinstance(take_over, bool):
+        raise DecodeError("take_over must be a boolean")
+    return {"holder": _str(o["holder"], "holder", 256), "token": token, "take_over": take_over}
+
+
+@dataclass(frozen=True)
+class Grant:
+    """A granted claim: the lease id, the secret that signs its commands, the secret that signs
+    everything the robot publishes, the robot clock at the grant [s], who held it before (a
+    take-over; "" otherwise), and the seq of the ``diagnostics`` that announced the grant (the
+    ones before it say nothing about this lease)."""
+
+    lease: str
+    command_key: bytes
+    sensing_key: bytes
+    stamp: float
+    previous: str = ""
+    announce_seq: int = 0
+
+
+def encode_grant(g: Grant) -> bytes:
+    return encode_json({"ok": True, "lease": g.lease, "command_key": g.command_key.hex(),
+                        "sensing_key": g.sensing_key.hex(), "stamp": g.stamp, "previous": g.previous,
+                        "announce_seq": g.announce_seq})
+
+
+def decode_grant(obj: Mapping[str, Any]) -> Grant:
+    """The claim reply (already parsed, ``ok`` true) as a :class:`Grant`."""
+    _need(obj, "lease", "command_key", "sensing_key", "stamp")
+    try:
+        ck = bytes.fromhex(_str(obj["command_key"], "command_key", 128))
+        sk = bytes.fromhex(_str(obj["sensing_key"], "sensing_key", 128))
+    except ValueError:
+        raise DecodeError("keys must be hex") from None
+    if len(ck) < 16 or len(sk) < 16:
+        raise DecodeError("keys shorter than 16 bytes")
+    return Grant(_str(obj["lease"], "lease", LEASE_ID_MAX), ck, sk, _finite(obj["stamp"], "stamp"),
+                 str(obj.get("previous", "")), _int(obj.get("announce_seq", 0), "announce_seq"))
 
 
 # ----------------------------------------------------------------------- actions
 
 
-def encode_load_goal(marker_id: int) -> bytes:
-    return encode_json({"marker_id": int(marker_id)})
+def encode_load_goal(marker_id: int, lease: str | None = None) -> bytes:
+    d: dict[str, Any] = {"marker_id": int(marker_id)}
+    if lease is not None:
+        d["lease"] = lease
+    return encode_json(d)
 
 
-def encode_unload_goal(x: float, y: float, theta: float | None = None) -> bytes:
+def encode_unload_goal(x: float, y: float, theta: float | None = None, lease: str | None = None) -> bytes:
     d: dict[str, Any] = {"x": x, "y": y}
     if theta is not None:
         d["theta"] = theta
+    if lease is not None:
+        d["lease"] = lease
     return encode_json(d)
 
 

@@ -130,6 +130,14 @@ class Base:
         self.cmd = (v, w)
         self.last_cmd_stamp = stamp
 
+    def new_lease(self) -> None:
+        """Another executive (or none) holds the robot now: stop, and restart the seq (seqs are
+        per lease, so nobody's high numbers can lock a later holder out)."""
+        self.cmd = (0.0, 0.0)
+        self.last_cmd_stamp = -math.inf
+        self.last_cmd_seq = -1
+        self.cmd_seq_seen = -1
+
     def _note_seq(self, payload: Any) -> None:
         """A dropped command still counts as arrived for ``sim/step``'s ``cmd_seq`` wait."""
         if not isinstance(payload, (bytes, bytearray, str)) or len(payload) > P.MAX_COMMAND_BYTES:

@@ -37,11 +37,12 @@ class Counters:
     """Dropped / rejected input, published on ``diagnostics``."""
 
     def __init__(self) -> None:
+        # foreign / no_lease: refused by the command authority (sim/authority.py)
         self.cmd_vel = {"accepted": 0, "malformed": 0, "nonfinite": 0, "oversized": 0,
-                        "version": 0, "stale": 0, "clamped": 0}
+                        "version": 0, "stale": 0, "clamped": 0, "foreign": 0, "no_lease": 0}
         self.goals = {"accepted": 0, "rejected": 0, "malformed": 0, "nonfinite": 0,
-                      "oversized": 0, "version": 0}
-        self.queries = {"malformed": 0, "errors": 0, "cmd_wait_timeouts": 0}
+                      "oversized": 0, "version": 0, "foreign": 0, "no_lease": 0}
+        self.queries = {"malformed": 0, "errors": 0, "cmd_wait_timeouts": 0, "foreign": 0}
 
     def as_dict(self) -> dict:
         """The counters as the ``diagnostics`` payload names them."""
@@ -65,6 +66,7 @@ class Simulator:
         self.emit = emit or (lambda name, data: None)
         self._hung = False  # fault injection: a hung manipulator (sim/faults.py mute-actions)
         self.step_statuses: list[dict] = []  # action statuses published during the current step
+        self.diagnostics_extra: Callable[[], dict] = dict  # more diagnostics blocks (the server's authority)
         self.sensing = Sensing(robot_cfg)
         self.counters = Counters()
         self.scenario: Scenario | None = None
@@ -245,7 +247,7 @@ class Simulator:
             "camera": {"frames": cam.frames, "skipped": cam.skipped, "reused": cam.reused, "pixels": cam.pixels},
             "last_cmd_age": self.base.last_cmd_age(self.stamp),
             "watchdog": self.base.watchdog(self.stamp),
-            "loads": self.actions.outcomes.draws}))
+            "loads": self.actions.outcomes.draws, **self.diagnostics_extra()}))
 
     def mission_reply(self) -> dict:
         """The ``sim/reset`` / ``sim/mission`` reply: the current mission and stamp."""

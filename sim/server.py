@@ -26,12 +26,14 @@ import zenoh
 
 from namo_bt import protocol as P
 from namo_bt.config import ConfigError, load_robot_config
+from sim.authority import Authority
 from sim.faults import FaultInjector, FaultSpecError, parse_faults
 from sim.physics import DT
 
 TRACE = bool(os.environ.get("NAMO_SIM_TRACE"))
 QUERY_TIMEOUT = 120.0  # [s wall] a query waits at most this long for the main loop
 CMD_WAIT = 1.0  # [s wall] a step with cmd_seq waits at most this long for that cmd/vel
+TOKEN_QUERY_TIMEOUT = 1.0  # [s wall] asking Zenoh whether a holder's liveliness token is there
 SENSING_SEQ = {P.POSE: "pose", P.SCAN: "scan", P.MARKERS: "markers"}  # key -> Simulator.seqs name
 
 
@@ -47,6 +49,7 @@ class Request:
     kind: str
     arg: Any
     payload: bytes | None
+    mac: bytes | None = None  # the Zenoh attachment: a command's signature (sim/authority.py)
     done: threading.Event = field(default_factory=threading.Event)
     reply: bytes = b""
 
@@ -56,6 +59,11 @@ def _payload(sample_or_query: Any) -> bytes | None:
     if p is None:
         return None
     return bytes(p.to_bytes())
+
+
+def _attachment(sample_or_query: Any) -> bytes | None:
+    a = getattr(sample_or_query, "attachment", None)
+    return None if a is None else bytes(a.to_bytes())
 
 
 class Server:
@@ -77,13 +85,16 @@ class Server:
         self.handlers: dict[str, Callable[[Request], None]] = {
             "cmd": self._on_cmd_request, "step": self._on_step, "reset": self._on_reset,
             "mission": self._on_mission, "goal": self._on_goal, "cancel": self._on_cancel,
+            "claim": self._on_claim, "holder_gone": self._on_holder_gone,
         }
+        self.authority = Authority(self._token_alive, self._on_authority_change)
         spec = parse_faults(args.faults)  # FaultSpecError -> exit 2
         self.delivery = FaultInjector(spec, args.seed)
         self.pubs: dict[str, Any] = {}
         self.session: Any = None
         self.sim = Simulator(load_robot_config(args.robot_config), gui=args.gui, emit=self._emit)
         self.sim.hung_manipulator = spec["mute_actions"]
+        self.sim.diagnostics_extra = lambda: {"authority": self.authority.as_dict()}
         self.sim.reset(args.scenario, args.seed)  # ConfigError -> exit 2 before any Zenoh
         self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
         cfg = P.zenoh_config(listen=[args.listen], connect=args.connect or None, mode=args.mode,
@@ -91,8 +102,10 @@ class Server:
         self.session = zenoh.open(P.zenoh_session_config(cfg, args.zenoh_config))
         s = self.session
         k = lambda name: P.key(name, self.robot)  # noqa: E731
-        self.subs = [s.declare_subscriber(k(P.CMD_VEL), self._on_cmd)]
+        self.subs = [s.declare_subscriber(k(P.CMD_VEL), self._on_cmd),
+                     s.liveliness().declare_subscriber(k(P.HOLDER_TOKEN) + "/*", self._on_holder_token)]
         self.queryables = [
+            s.declare_queryable(k(P.AUTHORITY_CLAIM), self._query_cb("claim", None)),
             s.declare_queryable(k(P.SIM_STEP), self._query_cb("step", None)),
             s.declare_queryable(k(P.SIM_RESET), self._query_cb("reset", None)),
             s.declare_queryable(k(P.SIM_MISSION), self._query_cb("mission", None)),
@@ -118,14 +131,30 @@ class Server:
             pub = self.pubs[name] = self.session.declare_publisher(P.key(name, self.robot), congestion_control=cc)
         seq_name = SENSING_SEQ.get(name)
         seq = self.sim.seqs[seq_name] - 1 if seq_name else -1
-        self.delivery.send(name, data, seq, pub.put)
+        key = self.authority.sensing_key
+        # signed: an executive believes only what this process published (sim/authority.py)
+        self.delivery.send(name, data, seq, lambda d: pub.put(d, attachment=P.sign(key, d)))
 
     def _on_cmd(self, sample: Any) -> None:
-        self.q.put(Request("cmd", None, _payload(sample)))  # an unbounded queue: never raises
+        # an unbounded queue: never raises
+        self.q.put(Request("cmd", None, _payload(sample), _attachment(sample)))
+
+    def _on_holder_token(self, sample: Any) -> None:
+        if sample.kind != zenoh.SampleKind.PUT:
+            self.q.put(Request("holder_gone", str(sample.key_expr).rsplit("/", 1)[-1], None))
+
+    def _token_alive(self, token: str) -> bool:
+        """Whether the liveliness token ``authority/holder/<token>`` is there (bounded query)."""
+        key = P.key(P.HOLDER_TOKEN, self.robot) + "/" + token
+        try:
+            return any(r.ok is not None for r in self.session.liveliness().get(key, timeout=TOKEN_QUERY_TIMEOUT))
+        except zenoh.ZError as exc:
+            log.warning("liveliness query %s failed: %s", key, exc)
+            return False
 
     def _query_cb(self, kind: str, arg: Any) -> Callable[[Any], None]:
         def cb(query: Any) -> None:
-            req = Request(kind, arg, _payload(query))
+            req = Request(kind, arg, _payload(query), _attachment(query))
             self.q.put(req)
             if req.done.wait(QUERY_TIMEOUT):
                 reply = req.reply
@@ -153,13 +182,51 @@ class Server:
             req.done.set()
 
     def _on_cmd_request(self, req: Request) -> None:
-        self.sim.on_cmd_vel(req.payload if req.payload is not None else b"")
+        payload = req.payload if req.payload is not None else b""
+        counts = self.sim.counters.cmd_vel
+        refused = self.authority.check(payload, req.mac)
+        if refused:
+            counts[refused] += 1
+            return
+        stale = counts["stale"]
+        self.sim.on_cmd_vel(payload)
+        if counts["stale"] > stale and self.authority.current is not None:
+            self.authority.current.stale += 1
+
+    def _refusal(self, reason: str) -> str:
+        """The words of a refused command's reply."""
+        cur = self.authority.current
+        holder = f"the robot is held by {cur.holder}" if cur else "nobody holds the robot"
+        return f"{reason.replace('_', ' ')}: {holder}; claim it on {P.AUTHORITY_CLAIM}"
+
+    def _on_claim(self, req: Request) -> None:
+        req.reply = self.authority.claim(req.payload or b"", self.sim.stamp)
+
+    def _on_holder_gone(self, req: Request) -> None:
+        self.authority.token_gone(req.arg)
+
+    def _on_authority_change(self, what: str) -> int:
+        """A lease was granted, taken over or lapsed: the robot stops (the new holder starts
+        from rest, with fresh seqs), a running goal is canceled (it was the old holder's), and
+        ``diagnostics`` tells every executive at once."""
+        sim = self.sim
+        sim.base.new_lease()
+        running = sim.actions.server.current
+        if running is not None:
+            sim.actions.cancel(running.action, None)
+        sim.publish_diagnostics()
+        return sim.seqs["diagnostics"] - 1
 
     def _on_step(self, req: Request) -> None:
         """``sim/step {dt[, cmd_seq]}`` -> ``{ok, stamp, last, statuses}`` (lockstep only)."""
         sim = self.sim
         if not self.lockstep:
             req.reply = P.error_reply("sim/step refused: the clock is realtime")
+            return
+        held = self.authority.held_by_other(req.payload or b"", req.mac)
+        if held:
+            sim.counters.queries["foreign"] += 1
+            req.reply = P.error_reply(f"sim/step refused: {held}")
             return
         try:
             dt, cmd_seq = P.decode_step_request(req.payload or b"")
@@ -181,6 +248,11 @@ class Server:
 
     def _on_reset(self, req: Request) -> None:
         """``sim/reset {scenario, seed}`` -> the new mission; a bad file leaves the old one."""
+        held = self.authority.held_by_other(req.payload or b"", req.mac)
+        if held:
+            self.sim.counters.queries["foreign"] += 1
+            req.reply = P.error_reply(f"sim/reset refused: {held}")
+            return
         try:
             r = P.decode_reset(req.payload or b"")
         except P.DecodeError as exc:
@@ -203,9 +275,20 @@ class Server:
         req.reply = P.encode_json(self.sim.mission_reply())
 
     def _on_goal(self, req: Request) -> None:
-        req.reply = self.sim.goal(req.arg, req.payload if req.payload is not None else b"")
+        payload = req.payload if req.payload is not None else b""
+        refused = self.authority.check(payload, req.mac)
+        if refused:
+            self.sim.counters.goals[refused] += 1
+            req.reply = P.encode_goal_reply(False, None, self._refusal(refused))
+            return
+        req.reply = self.sim.goal(req.arg, payload)
 
     def _on_cancel(self, req: Request) -> None:
+        refused = self.authority.check(req.payload or b"", req.mac)
+        if refused:
+            self.sim.counters.goals[refused] += 1
+            req.reply = P.encode_goal_reply(False, None, self._refusal(refused))
+            return
         req.reply = self.sim.cancel(req.arg, req.payload)
 
     def _await_cmd(self, cmd_seq: int) -> None:

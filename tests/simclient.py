@@ -18,6 +18,7 @@ from waits import wait_until
 
 from namo_bt import protocol as P
 from namo_bt.bench.perf_sim import QueryError, open_client, query
+from namo_bt.link import claim
 
 
 class SimClient:
@@ -36,7 +37,8 @@ class SimClient:
         "actions/unload/status": P.decode_status,
     }
 
-    def __init__(self, endpoint: str, robot: str = P.DEFAULT_ROBOT, connect_timeout: float = 10.0):
+    def __init__(self, endpoint: str, robot: str = P.DEFAULT_ROBOT, connect_timeout: float = 10.0,
+                 claim_robot: bool = True):
         self.robot = robot
         self.session = open_client(endpoint)
         self.lock = threading.Lock()
@@ -47,6 +49,8 @@ class SimClient:
         self.cmd_pub = self.session.declare_publisher(P.key(P.CMD_VEL, robot), express=True,
                                                       congestion_control=zenoh.CongestionControl.BLOCK)
         self.seq = 0
+        self.grant: P.Grant | None = None
+        self.holder_token: Any = None
         deadline = time.monotonic() + connect_timeout
         while True:  # the first query right after connecting may find no route yet
             try:
@@ -56,6 +60,13 @@ class SimClient:
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.1)
+        if claim_robot:  # commands need the robot's lease (sim/authority.py)
+            self.grant, self.holder_token = claim(self.session, robot, holder="test SimClient")
+
+    @property
+    def key(self) -> bytes | None:
+        """The lease's command key (None: not claimed)."""
+        return self.grant.command_key if self.grant is not None else None
 
     def _cb(self, k: str, dec: Callable[[bytes], Any]) -> Callable[[Any], None]:
         def cb(sample: Any) -> None:
@@ -72,7 +83,7 @@ class SimClient:
     # ------------------------------------------------------------ helpers
 
     def get(self, name: str, payload: bytes = b"", timeout: float = 30.0) -> dict:
-        return query(self.session, P.key(name, self.robot), payload, timeout)
+        return query(self.session, P.key(name, self.robot), payload, timeout, self.key)
 
     def clear(self) -> None:
         with self.lock:
@@ -120,10 +131,13 @@ class SimClient:
 
     def cmd(self, v: float, w: float) -> None:
         self.seq += 1
-        self.cmd_pub.put(P.encode_cmd_vel(P.CmdVel(self.seq, v, w)))
+        lease = self.grant.lease if self.grant is not None else None
+        self.put_raw(P.encode_cmd_vel(P.CmdVel(self.seq, v, w, lease)))
 
     def put_raw(self, payload: bytes) -> None:
-        self.cmd_pub.put(payload)
+        """Put ``payload`` on cmd/vel signed with the lease's key (the robot takes it as this
+        holder's, then validates it)."""
+        self.cmd_pub.put(payload, attachment=None if self.key is None else P.sign(self.key, payload))
 
     def drive(self, v: float, w: float, seconds: float, dt: float = 0.05) -> float:
         """Command (v, w) every step for ``seconds``; returns the final stamp."""
@@ -134,11 +148,11 @@ class SimClient:
         return stamp
 
     def goal(self, action: str, payload: bytes) -> dict:
-        return query(self.session, P.action_key(action, "goal", self.robot), payload)
+        return query(self.session, P.action_key(action, "goal", self.robot), payload, sign_key=self.key)
 
     def cancel(self, action: str, goal_id: str | None = None) -> dict:
         payload = P.encode_json({"goal_id": goal_id}) if goal_id else b""
-        return query(self.session, P.action_key(action, "cancel", self.robot), payload)
+        return query(self.session, P.action_key(action, "cancel", self.robot), payload, sign_key=self.key)
 
     def truth_pose(self) -> dict:
         return self.last(P.TRUTH_POSE)
@@ -146,4 +160,6 @@ class SimClient:
     def close(self) -> None:
         for s in self.subs:
             s.undeclare()
+        if self.holder_token is not None:
+            self.holder_token.undeclare()
         self.session.close()

@@ -72,6 +72,8 @@ def test_commands_move_the_robot_in_its_heading(link):
 
 
 def test_malformed_and_replayed_messages_are_dropped_and_counted(link, intruder):
+    """Signed with the robot's sensing key (as if the robot itself sent them): the decoders and
+    the seq check still drop them. Unsigned ones are another publisher's (test_authority.py)."""
     link.step(0.1)
     before = link.snapshot().pose
     key = P.key(P.POSE)
@@ -80,10 +82,12 @@ def test_malformed_and_replayed_messages_are_dropped_and_counted(link, intruder)
                            "cov": [[0] * 3] * 3}).encode(),
                P.encode_pose(P.Pose(before.stamp, before.seq, 99.0, 99.0, 0.0,
                                     [[0.0] * 3 for _ in range(3)]))]  # a replay of the last seq
+    sk = link.grant.sensing_key
     for payload in garbage:
-        intruder.put(key, payload)
-    intruder.put(P.key(P.SCAN), b"NSCN short")
-    intruder.put(P.key(P.MARKERS), b'{"stamp": 0, "seq": 1, "detections": "many"}')
+        intruder.put(key, payload, attachment=P.sign(sk, payload))
+    intruder.put(P.key(P.SCAN), b"NSCN short", attachment=P.sign(sk, b"NSCN short"))
+    markers = b'{"stamp": 0, "seq": 1, "detections": "many"}'
+    intruder.put(P.key(P.MARKERS), markers, attachment=P.sign(sk, markers))
 
     def pose_drops() -> int:
         return sum(v for (k, _), v in dict(link.dropped).items() if k == P.POSE)  # a copy: Zenoh threads write it
@@ -97,6 +101,7 @@ def test_malformed_and_replayed_messages_are_dropped_and_counted(link, intruder)
     assert link.dropped[(P.MARKERS, "malformed")] >= 1
     link.step(0.1)  # and the link still works
     assert link.snapshot().pose.stamp > before.stamp
+    assert not link.snapshot().conflict, "signed messages are the robot's: no second publisher"
 
 
 def test_a_refused_goal_comes_back_with_its_reason(link):

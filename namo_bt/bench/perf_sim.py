@@ -40,9 +40,12 @@ def open_client(endpoint: str) -> zenoh.Session:
     return zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
 
 
-def query(session: Any, key: str, payload: bytes = b"", timeout: float = 30.0) -> dict:
-    """One ``get``; returns the decoded JSON reply, raises QueryError on no / error reply."""
-    for r in session.get(key, payload=payload, timeout=timeout):
+def query(session: Any, key: str, payload: bytes = b"", timeout: float = 30.0,
+          sign_key: bytes | None = None) -> dict:
+    """One ``get`` (signed with ``sign_key``, a lease's command key, when given); returns the
+    decoded JSON reply, raises QueryError on no / error reply."""
+    attachment = None if sign_key is None else P.sign(sign_key, payload)
+    for r in session.get(key, payload=payload, attachment=attachment, timeout=timeout):
         if r.ok is not None:
             return json.loads(r.ok.payload.to_bytes())
         raise QueryError(f"error reply on {key}: {r.err.payload.to_bytes()!r}")
@@ -66,6 +69,9 @@ def measure(seconds: float = 60.0, scenario: str = "warehouse-ABC", seed: int = 
                     if time.monotonic() > deadline:
                         raise
                     time.sleep(0.1)
+            from namo_bt.link import claim  # the lease that lets this client drive the robot
+            grant, _token = claim(s, holder="namo-bench perf")
+            key = grant.command_key
             n = int(round(seconds / dt))
             rtt = np.empty(n)
             t0 = time.perf_counter()
@@ -78,12 +84,13 @@ def measure(seconds: float = 60.0, scenario: str = "warehouse-ABC", seed: int = 
                     v, w = 0.4, 0.05 * math.sin(t)
                 else:
                     v, w = 0.0, 0.8
-                pub.put(P.encode_cmd_vel(P.CmdVel(i, v, w)))
+                cmd = P.encode_cmd_vel(P.CmdVel(i, v, w, grant.lease))
+                pub.put(cmd, attachment=P.sign(key, cmd))
                 a = time.perf_counter()
-                stamp = query(s, P.key(P.SIM_STEP), P.encode_step(dt))["stamp"]
+                stamp = query(s, P.key(P.SIM_STEP), P.encode_step(dt), sign_key=key)["stamp"]
                 rtt[i] = time.perf_counter() - a
             wall = time.perf_counter() - t0
-            end = query(s, P.key(P.SIM_STEP), P.encode_step(1.0))["stamp"]  # a diagnostics falls due
+            end = query(s, P.key(P.SIM_STEP), P.encode_step(1.0), sign_key=key)["stamp"]  # a diagnostics falls due
             until = time.monotonic() + 2.0
             while not (diag and diag[-1]["stamp"] >= math.floor(end)) and time.monotonic() < until:
                 time.sleep(0.01)
