@@ -42,3 +42,7 @@ camera:
   sigma_range_base: 0.02     # [m]  sigma_d = base + per_m * d
   sigma_range_per_m: 0.01    # [m/m]
   sigma_bearing: 0.01745     # [rad] sigma_phi = 1 deg
+sensing:                     # the executive's limits on the age of what it drives on (robot clock)
+  max_pose_age: 0.25         # [s] older state/pose: the robot stops and waits (5 poses at 20 Hz)
+  max_scan_age: 0.5          # [s] older sensors/scan: the robot stops and waits (5 scans at 10 Hz)
+  lost_after: 5.0            # [s] pose or scan this old: the mission fails, "sensing lost"

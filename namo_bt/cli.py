@@ -29,8 +29,9 @@ def mission_parser() -> argparse.ArgumentParser:
         prog="namo-mission",
         description="Run one NAMO mission: the behaviour tree drives the robot to its goal, "
                     "deciding at each movable-obstacle blockage whether to bypass or remove it.",
-        epilog="Exit codes: 0 goal reached, 1 mission failed (time limit, no way), "
-               "2 bad input, 3 robot process lost.")
+        epilog="Exit codes: 0 goal reached, 1 mission failed (time limit, no way, sensing lost, "
+               "conflicting sensing), 2 bad input, 3 robot process lost, or held or taken over "
+               "by another executive.")
     ap.add_argument("--scenario", default="warehouse-ABE", help="scenario name or YAML file (default: %(default)s)")
     ap.add_argument("--strategy", default="namounc", help="namounc, namounc_no_action_unc, "
                     "namounc_no_blockage_unc, priority_bypass, priority_removal, random_choice, oracle")
@@ -51,6 +52,9 @@ def mission_parser() -> argparse.ArgumentParser:
                     help="folder of the success rates learned in earlier missions (default %(default)s)")
     ap.add_argument("--fresh", action="store_true",
                     help="start from the scenario's priors and save nothing (experiments)")
+    ap.add_argument("--take-over", action="store_true",
+                    help="take the robot from the executive that holds it (that one's commands are "
+                         "refused from then on and its mission fails)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     return ap
 
@@ -64,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``namo-mission``."""
     args = mission_parser().parse_args(argv)
     from namo_bt.bench.cli import _one_blas_thread
-    from namo_bt.link import LinkError
+    from namo_bt.link import AuthorityError, LinkError
     from namo_bt.mission import MissionOptions, run_mission
 
     _one_blas_thread()
@@ -74,7 +78,8 @@ def main(argv: list[str] | None = None) -> int:
                           connect=args.connect, clock=args.clock, rtf=args.rtf, gui=args.gui,
                           tree=args.tree, quiet=args.quiet, robot_config=args.robot_config,
                           estimator_config=args.estimator_config,
-                          state=None if args.fresh else args.state, zenoh_config=args.zenoh_config)
+                          state=None if args.fresh else args.state, zenoh_config=args.zenoh_config,
+                          take_over=args.take_over)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
         result = run_mission(opts)
@@ -83,6 +88,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except RobotProcessError as err:
         print(f"namo-mission: the robot process did not start: {err}", file=sys.stderr)
+        return 3
+    except AuthorityError as err:
+        print(f"namo-mission: refused: {err}; --take-over takes the robot from its holder",
+              file=sys.stderr)
         return 3
     except LinkError as err:
         print(f"namo-mission: cannot reach the robot: {err}", file=sys.stderr)

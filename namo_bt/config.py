@@ -240,6 +240,25 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
+class SensingLimitsConfig:
+    """How old (robot clock) the pose and scan a moving leaf acts on may be: past
+    ``max_pose_age`` or ``max_scan_age`` the robot stops and waits; past ``lost_after`` the
+    mission fails ("sensing lost")."""
+
+    max_pose_age: float = spec(0.25, lo=0.0, hi=60.0, lo_open=True, unit="s",
+                               doc="older state/pose: stop and wait (0.5 m/s x 0.25 s = 12.5 cm blind)")
+    max_scan_age: float = spec(0.5, lo=0.0, hi=60.0, lo_open=True, unit="s",
+                               doc="older sensors/scan: stop and wait")
+    lost_after: float = spec(5.0, lo=0.0, hi=600.0, lo_open=True, unit="s",
+                             doc="pose or scan this old: the mission fails (sensing lost)")
+
+    def validate(self, file: str, prefix: str) -> None:
+        for name in ("max_pose_age", "max_scan_age"):
+            if getattr(self, name) >= self.lost_after:
+                raise ConfigError(file, f"{prefix}.{name}", getattr(self, name), "must be < lost_after")
+
+
+@dataclass(frozen=True)
 class RobotConfig:
     """``configs/robot.yaml``: the robot's geometry, limits and sensors."""
 
@@ -247,6 +266,7 @@ class RobotConfig:
     localisation: LocalisationConfig = field(default_factory=LocalisationConfig)
     lidar: LidarConfig = field(default_factory=LidarConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
+    sensing: SensingLimitsConfig = field(default_factory=SensingLimitsConfig)
 
 
 # ---------------------------------------------------------------------- estimators.yaml

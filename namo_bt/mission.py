@@ -79,6 +79,7 @@ class MissionOptions:
             (``sim/reset``: experiment workers reuse one robot process)
         forced: decision number (from 0) -> the option Decide takes there instead of its rule
             (``namo-bench calibration`` executes every option of a decision this way)
+        take_over: claim the robot even when another executive holds it (``--take-over``)
     """
 
     scenario: str = "warehouse-ABE"
@@ -97,6 +98,7 @@ class MissionOptions:
     zenoh_config: str | None = None
     reset: bool = False
     forced: dict[int, str] | None = None
+    take_over: bool = False
 
 
 @dataclass
@@ -152,7 +154,7 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     link = None
     try:
         try:
-            link = RobotLink(endpoint, zenoh_file=opts.zenoh_config)
+            link = RobotLink(endpoint, zenoh_file=opts.zenoh_config, take_over=opts.take_over)
         except ValueError as exc:  # a bad Zenoh configuration file is bad input
             raise ConfigError(opts.zenoh_config or "", "", opts.zenoh_config, str(exc)) from None
         if opts.connect is not None and opts.reset:
@@ -168,7 +170,7 @@ def run_mission(opts: MissionOptions) -> MissionResult:
         if proc is not None:
             proc.stop()
     code = EXIT_SUCCESS if report["success"] else (
-        EXIT_ROBOT_LOST if report["reason"].startswith("robot lost") else EXIT_FAILED)
+        EXIT_ROBOT_LOST if report["reason"].startswith(("robot lost", "commands refused")) else EXIT_FAILED)
     return MissionResult(report, code, out)
 
 
@@ -267,6 +269,7 @@ class TickLoop:
         self.lockstep, self.rtf, self.time_limit, self.quiet = lockstep, rtf, time_limit, quiet
         self.success, self.reason = False, ""
         self.start_clock: float | None = None
+        self.first_clock: float | None = None  # robot clock at the first tick, pose or not
         self.trajectory: list[tuple[float, float, float]] = []
         self.ticks = 0
 
@@ -300,6 +303,27 @@ class TickLoop:
         if not self.quiet and self.ticks % self.PROGRESS_EVERY == 0:
             print(f"[t={self.mission_time:7.2f} s] running: {self.snapshots.running}", flush=True)
 
+    def authority(self, sensing: Sensing) -> str:
+        """Why the mission cannot go on with this robot ("" while it can): a second publisher
+        on a robot key, or the robot no longer taking this executive's commands."""
+        if sensing.conflict:
+            return f"conflicting sensing ({sensing.conflict}: messages the claimed robot did not sign)"
+        if sensing.refused:
+            return f"commands refused ({sensing.refused})"
+        return ""
+
+    def sensing_lost(self, sensing: Sensing) -> str:
+        """"sensing lost (...)" once the pose or the scan is older than ``sensing.lost_after``
+        on the robot clock (counted from the first tick before the first message), else ""."""
+        limit = self.ctx.robot.sensing.lost_after
+        assert self.first_clock is not None
+        for name, msg in ((P.POSE, sensing.pose), (P.SCAN, sensing.scan)):
+            age = sensing.clock - (msg.stamp if msg is not None else self.first_clock)
+            if age > limit:
+                return (f"sensing lost (no {name} for {age:.1f} s, limit {limit:.1f} s; "
+                        "the robot is alive)")
+        return ""
+
     def outcome(self) -> str:
         """Why the mission ends after this tick ("" while it goes on)."""
         status = self.bt.root.status
@@ -322,8 +346,15 @@ class TickLoop:
                 if self.reason:
                     break
                 sensing = self.ctx.refresh()
+                if self.first_clock is None:
+                    self.first_clock = sensing.clock
                 if not sensing.alive:
                     self.reason = "robot lost"
+                elif self.authority(sensing):
+                    self.reason = self.authority(sensing)
+                elif self.sensing_lost(sensing):
+                    # alive but silent (all sensing dropped): not a lost robot, not a map problem
+                    self.reason = self.sensing_lost(sensing)
                 elif sensing.pose is None:
                     if time.perf_counter() > deadline:
                         self.reason = "robot lost"

@@ -4,7 +4,9 @@
   injected by the node registry.
 - :class:`DriveLeaf`: follows a path with :class:`namo_bt.control.PurePursuit`, sends
   ``cmd/vel`` each tick, fails when no progress is made for ``stuck_time`` of robot time, and
-  stops the robot when it ends or is interrupted.
+  stops the robot when it ends or is interrupted. It never drives on stale sensing: while the
+  pose or scan is older than ``robot.yaml`` ``sensing.max_pose_age`` / ``max_scan_age`` the
+  robot stands and waits (the mission loop fails the mission at ``sensing.lost_after``).
 - :class:`ActionLeaf`: the non-blocking action pattern: ``initialise`` sends the goal,
   ``update`` polls its status, ``terminate(INVALID)`` cancels it; a goal that never reports
   fails after ``timeout`` of robot time.
@@ -19,6 +21,7 @@ import py_trees
 from py_trees.common import Status
 from py_trees.ports import PortInformation, PortsMixin
 
+from namo_bt import protocol as P
 from namo_bt.behaviours.context import MissionContext
 from namo_bt.control import FollowCommand, PurePursuit, wrap_angle
 from namo_bt.link import GoalHandle, LinkError
@@ -76,11 +79,34 @@ class DriveLeaf(MissionLeaf):
         self._arrived = False
         self._best = -1.0
         self._best_at = self.ctx.clock
+        self._waiting_since: float | None = None
 
     def start_facing(self) -> None:
         """Begin with the robot already at the end of its path: only the turn is left."""
         self._arrived = True
         self._best, self._best_at = -1.0, self.ctx.clock
+        self._waiting_since = None
+
+    def stale_sensing(self) -> bool:
+        """True when this tick's pose or scan is too old to drive on: the robot is stopped,
+        ``feedback_message`` says what is old, and the stuck timer does not run meanwhile.
+        A ``sensing_stale`` event marks the start of each wait."""
+        limits = self.ctx.robot.sensing
+        pose_age, scan_age = self.ctx.sensing_ages()
+        if pose_age <= limits.max_pose_age and scan_age <= limits.max_scan_age:
+            if self._waiting_since is not None:
+                self._best_at += self.ctx.clock - self._waiting_since  # waiting is not being stuck
+                self._waiting_since = None
+            return False
+        self.ctx.link.stop()
+        if self._waiting_since is None:
+            self._waiting_since = self.ctx.clock
+            self.emit("sensing_stale", pose_age=round(pose_age, 3), scan_age=round(scan_age, 3))
+        old = P.POSE if pose_age > limits.max_pose_age else P.SCAN
+        age = pose_age if old == P.POSE else scan_age
+        limit = limits.max_pose_age if old == P.POSE else limits.max_scan_age
+        self.feedback_message = f"stopped: waiting for fresh sensing ({old} {age:.2f} s old > {limit:.2f} s)"
+        return True
 
     def drive(self) -> FollowCommand | None:
         """Send this tick's command; None when the robot made no progress for too long."""
@@ -96,8 +122,11 @@ class DriveLeaf(MissionLeaf):
     def drive_then_face(self, target_xy, *, stuck: str, driving: str, turning: str, done: str) -> Status:
         """One tick of following the path, then of turning in place to ``target_xy``.
 
-        FAILURE when stuck, RUNNING while driving or turning, SUCCESS once facing the target;
-        ``feedback_message`` is the matching text (``driving`` may use ``{remaining}`` [m])."""
+        FAILURE when stuck, RUNNING while driving or turning (or standing while the sensing is
+        stale), SUCCESS once facing the target; ``feedback_message`` is the matching text
+        (``driving`` may use ``{remaining}`` [m])."""
+        if self.stale_sensing():
+            return Status.RUNNING
         if not self._arrived:
             cmd = self.drive()
             if cmd is None:

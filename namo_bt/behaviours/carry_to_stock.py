@@ -52,6 +52,7 @@ class CarryToStock(DriveLeaf, register=False):
         self.phase = "backout"
         self.replanned = ""
         self.carry_grid = carry_grid(k, self.plan.marker_id)
+        self._waiting_since, self._best_at = None, self.ctx.clock  # the stale-sensing wait
         self.begin_leg()
 
     def _why_replan(self, here: np.ndarray) -> str:
@@ -101,6 +102,8 @@ class CarryToStock(DriveLeaf, register=False):
         """Back out, take the carry leg, drive, face the drop point."""
         mid = self.plan.marker_id
         if self.phase == "backout":
+            if self.stale_sensing():
+                return Status.RUNNING
             here = np.array(self.ctx.pose_tuple()[:2])
             moved = float(np.hypot(*(here - self.origin)))
             clear = bool(self.carry_grid.is_free(here[None, :])[0])

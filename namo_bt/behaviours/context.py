@@ -13,6 +13,7 @@ publishing while other leaves run).
 from __future__ import annotations
 
 import collections
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Sequence
@@ -116,6 +117,15 @@ class MissionContext:
     def pose(self):
         """Latest pose estimate (``protocol.Pose``) or None."""
         return self.sensing.pose if self.sensing is not None else None
+
+    def sensing_ages(self) -> tuple[float, float]:
+        """How old this tick's pose and scan are on the robot clock [s] (inf: none yet)."""
+        s = self.sensing
+        if s is None:
+            return math.inf, math.inf
+        pose = s.clock - s.pose.stamp if s.pose is not None else math.inf
+        scan = s.clock - s.scan.stamp if s.scan is not None else math.inf
+        return pose, scan
 
     def pose_tuple(self) -> tuple[float, float, float]:
         """Latest pose estimate as ``(x [m], y [m], theta [rad])``."""

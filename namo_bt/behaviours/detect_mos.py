@@ -59,7 +59,10 @@ class DetectMOs(MissionLeaf, register=False):
 
     def _fuse(self) -> None:
         k = self.ctx.knowledge
+        max_age = self.ctx.robot.sensing.max_pose_age
         for pose, markers in self.ctx.take_markers():
+            if abs(markers.stamp - pose.stamp) > max_age:
+                continue  # taken where no pose tells: placing it at an old pose would misplace the MO
             known = set(k.tracks)
             for mid in k.observe(pose, markers.detections, markers.stamp):
                 if mid not in known:
@@ -72,6 +75,8 @@ class DetectMOs(MissionLeaf, register=False):
             k.look(self.ctx.pose)
             self._looked = (x, y, th)
         scan = self.ctx.sensing.scan if self.ctx.sensing is not None else None
+        if scan is not None and abs(scan.stamp - self.ctx.pose.stamp) > max_age:
+            scan = None  # the same: an obstacle layer drawn from the wrong pose holds phantoms
         if scan is not None and scan.seq != self._scan_seq:
             k.scan(self.ctx.pose, scan)
             self._scan_seq = scan.seq

@@ -30,7 +30,9 @@ class FollowPath(DriveLeaf, register=False):
         self.start_drive(self.get_input("path").vertices)
 
     def update(self) -> Status:
-        """Send the follower's command; report progress."""
+        """Send the follower's command (none on stale sensing); report progress."""
+        if self.stale_sensing():
+            return Status.RUNNING
         cmd = self.drive()
         if cmd is None:
             self.feedback_message = "stuck: no progress"
