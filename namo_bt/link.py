@@ -178,6 +178,11 @@ class _Stream:
         self.lost = 0
         self.missing: collections.deque[int] = collections.deque(maxlen=self.MISSING_KEPT)
 
+    def expect(self, next_seq: int) -> None:
+        """The robot's next message here will have ``next_seq``: count from there."""
+        if not self.started:
+            self.seq, self.started = next_seq - 1, True
+
     def accept(self, seq: int, stamp: float) -> str | None:
         if seq <= self.seq:
             if seq in self.missing:
@@ -244,6 +249,7 @@ class RobotLink:
         self._conflict = ""
         self._refused = ""
         self._announce_seq = 0  # diagnostics from this seq on name this link's lease
+        self._published: dict[str, int] = {}  # the robot's next seq per sensing key, as last heard
         config = P.zenoh_session_config(cfg, zenoh_file)  # ValueError: a bad file is bad input
         try:
             self.session = zenoh.open(config)
@@ -287,6 +293,8 @@ class RobotLink:
         grant, self._holder_token = claim(self.session, self.robot, take_over=take_over,
                                           timeout=max(1.0, min(self.query_timeout, deadline - time.monotonic())))
         self._announce_seq = grant.announce_seq
+        for name, next_seq in grant.published.items():
+            self._streams[name].expect(next_seq)
         if grant.previous:
             log.warning("took the robot over from %s", grant.previous)
         log.info("lease %s of robot %s", grant.lease, self.robot)
@@ -348,9 +356,13 @@ class RobotLink:
         seq, auth = diag.get("seq"), diag.get("authority")
         if not isinstance(seq, int) or not isinstance(auth, dict):
             raise P.DecodeError("diagnostics without seq or authority")
+        published = P.decode_published(diag.get("published"))
         with self._lock:
-            if seq < self._announce_seq or self._refused:
+            if seq < self._announce_seq:
                 return  # from before the grant (or a reset): says nothing about this lease
+            self._published = published
+            if self._refused:
+                return
             if auth.get("lease") != self.grant.lease:
                 holder = auth.get("holder")
                 self._refused = (f"the robot was taken over by {holder}" if holder
@@ -439,12 +451,18 @@ class RobotLink:
     def drop_report(self) -> dict[str, int]:
         """Every message dropped or never received, as ``{"<key>:<reason>": count}`` (the
         report's ``dropped_messages``): the decoders' and the streams' reasons, ``foreign``
-        for what the claimed robot did not sign, and ``lost`` for the gaps in ``seq``."""
+        for what the claimed robot did not sign, and ``lost`` for the seqs that never came:
+        the gaps, and those the robot's latest ``diagnostics`` say it published after the last
+        one received (counted from the claim, or from a reset)."""
         with self._lock:
             out = {f"{name}:{reason}": n for (name, reason), n in self.dropped.items()}
-            for name, stream in self._streams.items():
-                if stream.lost:
-                    out[f"{name}:lost"] = stream.lost
+            for name in (P.POSE, P.SCAN, P.MARKERS):
+                stream = self._streams.get(name)
+                if stream is None:
+                    continue
+                tail = self._published[name] - 1 - stream.seq if name in self._published and stream.started else 0
+                if stream.lost + max(0, tail):
+                    out[f"{name}:lost"] = stream.lost + max(0, tail)
             return out
 
     def clock(self) -> float:
@@ -605,6 +623,9 @@ class RobotLink:
             self._streams.clear()
             self._clock = 0.0
             self._announce_seq = 0  # the robot's counters restart: its next diagnostics name us
+            self._published = {}
+            for name in (P.POSE, P.SCAN, P.MARKERS):
+                self._streams[name].expect(0)  # every seq restarts at 0 and is published from there
         answer = self._query(P.key(P.SIM_RESET, self.robot), P.encode_reset(scenario, seed))
         with self._lock:
             self._clock = float(answer.get("stamp", 0.0))

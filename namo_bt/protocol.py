@@ -482,8 +482,9 @@ def decode_claim(payload: Any) -> dict:
 class Grant:
     """A granted claim: the lease id, the secret that signs its commands, the secret that signs
     everything the robot publishes, the robot clock at the grant [s], who held it before (a
-    take-over; "" otherwise), and the seq of the ``diagnostics`` that announced the grant (the
-    ones before it say nothing about this lease)."""
+    take-over; "" otherwise), the seq of the ``diagnostics`` that announced the grant (the
+    ones before it say nothing about this lease), and per sensing key the seq its next message
+    will have (what the claimant never receives from there on was lost)."""
 
     lease: str
     command_key: bytes
@@ -491,12 +492,20 @@ class Grant:
     stamp: float
     previous: str = ""
     announce_seq: int = 0
+    published: dict = field(default_factory=dict)
 
 
 def encode_grant(g: Grant) -> bytes:
     return encode_json({"ok": True, "lease": g.lease, "command_key": g.command_key.hex(),
                         "sensing_key": g.sensing_key.hex(), "stamp": g.stamp, "previous": g.previous,
-                        "announce_seq": g.announce_seq})
+                        "announce_seq": g.announce_seq, "published": dict(g.published)})
+
+
+def decode_published(value: Any) -> dict[str, int]:
+    """``{key: next seq}`` of the sensing keys (grant and ``diagnostics``); others ignored."""
+    if not isinstance(value, dict):
+        return {}
+    return {k: _int(v, k) for k, v in value.items() if k in (POSE, SCAN, MARKERS)}
 
 
 def decode_grant(obj: Mapping[str, Any]) -> Grant:
@@ -510,7 +519,8 @@ def decode_grant(obj: Mapping[str, Any]) -> Grant:
     if len(ck) < 16 or len(sk) < 16:
         raise DecodeError("keys shorter than 16 bytes")
     return Grant(_str(obj["lease"], "lease", LEASE_ID_MAX), ck, sk, _finite(obj["stamp"], "stamp"),
-                 str(obj.get("previous", "")), _int(obj.get("announce_seq", 0), "announce_seq"))
+                 str(obj.get("previous", "")), _int(obj.get("announce_seq", 0), "announce_seq"),
+                 decode_published(obj.get("published")))
 
 
 # ----------------------------------------------------------------------- actions

@@ -63,8 +63,9 @@ class Authority:
 
     # ----------------------------------------------------------------- claims
 
-    def claim(self, payload: bytes, stamp: float) -> bytes:
-        """Handle an ``authority/claim`` request at robot time ``stamp`` [s]; the reply payload."""
+    def claim(self, payload: bytes, stamp: float, published: dict[str, int] | None = None) -> bytes:
+        """Handle an ``authority/claim`` request at robot time ``stamp`` [s]; the reply payload.
+        ``published``: per sensing key, the seq of its next message (told to the claimant)."""
         try:
             req = P.decode_claim(payload)
         except P.DecodeError as exc:
@@ -97,7 +98,7 @@ class Authority:
                     f" (taken over from {previous})" if previous else "")
         announce = self.on_change("taken over" if previous else "granted")
         return P.encode_grant(P.Grant(self.current.lease, self.current.key, self.sensing_key,
-                                      stamp, previous, announce))
+                                      stamp, previous, announce, dict(published or {})))
 
     def token_gone(self, token: str) -> None:
         """A holder token vanished: the lease bound to it lapses."""

@@ -94,7 +94,8 @@ class Server:
         self.session: Any = None
         self.sim = Simulator(load_robot_config(args.robot_config), gui=args.gui, emit=self._emit)
         self.sim.hung_manipulator = spec["mute_actions"]
-        self.sim.diagnostics_extra = lambda: {"authority": self.authority.as_dict()}
+        self.sim.diagnostics_extra = lambda: {"authority": self.authority.as_dict(),
+                                              "published": self._published()}
         self.sim.reset(args.scenario, args.seed)  # ConfigError -> exit 2 before any Zenoh
         self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
         cfg = P.zenoh_config(listen=[args.listen], connect=args.connect or None, mode=args.mode,
@@ -200,7 +201,12 @@ class Server:
         return f"{reason.replace('_', ' ')}: {holder}; claim it on {P.AUTHORITY_CLAIM}"
 
     def _on_claim(self, req: Request) -> None:
-        req.reply = self.authority.claim(req.payload or b"", self.sim.stamp)
+        req.reply = self.authority.claim(req.payload or b"", self.sim.stamp, self._published())
+
+    def _published(self) -> dict[str, int]:
+        """Per sensing key, the seq its next message will have: a client counts what it never
+        received (``diagnostics.published``, the claim's reply)."""
+        return {key: self.sim.seqs[name] for key, name in SENSING_SEQ.items()}
 
     def _on_holder_gone(self, req: Request) -> None:
         self.authority.token_gone(req.arg)
