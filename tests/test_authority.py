@@ -232,21 +232,26 @@ def test_take_over_takes_the_robot_and_the_old_executive_fails_with_that_reason(
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGSTOP], ids=["killed", "hung"])
 def test_a_dead_holders_lease_lapses_within_its_zenoh_lease(sig):
-    """The holder is another process, killed or frozen: a second claim succeeds without
-    --take-over once the holder's liveliness token went (at once for a kill, at the 1 s Zenoh
-    lease for a hang)."""
+    """The holder is another process, killed or frozen: its lease lapses when its liveliness
+    token goes (at once for a kill, at the 1 s Zenoh lease for a hang): the robot says so in
+    ``diagnostics`` unasked, and a second claim succeeds without --take-over."""
     code = ("import sys, time; from namo_bt.link import RobotLink\n"
             "link = RobotLink(sys.argv[1]); print('claimed', flush=True); time.sleep(300)")
     with start_robot_process("room", seed=1) as robot:
         holder = subprocess.Popen([sys.executable, "-c", code, robot.endpoint], stdout=subprocess.PIPE,
                                   text=True)
         session = _peer(robot.endpoint)
+        diag, _sub = _diagnostics(session)
         try:
             assert holder.stdout is not None and holder.stdout.readline().strip() == "claimed"
             with pytest.raises(AuthorityError, match=f"namo-mission pid {holder.pid} "):
                 claim(session, holder="a second executive")
             os.kill(holder.pid, sig)
             t0 = time.monotonic()
+            # lockstep: the robot publishes diagnostics on the change only (its clock stands)
+            announced = wait_until(lambda: diag and diag[-1]["authority"]["lease"] is None
+                                   and diag[-1]["authority"]["lapsed"] >= 1, 10.0)
+            noticed = time.monotonic() - t0
             grant = None
             while grant is None and time.monotonic() - t0 < 10.0:
                 try:
@@ -259,9 +264,10 @@ def test_a_dead_holders_lease_lapses_within_its_zenoh_lease(sig):
             holder.kill()
             holder.wait(10)
             session.close()
+    assert announced, "the robot did not announce the lapse"
     assert grant is not None, "the dead holder's lease never lapsed"
-    assert lapsed < LEASE_S + 1.0, f"lapsed {lapsed:.2f} s after the {sig.name}"
-    print(f"\nlease lapsed {lapsed:.3f} s after {sig.name} of the holder")
+    assert noticed < LEASE_S + 1.0, f"lapsed {noticed:.2f} s after the {sig.name}"
+    print(f"\nlease lapsed {noticed:.3f} s after {sig.name} of the holder (claimed again after {lapsed:.3f} s)")
 
 
 # -------------------------------------------------------------------------- fake sensing
@@ -330,17 +336,27 @@ def test_a_burst_of_high_seqs_does_not_lock_the_real_stream_out():
 def test_nearly_all_sensing_lost_the_robot_stands_and_the_mission_fails_sensing_lost(tmp_path):
     """--faults drop=0.99: a pose now and then. The robot drives at most a moment on each and
     stands otherwise; the mission fails "sensing lost" (not "no way", not "robot lost"), the
-    lost messages counted by key. Before, the follower drove 2.7 m on one pose into walls."""
+    lost messages counted by key. Before, the follower drove 2.7 m on one pose into walls.
+    The executive's ``sensing.lost_after`` is 20 s here, so that a robot driving on stale
+    sensing would have the time to drive far."""
+    import yaml
+
+    from namo_bt.resources import config_path
+
+    cfg = yaml.safe_load(config_path("robot.yaml").read_text())
+    cfg["sensing"]["lost_after"] = 20.0
+    robot_yaml = tmp_path / "robot.yaml"
+    robot_yaml.write_text(yaml.safe_dump(cfg))
     with start_robot_process("warehouse-AB", seed=2, extra_args=["--faults", "drop=0.99"]) as robot:
         result = run_mission(MissionOptions(scenario="warehouse-AB", seed=2, connect=robot.endpoint,
-                                            out=tmp_path / "run", quiet=True))
+                                            out=tmp_path / "run", quiet=True, robot_config=str(robot_yaml)))
     report = result.report
     assert report["reason"].startswith("sensing lost"), report["reason"]
     assert result.exit_code == EXIT_FAILED
-    events = [json.loads(line) for line in (result.out / "events.jsonl").read_text().splitlines()]
-    assert any(e["event"] == "sensing_stale" for e in events) or report["mission_time"] == 0.0
     assert report["true_distance"] < 0.5, report["true_distance"]
     assert report["collisions"] == 0
+    events = [json.loads(line) for line in (result.out / "events.jsonl").read_text().splitlines()]
+    assert any(e["event"] == "sensing_stale" for e in events), "the robot stood and waited"
     dropped = report["dropped_messages"]
     assert dropped.get("state/pose:lost", 0) >= 20 and dropped.get("sensors/scan:lost", 0) >= 10, dropped
 
