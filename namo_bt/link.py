@@ -534,6 +534,9 @@ class RobotLink:
                 self.dropped[(key_expr, exc.kind)] += 1
                 continue
             if answer.get("ok") is False:
+                holder = answer.get("holder")
+                if isinstance(holder, str):  # another executive holds the robot now
+                    raise AuthorityError(f"{key_expr}: {answer.get('error', 'refused')}", holder)
                 raise LinkError(f"{key_expr}: {answer.get('error', 'refused')}")
             return answer
         raise LinkError(f"{key_expr}: no reply (robot gone or hung?)")

@@ -35,7 +35,7 @@ from namo_bt.behaviours.costs import CostSettings
 from namo_bt.behaviours.registry import mission_leaves
 from namo_bt.config import ConfigError, load_estimator_config, load_robot_config
 from namo_bt.knowledge import Knowledge
-from namo_bt.link import LinkError, RobotLink, Sensing
+from namo_bt.link import AuthorityError, LinkError, RobotLink, Sensing
 from namo_bt.planning.grid import load_map
 from namo_bt.recording import EventLog, ReportBuilder, SnapshotLog, TruthRecorder, jsonable
 from namo_bt.robot_process import RobotProcess, start_robot_process
@@ -285,6 +285,8 @@ class TickLoop:
                 self.ctx.link.step(self.ctx.dt)
             else:
                 time.sleep(self.ctx.dt / max(self.rtf, 1e-3))
+        except AuthorityError as exc:  # a lockstep robot taken over refuses this executive's steps
+            return f"commands refused ({exc})"
         except LinkError as exc:
             # no answer from the robot: it died or hangs (a hung one also loses its token
             # at the Zenoh lease); either way the mission cannot go on

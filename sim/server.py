@@ -194,6 +194,10 @@ class Server:
         if counts["stale"] > stale and self.authority.current is not None:
             self.authority.current.stale += 1
 
+    def _holder(self) -> str | None:
+        cur = self.authority.current
+        return cur.holder if cur is not None else None
+
     def _refusal(self, reason: str) -> str:
         """The words of a refused command's reply."""
         cur = self.authority.current
@@ -232,7 +236,7 @@ class Server:
         held = self.authority.held_by_other(req.payload or b"", req.mac)
         if held:
             sim.counters.queries["foreign"] += 1
-            req.reply = P.error_reply(f"sim/step refused: {held}")
+            req.reply = P.error_reply(f"sim/step refused: {held}", holder=self._holder())
             return
         try:
             dt, cmd_seq = P.decode_step_request(req.payload or b"")
@@ -257,7 +261,7 @@ class Server:
         held = self.authority.held_by_other(req.payload or b"", req.mac)
         if held:
             self.sim.counters.queries["foreign"] += 1
-            req.reply = P.error_reply(f"sim/reset refused: {held}")
+            req.reply = P.error_reply(f"sim/reset refused: {held}", holder=self._holder())
             return
         try:
             r = P.decode_reset(req.payload or b"")

@@ -6,6 +6,8 @@ numbers can be computed by hand, and a link that records the commands it is give
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -94,6 +96,8 @@ def context(k: Knowledge, pose: tuple[float, float, float], goal: tuple[float, f
 
 
 def place(ctx: MissionContext, pose: tuple[float, float, float], clock: float) -> None:
-    """Put the robot at ``pose`` at robot time ``clock`` (the tick's sensing snapshot)."""
+    """Put the robot at ``pose`` at robot time ``clock`` (the tick's sensing snapshot, with a
+    fresh scan that sees nothing: a moving leaf drives only on fresh sensing)."""
     cov = np.diag([1e-4, 1e-4, 1e-4]).tolist()
-    ctx.sensing = Sensing(clock, P.Pose(clock, 0, *pose, cov), None, (), True)
+    scan = P.Scan(clock, 0, -math.pi, 2 * math.pi / 360, 0.1, 10.0, np.full(360, math.inf))
+    ctx.sensing = Sensing(clock, P.Pose(clock, 0, *pose, cov), scan, (), True)

@@ -230,6 +230,26 @@ def test_take_over_takes_the_robot_and_the_old_executive_fails_with_that_reason(
     assert "GOAL REACHED" in out2
 
 
+def test_a_lockstep_robot_taken_over_refuses_the_old_holder():
+    """Link level, lockstep: after a take-over the old holder's commands and steps are refused
+    and it knows why; the new holder drives."""
+    with start_robot_process("warehouse-AB", seed=2) as robot, RobotLink(robot.endpoint) as old:
+        assert old.wait_ready(20.0, step=0.1)
+        with RobotLink(robot.endpoint, take_over=True) as new:
+            assert new.grant.previous == executive_name()
+            with pytest.raises(AuthorityError, match="sim/step refused: the robot is held by"):
+                old.step(0.1)
+            wait_until(lambda: old.snapshot().refused, 10.0, message="the old holder learnt of the take-over")
+            assert old.snapshot().refused.startswith("the robot was taken over by namo-mission pid")
+            old.cmd_vel(0.5, 0.0)
+            x0 = new.snapshot().pose
+            for _ in range(10):
+                new.cmd_vel(0.3, 0.0)
+                new.step(0.1)
+            assert new.snapshot().pose.stamp > (x0.stamp if x0 else 0.0)
+            assert not new.snapshot().refused
+
+
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGSTOP], ids=["killed", "hung"])
 def test_a_dead_holders_lease_lapses_within_its_zenoh_lease(sig):
     """The holder is another process, killed or frozen: its lease lapses when its liveliness
