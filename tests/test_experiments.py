@@ -98,3 +98,26 @@ def test_bad_strategy_or_estimator_config_exits_2_naming_it(tmp_path, capsys):
     err = capsys.readouterr().err
     assert str(bad) in err and "k" in err
     assert not (tmp_path / "x" / "results.csv").exists()
+
+
+def test_wilson_interval_holds_the_share_and_stays_in_0_1():
+    from namo_bt.bench.results_doc import wilson
+
+    for k, n in [(0, 10), (10, 10), (93, 100), (1, 3)]:
+        lo, hi = wilson(k, n)
+        assert 0.0 <= lo <= k / n <= hi <= 1.0
+    lo, hi = wilson(93, 100)
+    assert (round(lo, 3), round(hi, 3)) == (0.863, 0.966)  # the textbook Wilson interval
+
+
+def test_the_realism_section_counts_contacts_and_beliefs_over_every_mission():
+    from namo_bt.bench.results_doc import realism_section
+
+    def row(collisions, checked, held, inside):
+        return {"collisions": collisions, "beliefs_checked": checked, "beliefs_held": held,
+                "loc_inside_95": inside, "loc_p95_position_m": 0.06, "loc_p95_heading_rad": 0.03}
+
+    text = "\n".join(realism_section([row(0, 2, 2, 0.95), row(3, 1, 0, 0.90), row(1, 0, 0, None)]))
+    assert "**4 contacts**" in text and "(2 missions with any)" in text
+    assert "held its true centre at 2 of 3 estimates (0.667" in text
+    assert "| 0.925 |" in text  # the median of the missions that have a score

@@ -259,6 +259,51 @@ def overall_section(rows: list[dict], img: Path) -> list[str]:
     return out + [""]
 
 
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson's 95% interval of a share ``k / n``."""
+    if n == 0:
+        return math.nan, math.nan
+    p = k / n
+    c = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    m = (p + z * z / (2 * n)) / (1 + z * z / n)
+    return max(m - c, 0.0), min(m + c, 1.0)
+
+
+def _floats(rows: list[dict], field: str) -> np.ndarray:
+    vals = [r.get(field) for r in rows]
+    return np.array([float(v) for v in vals if v not in (None, "", "None")], dtype=float)
+
+
+def realism_section(rows: list[dict]) -> list[str]:
+    """The robot's imperfections as the missions met them: contacts, the localiser's honesty,
+    the beliefs' coverage at decisions (fields of ``results.csv``)."""
+    if not rows or "loc_inside_95" not in rows[0]:
+        return []
+    n = len(rows)
+    contacts = sum(int(float(r["collisions"])) for r in rows)
+    touched = sum(1 for r in rows if float(r["collisions"]) > 0)
+    inside, p95, p95_th = _floats(rows, "loc_inside_95"), _floats(rows, "loc_p95_position_m"), \
+        _floats(rows, "loc_p95_heading_rad")
+    checked = int(_floats(rows, "beliefs_checked").sum())
+    held = int(_floats(rows, "beliefs_held").sum())
+    out = ["### The robot as uncertain as a real one", "",
+           f"Over all {n} missions: **{contacts} contacts** with walls, shelves or other MOs "
+           f"({touched} missions with any).", ""]
+    if len(inside):
+        out += ["| localisation, per mission | median | 5th–95th percentile | aim |", "|---|---|---|---|",
+                f"| true position inside the published 95% region | {np.median(inside):.3f} | "
+                f"{np.percentile(inside, 5):.3f}–{np.percentile(inside, 95):.3f} | 0.85–0.99 |",
+                f"| 95th-percentile position error [m] | {np.median(p95):.3f} | "
+                f"{np.percentile(p95, 5):.3f}–{np.percentile(p95, 95):.3f} | 0.05–0.15 |",
+                f"| 95th-percentile heading error [deg] | {math.degrees(np.median(p95_th)):.2f} | "
+                f"{math.degrees(np.percentile(p95_th, 5)):.2f}–{math.degrees(np.percentile(p95_th, 95)):.2f} | 1–3 |", ""]
+    if checked:
+        lo, hi = wilson(held, checked)
+        out += [f"Beliefs at the decisions: the blocking MO's 95% region held its true centre at "
+                f"{held} of {checked} estimates ({held / checked:.3f}, 95% CI {lo:.3f}–{hi:.3f}; aim ≥ 0.93).", ""]
+    return out
+
+
 def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bool = False, cols: int = 0) -> None:
     """One box plot per panel (name -> {series: values}), failures at 300 s visible as outliers."""
     import matplotlib
@@ -295,7 +340,8 @@ def generated_block(rows: list[dict], img: Path, elapsed_min: float | None, comm
     n = len(rows)
     head = [BEGIN, "", f"Made by `{command}` ({n} missions"
             + (f", {elapsed_min:.1f} min on this machine" if elapsed_min is not None else "") + ").", ""]
-    body = blockage_section(rows, img) + action_section(rows, img) + sr_bias_section(rows) + overall_section(rows, img)
+    body = (realism_section(rows) + blockage_section(rows, img) + action_section(rows, img)
+            + sr_bias_section(rows) + overall_section(rows, img))
     return "\n".join(head + body + [END])
 
 
