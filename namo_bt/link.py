@@ -64,6 +64,11 @@ def executive_name() -> str:
     return f"namo-mission pid {os.getpid()} on {socket.gethostname()}"
 
 
+def _token_not_seen_yet(answer: dict) -> bool:
+    """A refusal because the robot has not (yet) seen the claimant's liveliness token."""
+    return answer.get("holder") is None and "no liveliness token" in str(answer.get("error", ""))
+
+
 def claim(session: zenoh.Session, robot: str = P.DEFAULT_ROBOT, holder: str | None = None,
           take_over: bool = False, timeout: float = 5.0) -> tuple[P.Grant, Any]:
     """Claim the robot: declare the liveliness token ``authority/holder/<token>`` that keeps the
@@ -101,6 +106,10 @@ def claim(session: zenoh.Session, robot: str = P.DEFAULT_ROBOT, holder: str | No
                                 "pretends to be the robot; nothing claimed")
             if answers:
                 answer = answers[0]
+                if answer.get("ok") is not True and _token_not_seen_yet(answer) and time.monotonic() < deadline:
+                    # through a router the robot may hear of our token after our query: ask again
+                    time.sleep(0.1)
+                    continue
                 if answer.get("ok") is not True:
                     holder_name = answer.get("holder")
                     raise AuthorityError(str(answer.get("error", "claim refused")),

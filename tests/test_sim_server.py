@@ -19,13 +19,13 @@ from simclient import SimClient
 from waits import wait_until
 
 from namo_bt import protocol as P
-from namo_bt.config import load_robot_config
+from namo_bt.config import config_path, load_robot_config
 from namo_bt.robot_process import RobotProcessError, sim_command, start_robot_process
 from sim.actions import LoadOutcomes
 
 pytestmark = pytest.mark.timeout(120)
 
-CFG = load_robot_config()
+CFG = load_robot_config(config_path("robot-ideal.yaml"))  # what the module's robot process simulates
 B = CFG.base
 WALL_FACE = 9.9
 
@@ -80,7 +80,9 @@ def scenes(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def sim(scenes):
-    proc = start_robot_process(scenes["empty"], 0, timeout=60)
+    # the ideal robot: these tests compare the motion with the commands (the imperfect drive
+    # and the drifting localiser have their own tests in test_sim_realism.py)
+    proc = start_robot_process(scenes["empty"], 0, timeout=60, robot_config=config_path("robot-ideal.yaml"))
     client = SimClient(proc.endpoint)
     yield proc, client
     client.close()
