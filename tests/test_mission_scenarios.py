@@ -67,21 +67,20 @@ def test_warehouse_missions_arrive_without_contacts(tmp_path, scenario):
     assert result.report["collisions"] == 0
 
 
-def test_warehouse_abe_removes_up_front_or_returns_to_a_bypassed_mo(tmp_path):
+def test_warehouse_abe_prices_the_detours_unseen_mos_and_arrives(tmp_path):
+    # ABE: the detour round B runs up unexplored aisles (E waits unseen at the north end of
+    # aisle 3-4), so the bypass is priced with a blockage term; whichever way the decisions go,
+    # the robot arrives. (On the ideal robot NAMOUnc removed B up front for this seed; on the
+    # realistic one removals price higher and it goes round: docs/results.md.)
     result, events = _run(tmp_path, "warehouse-ABE", seed=0)
     assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
-    decisions = result.report["decisions"]
-    bypassed = set()
-    returned = up_front = False
-    for d in decisions:
-        target = d["choice"].split(":", 1)[1] if d["choice"].startswith("remove:") else None
-        if target is not None and int(target) in bypassed:
-            returned = True
-        if target is not None and not bypassed:
-            up_front = True
-        if d["choice"] == "bypass":
-            bypassed.add(d["mo"])
-    assert returned or up_front, decisions
+    first = next(e for e in events if e["event"] == "estimate")
+    bypass = first["options"]["bypass"]
+    assert 0.0 < bypass["p_block"] < 1.0
+    assert bypass["blocked"][0] > 0.0 and bypass["blocked"][1] > bypass["blocked"][0]
+    # the bypass interval is its navigation plus that term
+    assert bypass["cost"][1] == pytest.approx(bypass["nav"][1] + bypass["blocked"][1], rel=1e-6)
+    assert result.report["collisions"] == 0
 
 
 def test_a_hopeless_load_is_retried_m_times_then_bypassed(tmp_path):
