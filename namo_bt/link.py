@@ -257,6 +257,7 @@ class RobotLink:
         self._cmd_seq = 0
         self._conflict = ""
         self._refused = ""
+        self._closing = False  # our own token is going: the lapse that follows is ours
         self._announce_seq = 0  # diagnostics from this seq on name this link's lease
         self._published: dict[str, int] = {}  # the robot's next seq per sensing key, as last heard
         config = P.zenoh_session_config(cfg, zenoh_file)  # ValueError: a bad file is bad input
@@ -367,8 +368,8 @@ class RobotLink:
             raise P.DecodeError("diagnostics without seq or authority")
         published = P.decode_published(diag.get("published"))
         with self._lock:
-            if seq < self._announce_seq:
-                return  # from before the grant (or a reset): says nothing about this lease
+            if seq < self._announce_seq or self._closing:
+                return  # from before the grant (or a reset), or after we let go: says nothing
             self._published = published
             if self._refused:
                 return
@@ -658,6 +659,8 @@ class RobotLink:
         except LinkError as exc:  # closed twice: nothing left to stop
             log.debug("stop on close: %s", exc)
         finally:
+            with self._lock:
+                self._closing = True
             for token in (self._token, self._holder_token):
                 if token is None:
                     continue

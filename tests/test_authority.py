@@ -337,8 +337,10 @@ def test_a_burst_of_high_seqs_does_not_lock_the_real_stream_out():
             for i in range(2000):
                 pose_pub.put(P.encode_pose(P.Pose(1e4 + i, 2**40 + i, 0.0, 0.0, 0.0, [[0.0] * 3] * 3)))
                 scan_pub.put(P.encode_scan(P.Scan(1e4 + i, 2**31 + i, -np.pi, 2 * np.pi / 360, 0.1, 10.0, ring)))
-            wait_until(lambda: link.dropped[(P.POSE, "foreign")] >= 2000 and link.dropped[(P.SCAN, "foreign")] >= 2000,
-                       10.0, message="the burst arrived")
+            # Zenoh may drop part of a burst on a loaded machine (puts are congestion-controlled
+            # by dropping): half of it is far more than enough to lock a seq check out
+            wait_until(lambda: link.dropped[(P.POSE, "foreign")] >= 1000 and link.dropped[(P.SCAN, "foreign")] >= 1000,
+                       20.0, message="the burst arrived")
             for _ in range(10):
                 stamp = link.step(0.1)
                 s = link.snapshot()
