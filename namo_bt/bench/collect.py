@@ -2,7 +2,9 @@
 
 The simulated robot is driven by the executive's own path follower (:mod:`namo_bt.control`)
 along planned paths between random free points of the empty warehouse (geodesic distance
-1.5-8 m), in lockstep and seeded. Each drive starts and ends at rest, with whatever heading the
+0.5-8 m: a removal's approach and carry legs are often shorter than 1.5 m, and start with a
+turn of up to 180°, which a model trained on longer drives only extrapolates to), in lockstep
+and seeded. Each drive starts and ends at rest, with whatever heading the
 previous drive left, exactly as a detour or a removal leg does when the executive prices it.
 One drive is one sample: the features (F_l, F_s, F_v) of the planned poses with the robot's
 initial heading first (:func:`namo_bt.behaviours.costs.path_poses`, so the initial turn counts)
@@ -98,7 +100,7 @@ def drive_path(link: RobotLink, polyline: np.ndarray, params: FollowerParams,
 
 
 def collect_drives(seeds: list[int], legs_per_seed: int, spacing: float = 0.25,
-                   min_length: float = 1.5, max_length: float = 8.0) -> list[Drive]:
+                   min_length: float = 0.5, max_length: float = 8.0) -> list[Drive]:
     """Drive ``legs_per_seed`` random legs for each seed with one robot process."""
     robot = load_robot_config()
     grid = grid_from_map(W.rasterise(W.load_scenario(COLLECT_SCENARIO).world))
