@@ -55,6 +55,11 @@ def mission_parser() -> argparse.ArgumentParser:
     ap.add_argument("--take-over", action="store_true",
                     help="take the robot from the executive that holds it (that one's commands are "
                          "refused from then on and its mission fails)")
+    ap.add_argument("--groot", type=int, default=None, metavar="PORT",
+                    help="serve the tree to Groot2 (BehaviorTree.CPP 4's monitor protocol): "
+                         "ZeroMQ REP on PORT, PUB on PORT+1 (Groot2's default is 1667)")
+    ap.add_argument("--groot-address", default="127.0.0.1", metavar="ADDR",
+                    help="interface the Groot2 ports bind (default %(default)s; 0.0.0.0 for all)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     return ap
 
@@ -82,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
                           tree=args.tree, quiet=args.quiet, robot_config=args.robot_config,
                           estimator_config=args.estimator_config,
                           state=None if args.fresh else args.state, zenoh_config=args.zenoh_config,
-                          take_over=args.take_over)
+                          take_over=args.take_over, groot=args.groot,
+                          groot_address=args.groot_address)
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, _interrupt)
     try:

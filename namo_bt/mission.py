@@ -4,7 +4,9 @@
 ``trees/*.xml``, ticks it at 10 Hz of robot time (stepping a lockstep robot one tick at a time,
 so a seeded run repeats exactly), and writes the run directory of design section 8:
 ``report.json``, ``events.jsonl``, ``tree.dot`` (and ``tree.svg`` with Graphviz),
-``snapshots.txt``, ``trajectory.png`` and the prior map it planned on.
+``snapshots.txt``, ``trajectory.png``, ``tree.btlog`` (Groot2's replay, :mod:`namo_bt.btlog`),
+``tree.html`` (:mod:`namo_bt.tree_html`) and the prior map it planned on. With ``groot`` set,
+Groot2 watches the tree live (:mod:`namo_bt.groot2`).
 
 The run is three parts: :func:`run_mission` (inputs, robot process, link), :class:`TickLoop`
 (stepping the robot clock, sensing, ticking) and :mod:`namo_bt.recording` (events, snapshots,
@@ -35,7 +37,9 @@ from namo_bt import world as W
 from namo_bt.behaviours.context import MissionContext
 from namo_bt.behaviours.costs import CostSettings
 from namo_bt.behaviours.registry import mission_leaves
+from namo_bt.btlog import BtLogWriter
 from namo_bt.config import ConfigError, load_estimator_config, load_robot_config
+from namo_bt.groot2 import Groot2Server, StatusTrack, UidTree
 from namo_bt.knowledge import Knowledge
 from namo_bt.link import AuthorityError, LinkError, RobotLink, Sensing
 from namo_bt.planning.grid import load_map
@@ -100,6 +104,8 @@ class MissionOptions:
         forced: decision number (from 0) -> the option Decide takes there instead of its rule
             (``namo-bench calibration`` executes every option of a decision this way)
         take_over: claim the robot even when another executive holds it (``--take-over``)
+        groot: serve Groot2 on this port (REP) and the next (PUB); None: no server
+        groot_address: the interface the Groot2 ports bind
     """
 
     scenario: str = "warehouse-ABE"
@@ -119,6 +125,8 @@ class MissionOptions:
     reset: bool = False
     forced: dict[int, str] | None = None
     take_over: bool = False
+    groot: int | None = None
+    groot_address: str = "127.0.0.1"
 
 
 @dataclass
@@ -166,6 +174,12 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     except OSError as exc:
         raise ConfigError("--out", "", str(out), f"cannot write the run directory: {exc.strerror}") from None
     static = load_map(map_yaml)
+    groot = None
+    if opts.groot is not None:  # a port in use is bad input: found before any robot process starts
+        try:
+            groot = Groot2Server(opts.groot, opts.groot_address)
+        except OSError as exc:
+            raise ConfigError("--groot", "", opts.groot, str(exc)) from None
     costs = CostSettings(model, est_cfg.max_attempts, est_cfg.confidence, mission.time_limit,
                          action_unc, blockage_unc)
 
@@ -184,8 +198,11 @@ def run_mission(opts: MissionOptions) -> MissionResult:
         if opts.connect is not None and opts.reset:
             _wait_for_token(link)  # the robot's token before the first request
             link.reset(str(scenario.source or opts.scenario), opts.seed)
-        report = _run_tree(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out)
+        report = _run_tree(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out,
+                           groot)
     finally:
+        if groot is not None:
+            groot.close()
         if link is not None:
             try:
                 link.close()
@@ -215,10 +232,12 @@ class _Run:
     knowledge: Knowledge
     trajectory: list
     interrupted: int | None  # the signal that ended the mission, None if it ended by itself
+    track: StatusTrack  # the tree's status changes, for tree.html
 
 
 def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static, robot_cfg,
-              est_cfg, costs: CostSettings, tree_path: Path, out: Path) -> dict:
+              est_cfg, costs: CostSettings, tree_path: Path, out: Path,
+              groot: Groot2Server | None = None) -> dict:
     """Build the context and the tree, tick it to the end, write the run directory. An
     interrupted mission has its run directory written too, then :class:`Interrupted` is
     raised again."""
@@ -232,7 +251,7 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
         store = _open_store(opts.state, events)
         try:
             run = _tick_tree(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out,
-                             builder, truth, events, snapshots, store)
+                             builder, truth, events, snapshots, store, groot)
         finally:
             # every attempt of the mission is in the database or in the run directory
             summary = store.close(out / UNSAVED_FILE) if store is not None else None
@@ -244,6 +263,9 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
     (out / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     from namo_bt.plots import plot_trajectory
     plot_trajectory(out / "trajectory.png", run.knowledge, mission, run.trajectory, truth, report)
+    from namo_bt.tree_html import write_tree_html
+    recorded = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    write_tree_html(out / "tree.html", run.track, report, recorded)
     if run.interrupted is not None:
         raise Interrupted(run.interrupted, MissionResult(report, 128 + run.interrupted, out))
     return report
@@ -265,7 +287,7 @@ def _open_store(state: Path | None, events: EventLog) -> BeliefStore | None:
 def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static, robot_cfg,
                est_cfg, costs: CostSettings, tree_path: Path, out: Path, builder: ReportBuilder,
                truth: TruthRecorder, events: EventLog, snapshots: SnapshotLog,
-               store: BeliefStore | None) -> _Run:
+               store: BeliefStore | None, groot: Groot2Server | None = None) -> _Run:
     """Build the context and the tree, tick it until the mission ends, and make the report."""
     knowledge = Knowledge(static, robot_cfg, est_cfg, mission.prior, store=store)
     ctx = MissionContext(link, knowledge, np.array(mission.goal), mission.goal_tolerance,
@@ -273,20 +295,31 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
                          truth=mission.mos if opts.strategy == "oracle" else None)
     events.clock = lambda: ctx.clock
     py_trees.blackboard.Blackboard.clear()
-    root = trees.load_tree(tree_path, trees.node_registry(lambda: ctx.clock, mission_leaves(ctx)))
+    registry = trees.node_registry(lambda: ctx.clock, mission_leaves(ctx))
+    root = trees.load_tree(tree_path, registry)
+    uids = UidTree(trees.check_tree_file(tree_path, registry), root, trees.tree_nodes_model(registry))
     py_trees.blackboard.Blackboard.set("/max_attempts", est_cfg.max_attempts)
     py_trees.blackboard.Blackboard.set("/max_decisions", est_cfg.mission.max_decisions)
     py_trees.blackboard.Blackboard.set("/forced_choices", {str(k): v for k, v in (opts.forced or {}).items()})
     bt = py_trees.trees.BehaviourTree(root)
     (out / "tree.dot").write_text(py_trees.display.dot_tree(root).to_string())
     _render_svg(out / "tree.dot")
+    # the statuses after every tick, on the robot clock: tree.btlog, tree.html, Groot2
+    track = StatusTrack(uids, lambda: ctx.clock)
+    bt.add_post_tick_handler(track)
     loop = TickLoop(bt, ctx, snapshots, builder, lockstep=opts.clock == "lockstep",
-                    rtf=opts.rtf, time_limit=mission.time_limit, quiet=opts.quiet)
+                    rtf=opts.rtf, time_limit=mission.time_limit, quiet=opts.quiet, groot=groot)
     wall0 = time.perf_counter()
-    loop.run(on_start=lambda: events("mission_start", scenario=mission.scenario,
-                                     strategy=opts.strategy, seed=opts.seed,
-                                     start=list(mission.start), goal=list(mission.goal),
-                                     tree=str(tree_path)))
+    with BtLogWriter(out / "tree.btlog", uids.xml) as btlog:
+        track.sinks.append(btlog)
+        if groot is not None:
+            groot.clock = lambda: ctx.clock
+            groot.serve(track)
+        loop.run(on_start=lambda: events("mission_start", scenario=mission.scenario,
+                                         strategy=opts.strategy, seed=opts.seed,
+                                         start=list(mission.start), goal=list(mission.goal),
+                                         tree=str(tree_path)))
+        track()  # the tree interrupted at the end: every node IDLE, in the replay too
     report = {
         "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
         "success": loop.success, "reason": loop.reason, "mission_time": round(loop.mission_time, 3),
@@ -303,7 +336,9 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
         "dropped_messages": link.drop_report(),
         "wall_time": round(time.perf_counter() - wall0, 3), "ticks": loop.ticks,
     }
-    return _Run(report, knowledge, loop.trajectory, loop.interrupted)
+    if groot is not None:
+        report["groot"] = {"requests": groot.requests, "errors": groot.errors}
+    return _Run(report, knowledge, loop.trajectory, loop.interrupted, track)
 
 
 def _render_svg(dot: Path) -> None:
@@ -326,13 +361,16 @@ class TickLoop:
         rtf: real-time factor of a realtime robot
         time_limit: robot-clock mission time limit [s]
         quiet: no progress lines
+        groot: the Groot2 server, polled once a tick without blocking (None: none)
     """
 
     PROGRESS_EVERY = 50  # ticks between progress lines
 
     def __init__(self, bt, ctx: MissionContext, snapshots: SnapshotLog, report: ReportBuilder, *,
-                 lockstep: bool, rtf: float, time_limit: float, quiet: bool):
+                 lockstep: bool, rtf: float, time_limit: float, quiet: bool,
+                 groot: Groot2Server | None = None):
         self.bt, self.ctx, self.snapshots, self.report = bt, ctx, snapshots, report
+        self.groot = groot
         self.lockstep, self.rtf, self.time_limit, self.quiet = lockstep, rtf, time_limit, quiet
         self.success, self.reason = False, ""
         self.interrupted: int | None = None  # the signal that ended the mission
@@ -436,6 +474,8 @@ class TickLoop:
                         on_start()
                     self.tick(sensing)
                     self.reason = self.outcome()
+                if self.groot is not None:
+                    self.groot.poll()  # never blocks: answers what is waiting, with this tick's statuses
         except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: the run directory is still written
             self.interrupted = getattr(exc, "signum", signal.SIGINT)
             self.reason = INTERRUPTED
