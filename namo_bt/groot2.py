@@ -64,6 +64,8 @@ class UidNode:
         ports: the XML attributes other than ``name`` (ports and parameters, as written)
         kind: BT.CPP's node type: ``Control``, ``Decorator``, ``Action``, ``Condition``,
             ``SubTree``
+        subtree: the index of the subtree instance it belongs to (0: the main tree; a
+            ``SubTree`` node belongs to its parent's)
     """
 
     uid: int
@@ -74,6 +76,7 @@ class UidNode:
     depth: int
     ports: dict[str, str]
     kind: str
+    subtree: int = 0
 
 
 def node_kind(tag: str, node: py_trees.behaviour.Behaviour) -> str:
@@ -112,20 +115,15 @@ class UidTree:
         self.subtrees: dict[str, str] = {self.main_id: ""}  # blackboard name -> subtree path
         out = ET.Element("root", BTCPP_format="4")
 
-        def add_tree(tree_id: str, path: str, node) -> None:
-            tree = ET.SubElement(out, "BehaviorTree", ID=tree_id, _fullpath=path)
-            body = bodies[tree_id]
-            pair(body[0], node, tree, path, 0, 0)
-
-        pending: list[tuple[str, str, Any]] = []
+        pending: list[ET.Element] = []
 
         def pair(elem: ET.Element, node, parent_out: ET.Element, path: str, parent: int,
-                 depth: int) -> None:
+                 depth: int, subtree: int) -> None:
             uid = len(self.nodes) + 1
             attrs = {k: v for k, v in elem.attrib.items() if k != "name"}
             name = elem.get("name", "")
             self.nodes.append(UidNode(uid, node, elem.tag, name, parent, depth, attrs,
-                                      node_kind(elem.tag, node)))
+                                      node_kind(elem.tag, node), subtree))
             if elem.tag == "SubTree":
                 sub_path = f"{path}/{name}" if path else name
                 ET.SubElement(parent_out, "SubTree", {"ID": str(elem.get("ID")), "_fullpath": sub_path,
@@ -133,8 +131,9 @@ class UidTree:
                 self.subtrees[sub_path] = sub_path
                 # BT.CPP numbers the subtree's nodes right after its SubTree node
                 sub_tree = ET.Element("BehaviorTree", ID=str(elem.get("ID")), _fullpath=sub_path)
-                pending.append((str(elem.get("ID")), sub_path, sub_tree))
-                pair(bodies[elem.get("ID")][0], node, sub_tree, sub_path, uid, depth + 1)
+                pending.append(sub_tree)
+                pair(bodies[elem.get("ID")][0], node, sub_tree, sub_path, uid, depth + 1,
+                     len(pending))
                 return
             if not (node.name == name or node.name.endswith("." + name)):
                 raise ValueError(f"the py_trees node {node.name!r} is not the file's {elem.tag} "
@@ -145,11 +144,14 @@ class UidTree:
                 raise ValueError(f"{node.name!r} has {len(node.children)} children, the file "
                                  f"{len(children)}")
             for child_elem, child in zip(children, node.children, strict=True):
-                pair(child_elem, child, out_elem, path, uid, depth + 1)
+                pair(child_elem, child, out_elem, path, uid, depth + 1, subtree)
 
-        add_tree(self.main_id, "", root)
-        for _, _, sub_tree in pending:  # after the main tree, as tree.subtrees orders them
+        main = ET.SubElement(out, "BehaviorTree", ID=self.main_id, _fullpath="")
+        pair(bodies[self.main_id][0], root, main, "", 0, 0, 0)
+        for sub_tree in pending:  # after the main tree, as BT.CPP's tree.subtrees orders them
             out.append(sub_tree)
+        #: uid indices in the order of a STATUS reply: subtree by subtree, as BT.CPP fills it
+        self.status_order = sorted(range(len(self.nodes)), key=lambda i: (self.nodes[i].subtree, i))
         model = model if model is not None else document.find("TreeNodesModel")
         out.append(model if model is not None else ET.Element("TreeNodesModel"))
         ET.indent(out, space="    ")
@@ -163,7 +165,7 @@ class UidTree:
 
 class StatusTrack:
     """Every status change of a node, stamped on the robot clock: the tree's post-tick handler
-    (:meth:`__call__`), and once more after the tree is interrupted at the mission's end.
+    (:meth:`__call__`).
 
     The statuses are read from the py_trees tree after each tick, so all changes of a tick get
     that tick's stamp, in uid order; a node that changes and changes back within one tick (no
@@ -204,8 +206,9 @@ class StatusTrack:
                 sink(stamp, changes)
 
     def status_buffer(self) -> bytes:
-        """The STATUS reply body: ``uint16 LE uid, uint8 status`` for every node."""
-        return b"".join(struct.pack("<HB", i + 1, s) for i, s in enumerate(self.shown))
+        """The STATUS reply body: ``uint16 LE uid, uint8 status`` for every node, subtree by
+        subtree (the main tree's nodes, then each SubTree's), as ``Groot2Publisher`` sends it."""
+        return b"".join(struct.pack("<HB", i + 1, self.shown[i]) for i in self.uids.status_order)
 
 
 def _blackboard_value(value: Any) -> Any:

@@ -319,7 +319,6 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
                                          strategy=opts.strategy, seed=opts.seed,
                                          start=list(mission.start), goal=list(mission.goal),
                                          tree=str(tree_path)))
-        track()  # the tree interrupted at the end: every node IDLE, in the replay too
     report = {
         "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
         "success": loop.success, "reason": loop.reason, "mission_time": round(loop.mission_time, 3),
