@@ -9,12 +9,15 @@ Every wait here is bounded in time.
 from __future__ import annotations
 
 import base64
+import fcntl
 import json
 import os
 import random
+import select
 import shutil
 import struct
 import subprocess
+import tempfile
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -170,19 +173,23 @@ class Chromium:
         exe = chromium()
         assert exe is not None
         self.timeout = timeout
+        self.profile = tempfile.mkdtemp(prefix="namo-chromium-")
         to_chrome_r, self._to_chrome = os.pipe()
         self._from_chrome, from_chrome_w = os.pipe()
 
         def fds() -> None:  # in the child: the pipe ends Chromium expects as fd 3 and fd 4
-            os.dup2(to_chrome_r, 3)
-            os.dup2(from_chrome_w, 4)
+            # moved out of the way first: either end may itself be fd 3 or 4
+            r, w = fcntl.fcntl(to_chrome_r, fcntl.F_DUPFD, 10), fcntl.fcntl(from_chrome_w, fcntl.F_DUPFD, 10)
+            os.dup2(r, 3)
+            os.dup2(w, 4)
 
         self.proc = subprocess.Popen(
             [exe, "--headless", "--no-sandbox", "--disable-gpu", "--remote-debugging-pipe",
              "--no-first-run", "--hide-scrollbars", f"--window-size={width},{height}",
-             "--user-data-dir=" + os.path.join(os.environ.get("TMPDIR", "/tmp"), f"cdp-{os.getpid()}-{id(self)}"),
+             f"--user-data-dir={self.profile}",
              "about:blank"],
-            preexec_fn=fds, pass_fds=(to_chrome_r, from_chrome_w), stdout=subprocess.DEVNULL,
+            # close_fds would close 3 and 4 after fds(); Python's own fds are not inheritable
+            preexec_fn=fds, close_fds=False, stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL)
         os.close(to_chrome_r)
         os.close(from_chrome_w)
@@ -196,8 +203,6 @@ class Chromium:
         while b"\0" not in self._buf:
             if time.monotonic() > deadline:
                 raise TimeoutError("no message from Chromium")
-            import select
-
             ready, _, _ = select.select([self._from_chrome], [], [], 0.2)
             if ready:
                 chunk = os.read(self._from_chrome, 1 << 20)
@@ -235,15 +240,18 @@ class Chromium:
         return result["result"].get("value")
 
     def open(self, url: str) -> None:
-        """Navigate and wait (bounded) for the load event."""
+        """Load ``url`` afresh (by way of about:blank, so that only a fragment changed loads
+        too) and wait (bounded) for its load event; :attr:`events` then holds its events."""
         self.page("Page.enable")
         self.page("Network.enable")
-        self.page("Page.navigate", url=url)
-        deadline = time.monotonic() + self.timeout
-        while not any(e.get("method") == "Page.loadEventFired" for e in self.events):
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"{url} did not load")
-            self.events.append(self._read(deadline))
+        for target in ("about:blank", url):
+            self.events.clear()
+            self.page("Page.navigate", url=target)
+            deadline = time.monotonic() + self.timeout
+            while not any(e.get("method") == "Page.loadEventFired" for e in self.events):
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"{target} did not load")
+                self.events.append(self._read(deadline))
 
     def screenshot(self) -> bytes:
         """A PNG of the page as shown."""
@@ -261,3 +269,4 @@ class Chromium:
             self.proc.wait(timeout=10)
         os.close(self._to_chrome)
         os.close(self._from_chrome)
+        shutil.rmtree(self.profile, ignore_errors=True)
