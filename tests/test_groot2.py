@@ -287,3 +287,15 @@ def test_our_btlog_has_btcpp_layout_and_reads_like_btcpp_own(tmp_path):
     assert uids_of(theirs.xml) == uids
     first_tick = {uid: s for _, uid, s in theirs.transitions}
     assert first_tick == {uid: s for t, uid, s in mine.transitions if t == 0}
+
+
+def test_a_groot_port_in_use_is_bad_input_before_any_robot_process(tmp_path):
+    from namo_bt.config import ConfigError
+    from namo_bt.mission import MissionOptions, run_mission
+
+    port = free_port()
+    with Groot2Server(port):
+        with pytest.raises(ConfigError, match="--groot"):
+            run_mission(MissionOptions(scenario="room", seed=1, out=tmp_path / "run", quiet=True,
+                                       groot=port))
+    assert not list((tmp_path / "run").glob("namo-sim-*.log")), "no robot process was started"
