@@ -138,8 +138,9 @@ function mark(t, cls, title) {
   const m = el("span", cls); m.style.left = (100 * t / Math.max(D.end, 1e-9)) + "%";
   m.title = title; m.onclick = () => show(t); marks.append(m);
 }
-D.decisions.forEach((d, i) => mark(d.t, "decision", "decision " + (i + 1) + " at MO " + d.mo + ": " + d.choice));
 D.marks.forEach(m => mark(m.t, m.event, m.event + " " + m.text));
+// decisions last, on top of the blockage each one answers
+D.decisions.forEach((d, i) => mark(d.t, "decision", "decision " + (i + 1) + " at MO " + d.mo + ": " + d.choice));
 function statusesAt(t) {
   const s = {};
   for (const n of D.nodes) s[n.uid] = 0;
