@@ -16,9 +16,7 @@ from __future__ import annotations
 
 import json
 import logging
-import shutil
 import signal
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -35,7 +33,9 @@ from namo_bt import world as W
 from namo_bt.behaviours.context import MissionContext
 from namo_bt.behaviours.costs import CostSettings
 from namo_bt.behaviours.registry import mission_leaves
+from namo_bt.console import Console
 from namo_bt.config import ConfigError, load_estimator_config, load_robot_config
+from namo_bt.dumps import write_tree_dot
 from namo_bt.knowledge import Knowledge
 from namo_bt.link import AuthorityError, LinkError, RobotLink, Sensing
 from namo_bt.planning.grid import load_map
@@ -222,17 +222,17 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
     """Build the context and the tree, tick it to the end, write the run directory. An
     interrupted mission has its run directory written too, then :class:`Interrupted` is
     raised again."""
-    echo = None if opts.quiet else (lambda line: print(line, flush=True))
+    console = None if opts.quiet else Console(lambda line: print(line, flush=True))
     builder = ReportBuilder()
     truth = TruthRecorder(link.session, link.robot)
     events_pub = link.session.declare_publisher(P.key(P.MISSION_EVENTS, link.robot))
     snap_pub = link.session.declare_publisher(P.key(P.BT_SNAPSHOT, link.robot))
-    with EventLog(out / "events.jsonl", builder, events_pub, echo) as events, \
-            SnapshotLog(out / "snapshots.txt", snap_pub) as snapshots:
+    with EventLog(out / "events.jsonl", builder, events_pub, console) as events, \
+            SnapshotLog(out / "snapshots.txt", snap_pub, trees.main_tree_id(tree_path)) as snapshots:
         store = _open_store(opts.state, events)
         try:
             run = _tick_tree(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out,
-                             builder, truth, events, snapshots, store)
+                             builder, truth, events, snapshots, store, console)
         finally:
             # every attempt of the mission is in the database or in the run directory
             summary = store.close(out / UNSAVED_FILE) if store is not None else None
@@ -265,7 +265,7 @@ def _open_store(state: Path | None, events: EventLog) -> BeliefStore | None:
 def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static, robot_cfg,
                est_cfg, costs: CostSettings, tree_path: Path, out: Path, builder: ReportBuilder,
                truth: TruthRecorder, events: EventLog, snapshots: SnapshotLog,
-               store: BeliefStore | None) -> _Run:
+               store: BeliefStore | None, console: Console | None) -> _Run:
     """Build the context and the tree, tick it until the mission ends, and make the report."""
     knowledge = Knowledge(static, robot_cfg, est_cfg, mission.prior, store=store)
     ctx = MissionContext(link, knowledge, np.array(mission.goal), mission.goal_tolerance,
@@ -278,10 +278,10 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
     py_trees.blackboard.Blackboard.set("/max_decisions", est_cfg.mission.max_decisions)
     py_trees.blackboard.Blackboard.set("/forced_choices", {str(k): v for k, v in (opts.forced or {}).items()})
     bt = py_trees.trees.BehaviourTree(root)
-    (out / "tree.dot").write_text(py_trees.display.dot_tree(root).to_string())
-    _render_svg(out / "tree.dot")
+    write_tree_dot(root, trees.main_tree_id(tree_path), out / "tree.dot",
+                   say=lambda line: None if console is None else print(line, file=sys.stderr, flush=True))
     loop = TickLoop(bt, ctx, snapshots, builder, lockstep=opts.clock == "lockstep",
-                    rtf=opts.rtf, time_limit=mission.time_limit, quiet=opts.quiet)
+                    rtf=opts.rtf, time_limit=mission.time_limit, console=console)
     wall0 = time.perf_counter()
     loop.run(on_start=lambda: events("mission_start", scenario=mission.scenario,
                                      strategy=opts.strategy, seed=opts.seed,
@@ -306,13 +306,6 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
     return _Run(report, knowledge, loop.trajectory, loop.interrupted)
 
 
-def _render_svg(dot: Path) -> None:
-    exe = shutil.which("dot")
-    if exe:
-        subprocess.run([exe, "-Tsvg", str(dot), "-o", str(dot.with_suffix(".svg"))], check=False,
-                       timeout=60, capture_output=True)
-
-
 class TickLoop:
     """Steps the robot clock, takes the tick's sensing, ticks the tree, until the tree ends,
     the time limit passes or the robot is lost.
@@ -325,15 +318,15 @@ class TickLoop:
         lockstep: step a lockstep robot one tick at a time (else sleep a tick of wall time)
         rtf: real-time factor of a realtime robot
         time_limit: robot-clock mission time limit [s]
-        quiet: no progress lines
+        console: where the running leaf is said (None: quiet)
     """
 
     PROGRESS_EVERY = 50  # ticks between progress lines
 
     def __init__(self, bt, ctx: MissionContext, snapshots: SnapshotLog, report: ReportBuilder, *,
-                 lockstep: bool, rtf: float, time_limit: float, quiet: bool):
+                 lockstep: bool, rtf: float, time_limit: float, console: Console | None = None):
         self.bt, self.ctx, self.snapshots, self.report = bt, ctx, snapshots, report
-        self.lockstep, self.rtf, self.time_limit, self.quiet = lockstep, rtf, time_limit, quiet
+        self.lockstep, self.rtf, self.time_limit, self.console = lockstep, rtf, time_limit, console
         self.success, self.reason = False, ""
         self.interrupted: int | None = None  # the signal that ended the mission
         self.start_clock: float | None = None
@@ -368,10 +361,11 @@ class TickLoop:
         self.report.pose(sensing.pose.x, sensing.pose.y)
         self.bt.tick()
         self.ticks += 1
-        if self.snapshots.record(self.bt.root, self.ticks, sensing.clock):
+        if self.snapshots.record(self.bt.root, self.ticks, sensing.clock, self.mission_time):
             self.report.phase(sensing.clock, self.snapshots.running.rsplit(".", 1)[-1])
-        if not self.quiet and self.ticks % self.PROGRESS_EVERY == 0:
-            print(f"[t={self.mission_time:7.2f} s] running: {self.snapshots.running}", flush=True)
+        if self.console is not None and self.ticks % self.PROGRESS_EVERY == 0:
+            running = self.snapshots.running
+            self.console.running(sensing.clock, self.snapshots.labels.get(running, running))
 
     def authority(self, sensing: Sensing) -> str:
         """Why the mission cannot go on with this robot ("" while it can): a second publisher

@@ -28,6 +28,8 @@ import zenoh
 from py_trees.common import Status
 
 from namo_bt import protocol as P
+from namo_bt.console import Console
+from namo_bt.dumps import node_labels, snapshot_text, snapshots_header
 
 log = logging.getLogger("namo_bt.recording")
 
@@ -48,27 +50,6 @@ def jsonable(x: Any) -> Any:
     if hasattr(x, "to_list"):
         return jsonable(x.to_list())
     return x
-
-
-def _fmt(v: Any) -> str:
-    return f"{v:.2f}" if isinstance(v, float) else str(v)
-
-
-def describe_event(e: dict) -> str | None:
-    """The terminal line of an event, or None for events not shown there."""
-    t = f"[t={e['t']:7.2f} s]"
-    kind = e["event"]
-    if kind == "decision":
-        opts = ", ".join(f"{n} [{_fmt(iv[0])}, {_fmt(iv[1])}] U={_fmt(e['utilities'][n])}"
-                         for n, iv in e["options"].items())
-        return f"{t} decision at MO {e['mo']}: {opts} -> {e['choice']}"
-    if kind in ("mo_seen", "blockage", "load", "unload", "stock", "replan"):
-        rest = ", ".join(f"{k}={_fmt(v)}" for k, v in e.items() if k not in ("t", "event", "node"))
-        return f"{t} {kind}: {rest}"
-    if kind in ("mission_start", "mission_end"):
-        rest = ", ".join(f"{k}={_fmt(v)}" for k, v in e.items() if k not in ("t", "event"))
-        return f"{t} {kind}: {rest}"
-    return None
 
 
 class ReportBuilder:
@@ -199,15 +180,15 @@ class EventLog(_RecordFile):
         path: the events file
         report: the report builder fed with every event
         publisher: the ``mission/events`` publisher (None: none)
-        echo: prints a terminal line (None: quiet)
+        console: says the events on the terminal (None: quiet)
     """
 
     def __init__(self, path: Path, report: ReportBuilder, publisher=None,
-                 echo: Callable[[str], None] | None = None):
+                 console: Console | None = None):
         super().__init__(path)
         self.report = report
         self.publisher = publisher
-        self.echo = echo
+        self.console = console
         self.clock: Callable[[], float] = lambda: 0.0
         self.publish_errors = 0
 
@@ -224,21 +205,20 @@ class EventLog(_RecordFile):
             except zenoh.ZError as exc:  # the live view is best effort; the file is the record
                 self.publish_errors += 1
                 log.warning("mission/events not published (%d so far): %s", self.publish_errors, exc)
-        if self.echo is not None:
-            text = describe_event(event)
-            if text:
-                self.echo(text)
+        if self.console is not None:
+            self.console.event(event)
 
 
 
-def tree_snapshot(root: py_trees.behaviour.Behaviour) -> list[dict]:
+def tree_snapshot(root: py_trees.behaviour.Behaviour, labels: dict[str, str] | None = None) -> list[dict]:
     """Every node, parents before children, with its depth, status and feedback message (the
     ``bt/snapshot`` payload). ``node`` is the full name the parser gave (``mission.leg.x``),
-    ``label`` its last part."""
+    ``label`` the name a reader sees (:func:`namo_bt.dumps.node_labels`)."""
+    labels = labels if labels is not None else node_labels(root)
     out: list[dict] = []
 
     def visit(node, depth: int) -> None:
-        out.append({"node": node.name, "label": node.name.rsplit(".", 1)[-1],
+        out.append({"node": node.name, "label": labels[node.name],
                     "type": type(node).__name__, "status": node.status.value,
                     "feedback": node.feedback_message, "depth": depth})
         for child in node.children:
@@ -254,28 +234,37 @@ class SnapshotLog(_RecordFile):
     Args:
         path: the snapshots file
         publisher: the ``bt/snapshot`` publisher
+        tree_name: the tree's ID, named in the file's header
     """
 
-    def __init__(self, path: Path, publisher) -> None:
+    def __init__(self, path: Path, publisher, tree_name: str = "") -> None:
         super().__init__(path)
         self.publisher = publisher
         self.last: list | None = None
         self.running = ""
+        self.labels: dict[str, str] = {}
+        self.file.write(snapshots_header(tree_name))
 
-    def record(self, root: py_trees.behaviour.Behaviour, tick: int, stamp: float) -> bool:
-        """Write the tree if a status changed since the last tick; True when it did."""
+    def record(self, root: py_trees.behaviour.Behaviour, tick: int, stamp: float,
+               mission_time: float | None = None) -> bool:
+        """Write the tree if a status changed since the last tick; True when it did.
+        ``stamp`` is the robot clock, ``mission_time`` the time since the mission started [s]
+        (the same when None)."""
         statuses = [(n.name, n.status) for n in root.iterate()]
         if statuses == self.last:
             return False
         self.last = statuses
-        text = py_trees.display.unicode_tree(root, show_status=True)
-        self.file.write(f"--- tick {tick}  t={stamp:.2f} s ---\n{text}\n")
-        snap = {"stamp": stamp, "tick": tick, "nodes": tree_snapshot(root)}
+        if not self.labels:  # a tree's names do not change while it runs
+            self.labels = node_labels(root)
+        t = stamp if mission_time is None else mission_time
+        text = snapshot_text(root, self.labels)
+        self.file.write(f"--- tick {tick}  t={t:.2f} s (robot clock {stamp:.2f} s) ---\n{text}\n")
+        snap = {"stamp": stamp, "mission_time": round(t, 3), "tick": tick,
+                "nodes": tree_snapshot(root, self.labels)}
         self.publisher.put(json.dumps(jsonable(snap)).encode())
         running = [n.name for n in root.iterate() if n.status == Status.RUNNING and not n.children]
         self.running = running[0] if running else ""
         return True
-
 
 
 class TruthRecorder:

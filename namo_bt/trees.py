@@ -282,6 +282,11 @@ def load_tree(path: str | Path, registry: Mapping[str, Any],
         raise TreeError(path, "", f"py_trees parser: {exc}") from None
 
 
+def main_tree_id(path: str | Path) -> str:
+    """The ID of the tree a file runs (``main_tree_to_execute``), which names its dumps."""
+    return str(_read_tree_xml(Path(path)).get("main_tree_to_execute") or Path(path).stem)
+
+
 def resolve_tree_path(name: str | Path) -> Path:
     """A tree name (``namounc``) or file path to an existing file."""
     path = Path(name)

@@ -82,7 +82,7 @@ def _loop(tmp_path, robot, t_end: float, fail: bool = False, time_limit: float =
     pub = Publisher()
     report = ReportBuilder()
     with SnapshotLog(tmp_path / "snapshots.txt", pub) as snaps:
-        loop = TickLoop(bt, ctx, snaps, report, lockstep=True, rtf=1.0, time_limit=time_limit, quiet=True)
+        loop = TickLoop(bt, ctx, snaps, report, lockstep=True, rtf=1.0, time_limit=time_limit)
         started = []
         loop.run(on_start=lambda: started.append(ctx.clock))
     return loop, started, pub, report

@@ -161,6 +161,17 @@ class RetryUntilSuccessful(PortsMixin, py_trees.decorators.Retry, register=False
         self.num_failures = attempts
         super().initialise()
 
+    def update(self) -> Status:
+        """py_trees' ``Retry``, with feedback a reader understands (``attempt 2 of at most 5``)."""
+        status = super().update()
+        n, attempt = self.num_failures, self.failures + (status != Status.FAILURE)
+        self.feedback_message = {
+            Status.RUNNING: f"attempt {attempt} of at most {n}",
+            Status.SUCCESS: f"succeeded at attempt {attempt} of at most {n}",
+            Status.FAILURE: f"all {n} attempts failed",
+        }[status]
+        return status
+
 
 class Timeout(PortsMixin, py_trees.decorators.Decorator, register=False):
     """BT.CPP ``Timeout``: fail the child once ``msec`` of robot-clock time have passed.
