@@ -60,6 +60,12 @@ def describe_event(e: dict) -> str | None:
     return f"{kind}: {rest}" if rest else kind
 
 
+def repeated_reason(no_way: bool, mo: Any) -> str:
+    """Why a decision was taken again and again: no way to the goal (a plan failed, or every
+    option cost infinity), else the same MO blocking the way taken."""
+    return "no way to the goal: waiting for one" if no_way else f"MO {mo} blocked the way again"
+
+
 def _no_way(e: dict) -> bool:
     """Every option of the decision costs infinity: there is no way to the goal."""
     costs = [_number(iv[0]) for iv in e["options"].values()]
@@ -80,8 +86,7 @@ class _Repeat:
     held: list[tuple[float, str]] = field(default_factory=list)  # lines since the last one
 
     def reason(self) -> str:
-        return ("no way to the goal: waiting for one" if self.no_way
-                else f"MO {self.mo} blocked the way again")
+        return repeated_reason(self.no_way, self.mo)
 
 
 class Console:

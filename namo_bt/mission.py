@@ -243,7 +243,9 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
                mission_time=report["mission_time"])
     (out / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     from namo_bt.plots import plot_trajectory
-    plot_trajectory(out / "trajectory.png", run.knowledge, mission, run.trajectory, truth, report)
+    events_written = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    plot_trajectory(out / "trajectory.png", run.knowledge, mission, run.trajectory, truth, report,
+                    events_written)
     if run.interrupted is not None:
         raise Interrupted(run.interrupted, MissionResult(report, 128 + run.interrupted, out))
     return report
