@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import sys
@@ -118,57 +117,80 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def watch_main(argv: list[str] | None = None) -> int:
-    """Entry point of ``namo-watch``: print the live tree and the decisions of a running mission."""
+    """Entry point of ``namo-watch``: print the live tree and the decisions of a mission, in
+    the lines of ``namo-mission``; exit after the mission ends (``--follow``: wait for the next)."""
     ap = argparse.ArgumentParser(prog="namo-watch", description="Live view of a mission's tree "
                                  "(bt/snapshot) and decisions (mission/events).")
     ap.add_argument("--connect", default=P.DEFAULT_LISTEN, help="endpoint of the robot process or router")
     ap.add_argument("--robot", default=P.DEFAULT_ROBOT)
     ap.add_argument("--once", action="store_true", help="exit after the first snapshot")
+    ap.add_argument("--follow", action="store_true", help="after a mission ends, wait for the next")
     ap.add_argument("--zenoh-config", default=None, metavar="FILE", help="Zenoh JSON5 file (secured transport)")
     ap.add_argument("--timeout", type=float, default=None, help="give up after this many seconds")
     args = ap.parse_args(argv)
     import zenoh
 
+    from namo_bt.console import Console
+
     cfg = P.zenoh_config(listen=[], connect=[args.connect], mode="client")
     done = threading.Event()
     lock = threading.Lock()
+    console = Console(lambda line: print(line, flush=True))
 
     def on_snapshot(sample) -> None:
         try:
-            snap = P.decode_json(sample.payload.to_bytes())
-            lines = [f"--- t={float(snap['stamp']):.2f} s  tick {snap['tick']} ---"]
-            for n in snap["nodes"]:
-                mark = {"SUCCESS": "✓", "FAILURE": "✕", "RUNNING": "*", "INVALID": "-"}.get(n["status"], "?")
-                fb = f"  [{n['feedback']}]" if n.get("feedback") else ""
-                lines.append(f"{'    ' * int(n.get('depth', 0))}{mark} {n.get('label', n['node'])}{fb}")
+            with lock:  # the console's clock is shared with the events' thread
+                print("\n".join(_snapshot_lines(P.decode_json(sample.payload.to_bytes()), console)),
+                      flush=True)
         except (P.DecodeError, KeyError, TypeError, ValueError):
             return
-        with lock:
-            print("\n".join(lines), flush=True)
         if args.once:
             done.set()
 
     def on_event(sample) -> None:
         try:
-            e = json.loads(sample.payload.to_bytes())
-        except ValueError:
-            return
-        if isinstance(e, dict) and e.get("event") in ("decision", "load", "unload", "mission_end"):
+            e = P.decode_json(sample.payload.to_bytes())
             with lock:
-                print(f">>> {json.dumps(e)}", flush=True)
+                console.event(e)
+        except (P.DecodeError, KeyError, TypeError, ValueError):
+            return
+        if e.get("event") == "mission_end":
+            if args.follow:
+                print("namo-watch: waiting for the next mission", flush=True)
+            else:
+                done.set()
 
     try:
         session = zenoh.open(P.zenoh_session_config(cfg, args.zenoh_config))
     except (ValueError, zenoh.ZError) as exc:  # a bad file; nobody at the endpoint
-        print(f"namo-watch: cannot connect to {args.connect}: {exc}", file=sys.stderr)
+        print(f"namo-watch: cannot connect to {args.connect}: {P.zenoh_error(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     subs = [session.declare_subscriber(P.key(P.BT_SNAPSHOT, args.robot), on_snapshot),
             session.declare_subscriber(P.key(P.MISSION_EVENTS, args.robot), on_event)]
+    print(f"namo-watch: waiting for a mission of robot {args.robot} at {args.connect} "
+          "(Ctrl-C to stop)", flush=True)
     try:
-        done.wait(args.timeout)
+        if not done.wait(args.timeout):
+            print(f"namo-watch: gave up after {args.timeout:g} s", flush=True)
     except KeyboardInterrupt:
         pass
     finally:
         del subs
         session.close()
     return 0
+
+
+def _snapshot_lines(snap: dict, console) -> list[str]:
+    """A ``bt/snapshot`` as lines: a header on mission time, then one node a line, indented
+    under its parent, with the status marks of ``snapshots.txt``."""
+    from namo_bt.dumps import status_mark
+
+    stamp = float(snap["stamp"])
+    if console.origin is None and "mission_time" in snap:  # joined after the mission started
+        console.start(stamp - float(snap["mission_time"]))
+    t = stamp - console.origin if console.origin is not None else float(snap.get("mission_time", 0.0))
+    lines = [f"--- t={t:.2f} s  tick {snap['tick']} ---"]
+    for n in snap["nodes"]:
+        fb = f"  [{n['feedback']}]" if n.get("feedback") else ""
+        lines.append(f"{'    ' * int(n.get('depth', 0))}{status_mark(n['status'])} {n.get('label', n['node'])}{fb}")
+    return lines

@@ -254,7 +254,7 @@ class RobotLink:
         try:
             self.session = zenoh.open(config)
         except zenoh.ZError as exc:  # nobody at the endpoint, a refused handshake, a bad endpoint
-            raise LinkError(f"cannot open Zenoh session to {connect}: {exc}") from None
+            raise LinkError(f"cannot open Zenoh session to {connect}: {P.zenoh_error(exc)}") from None
         def k(name: str) -> str:
             return P.key(name, robot)
 

@@ -174,6 +174,11 @@ def run_mission(opts: MissionOptions) -> MissionResult:
         proc = start_robot_process(str(scenario.source or opts.scenario), opts.seed, clock=opts.clock,
                                    rtf=opts.rtf if opts.clock == "realtime" else None, gui=opts.gui,
                                    log_dir=out, robot_config=opts.robot_config)
+    for warning in proc.startup_warnings() if proc is not None else []:
+        print(warning, file=sys.stderr, flush=True)  # e.g. --gui without a display: said here too
+    if opts.gui and proc is None:
+        print("namo-mission: warning: --gui has no effect with --connect: the robot process "
+              "elsewhere decides whether it shows a window", file=sys.stderr, flush=True)
     endpoint = proc.endpoint if proc is not None else str(opts.connect)
     link = None
     try:
@@ -261,7 +266,14 @@ def _open_store(state: Path | None, events: EventLog) -> BeliefStore | None:
         print(f"namo-mission: warning: {message}", file=sys.stderr, flush=True)
         events(kind, message=message)
 
-    return BeliefStore(state, report=problem)
+    store = BeliefStore(state, report=problem)
+    learned = store.learned()
+    if learned:  # they change this mission's intervals: say so, and how to start without them
+        counts = ", ".join(f"{key.replace('marker:', 'MO ').replace('class:', 'class ')} Beta({a:g}, {b:g}) after {n} attempts"
+                           for key, a, b, n in learned)
+        print(f"namo-mission: learned success rates from {store.path}: {counts} "
+              "(--fresh starts from the scenario's priors)", flush=True)
+    return store
 
 
 def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static, robot_cfg,

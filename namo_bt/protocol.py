@@ -87,6 +87,15 @@ def action_key(action: str, part: str, robot: str = DEFAULT_ROBOT) -> str:
 # -------------------------------------------------------------------- zenoh config
 
 
+_SOURCE_PATH = re.compile(r"\s+at\s+\S+\.rs:\d+\.?")
+
+
+def zenoh_error(exc: BaseException) -> str:
+    """A Zenoh error as a user reads it: without the Rust source path it ends in
+    (``... at /root/.cargo/git/.../orchestrator.rs:447.``), which says nothing about the problem."""
+    return _SOURCE_PATH.sub("", str(exc)).strip()
+
+
 def zenoh_config(
     listen: Sequence[str] | str | None = ("tcp/127.0.0.1:0",),
     connect: Sequence[str] | str | None = None,

@@ -80,6 +80,16 @@ class RobotProcess:
                     break
         return self.ready_line
 
+    def startup_warnings(self) -> list[str]:
+        """The warnings the child printed before its ready line (``namo-sim: warning: ...``,
+        e.g. ``--gui`` without a display), for the console of the command that started it."""
+        try:
+            text = self.log_path.read_text(errors="replace")
+        except OSError:
+            return []
+        before = text.split(READY_MARK, 1)[0]
+        return [line.strip() for line in before.splitlines() if "warning:" in line]
+
     def stop(self, timeout: float = 5.0) -> int | None:
         """SIGTERM, wait up to ``timeout`` [s], then SIGKILL and wait up to ``timeout`` [s]
         again; returns the exit code (None if even SIGKILL did not end it in time)."""

@@ -321,6 +321,19 @@ class BeliefStore:
                 return counts
         return float(prior[0]), float(prior[1])
 
+    def learned(self) -> list[tuple[str, float, float, int]]:
+        """Every (key, alpha, beta, attempts) learned in earlier missions (``marker:<id>``,
+        ``class:<name>``); none when the mission runs from the priors."""
+        if self.db is None:
+            return []
+        try:
+            rows = self.db.execute("SELECT key, alpha, beta, attempts FROM beliefs ORDER BY key").fetchall()
+        except sqlite3.Error as exc:  # said by the reads that matter; this list is information
+            log.info("listing the learned beliefs: %s", exc)
+            return []
+        return [(str(k), float(a), float(b), int(n)) for k, a, b, n in rows
+                if not counts_problem(a, b) and k not in self._bad]
+
     # ---------------------------------------------------------------------------- writing
 
     def record(self, marker_id: int, success: bool, prior: tuple[float, float],

@@ -68,3 +68,31 @@ def test_bad_config_values_name_the_field(tmp_path):
 def test_namo_bench_unknown_command_exits_2():
     r = _run("namo-bench", "teleport")
     assert r.returncode == 2 and "invalid choice" in r.stderr
+
+
+def test_a_mission_says_on_the_console_what_it_lacks_and_what_it_learned_before(tmp_path):
+    """No Graphviz on PATH, --gui without a display, success rates learned by earlier missions:
+    each said on namo-mission's console, and every progress line on the mission clock."""
+    import os
+
+    from namo_bt.state import BeliefStore
+
+    state = tmp_path / "state"
+    store = BeliefStore(state)
+    store.record(7, True, (7.0, 3.0))
+    store.close()
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["PATH"] = str(BIN)  # the venv's commands, and no Graphviz `dot`
+    out = tmp_path / "run"
+    r = subprocess.run([str(BIN / "namo-mission"), "--scenario", "room", "--seed", "1", "--gui",
+                        "--state", str(state), "--out", str(out)], capture_output=True, text=True,
+                       timeout=300, stdin=subprocess.DEVNULL, env=env)
+    assert r.returncode in (0, 1), r.stderr
+    assert "namo-mission: no Graphviz `dot` on PATH: tree.svg not written" in r.stderr
+    assert (out / "tree.dot").is_file() and not (out / "tree.svg").exists()
+    assert "namo-sim: warning: --gui without a display; running headless" in r.stderr
+    assert (f"namo-mission: learned success rates from {state / 'beliefs.sqlite'}: "
+            "class mo Beta(8, 3) after 1 attempts, MO 7 Beta(8, 3) after 1 attempts") in r.stdout
+    progress = [line for line in r.stdout.splitlines() if line.startswith("[t=")]
+    assert progress[0].startswith("[t=   0.00 s] mission_start:")
+    assert not any("=," in line or line.endswith("=") for line in progress), progress
