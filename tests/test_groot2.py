@@ -106,6 +106,17 @@ class Polled:
         self.thread.join(timeout=5)
 
 
+def read_btcpp_log(path):
+    """BT.CPP's FileLogger2 writes from a thread of its own: read its file once the ticks'
+    transitions are in (at most 5 s)."""
+    deadline = time.monotonic() + 5.0
+    log = read_btlog(path)
+    while not log.transitions and time.monotonic() < deadline:
+        time.sleep(0.05)
+        log = read_btlog(path)
+    return log
+
+
 def test_the_tests_client_and_reader_read_btcpp_own_publisher_and_logger(tmp_path):
     tree = btcpp_tree(tmp_path)
     logger = behaviortreepy.FileLogger(tree, str(tmp_path / "btcpp.btlog"))
@@ -131,7 +142,7 @@ def test_the_tests_client_and_reader_read_btcpp_own_publisher_and_logger(tmp_pat
         del publisher
     logger.flush()
     del logger
-    log = read_btlog(tmp_path / "btcpp.btlog")
+    log = read_btcpp_log(tmp_path / "btcpp.btlog")
     assert uids_of(log.xml) == uids
     assert log.transitions and all(uid in uids.values() for _, uid, _ in log.transitions)
     assert [t for t, _, _ in log.transitions] == sorted(t for t, _, _ in log.transitions)
@@ -283,7 +294,7 @@ def test_our_btlog_has_btcpp_layout_and_reads_like_btcpp_own(tmp_path):
     tree.tick_once()
     logger.flush()
     del logger
-    theirs = read_btlog(tmp_path / "btcpp.btlog")
+    theirs = read_btcpp_log(tmp_path / "btcpp.btlog")
     assert uids_of(theirs.xml) == uids
     first_tick = {uid: s for _, uid, s in theirs.transitions}
     assert first_tick == {uid: s for t, uid, s in mine.transitions if t == 0}
