@@ -106,13 +106,17 @@ class Polled:
         self.thread.join(timeout=5)
 
 
-def read_btcpp_log(path):
-    """BT.CPP's FileLogger2 writes from a thread of its own: read its file once the ticks'
-    transitions are in (at most 5 s)."""
+def read_btcpp_log(logger, path):
+    """BT.CPP's FileLogger2 hands transitions to a writer thread of its own: let go at once
+    after a tick, it can leave the file without them (seen after the hypothesis fuzz tests ran
+    first; ``flush`` does not wait for the thread). Read its file once the ticks' transitions
+    are in (at most 5 s), *then* let the logger go."""
     deadline = time.monotonic() + 5.0
+    logger.flush()
     log = read_btlog(path)
     while not log.transitions and time.monotonic() < deadline:
-        time.sleep(0.05)
+        time.sleep(0.02)
+        logger.flush()
         log = read_btlog(path)
     return log
 
@@ -140,9 +144,8 @@ def test_the_tests_client_and_reader_read_btcpp_own_publisher_and_logger(tmp_pat
     finally:
         client.close()
         del publisher
-    logger.flush()
+    log = read_btcpp_log(logger, tmp_path / "btcpp.btlog")
     del logger
-    log = read_btcpp_log(tmp_path / "btcpp.btlog")
     assert uids_of(log.xml) == uids
     assert log.transitions and all(uid in uids.values() for _, uid, _ in log.transitions)
     assert [t for t, _, _ in log.transitions] == sorted(t for t, _, _ in log.transitions)
@@ -292,9 +295,8 @@ def test_our_btlog_has_btcpp_layout_and_reads_like_btcpp_own(tmp_path):
     tree = btcpp_tree(tmp_path)
     logger = behaviortreepy.FileLogger(tree, str(tmp_path / "btcpp.btlog"))
     tree.tick_once()
-    logger.flush()
+    theirs = read_btcpp_log(logger, tmp_path / "btcpp.btlog")
     del logger
-    theirs = read_btcpp_log(tmp_path / "btcpp.btlog")
     assert uids_of(theirs.xml) == uids
     first_tick = {uid: s for _, uid, s in theirs.transitions}
     assert first_tick == {uid: s for t, uid, s in mine.transitions if t == 0}
