@@ -41,7 +41,9 @@ CAMERA_X = 0.31  # [m] camera ahead of the base centre (base_link x)
 CAMERA_PITCH = 0.25  # [rad] optical axis tilted down (sees a 0.45 m MO face whole from 1 m)
 NEAR, FAR_MARGIN = 0.05, 1.0
 WINDOW_MARGIN = 6  # [px] around an MO's projection
-CHI2_2_95 = 5.991  # 95% quantile of chi-square with 2 degrees of freedom: the 95% region's edge
+#: 95% quantile of chi-square with 2 degrees of freedom, -2 ln(1 - 0.95) (as in
+#: namo_bt.estimators.observation.belief_ellipse): the published 95% region's edge
+CHI2_2_95 = -2.0 * math.log(1.0 - 0.95)
 BIN_MARKER_PX = 64  # [px] a marker larger than this is rendered with 2x2 binning (>= 32 px left)
 
 
