@@ -11,7 +11,9 @@ base:
   load_bearing_tolerance: 0.5  # [rad] the MO must be within this bearing of the robot's heading
   load_duration: 4.0         # [s] one load attempt
   unload_duration: 3.0       # [s]
-  inflation_margin: 0.08     # [m] clearance the planner keeps beyond the footprint (tracking error)
+  inflation_margin: 0.10     # [m] clearance the planner keeps beyond the footprint: the localiser's p95
+                             # error (6 cm) plus the follower's tracking error; the bypass-time model's
+                             # training paths were planned with it too (namo-bench collect)
   carry_offset: -0.08        # [m] a carried MO sits on the lift above the base, its centre this far along x
   reverse_speed: 0.2         # [m/s] backing out with a loaded MO
   stuck_time: 15.0           # [s] robot time without 5 cm of progress before a drive gives up

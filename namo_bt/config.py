@@ -150,7 +150,7 @@ class BaseConfig:
     load_bearing_tolerance: float = spec(0.5, lo=0.0, hi=3.2, unit="rad")
     load_duration: float = spec(4.0, lo=0.0, hi=120.0, unit="s", doc="time one load attempt takes")
     unload_duration: float = spec(3.0, lo=0.0, hi=120.0, unit="s")
-    inflation_margin: float = spec(0.08, lo=0.0, hi=1.0, unit="m",
+    inflation_margin: float = spec(0.10, lo=0.0, hi=1.0, unit="m",
                                    doc="clearance the planner keeps beyond the footprint")
     carry_offset: float = spec(-0.08, lo=-2.0, hi=2.0, unit="m",
                                doc="a carried MO's centre along base_link x (on top of the base)")

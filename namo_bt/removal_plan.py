@@ -33,7 +33,10 @@ BACKOUT_STEP = 0.05  # [m] resolution of the back-out search
 APPROACH_DISC_SLACK = 0.1  # [m] the approach keeps this much inside the stand-off from the MO centre
 STOCK_BATCH = 32  # stock candidates whose passage widths are checked at a time (best first)
 STOCK_UNLOAD_SLACK = 0.35  # [m] room for the robot's unload position error beside the opened way
+DROP_SLACK = 0.2  # [m] the dropped MO is kept out of by this much more when checking the way on
+#: (the robot stops within its goal tolerance of the stand, and the MO lands as far off its stock pose)
 CARRY_MARGIN = 0.05  # [m] added to the loaded footprint's radius
+CARRY_SNAP = 0.5  # [m] a carry leg may start this far from a free cell of the loaded grid (beside a wall)
 STAND_STEP = math.radians(15.0)  # [rad] a loading stand is turned about its MO in these steps
 STAND_TURN_MAX = math.radians(90.0)  # [rad] at most this far from the side the route comes from
 
@@ -181,15 +184,28 @@ def drop_standpoint(stock: StockPose, off: float) -> np.ndarray:
     return stock.xy - off * np.array([math.cos(stock.theta), math.sin(stock.theta)])
 
 
-def backout_point(mo_xy: Any, approach: np.ndarray, grid) -> np.ndarray:
+def backout_point(mo_xy: Any, approach: np.ndarray, grid, robot_grid=None) -> np.ndarray:
     """Where the loaded robot may turn: straight back from the MO until its loaded footprint is
-    free on ``grid`` (at least ``BACKOUT_MIN``, at most ``BACKOUT_MAX`` metres) [m]."""
+    free on ``grid`` (at least ``BACKOUT_MIN``, at most ``BACKOUT_MAX`` metres) [m].
+
+    The line back ends where the robot itself no longer fits on ``robot_grid`` (the unloaded
+    robot's grid, when given): a back-out parallel to a wall never frees the loaded footprint,
+    and reversing on would take the robot and the MO it carries into the next wall. Without a
+    free point, the point nearest to free space on ``grid`` wins (the carry leg starts there)."""
     away = approach - np.asarray(mo_xy, dtype=float)
     away = away / max(float(np.hypot(*away)), 1e-9)
     steps = np.arange(BACKOUT_MIN, BACKOUT_MAX + 1e-9, BACKOUT_STEP)
     candidates = approach + steps[:, None] * away
+    if robot_grid is not None:
+        fits = robot_grid.is_free(candidates)
+        if fits[0]:
+            candidates = candidates[: int(np.argmin(fits)) if not fits.all() else len(candidates)]
     free = np.flatnonzero(grid.is_free(candidates))
-    return candidates[free[0]] if len(free) else candidates[-1]
+    if len(free):
+        return candidates[free[0]]
+    gap = [float(np.hypot(*(q - c))) if (q := snap_to_free(grid, c, CARRY_SNAP)) is not None else math.inf
+           for c in candidates]
+    return candidates[int(np.argmin(gap))] if math.isfinite(min(gap)) else candidates[-1]
 
 
 def backout_time(k: Knowledge, distance: float) -> float:
@@ -213,19 +229,42 @@ def carry_leg(carrier: GridPlanner, stock: StockPose, backout: np.ndarray, stand
     return carrier.build(cells, cost, search.start, g, backout, stand)
 
 
+def way_on_after_unload(k: Knowledge, marker_id: int, stock: StockPose, stand: np.ndarray,
+                        goal: np.ndarray) -> bool:
+    """Whether the robot, standing at ``stand`` once the MO is down at ``stock``, still has a
+    way to ``goal`` around it: a stock region in a corner behind the robot, or across the one
+    passage on, would leave it boxed in (the MO is drawn dilated like a known MO, plus
+    ``DROP_SLACK`` for where the drop really lands)."""
+    from namo_bt.estimators.observation import Ellipse
+
+    grid = k.planning_grid(exclude=[marker_id]).with_regions(
+        [Ellipse(stock.xy, (0.0, 0.0), 0.0)], k.mo_radius + k.clearance + DROP_SLACK)
+    path = GridPlanner(grid, spacing=k.estimators.blockage.waypoint_spacing).plan(stand, goal)
+    return path is not None
+
+
 def stock_and_carry(k: Knowledge, track: MoTrack, backout: np.ndarray, through: np.ndarray,
                     grid) -> tuple[StockPose, np.ndarray, Path | None] | None:
     """A stock region for the MO seen from ``backout`` and the carry leg to its unload stand.
 
-    ``through`` (N, 2) is the way the robot takes after the removal, which the stock region keeps
-    clear of; ``grid`` is :func:`carry_grid`. None when there is no stock region."""
+    ``through`` (N, 2) is the way the robot takes after the removal, ending at the goal, which
+    the stock region keeps clear of; the robot must have a way on to the goal from the unload
+    stand with the MO down (:func:`way_on_after_unload`). ``grid`` is :func:`carry_grid`. None
+    when there is no stock region."""
+    off = unload_standoff(k)
+    goal = np.asarray(through, dtype=float).reshape(-1, 2)[-1]
+
+    def leaves_a_way_on(stock: StockPose) -> bool:
+        return way_on_after_unload(k, track.marker_id, stock, drop_standpoint(stock, off), goal)
+
     stock = find_stock_pose(grid, k.static, track.mean, backout, through, k.mo_radius,
-                            k.robot_radius, path_clearance=stock_clearance(k), batch=STOCK_BATCH)
+                            k.robot_radius, path_clearance=stock_clearance(k), batch=STOCK_BATCH,
+                            accept=leaves_a_way_on)
     if stock is None:
         return None
-    stand = drop_standpoint(stock, unload_standoff(k))
+    stand = drop_standpoint(stock, off)
     spacing = k.estimators.blockage.waypoint_spacing
-    carry = carry_leg(GridPlanner(grid, spacing=spacing, snap_radius=0.5), stock, backout, stand)
+    carry = carry_leg(GridPlanner(grid, spacing=spacing, snap_radius=CARRY_SNAP), stock, backout, stand)
     return stock, stand, carry
 
 
@@ -242,7 +281,7 @@ def plan_removal(k: Knowledge, track: MoTrack, here: np.ndarray, routes: RoutesT
     here = np.asarray(here, dtype=float).reshape(2)
     approach = clear_stand(planner.grid, track.mean, approach_along(opened, track.mean, here, standoff(k)))
     grid = carry_grid(k, track.marker_id)
-    backout = backout_point(track.mean, approach, grid)
+    backout = backout_point(track.mean, approach, grid, planner.grid)
     reverse = backout_time(k, float(np.hypot(*(backout - approach))))
     to_mo = (routes.path_along(here, opened, approach) if opened is not None
              else planner.plan(here, approach))

@@ -7,6 +7,7 @@ that records the commands (the leaf is what is tested, not the robot).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -15,7 +16,7 @@ import pytest
 from py_trees.common import Status
 from py_trees.parsers import behaviour_tree_xml
 
-from fixtures_world import context, corridor_grid, knowledge, settings
+from fixtures_world import context, corridor_grid, knowledge, place, settings
 from namo_bt import trees
 from namo_bt.behaviours.costs import estimate_options, removal_option
 from namo_bt.behaviours.registry import mission_leaves
@@ -119,6 +120,34 @@ def test_carry_takes_the_priced_stock_region_and_leg(tmp_path):
     assert leaf.plan.carry is plan.carry
     legs = [f["leg"] for kind, f in events if kind == "leg"]
     assert legs == ["backout"]
+
+
+def test_carry_backs_out_the_planned_distance_not_further(tmp_path):
+    k, plan = _world()
+    away = (plan.approach - plan.mo) / np.hypot(*(plan.approach - plan.mo))
+    plan = dataclasses.replace(plan, backout=plan.approach + 0.5 * away)  # a 0.5 m back-out
+    heading = math.atan2(-away[1], -away[0])  # facing the MO
+    ctx, events, leaf = _carry(tmp_path, k, plan, (*plan.approach, heading))
+    assert ctx.link.commands and ctx.link.commands[-1][0] < 0  # reversing
+    # the loaded footprint nowhere free (as beside a wall it backs out along): reversing goes
+    # on past the plan's point only by AT_BACKOUT_TOLERANCE, so the priced carry leg holds
+    leaf.carry_grid = leaf.carry_grid.with_occupied(np.ones_like(leaf.carry_grid.occupied))
+    place(ctx, (*(plan.approach + 0.6 * away), heading), 1.0)
+    leaf.tick_once()
+    assert ctx.link.commands[-1][0] < 0  # 0.6 m: within the tolerance, still reversing
+    n = len(ctx.link.commands)
+    place(ctx, (*(plan.approach + 0.85 * away), heading), 2.0)
+    leaf.tick_once()
+    assert all(v >= 0 for v, _ in ctx.link.commands[n:]), ctx.link.commands[n:]
+    assert [f["leg"] for kind, f in events if kind == "leg"][:1] == ["backout"]
+
+
+def test_carry_does_not_back_out_into_a_wall(tmp_path):
+    k, plan = _world()
+    # the robot loaded with its back 3 cm from the west wall (x = 0.05): no reverse at all
+    ctx, events, leaf = _carry(tmp_path, k, plan, (0.05 + k.robot_radius + 0.03, 0.7, 0.0))
+    assert all(v >= 0 for v, _ in ctx.link.commands), ctx.link.commands
+    assert [f["leg"] for kind, f in events if kind == "leg"][:1] == ["backout"]
 
 
 def test_carry_replans_when_the_stock_region_is_taken(tmp_path):

@@ -12,12 +12,16 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import DriveLeaf
+from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.stock import StockPose
-from namo_bt.removal_plan import (BACKOUT_MAX, RemovalPlan, carry_grid, leg_is_clear,
+from namo_bt.removal_plan import (BACKOUT_MAX, CARRY_SNAP, RemovalPlan, carry_grid, leg_is_clear,
                                   stock_and_carry, stock_occupied)
 
 #: the robot is at the plan's back-out point within this distance [m]
 AT_BACKOUT_TOLERANCE = 0.3
+#: the back-out stops when the robot would come within BACKOUT_WALL_GAP of a wall or shelf
+#: this far behind it [m]
+BACKOUT_LOOK, BACKOUT_WALL_GAP = 0.1, 0.03
 
 
 class CarryToStock(DriveLeaf, register=False):
@@ -25,7 +29,8 @@ class CarryToStock(DriveLeaf, register=False):
 
     The MO rides on the lift, so the loaded footprint is a larger disc. The robot first reverses
     straight away from where the MO stood for the plan's back-out distance (further while the
-    loaded disc is not free, at most ``BACKOUT_MAX``), then follows the plan's carry leg to the
+    loaded disc is not free, by at most ``AT_BACKOUT_TOLERANCE``, so that the plan's carry leg
+    still holds; never where the robot would no longer fit behind it), then follows the plan's carry leg to the
     unload stand and faces the drop point. The stock region and carry leg are replanned from
     where the robot is, with a ``replan`` event naming the reason, only when the world changed
     since the plan was priced: the robot is off the back-out point (a failed load moved it), the
@@ -52,6 +57,7 @@ class CarryToStock(DriveLeaf, register=False):
         self.phase = "backout"
         self.replanned = ""
         self.carry_grid = carry_grid(k, self.plan.marker_id)
+        self.touching = k.static.inflate(k.robot_radius + BACKOUT_WALL_GAP)  # the robot's centre here touches
         self._waiting_since, self._best_at = None, self.ctx.clock  # the stale-sensing wait
         self.begin_leg()
 
@@ -90,13 +96,21 @@ class CarryToStock(DriveLeaf, register=False):
         return True
 
     def _replan(self, k, here: np.ndarray) -> RemovalPlan | None:
-        """The plan with a stock region and carry leg searched from ``here``; None without one."""
-        through = self.plan.through if self.plan.through is not None else np.empty((0, 2))
+        """The plan with its carry leg replanned from ``here``: to the priced stock region while
+        that is free and reachable (only the leg's start moved), else to a stock region
+        searched from ``here``; None without one."""
+        plan = self.plan
+        if plan.stock is not None and plan.stand is not None and not stock_occupied(k, plan):
+            carry = GridPlanner(self.carry_grid, spacing=k.estimators.blockage.waypoint_spacing,
+                                snap_radius=CARRY_SNAP).plan(here, plan.stand)
+            if carry is not None:
+                return plan.with_stock(plan.stock, plan.stand, carry, here)
+        through = plan.through if plan.through is not None else np.empty((0, 2))
         found = stock_and_carry(k, self.track, here, through, self.carry_grid)
         if found is None:
             return None
         stock, stand, carry = found
-        return self.plan.with_stock(stock, stand, carry, here)
+        return plan.with_stock(stock, stand, carry, here)
 
     def update(self) -> Status:
         """Back out, take the carry leg, drive, face the drop point."""
@@ -104,10 +118,16 @@ class CarryToStock(DriveLeaf, register=False):
         if self.phase == "backout":
             if self.stale_sensing():
                 return Status.RUNNING
-            here = np.array(self.ctx.pose_tuple()[:2])
+            x, y, th = self.ctx.pose_tuple()
+            here = np.array([x, y])
+            behind = here - BACKOUT_LOOK * np.array([np.cos(th), np.sin(th)])
             moved = float(np.hypot(*(here - self.origin)))
             clear = bool(self.carry_grid.is_free(here[None, :])[0])
-            if moved < self.backout_distance or (moved < BACKOUT_MAX and not clear):
+            # beyond the plan only as far as the carry leg still starts from here (a back-out
+            # parallel to a wall never clears: reversing on would take the robot into a corner)
+            further = min(BACKOUT_MAX, self.backout_distance + AT_BACKOUT_TOLERANCE)
+            behind_fits = bool(self.touching.is_free(behind[None, :])[0])
+            if behind_fits and (moved < self.backout_distance or (moved < further and not clear)):
                 self.ctx.link.cmd_vel(-self.ctx.robot.base.reverse_speed, 0.0)
                 self.feedback_message = f"backing out with MO {mid}: {moved:.2f} m"
                 return Status.RUNNING

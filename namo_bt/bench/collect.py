@@ -104,7 +104,7 @@ def collect_drives(seeds: list[int], legs_per_seed: int, spacing: float = 0.25,
     """Drive ``legs_per_seed`` random legs for each seed with one robot process."""
     robot = load_robot_config()
     grid = grid_from_map(W.rasterise(W.load_scenario(COLLECT_SCENARIO).world))
-    planner = GridPlanner(grid.inflate(robot.base.radius + 0.1), spacing=spacing)
+    planner = GridPlanner(grid.inflate(robot.base.radius + robot.base.inflation_margin), spacing=spacing)
     rows, cols = np.nonzero(~planner.grid.occupied)
     free_xy = grid.cell_to_world(rows, cols)
     params = FollowerParams.from_robot(robot.base)

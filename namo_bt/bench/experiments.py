@@ -21,7 +21,7 @@ import numpy as np
 FIELDS = ["experiment", "scenario", "strategy", "seed", "trial", "success", "mission_time",
           "deliberation_time", "decisions", "load_attempts", "collisions", "reason",
           "true_distance", "loc_inside_95", "loc_p95_position_m", "loc_p95_heading_rad",
-          "beliefs_checked", "beliefs_held"]
+          "beliefs_checked", "beliefs_held", "contacts_walls", "contacts_mos"]
 TIME_LIMIT = 300.0
 WAREHOUSE = ["warehouse-ABC", "warehouse-AB", "warehouse-BC", "warehouse-ABE", "warehouse-ABD",
              "warehouse-BCE"]
@@ -100,7 +100,11 @@ def done_keys(path: Path) -> set[tuple]:
     if not path.exists():
         return set()
     with open(path, newline="") as f:
-        return {(r["experiment"], r["scenario"], r["strategy"], r["seed"], r["trial"]) for r in csv.DictReader(f)}
+        reader = csv.DictReader(f)
+        if reader.fieldnames is not None and list(reader.fieldnames) != FIELDS:
+            raise SystemExit(f"namo-bench: {path} has the columns {reader.fieldnames}, this version writes "
+                             f"{FIELDS}: resume it with the version that wrote it, or start a new --out")
+        return {(r["experiment"], r["scenario"], r["strategy"], r["seed"], r["trial"]) for r in reader}
 
 
 def _run_chunk(args: tuple[list[Cell], str, str | None]) -> list[dict]:
@@ -131,7 +135,10 @@ def _run_chunk(args: tuple[list[Cell], str, str | None]) -> list[dict]:
                    "true_distance": r.get("true_distance"), "loc_inside_95": loc.get("inside_95"),
                    "loc_p95_position_m": loc.get("p95_position_error"),
                    "loc_p95_heading_rad": loc.get("p95_heading_error"),
-                   "beliefs_checked": checked, "beliefs_held": held}
+                   "beliefs_checked": checked, "beliefs_held": held,
+                   # contact onsets by what was touched (an MO may be the one being loaded)
+                   "contacts_walls": sum("walls" in c["what"] for c in r.get("contacts", [])),
+                   "contacts_mos": sum("mos" in c["what"] for c in r.get("contacts", []))}
             _append(out / "results.csv", row)
             rows.append(row)
             print(f"  {c.experiment} {c.scenario} {c.strategy} seed {c.seed}: "

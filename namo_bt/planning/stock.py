@@ -21,7 +21,8 @@ Search, on a square window of ``search_radius`` around the MO (all vectorised):
    and cannot close a passage (a junction of narrow aisles has long chords but no such room).
 
 Among the candidates the one with the smallest carry distance + distance back to the path is
-chosen (ties by cell order, deterministic).
+chosen (ties by cell order, deterministic), unless the caller's ``accept`` turns it down (the
+removal plan's: the robot must have a way on from its unload stand once the MO is down).
 
 Units: metres [m], radians [rad].
 """
@@ -30,7 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import cv2
 import numpy as np
@@ -165,6 +166,9 @@ def find_stock_pose(
     wall_clearance: float | None = None,
     snap_radius: float = 0.5,
     batch: int = 256,
+    accept: Callable[[StockPose], bool] | None = None,
+    max_rejected: int = 16,
+    rejected_spacing: float = 0.25,
 ) -> StockPose | None:
     """Search a stock pose for the MO at ``mo_xy``; None when removal is infeasible.
 
@@ -181,6 +185,11 @@ def find_stock_pose(
         wall_clearance: minimum distance from the drop point to the static map [m]
         snap_radius: how far an occupied approach point may be moved to a free cell [m]
         batch: candidates whose widths are computed at a time (best first)
+        accept: a last test of a candidate that passed the others (the caller's: e.g. that the
+            robot has a way on from where it stands to unload); the best accepted one wins
+        max_rejected: how many candidates ``accept`` may turn down before the search gives up
+        rejected_spacing: candidates this close [m] to one turned down are not asked (their
+            neighbours fail alike, and each ``accept`` may be a path search)
     """
     mo = np.asarray(mo_xy, dtype=float).reshape(2)
     if path_clearance is None:
@@ -210,24 +219,28 @@ def find_stock_pose(
     # best first: the shortest carry that ends farthest off the path
     order = np.argsort(carry[rows, cols] + to_path[rows, cols], kind="stable")
     rows, cols = rows[order], cols[order]
-    found = _first_wide_enough(static_grid, centres[rows, cols], min_width, batch)
-    if found is None:
-        return None
-    j, width = found
-    x, y = (float(v) for v in centres[rows[j], cols[j]])
-    rk, ck = rows[j], cols[j]
-    return StockPose(x, y, math.atan2(y - start[1], x - start[0]), float(carry[rk, ck]),
-                     float(to_path[rk, ck]), width, float(clear[rk, ck]),
-                     CarrySearch(start, win, mcp, cum, r_off, c_off))
+    search = CarrySearch(start, win, mcp, cum, r_off, c_off)
+    turned_down: list[tuple[float, float]] = []
+    for j, width in _wide_enough(static_grid, centres[rows, cols], min_width, batch):
+        x, y = (float(v) for v in centres[rows[j], cols[j]])
+        if any(math.hypot(x - a, y - b) < rejected_spacing for a, b in turned_down):
+            continue
+        rk, ck = rows[j], cols[j]
+        stock = StockPose(x, y, math.atan2(y - start[1], x - start[0]), float(carry[rk, ck]),
+                          float(to_path[rk, ck]), width, float(clear[rk, ck]), search)
+        if accept is None or accept(stock):
+            return stock
+        turned_down.append((x, y))
+        if len(turned_down) >= max_rejected:
+            return None
+    return None
 
 
-def _first_wide_enough(static_grid: OccupancyGrid, points: np.ndarray, min_width: float,
-                       batch: int) -> tuple[int, float] | None:
-    """Index and width [m] of the first of ``points`` (N, 2) whose narrowest chord is at least
-    ``min_width``, checked ``batch`` at a time; None when none is."""
+def _wide_enough(static_grid: OccupancyGrid, points: np.ndarray, min_width: float, batch: int):
+    """Index and width [m] of each of ``points`` (N, 2), in order, whose narrowest chord is at
+    least ``min_width``, checked ``batch`` at a time (a generator: the search stops at the first
+    one it takes)."""
     for i in range(0, len(points), batch):
         width = narrowest_chord(static_grid, points[i : i + batch], max_range=min_width)
-        good = np.flatnonzero(width >= min_width - 1e-9)
-        if len(good):
-            return i + int(good[0]), float(width[int(good[0])])
-    return None
+        for g in np.flatnonzero(width >= min_width - 1e-9):
+            yield i + int(g), float(width[int(g)])
