@@ -59,6 +59,11 @@ def mission_parser() -> argparse.ArgumentParser:
                          "ZeroMQ REP on PORT, PUB on PORT+1 (Groot2's default is 1667)")
     ap.add_argument("--groot-address", default="127.0.0.1", metavar="ADDR",
                     help="interface the Groot2 ports bind (default %(default)s; 0.0.0.0 for all)")
+    ap.add_argument("--wire", choices=["namo", "ros2"], default="namo",
+                    help="namo: this project's keys (docs/protocol.md); ros2: rmw_zenoh's, to "
+                         "drive a ROS 2 robot (needs --clock realtime; docs/operations.md)")
+    ap.add_argument("--domain-id", type=int, default=0, help="ROS_DOMAIN_ID of the ros2 wire")
+    ap.add_argument("--namespace", default="", help="the robot's ROS namespace on the ros2 wire")
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     return ap
 
@@ -87,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
                           estimator_config=args.estimator_config,
                           state=None if args.fresh else args.state, zenoh_config=args.zenoh_config,
                           take_over=args.take_over, groot=args.groot,
-                          groot_address=args.groot_address)
+                          groot_address=args.groot_address, wire=args.wire,
+                          domain_id=args.domain_id, namespace=args.namespace)
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, _interrupt)
     try:

@@ -241,6 +241,16 @@ class RobotLink:
         self.open_timeout = open_timeout_ms / 1000.0
         cfg = P.zenoh_config(listen=[], connect=[connect], mode="client", lease_ms=lease_ms)
         cfg.setdefault("transport", {}).setdefault("unicast", {})["open_timeout"] = int(open_timeout_ms)
+        self._init_cache()
+        config = P.zenoh_session_config(cfg, zenoh_file)  # ValueError: a bad file is bad input
+        try:
+            self.session = zenoh.open(config)
+        except zenoh.ZError as exc:  # nobody at the endpoint, a refused handshake, a bad endpoint
+            raise LinkError(f"cannot open Zenoh session to {connect}: {P.zenoh_error(exc)}") from None
+        self._declare(take_over, claim_timeout)
+
+    def _init_cache(self) -> None:
+        """The caches, streams and counters, before any callback can run."""
         self._lock = threading.Lock()
         self._clock_cv = threading.Condition(self._lock)
         self._pose: P.Pose | None = None
@@ -260,11 +270,11 @@ class RobotLink:
         self._closing = False  # our own token is going: the lapse that follows is ours
         self._announce_seq = 0  # diagnostics from this seq on name this link's lease
         self._published: dict[str, int] = {}  # the robot's next seq per sensing key, as last heard
-        config = P.zenoh_session_config(cfg, zenoh_file)  # ValueError: a bad file is bad input
-        try:
-            self.session = zenoh.open(config)
-        except zenoh.ZError as exc:  # nobody at the endpoint, a refused handshake, a bad endpoint
-            raise LinkError(f"cannot open Zenoh session to {connect}: {P.zenoh_error(exc)}") from None
+
+    def _declare(self, take_over: bool, claim_timeout: float) -> None:
+        """The namo wire: watch the robot's token, claim it, subscribe, declare our token."""
+        robot = self.robot
+
         def k(name: str) -> str:
             return P.key(name, robot)
 

@@ -106,6 +106,10 @@ class MissionOptions:
         take_over: claim the robot even when another executive holds it (``--take-over``)
         groot: serve Groot2 on this port (REP) and the next (PUB); None: no server
         groot_address: the interface the Groot2 ports bind
+        wire: ``namo`` (this project's keys) or ``ros2`` (rmw_zenoh's: a ROS 2 robot;
+            realtime clock only, :mod:`namo_bt.ros2_link`)
+        domain_id: ROS_DOMAIN_ID of the ros2 wire
+        namespace: the robot's ROS namespace on the ros2 wire
     """
 
     scenario: str = "warehouse-ABE"
@@ -127,6 +131,9 @@ class MissionOptions:
     take_over: bool = False
     groot: int | None = None
     groot_address: str = "127.0.0.1"
+    wire: str = "namo"
+    domain_id: int = 0
+    namespace: str = ""
 
 
 @dataclass
@@ -157,6 +164,11 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     if opts.strategy not in STRATEGIES:
         raise ConfigError("--strategy", "strategy", opts.strategy, f"unknown; known: {sorted(STRATEGIES)}")
     tree_name, action_unc, blockage_unc = STRATEGIES[opts.strategy]
+    if opts.wire not in ("namo", "ros2"):
+        raise ConfigError("--wire", "wire", opts.wire, "unknown; known: namo, ros2")
+    if opts.wire == "ros2" and opts.clock != "realtime":
+        raise ConfigError("--clock", "clock", opts.clock, "the ros2 wire runs on the robot's own "
+                          "clock: use --clock realtime (lockstep is the namo wire's)")
     robot_cfg = load_robot_config(opts.robot_config)
     est_cfg = load_estimator_config(opts.estimator_config)
     scenario = W.load_scenario(opts.scenario)
@@ -187,7 +199,8 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     if opts.connect is None:
         proc = start_robot_process(str(scenario.source or opts.scenario), opts.seed, clock=opts.clock,
                                    rtf=opts.rtf if opts.clock == "realtime" else None, gui=opts.gui,
-                                   log_dir=out, robot_config=opts.robot_config)
+                                   log_dir=out, robot_config=opts.robot_config,
+                                   extra_args=_wire_args(opts))
     for warning in proc.startup_warnings() if proc is not None else []:
         print(warning, file=sys.stderr, flush=True)  # e.g. --gui without a display: said here too
     if opts.gui and proc is None:
@@ -197,7 +210,7 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     link = None
     try:
         try:
-            link = RobotLink(endpoint, zenoh_file=opts.zenoh_config, take_over=opts.take_over)
+            link = _open_link(opts, endpoint)
         except ValueError as exc:  # a bad Zenoh configuration file is bad input
             raise ConfigError(opts.zenoh_config or "", "", opts.zenoh_config, str(exc)) from None
         if opts.connect is not None and opts.reset:
@@ -218,6 +231,31 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     code = EXIT_SUCCESS if report["success"] else (
         EXIT_ROBOT_LOST if report["reason"].startswith(("robot lost", "commands refused")) else EXIT_FAILED)
     return MissionResult(report, code, out)
+
+
+def _wire_args(opts: MissionOptions) -> list[str]:
+    """The robot process's flags of the wire (none for the namo wire)."""
+    if opts.wire == "namo":
+        return []
+    return ["--wire", opts.wire, "--domain-id", str(opts.domain_id), "--namespace", opts.namespace]
+
+
+def _open_link(opts: MissionOptions, endpoint: str) -> RobotLink:
+    """The link of the wire: :class:`RobotLink` on namo, :class:`Ros2Link` on ros2 (no claim:
+    ROS 2 has no leases; ``--take-over`` has nothing to take)."""
+    if opts.wire == "namo":
+        return RobotLink(endpoint, zenoh_file=opts.zenoh_config, take_over=opts.take_over)
+    from namo_bt import ros2_wire
+    from namo_bt.ros2_link import Ros2Link
+    try:
+        ros2_wire.check_domain(opts.domain_id)
+        ros2_wire.check_namespace(opts.namespace)
+        ros2_wire.typestore()
+    except ValueError as exc:
+        raise ConfigError("--domain-id/--namespace", "", f"{opts.domain_id} {opts.namespace!r}", str(exc)) from None
+    except RuntimeError as exc:  # rosbags missing
+        raise ConfigError("--wire", "wire", opts.wire, str(exc)) from None
+    return Ros2Link(endpoint, domain_id=opts.domain_id, namespace=opts.namespace, zenoh_file=opts.zenoh_config)
 
 
 def _wait_for_token(link: RobotLink, timeout: float | None = None) -> bool:

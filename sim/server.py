@@ -101,6 +101,10 @@ class Server:
         cfg = P.zenoh_config(listen=[args.listen], connect=args.connect or None, mode=args.mode,
                              lease_ms=args.lease_ms)
         self.session = zenoh.open(P.zenoh_session_config(cfg, args.zenoh_config))
+        self._declare()
+
+    def _declare(self) -> None:
+        """The namo wire's subscribers, queryables and the robot's liveliness token."""
         s = self.session
         k = lambda name: P.key(name, self.robot)  # noqa: E731
         self.subs = [s.declare_subscriber(k(P.CMD_VEL), self._on_cmd),
@@ -324,7 +328,9 @@ class Server:
         assert self.sim.scenario is not None  # loaded in __init__
         print(f"namo-sim ready: robot={self.robot} listen={self.args.listen} "
               f"scenario={self.sim.scenario.name} seed={self.sim.seed} clock={self.args.clock}"
-              + (f" rtf={self.args.rtf}" if not self.lockstep else ""), flush=True)
+              + (f" rtf={self.args.rtf}" if not self.lockstep else "")
+              + (f" wire={self.args.wire}" if getattr(self.args, "wire", "namo") != "namo" else ""),
+              flush=True)
         if self.lockstep:
             while not self.stop.is_set():
                 if self.deferred:
@@ -393,7 +399,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                     help="Zenoh JSON5 file (TLS, credentials, access control), e.g. configs/zenoh/secure.json5")
     ap.add_argument("--faults", default=None, metavar="SPEC",
                     help="fault injection for tests: drop=P,dup=P,reorder=P,mute-actions (sim/faults.py)")
+    ap.add_argument("--wire", choices=["namo", "ros2"], default="namo",
+                    help="namo: this project's keys (docs/protocol.md); ros2: rmw_zenoh's "
+                         "(a ROS 2 robot's topics and services; realtime clock only)")
+    ap.add_argument("--domain-id", type=int, default=0, help="ROS_DOMAIN_ID of the ros2 wire")
+    ap.add_argument("--namespace", default="", help="ROS namespace of the ros2 wire's names")
     a = ap.parse_args(argv)
+    if a.wire == "ros2" and a.clock != "realtime":
+        ap.error("--wire ros2 needs --clock realtime (lockstep stepping is the namo wire's)")
+    if a.wire == "ros2":
+        from namo_bt import ros2_wire as R
+        try:
+            R.check_domain(a.domain_id)
+            R.check_namespace(a.namespace)
+        except ValueError as exc:
+            ap.error(str(exc))
     if a.seed < 0:
         ap.error("--seed must be >= 0")
     if not (math.isfinite(a.rtf) and 0 < a.rtf <= 1000):
@@ -413,9 +433,13 @@ def main(argv: list[str] | None = None) -> int:
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             print("namo-sim: warning: --gui without a display; running headless", file=sys.stderr)
             args.gui = False
-    server = None
+    server: Server | None = None
     try:
-        server = Server(args)
+        if args.wire == "ros2":
+            from sim.ros2_server import Ros2Server
+            server = Ros2Server(args)
+        else:
+            server = Server(args)
     except (ConfigError, FaultSpecError) as exc:
         print(f"namo-sim: error: {exc}", file=sys.stderr)
         return 2
