@@ -169,6 +169,8 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     if opts.wire == "ros2" and opts.clock != "realtime":
         raise ConfigError("--clock", "clock", opts.clock, "the ros2 wire runs on the robot's own "
                           "clock: use --clock realtime (lockstep is the namo wire's)")
+    if opts.wire == "ros2" and opts.reset:
+        raise ConfigError("--wire", "wire", opts.wire, "a ROS 2 robot cannot be reset (sim/reset is the namo wire's)")
     robot_cfg = load_robot_config(opts.robot_config)
     est_cfg = load_estimator_config(opts.estimator_config)
     scenario = W.load_scenario(opts.scenario)

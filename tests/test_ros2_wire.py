@@ -291,3 +291,25 @@ def test_non_finite_fields_are_dropped_as_nonfinite():
     with pytest.raises(P.DecodeError) as err:
         R.decode_twist(R.encode_twist(math.inf, 0.0))
     assert err.value.kind == "nonfinite"
+
+
+# -------------------------------------------------------------- bad input
+
+
+def test_the_ros2_wire_refuses_lockstep_and_bad_names_as_bad_input(tmp_path, capsys):
+    from namo_bt.config import ConfigError
+    from namo_bt.mission import MissionOptions, run_mission
+    from sim.server import parse_args
+
+    for argv, said in ((["--wire", "ros2"], "--clock realtime"),
+                       (["--wire", "ros2", "--clock", "realtime", "--domain-id", "300"], "domain id"),
+                       (["--wire", "ros2", "--clock", "realtime", "--namespace", "bad name"], "namespace")):
+        with pytest.raises(SystemExit) as exit_:
+            parse_args(argv)
+        assert exit_.value.code == 2 and said in capsys.readouterr().err
+    with pytest.raises(ConfigError) as err:
+        run_mission(MissionOptions(scenario="room", wire="ros2", clock="lockstep", out=tmp_path / "r"))
+    assert "realtime" in str(err.value)
+    with pytest.raises(ConfigError):
+        run_mission(MissionOptions(scenario="room", wire="ros2", clock="realtime", connect="tcp/127.0.0.1:1",
+                                   reset=True, out=tmp_path / "r"))
