@@ -121,3 +121,17 @@ def test_the_realism_section_counts_contacts_and_beliefs_over_every_mission():
     assert "**4 contacts**" in text and "(2 missions with any)" in text
     assert "held its true centre at 2 of 3 estimates (0.667" in text
     assert "| 0.925 |" in text  # the median of the missions that have a score
+
+
+def test_the_realism_section_splits_contacts_by_world_and_what_was_touched():
+    from namo_bt.bench.results_doc import realism_section
+
+    def row(scenario, walls, mos):
+        return {"scenario": scenario, "collisions": walls + mos, "contacts_walls": walls, "contacts_mos": mos,
+                "beliefs_checked": 0, "beliefs_held": 0, "loc_inside_95": 0.95, "loc_p95_position_m": 0.06,
+                "loc_p95_heading_rad": 0.03}
+
+    text = "\n".join(realism_section([row("room", 0, 2), row("room", 0, 1), row("warehouse-ABC", 3, 0),
+                                      row("warehouse-ABDE", 0, 0)]))
+    assert "| room | 2 | 0 (0) | 3 (2) |" in text
+    assert "| warehouse | 2 | 3 (1) | 0 (0) |" in text

@@ -282,13 +282,25 @@ def realism_section(rows: list[dict]) -> list[str]:
     n = len(rows)
     contacts = sum(int(float(r["collisions"])) for r in rows)
     touched = sum(1 for r in rows if float(r["collisions"]) > 0)
+    split = "contacts_walls" in rows[0]
     inside, p95, p95_th = _floats(rows, "loc_inside_95"), _floats(rows, "loc_p95_position_m"), \
         _floats(rows, "loc_p95_heading_rad")
     checked = int(_floats(rows, "beliefs_checked").sum())
     held = int(_floats(rows, "beliefs_held").sum())
     out = ["### The robot as uncertain as a real one", "",
-           f"Over all {n} missions: **{contacts} contacts** with walls, shelves or other MOs "
+           f"Over all {n} missions: **{contacts} contacts** with walls, shelves or MOs "
            f"({touched} missions with any).", ""]
+    if split:
+        out += ["| world | missions | wall or shelf contacts (missions) | MO contacts (missions) |",
+                "|---|---|---|---|"]
+        for world in ("room", "warehouse"):
+            sub = [r for r in rows if r["scenario"].split("-")[0] == world]
+            w = [int(float(r["contacts_walls"])) for r in sub]
+            m = [int(float(r["contacts_mos"])) for r in sub]
+            out.append(f"| {world} | {len(sub)} | {sum(w)} ({sum(x > 0 for x in w)}) | "
+                       f"{sum(m)} ({sum(x > 0 for x in m)}) |")
+        out += ["", "An MO contact may be with the MO being loaded (the approach ends 0.2 m from "
+                "its believed face), which the aim allows; the room has only that one MO.", ""]
     if len(inside):
         out += ["| localisation, per mission | median | 5th–95th percentile | aim |", "|---|---|---|---|",
                 f"| true position inside the published 95% region | {np.median(inside):.3f} | "
