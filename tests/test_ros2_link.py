@@ -18,28 +18,7 @@ from namo_bt import ros2_wire as R
 from namo_bt.mission import MissionOptions, run_mission
 from namo_bt.robot_process import free_port
 from namo_bt.ros2_link import Ros2Link
-
-
-def _ready(proc: subprocess.Popen, mark: str, timeout: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if mark in line:
-            return
-        assert proc.poll() is None, "exited before it was ready"
-    raise AssertionError(f"no {mark!r} line")
-
-
-def _definitions(typ: str) -> tuple[str, dict[str, str]]:
-    """rosbags' definition of ``typ`` and of its dependencies: what the SDK cannot fetch here."""
-    text, _ = get_typestore(Stores.ROS2_JAZZY).generate_msgdef(typ, ros_version=2)
-    parts = text.split("=" * 80 + "\n")
-    deps = {}
-    for part in parts[1:]:
-        head, body = part.split("\n", 1)
-        pkg, name = head.removeprefix("MSG: ").split("/")
-        deps[f"{pkg}/msg/{name}"] = body
-    return parts[0], deps
+from peers import msg_definitions, wait_ready
 
 
 def test_a_ros2_peer_sees_the_executive_its_topics_and_its_cmd_vel(tmp_path):
@@ -54,17 +33,17 @@ def test_a_ros2_peer_sees_the_executive_its_topics_and_its_cmd_vel(tmp_path):
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     robot = link = sub = sdk = None
     try:
-        _ready(router, "namo-router ready")
+        wait_ready(router, "namo-router ready")
         robot = subprocess.Popen([str(Path(sys.executable).with_name("namo-sim")), "--scenario", "room",
                                   "--seed", "1", "--clock", "realtime", "--wire", "ros2",
                                   "--listen", f"tcp/127.0.0.1:{free_port()}", "--connect", router_ep],
                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        _ready(robot, "namo-sim ready")
+        wait_ready(robot, "namo-sim ready")
         link = Ros2Link(router_ep)
         assert link.wait_ready(10.0), "no amcl_pose from namo-sim --wire ros2 through the router"
 
         sdk = ZenohSession.get_instance("127.0.0.1", port)
-        twist_def, twist_deps = _definitions(R.TWIST_TYPE)
+        twist_def, twist_deps = msg_definitions(get_typestore(Stores.ROS2_JAZZY), R.TWIST_TYPE)
         twist_hash = get_type_hash(R.TWIST_TYPE, msg_definition=twist_def, dependencies=twist_deps)
         def topic_info(topic: str):
             """``ros2 topic info -v`` by the SDK, asked again until publisher and subscriber show."""
@@ -85,7 +64,7 @@ def test_a_ros2_peer_sees_the_executive_its_topics_and_its_cmd_vel(tmp_path):
                  for r in sdk.liveliness.get("@ros2_lv/0/*/*/*/NN/**", timeout=2.0) if r.ok is not None}
         assert {"namo_mission", "namo_sim"} <= nodes
         pose_info = topic_info("/amcl_pose")
-        pose_def, pose_deps = _definitions(R.POSE_TYPE)
+        pose_def, pose_deps = msg_definitions(get_typestore(Stores.ROS2_JAZZY), R.POSE_TYPE)
         assert {(p.node_name, p.type_hash) for p in pose_info.publishers} == \
             {("namo_sim", get_type_hash(R.POSE_TYPE, msg_definition=pose_def, dependencies=pose_deps))}
         assert any(s.node_name == "namo_mission" for s in pose_info.subscribers)

@@ -13,6 +13,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from namo_bt import protocol as P
 from namo_bt import ros2_wire as R
+from peers import msg_definitions
 
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
 ADD_TWO_INTS_HASH = "RIHS01_e118de6bf5eeb66a2491b5bda11202e7b68f198d6f67922cf30364858239c81a"
@@ -82,7 +83,7 @@ def test_rihs01_hashes_agree_with_an_independent_implementation():
 
     fresh = get_typestore(Stores.ROS2_JAZZY)
     for typ in (R.TWIST_TYPE, R.SCAN_TYPE, R.POSE_TYPE, R.CLOCK_TYPE):
-        main, deps = _definitions(fresh, typ)
+        main, deps = msg_definitions(fresh, typ)
         assert R.rihs01(typ) == get_type_hash(typ, msg_definition=main, dependencies=deps), typ
     for name in ("Load", "Unload", "CancelGoal"):
         text = (R.INTERFACES / R.PACKAGE / "srv" / f"{name}.srv").read_text()
@@ -99,29 +100,17 @@ def test_interface_message_hashes_agree_with_the_independent_implementation():
             for n in ("MarkerDetection", "MarkerDetections", "GoalStatus")}
     fresh = get_typestore(Stores.ROS2_JAZZY)
     deps = {f"{R.PACKAGE}/msg/MarkerDetection": msgs["MarkerDetection"]}
-    deps.update(_definitions(fresh, "std_msgs/msg/Header")[1])
-    deps["std_msgs/msg/Header"] = _definitions(fresh, "std_msgs/msg/Header")[0]
+    deps.update(msg_definitions(fresh, "std_msgs/msg/Header")[1])
+    deps["std_msgs/msg/Header"] = msg_definitions(fresh, "std_msgs/msg/Header")[0]
     assert R.rihs01(R.MARKERS_TYPE) == get_type_hash(R.MARKERS_TYPE, msgs["MarkerDetections"], deps)
     assert R.rihs01(R.STATUS_TYPE) == get_type_hash(
-        R.STATUS_TYPE, msgs["GoalStatus"], _definitions(fresh, "std_msgs/msg/Header")[1])
+        R.STATUS_TYPE, msgs["GoalStatus"], msg_definitions(fresh, "std_msgs/msg/Header")[1])
 
 
 def _strip(text: str) -> str:
     """A .msg text without comments and blank lines (the SDK's parser wants fields only)."""
     lines = [line.split("#", 1)[0].rstrip() for line in text.splitlines()]
     return "\n".join(line for line in lines if line.strip())
-
-
-def _definitions(store, typ: str) -> tuple[str, dict[str, str]]:
-    """rosbags' concatenated definition of ``typ`` split into its own text and its dependencies'."""
-    text, _ = store.generate_msgdef(typ, ros_version=2)
-    parts = text.split("=" * 80 + "\n")
-    deps = {}
-    for part in parts[1:]:
-        head, body = part.split("\n", 1)
-        pkg, name = head.removeprefix("MSG: ").split("/")
-        deps[f"{pkg}/msg/{name}"] = body
-    return parts[0], deps
 
 
 # -------------------------------------------------------------- attachment

@@ -5,21 +5,11 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from namo_bt.mission import MissionOptions, run_mission
 from namo_bt.robot_process import free_port
-
-
-def _ready(proc: subprocess.Popen, mark: str, timeout: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if mark in line:
-            return
-        assert proc.poll() is None, "exited before it was ready"
-    raise AssertionError(f"no {mark!r} line")
+from peers import wait_ready
 
 
 def test_executive_and_robot_meet_through_a_router(tmp_path):
@@ -29,12 +19,12 @@ def test_executive_and_robot_meet_through_a_router(tmp_path):
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     robot = None
     try:
-        _ready(router, "namo-router ready")
+        wait_ready(router, "namo-router ready")
         robot = subprocess.Popen([str(Path(sys.executable).with_name("namo-sim")), "--scenario", "room",
                                   "--seed", "1", "--listen", f"tcp/127.0.0.1:{free_port()}",
                                   "--connect", router_ep], stdout=subprocess.PIPE,
                                  stderr=subprocess.STDOUT, text=True)
-        _ready(robot, "namo-sim ready")
+        wait_ready(robot, "namo-sim ready")
         result = run_mission(MissionOptions(scenario="room", seed=1, connect=router_ep,
                                             out=tmp_path / "run", quiet=True))
         assert result.report["success"], result.report["reason"]
