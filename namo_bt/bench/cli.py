@@ -1,9 +1,10 @@
 """``namo-bench``: experiments and benchmarks (design section 8).
 
 ``namo-bench perf|collect|regression|action|sr-bias|blockage|overall|calibration|all [--trials N]
-[--workers N] [--out DIR] [--seed N]``. This build implements ``perf``; the other subcommands
-are recognised and exit 2 naming the issue that brings them, so scripts fail loudly rather than
-silently producing nothing.
+[--workers N] [--out DIR] [--seed N]``; the experiments also take ``--strategies``,
+``--scenarios``, ``--estimator-config`` and ``--backend local|ray [--ray-address ADDR]``. This
+build implements ``perf``; the other subcommands are recognised and exit 2 naming the issue that
+brings them, so scripts fail loudly rather than silently producing nothing.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import sys
 
 # subcommand -> the issue that implements it
 PENDING: dict[str, int] = {}
+EXPERIMENTS = ("action", "sr-bias", "blockage", "overall", "all")
 COMMANDS = ("perf", "collect", "regression", "action", "sr-bias", "blockage", "overall", "calibration", "all")
 
 
@@ -63,6 +65,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="experiments only: comma-separated strategies to run (default: the experiment's)")
     parser.add_argument("--estimator-config", default=None,
                         help="experiments only: estimators.yaml for every mission (default configs/estimators.yaml)")
+    parser.add_argument("--scenarios", default=None,
+                        help="experiments only: comma-separated scenarios of the grid to run (default: all of them)")
+    parser.add_argument("--backend", choices=("local", "ray"), default="local",
+                        help="experiments only: where the missions run: local processes (default) or Ray tasks "
+                        "(pip install -e '.[cluster]')")
+    parser.add_argument("--ray-address", default=None,
+                        help="with --backend ray: a running Ray cluster (auto, or ray://host:port); default: start "
+                        "a local Ray instance of --workers CPUs on 127.0.0.1")
     return parser
 
 
@@ -119,6 +129,26 @@ def run_experiment_command(args: argparse.Namespace, parser: argparse.ArgumentPa
     from namo_bt.bench.experiments import run_experiment
 
     out = Path(args.out or ("results" if args.command == "all" else f"results/{args.command}"))
+    scenarios = None
+    if args.scenarios is not None:
+        from namo_bt.bench.experiments import experiment_scenarios
+
+        grid = experiment_scenarios(args.command)
+        scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+        unknown = [s for s in scenarios if s not in grid]
+        if unknown or not scenarios:
+            parser.print_usage(sys.stderr)
+            print(f"namo-bench: error: --scenarios: not in the grid of {args.command}: {unknown}; "
+                  f"its scenarios: {grid}", file=sys.stderr)
+            return 2
+    if args.backend == "ray":
+        from namo_bt.bench.ray_backend import RayMissing, import_ray
+
+        try:
+            import_ray(args.ray_address)
+        except RayMissing as e:
+            print(f"namo-bench: error: {e}", file=sys.stderr)
+            return 2
     if args.command == "all":  # the regression first: seconds, from the committed drives
         from namo_bt.bench.regression import run_regression
 
@@ -143,8 +173,16 @@ def run_experiment_command(args: argparse.Namespace, parser: argparse.ArgumentPa
         except ConfigError as e:
             print(f"namo-bench: error: {e}", file=sys.stderr)
             return 2
-    run_experiment(args.command, out, trials=args.trials, workers=args.workers, seed=args.seed,
-                   strategies=strategies, estimator_config=args.estimator_config)
+    from namo_bt.bench.experiments import MissionsLost
+
+    try:
+        run_experiment(args.command, out, trials=args.trials, workers=args.workers, seed=args.seed,
+                       strategies=strategies, estimator_config=args.estimator_config, scenarios=scenarios,
+                       backend=args.backend, ray_address=args.ray_address)
+    except MissionsLost as e:
+        print((out / "summary.md").read_text())
+        print(f"namo-bench: {e}; run the same command again to resume them", file=sys.stderr)
+        return 1
     print((out / "summary.md").read_text())
     return 0
 
@@ -165,7 +203,7 @@ def run_calibration_command(args: argparse.Namespace, parser: argparse.ArgumentP
 
 HANDLERS = {"perf": run_perf_command, "collect": run_collect_command,
             "regression": run_regression_command, "calibration": run_calibration_command,
-            **{name: run_experiment_command for name in ("action", "sr-bias", "blockage", "overall", "all")}}
+            **{name: run_experiment_command for name in EXPERIMENTS}}
 
 
 def _one_blas_thread() -> None:
@@ -181,6 +219,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     _one_blas_thread()
+    if args.command not in EXPERIMENTS:
+        for flag, given in (("--backend ray", args.backend == "ray"), ("--ray-address", args.ray_address),
+                            ("--scenarios", args.scenarios)):
+            if given:
+                parser.print_usage(sys.stderr)
+                print(f"namo-bench: error: {flag}: for the experiments only ({'|'.join(EXPERIMENTS)}); "
+                      f"{args.command} runs locally", file=sys.stderr)
+                return 2
+    if args.ray_address is not None and args.backend != "ray":
+        parser.print_usage(sys.stderr)
+        print("namo-bench: error: --ray-address: needs --backend ray", file=sys.stderr)
+        return 2
     handler = HANDLERS.get(args.command)
     if handler is None:
         issue = PENDING.get(args.command, "?")

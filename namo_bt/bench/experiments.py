@@ -95,6 +95,12 @@ def cells_for(experiment: str, trials: int | None, seed: int = 0) -> list[Cell]:
     return out
 
 
+def experiment_scenarios(experiment: str) -> list[str]:
+    """The scenarios of an experiment's grid (of every experiment for ``all``), in grid order."""
+    names = ["blockage", "action", "sr-bias", "overall"] if experiment == "all" else [experiment]
+    return list(dict.fromkeys(c.scenario for name in names for c in cells_for(name, 1)))
+
+
 def done_keys(path: Path) -> set[tuple]:
     """Missions already in ``results.csv``."""
     if not path.exists():
@@ -103,18 +109,24 @@ def done_keys(path: Path) -> set[tuple]:
         return {(r["experiment"], r["scenario"], r["strategy"], r["seed"], r["trial"]) for r in csv.DictReader(f)}
 
 
-def _run_chunk(args: tuple[list[Cell], str, str | None]) -> list[dict]:
-    """A worker: one robot process, its missions one after another."""
-    cells, out_dir, estimator_config = args
+def iter_cells(cells: list[Cell], out_dir: str, estimator_config: str | None,
+               started=None, stopped=None):
+    """The body of a worker, on either backend: one robot process on this host's loopback, its
+    missions one after another; yields each mission's row as it ends (the driver writes it).
+
+    ``started(pid)`` / ``stopped(pid)`` are told of the robot process (a reaper stops it if the
+    worker dies between the two)."""
     import json
 
     from namo_bt.bench.calibration import beliefs_at_decisions
     from namo_bt.mission import MissionOptions, run_mission
     from namo_bt.robot_process import start_robot_process
 
-    rows = []
     out = Path(out_dir)
-    with start_robot_process(cells[0].scenario, cells[0].seed, log_dir=out / "logs") as robot:
+    robot = start_robot_process(cells[0].scenario, cells[0].seed, log_dir=out / "logs")
+    try:
+        if started is not None:
+            started(robot.pid)
         for c in cells:
             run_dir = out / "runs" / f"{c.experiment}-{c.scenario}-{c.strategy}-{c.seed}"
             r = run_mission(MissionOptions(scenario=c.scenario, strategy=c.strategy, seed=c.seed,
@@ -123,7 +135,7 @@ def _run_chunk(args: tuple[list[Cell], str, str | None]) -> list[dict]:
             loc = r.get("localisation") or {}
             checked, held = beliefs_at_decisions(
                 [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()], r)
-            row = {"experiment": c.experiment, "scenario": c.scenario, "strategy": c.strategy,
+            yield {"experiment": c.experiment, "scenario": c.scenario, "strategy": c.strategy,
                    "seed": c.seed, "trial": c.trial, "success": int(bool(r["success"])),
                    "mission_time": r["mission_time"] if r["success"] else TIME_LIMIT,
                    "deliberation_time": r["deliberation_time"], "decisions": len(r["decisions"]),
@@ -132,11 +144,72 @@ def _run_chunk(args: tuple[list[Cell], str, str | None]) -> list[dict]:
                    "loc_p95_position_m": loc.get("p95_position_error"),
                    "loc_p95_heading_rad": loc.get("p95_heading_error"),
                    "beliefs_checked": checked, "beliefs_held": held}
-            _append(out / "results.csv", row)
-            rows.append(row)
-            print(f"  {c.experiment} {c.scenario} {c.strategy} seed {c.seed}: "
-                  f"{'ok' if row['success'] else 'FAIL'} {row['mission_time']:.1f} s", flush=True)
+    finally:
+        if robot.stop() is not None and stopped is not None:
+            stopped(robot.pid)
+
+
+#: a local worker's way to the driver (set in each pool process by :func:`_init_worker`)
+_ROWS = None
+
+
+def _init_worker(rows) -> None:
+    global _ROWS
+    _ROWS = rows
+
+
+def _run_chunk(args: tuple[list[Cell], str, str | None]) -> list[dict]:
+    """A local worker: :func:`iter_cells`, each row sent to the driver as its mission ends."""
+    rows = []
+    for row in iter_cells(*args):
+        if _ROWS is not None:
+            _ROWS.put(row)
+        rows.append(row)
     return rows
+
+
+class Rows:
+    """The driver's side of the rows: appends each new one to ``results.csv`` and says so.
+
+    Args:
+        path: ``results.csv``
+    """
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.written: set[tuple] = set()
+
+    def add(self, row: dict) -> None:
+        key = tuple(str(row[k]) for k in ("experiment", "scenario", "strategy", "seed", "trial"))
+        if key in self.written:  # the same row by the queue and by the chunk's result
+            return
+        self.written.add(key)
+        _append(self.path, row)
+        print(f"  {row['experiment']} {row['scenario']} {row['strategy']} seed {row['seed']}: "
+              f"{'ok' if row['success'] else 'FAIL'} {float(row['mission_time']):.1f} s", flush=True)
+
+
+def _run_local(chunks: list[list[Cell]], out: Path, estimator_config: str | None, rows: Rows,
+               progress) -> None:
+    """Local processes (spawned), one robot process each; rows come back through a queue."""
+    import queue
+
+    ctx = multiprocessing.get_context("spawn")
+    sent = ctx.Queue()
+    with ctx.Pool(len(chunks), initializer=_init_worker, initargs=(sent,)) as pool:
+        job = pool.map_async(_run_chunk, [(c, str(out), estimator_config) for c in chunks])
+        last = time.monotonic()
+        while not job.ready():
+            try:
+                rows.add(sent.get(timeout=1.0))
+            except queue.Empty:
+                pass
+            if time.monotonic() - last >= 10.0:
+                progress()
+                last = time.monotonic()
+        for chunk_rows in job.get():  # re-raises a worker's exception; rows still in the queue
+            for row in chunk_rows:
+                rows.add(row)
 
 
 def _append(path: Path, row: dict) -> None:
@@ -149,44 +222,68 @@ def _append(path: Path, row: dict) -> None:
 
 
 def run_experiment(experiment: str, out: Path, trials: int | None, workers: int, seed: int = 0,
-                   strategies: list[str] | None = None, estimator_config: str | None = None) -> list[dict]:
+                   strategies: list[str] | None = None, estimator_config: str | None = None,
+                   scenarios: list[str] | None = None, backend: str = "local",
+                   ray_address: str | None = None) -> list[dict]:
     """Run what ``results.csv`` does not have yet, then write ``summary.md`` and the plots.
 
-    ``strategies`` keeps only those of the grid; ``estimator_config`` is every mission's
-    ``estimators.yaml`` (a parameter sweep writes each value to its own ``out``)."""
+    ``strategies`` / ``scenarios`` keep only those of the grid; ``estimator_config`` is every
+    mission's ``estimators.yaml`` (a parameter sweep writes each value to its own ``out``).
+    ``backend`` ``local`` runs ``workers`` processes here; ``ray`` runs the chunks as Ray tasks
+    (:mod:`namo_bt.bench.ray_backend`) on a local Ray instance of ``workers`` CPUs, or on the
+    cluster at ``ray_address``; missions lost there for good raise :class:`MissionsLost` after
+    the summary is written."""
     out.mkdir(parents=True, exist_ok=True)
     names = ["blockage", "action", "sr-bias", "overall"] if experiment == "all" else [experiment]
     todo = []
     have = done_keys(out / "results.csv")
     for name in names:
         todo += [c for c in cells_for(name, trials, seed) if c.key() not in have
-                 and (strategies is None or c.strategy in strategies)]
+                 and (strategies is None or c.strategy in strategies)
+                 and (scenarios is None or c.scenario in scenarios)]
     started, total = time.monotonic(), len(todo)
     print(f"namo-bench {experiment}: {total} missions to run ({len(have)} already in "
-          f"{out / 'results.csv'}), {workers} workers", flush=True)
+          f"{out / 'results.csv'}), {workers} workers" + (", on Ray" if backend == "ray" else ""), flush=True)
+    lost: list[Cell] = []
     if todo:
-        chunks = [todo[i::workers] for i in range(workers) if todo[i::workers]]
-        ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(len(chunks)) as pool:
-            job = pool.map_async(_run_chunk, [(c, str(out), estimator_config) for c in chunks])
-            while not job.ready():
-                job.wait(10.0)
-                _progress(out / "results.csv", len(have), total, started)
-            job.get()  # re-raises a worker's exception
+        rows = Rows(out / "results.csv")
+
+        def progress() -> None:
+            _progress(out / "results.csv", len(have), total, started)
+
+        if backend == "ray":
+            from namo_bt.bench.ray_backend import run_on_ray
+
+            lost = run_on_ray(todo, out.resolve(), estimator_config, workers, ray_address, rows.add, progress)
+        else:
+            chunks = [todo[i::workers] for i in range(workers) if todo[i::workers]]
+            _run_local(chunks, out, estimator_config, rows, progress)
     elapsed = time.monotonic() - started
     if total:
-        _log_run(out, experiment, total, elapsed)
-    rows = read_results(out / "results.csv")
-    write_summary(out, rows, elapsed)
+        _log_run(out, experiment, total - len(lost), elapsed)
+    rows_all = read_results(out / "results.csv") if (out / "results.csv").exists() else []
+    write_summary(out, rows_all, elapsed)
     if experiment == "all":
         from namo_bt.bench.results_doc import write_results_doc
 
         doc = out.resolve().parent / "docs" / "results.md"
-        write_results_doc(doc, rows, run_minutes(out), "namo-bench all"
+        write_results_doc(doc, rows_all, run_minutes(out), "namo-bench all"
                           + (f" --trials {trials}" if trials is not None else "") + f" --workers {workers}"
                           + (f" --seed {seed}" if seed else ""))
         print(f"namo-bench all: wrote {doc} and its figures", flush=True)
-    return rows
+    if lost:
+        raise MissionsLost(lost)
+    return rows_all
+
+
+class MissionsLost(RuntimeError):
+    """Missions that had no row after every attempt (``cells``); a rerun resumes them."""
+
+    def __init__(self, cells: list[Cell]):
+        self.cells = cells
+        names = ", ".join(f"{c.experiment} {c.scenario} {c.strategy} seed {c.seed}" for c in cells[:10])
+        super().__init__(f"{len(cells)} missions lost after every attempt: {names}"
+                         + (" ..." if len(cells) > 10 else ""))
 
 
 def _log_run(out: Path, experiment: str, missions: int, elapsed: float) -> None:
