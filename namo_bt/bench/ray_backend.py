@@ -83,6 +83,11 @@ class Chunk:
         return [c for c in self.cells if c.key() not in self.done]
 
 
+def _first(cells: list) -> str:
+    c = cells[0]
+    return f"from {c.scenario} {c.strategy} seed {c.seed}"
+
+
 def _key(row: dict) -> tuple:
     return tuple(str(row[k]) for k in ("experiment", "scenario", "strategy", "seed", "trial"))
 
@@ -141,6 +146,9 @@ def _drive(ray, todo, out, estimator_config, slots, on_row, progress, retries) -
                 continue
             if kind == "start":
                 chunk.where = item
+                print(f"namo-bench: {len(chunk.cells)} missions ({_first(chunk.cells)}) on {item['host']}, "
+                      f"worker pid {item['pid']}" + (f", attempt {chunk.attempt + 1}" if chunk.attempt else ""),
+                      flush=True)
             else:
                 chunk.done.add(_key(item))
                 on_row(item)
