@@ -110,8 +110,13 @@ def test_a_killed_workers_missions_are_retried_and_reported(tmp_path, ray_tmp):
     rows = _rows(out)
     assert sorted(rows) == [("room", "namounc", str(s)) for s in range(3)]
     # the dead worker's robot process did not outlive it (the reaper stopped it)
-    for pid in robots_before:
-        wait_until(lambda pid=pid: not _alive(pid), 15.0, interval=0.1, message=f"robot process {pid} stops")
+    try:
+        for pid in robots_before:
+            wait_until(lambda pid=pid: not _alive(pid), 15.0, interval=0.1, message=f"robot process {pid} stops")
+    finally:
+        for pid in robots_before:
+            if _alive(pid):
+                os.killpg(pid, signal.SIGKILL)
 
 
 def _robot_pids(worker: int) -> list[int]:

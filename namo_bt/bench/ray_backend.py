@@ -99,6 +99,7 @@ def run_on_ray(todo: list, out: Path, estimator_config: str | None, workers: int
     is called every 10 s. Returns the cells that had no row after ``retries`` resubmissions.
     ``ray.shutdown`` runs on every path."""
     ray = import_ray(address)
+    begun = time.monotonic()
     try:
         if address is None:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
@@ -109,7 +110,8 @@ def run_on_ray(todo: list, out: Path, estimator_config: str | None, workers: int
         slots = workers if address is None else max(workers, cpus)
         nodes = [n["NodeID"] for n in ray.nodes() if n.get("Alive")]
         print(f"namo-bench: Ray {ray.__version__} at {ray.get_runtime_context().gcs_address}, "
-              f"{len(nodes)} nodes, {cpus} CPUs; {min(slots, len(todo))} chunks", flush=True)
+              f"{len(nodes)} nodes, {cpus} CPUs, ready in {time.monotonic() - begun:.1f} s; "
+              f"{min(slots, len(todo))} chunks", flush=True)
         return _drive(ray, todo, out, estimator_config, slots, on_row, progress, retries)
     finally:
         ray.shutdown()
