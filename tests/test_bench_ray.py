@@ -186,3 +186,12 @@ def test_ray_flags_bad_input_exits_2(tmp_path, capsys, monkeypatch):
     assert cli.main(["overall", "--backend", "ray", "--out", out]) == 2
     assert "pip install -e '.[cluster]'" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_no_cluster_at_the_address_exits_3_naming_it(tmp_path, ray_tmp, capsys, monkeypatch):
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)  # ray_tmp: no cluster was started in its folder
+    assert cli.main(["overall", "--scenarios", "room", "--strategies", "namounc", "--trials", "1",
+                     "--backend", "ray", "--ray-address", "auto", "--out", str(tmp_path / "x")]) == 3
+    err = capsys.readouterr().err
+    assert "cannot reach Ray at auto" in err and "Traceback" not in err
+    assert not (tmp_path / "x" / "results.csv").exists()

@@ -174,11 +174,15 @@ def run_experiment_command(args: argparse.Namespace, parser: argparse.ArgumentPa
             print(f"namo-bench: error: {e}", file=sys.stderr)
             return 2
     from namo_bt.bench.experiments import MissionsLost
+    from namo_bt.bench.ray_backend import RayUnreachable
 
     try:
         run_experiment(args.command, out, trials=args.trials, workers=args.workers, seed=args.seed,
                        strategies=strategies, estimator_config=args.estimator_config, scenarios=scenarios,
                        backend=args.backend, ray_address=args.ray_address)
+    except RayUnreachable as e:
+        print(f"namo-bench: error: {e}", file=sys.stderr)
+        return 3
     except MissionsLost as e:
         print((out / "summary.md").read_text())
         print(f"namo-bench: {e}; run the same command again to resume them", file=sys.stderr)

@@ -10,8 +10,10 @@ reported and left for a rerun to resume.
 
 Without ``--ray-address`` the driver starts a Ray instance of ``--workers`` CPUs on 127.0.0.1
 only (no dashboard); with ``auto`` or ``ray://host:port`` it joins a running cluster and splits
-the missions into as many chunks as the cluster has CPUs (at least ``--workers``). Ray is
-imported only here, so the local backend does not need it.
+the missions into as many chunks as the cluster has CPUs (at least ``--workers``). Ray Client
+(``ray://``) cannot stream a task's results, so there a chunk's rows come at its end and chunks
+hold at most :data:`CLIENT_CHUNK` missions. Ray is imported only here, so the local backend
+does not need it.
 """
 
 from __future__ import annotations
@@ -27,10 +29,16 @@ from typing import Callable
 INSTALL = "pip install -e '.[cluster]'"
 #: times a chunk's missing missions are resubmitted after its task failed or was lost
 RETRIES = 2
+#: most missions in a chunk through Ray Client (``ray://``), whose tasks cannot stream rows
+CLIENT_CHUNK = 4
 
 
 class RayMissing(RuntimeError):
     """``--backend ray`` without Ray installed."""
+
+
+class RayUnreachable(RuntimeError):
+    """No Ray cluster at the address given, or a local instance that did not start."""
 
 
 def import_ray(address: str | None):
@@ -61,6 +69,19 @@ def _ray_chunk(cells, out_dir: str, estimator_config: str | None):
     with open(Path(out_dir, "logs", f"reaper-{os.getpid()}.log"), "a") as log, Reaper(log) as reaper:
         for row in iter_cells(cells, out_dir, estimator_config, started=reaper.watch, stopped=reaper.forget):
             yield ("row", row)
+
+
+def _ray_chunk_rows(cells, out_dir: str, estimator_config: str | None) -> tuple[dict, list[dict]]:
+    """The Ray task through Ray Client (``ray://``), which cannot stream: where it ran and the
+    chunk's rows at its end."""
+    where: dict = {}
+    rows = []
+    for kind, item in _ray_chunk(cells, out_dir, estimator_config):
+        if kind == "start":
+            where = item
+        else:
+            rows.append(item)
+    return where, rows
 
 
 @dataclass
@@ -101,26 +122,33 @@ def run_on_ray(todo: list, out: Path, estimator_config: str | None, workers: int
     ray = import_ray(address)
     begun = time.monotonic()
     try:
-        if address is None:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                     logging_level=logging.WARNING)
-        else:
-            ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
+        try:
+            if address is None:
+                ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                         logging_level=logging.WARNING)
+            else:
+                ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
+        except (ConnectionError, TimeoutError, RuntimeError, ValueError) as e:
+            raise RayUnreachable(f"cannot reach Ray at {address or 'a local instance'}: "
+                                 f"{str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__}") from None
         cpus = int(ray.cluster_resources().get("CPU", workers))
         slots = workers if address is None else max(workers, cpus)
+        streaming = not (address or "").startswith("ray://")
+        if not streaming:  # rows come at a task's end: smaller chunks, so fewer wait or are redone
+            slots = max(slots, -(-len(todo) // CLIENT_CHUNK))
         nodes = [n["NodeID"] for n in ray.nodes() if n.get("Alive")]
         print(f"namo-bench: Ray {ray.__version__} at {ray.get_runtime_context().gcs_address}, "
               f"{len(nodes)} nodes, {cpus} CPUs, ready in {time.monotonic() - begun:.1f} s; "
               f"{min(slots, len(todo))} chunks", flush=True)
-        return _drive(ray, todo, out, estimator_config, slots, on_row, progress, retries)
+        return _drive(ray, todo, out, estimator_config, slots, on_row, progress, retries, streaming)
     finally:
         ray.shutdown()
 
 
-def _drive(ray, todo, out, estimator_config, slots, on_row, progress, retries) -> list:
+def _drive(ray, todo, out, estimator_config, slots, on_row, progress, retries, streaming=True) -> list:
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
-    task = ray.remote(num_cpus=1, max_retries=0)(_ray_chunk)
+    task = ray.remote(num_cpus=1, max_retries=0)(_ray_chunk if streaming else _ray_chunk_rows)
 
     def submit(chunk: Chunk):
         options = {}
@@ -131,30 +159,45 @@ def _drive(ray, todo, out, estimator_config, slots, on_row, progress, retries) -
                     others[chunk.attempt % len(others)], soft=True)
         return task.options(**options).remote(chunk.cells, str(out), estimator_config)
 
+    def started(chunk: Chunk, where: dict) -> None:
+        chunk.where = where
+        n = len(chunk.cells)
+        print(f"namo-bench: {n} mission{'s' if n != 1 else ''} ({_first(chunk.cells)}) on {where['host']}, "
+              f"worker pid {where['pid']}" + (f", attempt {chunk.attempt + 1}" if chunk.attempt else ""),
+              flush=True)
+
+    def arrived(chunk: Chunk, row: dict) -> None:
+        chunk.done.add(_key(row))
+        on_row(row)
+
     chunks = [Chunk(todo[i::slots]) for i in range(slots) if todo[i::slots]]
     running = {submit(c): c for c in chunks}
     lost: list = []
     last = time.monotonic()
     while running:
         ready, _ = ray.wait(list(running), num_returns=1, timeout=1.0)
-        for gen in ready:
-            chunk = running.pop(gen)
+        for ref in ready:
+            chunk = running.pop(ref)
             try:
-                kind, item = ray.get(next(gen))
+                if streaming:
+                    kind, item = ray.get(next(ref))
+                else:
+                    where, rows = ray.get(ref)
             except StopIteration:
                 continue  # the task ended: every row came
             except ray.exceptions.RayError as e:
                 lost += _resubmit(chunk, e, retries, submit, running)
                 continue
-            if kind == "start":
-                chunk.where = item
-                print(f"namo-bench: {len(chunk.cells)} missions ({_first(chunk.cells)}) on {item['host']}, "
-                      f"worker pid {item['pid']}" + (f", attempt {chunk.attempt + 1}" if chunk.attempt else ""),
-                      flush=True)
+            if not streaming:
+                started(chunk, where)
+                for row in rows:
+                    arrived(chunk, row)
+            elif kind == "start":
+                started(chunk, item)
+                running[ref] = chunk
             else:
-                chunk.done.add(_key(item))
-                on_row(item)
-            running[gen] = chunk
+                arrived(chunk, item)
+                running[ref] = chunk
         if time.monotonic() - last >= 10.0:
             progress()
             last = time.monotonic()
