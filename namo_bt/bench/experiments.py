@@ -1,8 +1,10 @@
 """The paper's experiments as mission grids: ``namo-bench action|sr-bias|blockage|overall|all``.
 
-Each experiment is a list of cells (scenario, strategy, seed, trial). Workers are processes, each
-with its own robot process (reset between missions, lockstep, seeded); every finished mission is
-appended to ``results.csv`` at once, so an interrupted run resumes without redoing missions.
+Each experiment is a list of cells (scenario, strategy, seed, trial). Workers are processes here
+(``--backend local``) or Ray tasks (``--backend ray``, :mod:`namo_bt.bench.ray_backend`), each
+with its own robot process (reset between missions, lockstep, seeded); the driver appends every
+finished mission's row to ``results.csv`` as it arrives, so an interrupted run resumes without
+redoing missions.
 Failures are counted as the paper counts them: at the 300 s time limit. ``summary.md`` gives
 mean ± std with a 95% confidence interval per cell beside the paper's numbers, and a paired
 t-test (same seeds, same draws) against NAMOUnc; ``<experiment>_<env>.png`` are the box plots.
@@ -207,7 +209,12 @@ def _run_local(chunks: list[list[Cell]], out: Path, estimator_config: str | None
             if time.monotonic() - last >= 10.0:
                 progress()
                 last = time.monotonic()
-        for chunk_rows in job.get():  # re-raises a worker's exception; rows still in the queue
+        while True:  # what is still in the queue, also when a worker failed
+            try:
+                rows.add(sent.get(timeout=0.2))
+            except queue.Empty:
+                break
+        for chunk_rows in job.get():  # re-raises a worker's exception
             for row in chunk_rows:
                 rows.add(row)
 
