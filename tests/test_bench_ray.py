@@ -133,16 +133,23 @@ def _robot_pids(worker: int) -> list[int]:
     return pids
 
 
-def test_the_reaper_stops_the_robot_process_of_a_killed_worker(tmp_path):
-    script = ("import sys, time\n"
+@pytest.mark.parametrize("when", ["running", "starting"])
+def test_the_reaper_stops_the_robot_process_of_a_killed_worker(tmp_path, when):
+    """A worker killed while its robot process runs, or while it waits for its ready line."""
+    script = ("import sys, time, subprocess\n"
               "from namo_bt.bench.reaper import Reaper\n"
-              "from namo_bt.robot_process import start_robot_process\n"
+              "from namo_bt.robot_process import sim_command, start_robot_process\n"
               "reaper = Reaper()\n"
-              "robot = start_robot_process('room', 0, log_dir=sys.argv[1])\n"
-              "reaper.watch(robot.pid)\n"
+              "if sys.argv[2] == 'running':\n"
+              "    robot = start_robot_process('room', 0, log_dir=sys.argv[1])\n"
+              "else:\n"
+              "    robot = subprocess.Popen(sim_command() + ['--scenario', 'room'], start_new_session=True,\n"
+              "                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)\n"
               "print(robot.pid, flush=True)\n"
               "time.sleep(120)\n")
-    worker = subprocess.Popen([sys.executable, "-c", script, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    worker = subprocess.Popen([sys.executable, "-c", script, str(tmp_path), when], stdout=subprocess.PIPE,
+                              text=True)
+    robot = None
     try:
         robot = int(worker.stdout.readline())
         assert _alive(robot)
@@ -152,23 +159,23 @@ def test_the_reaper_stops_the_robot_process_of_a_killed_worker(tmp_path):
     finally:
         worker.kill()
         worker.wait(10)
-        if "robot" in locals() and _alive(robot):
+        if robot is not None and _alive(robot):
             os.killpg(robot, signal.SIGKILL)
 
 
-def test_a_robot_process_the_worker_stopped_itself_is_forgotten(tmp_path):
+def test_the_reaper_leaves_alone_what_it_did_not_see_started(tmp_path):
     from namo_bt.bench.reaper import Reaper
 
-    with Reaper() as reaper:
-        sleeper = subprocess.Popen(["sleep", "60"], start_new_session=True)
-        reaper.watch(sleeper.pid)
-        reaper.forget(sleeper.pid)
+    before = subprocess.Popen(["sleep", "60"], start_new_session=True)
     try:
+        with Reaper():
+            pass
         time.sleep(0.2)
-        assert sleeper.poll() is None, "a forgotten process is left alone"
+        assert before.poll() is None, "a process started before the reaper is not the worker's to stop"
+        assert "NAMO_BENCH_REAPER" not in os.environ
     finally:
-        sleeper.kill()
-        sleeper.wait(5)
+        before.kill()
+        before.wait(5)
 
 
 def test_ray_flags_bad_input_exits_2(tmp_path, capsys, monkeypatch):
@@ -195,3 +202,68 @@ def test_no_cluster_at_the_address_exits_3_naming_it(tmp_path, ray_tmp, capsys, 
     err = capsys.readouterr().err
     assert "cannot reach Ray at auto" in err and "Traceback" not in err
     assert not (tmp_path / "x" / "results.csv").exists()
+
+
+def _descendants(root: int) -> set[int]:
+    """The live processes below ``root`` (children, their children, ...)."""
+    parents: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            parents[int(stat.parent.name)] = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            continue
+    below, frontier = set(), {root}
+    while frontier:
+        frontier = {pid for pid, ppid in parents.items() if ppid in frontier and pid not in below}
+        below |= frontier
+    return {pid for pid in below if _alive(pid)}
+
+
+@pytest.mark.parametrize("backend", ["local", "ray"])
+def test_ctrl_c_stops_every_process(tmp_path, ray_tmp, backend):
+    out = tmp_path / backend
+    cmd = [sys.executable, "-m", "namo_bt.bench.cli", "overall", "--scenarios", "room", "--strategies",
+           "namounc", "--trials", "1", "--backend", backend, "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
+    reader.start()
+    below: set[int] = set()
+    try:
+        def robots_running() -> bool:
+            below.clear()
+            below.update(_descendants(proc.pid))
+            return bool(_robots(below))
+
+        # as soon as the worker has started its robot process: the reaper must stop it even
+        # before it is ready
+        wait_until(robots_running, 120.0, interval=0.05, message="the worker starts its robot process")
+        proc.send_signal(signal.SIGINT)  # the driver only, as a kill would
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+        reader.join(5)
+    text = "".join(lines)
+    assert proc.returncode == 130, text
+    assert "interrupted" in text and "the same command resumes" in text and "Traceback" not in text, text
+    try:
+        wait_until(lambda: not any(_alive(p) for p in below), 30.0, interval=0.1,
+                   message="every worker, robot process and Ray process stops")
+    finally:
+        for pid in below:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+
+
+def _robots(pids: set[int]) -> list[int]:
+    out = []
+    for pid in pids:
+        try:
+            if b"namo-sim" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                out.append(pid)
+        except OSError:
+            continue
+    return out

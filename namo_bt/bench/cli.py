@@ -187,6 +187,10 @@ def run_experiment_command(args: argparse.Namespace, parser: argparse.ArgumentPa
         print((out / "summary.md").read_text())
         print(f"namo-bench: {e}; run the same command again to resume them", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # the workers (and a local Ray instance) are stopped by now
+        print(f"namo-bench: interrupted; {out / 'results.csv'} keeps the missions that ended; the same "
+              "command resumes", file=sys.stderr)
+        return 130
     print((out / "summary.md").read_text())
     return 0
 

@@ -111,13 +111,9 @@ def done_keys(path: Path) -> set[tuple]:
         return {(r["experiment"], r["scenario"], r["strategy"], r["seed"], r["trial"]) for r in csv.DictReader(f)}
 
 
-def iter_cells(cells: list[Cell], out_dir: str, estimator_config: str | None,
-               started=None, stopped=None):
+def iter_cells(cells: list[Cell], out_dir: str, estimator_config: str | None):
     """The body of a worker, on either backend: one robot process on this host's loopback, its
-    missions one after another; yields each mission's row as it ends (the driver writes it).
-
-    ``started(pid)`` / ``stopped(pid)`` are told of the robot process (a reaper stops it if the
-    worker dies between the two)."""
+    missions one after another; yields each mission's row as it ends (the driver writes it)."""
     import json
 
     from namo_bt.bench.calibration import beliefs_at_decisions
@@ -125,10 +121,7 @@ def iter_cells(cells: list[Cell], out_dir: str, estimator_config: str | None,
     from namo_bt.robot_process import start_robot_process
 
     out = Path(out_dir)
-    robot = start_robot_process(cells[0].scenario, cells[0].seed, log_dir=out / "logs")
-    try:
-        if started is not None:
-            started(robot.pid)
+    with start_robot_process(cells[0].scenario, cells[0].seed, log_dir=out / "logs") as robot:
         for c in cells:
             run_dir = out / "runs" / f"{c.experiment}-{c.scenario}-{c.strategy}-{c.seed}"
             r = run_mission(MissionOptions(scenario=c.scenario, strategy=c.strategy, seed=c.seed,
@@ -146,9 +139,6 @@ def iter_cells(cells: list[Cell], out_dir: str, estimator_config: str | None,
                    "loc_p95_position_m": loc.get("p95_position_error"),
                    "loc_p95_heading_rad": loc.get("p95_heading_error"),
                    "beliefs_checked": checked, "beliefs_held": held}
-    finally:
-        if robot.stop() is not None and stopped is not None:
-            stopped(robot.pid)
 
 
 #: a local worker's way to the driver (set in each pool process by :func:`_init_worker`)
@@ -161,12 +151,16 @@ def _init_worker(rows) -> None:
 
 
 def _run_chunk(args: tuple[list[Cell], str, str | None]) -> list[dict]:
-    """A local worker: :func:`iter_cells`, each row sent to the driver as its mission ends."""
+    """A local worker: :func:`iter_cells`, each row sent to the driver as its mission ends (a
+    reaper stops the robot process if the pool terminates the worker, as on Ctrl-C)."""
+    from namo_bt.bench.reaper import Reaper
+
     rows = []
-    for row in iter_cells(*args):
-        if _ROWS is not None:
-            _ROWS.put(row)
-        rows.append(row)
+    with Reaper():
+        for row in iter_cells(*args):
+            if _ROWS is not None:
+                _ROWS.put(row)
+            rows.append(row)
     return rows
 
 

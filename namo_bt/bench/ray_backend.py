@@ -66,8 +66,8 @@ def _ray_chunk(cells, out_dir: str, estimator_config: str | None):
     yield ("start", {"host": socket.gethostname(), "pid": os.getpid(),
                      "node": ray.get_runtime_context().get_node_id()})
     Path(out_dir, "logs").mkdir(parents=True, exist_ok=True)
-    with open(Path(out_dir, "logs", f"reaper-{os.getpid()}.log"), "a") as log, Reaper(log) as reaper:
-        for row in iter_cells(cells, out_dir, estimator_config, started=reaper.watch, stopped=reaper.forget):
+    with open(Path(out_dir, "logs", f"reaper-{os.getpid()}.log"), "a") as log, Reaper(log):
+        for row in iter_cells(cells, out_dir, estimator_config):
             yield ("row", row)
 
 
@@ -129,7 +129,8 @@ def run_on_ray(todo: list, out: Path, estimator_config: str | None, workers: int
             else:
                 ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
         except (ConnectionError, TimeoutError, RuntimeError, ValueError) as e:
-            raise RayUnreachable(f"cannot reach Ray at {address or 'a local instance'}: "
+            raise RayUnreachable((f"cannot reach Ray at {address}" if address else "cannot start a local Ray instance")
+                                 + ": "
                                  f"{str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__}") from None
         cpus = int(ray.cluster_resources().get("CPU", workers))
         slots = workers if address is None else max(workers, cpus)
