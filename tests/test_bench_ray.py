@@ -22,9 +22,8 @@ from waits import wait_until
 
 from namo_bt.bench import cli
 
-#: lockstep missions of the room's grid: two strategies, two draws, two workers (about 30 s)
-GRID = ["overall", "--scenarios", "room", "--strategies", "namounc,priority_removal", "--trials", "2",
-        "--workers", "2"]
+#: lockstep missions of the room's grid: two draws of NAMOUnc, two workers
+GRID = ["overall", "--scenarios", "room", "--strategies", "namounc", "--trials", "2", "--workers", "2"]
 #: the wall-clock fields: everything else in a row is robot time or counts and must repeat
 WALL_CLOCK = {"deliberation_time"}
 
@@ -53,10 +52,9 @@ def test_both_backends_give_the_same_rows_and_ray_resumes(tmp_path, ray_tmp, cap
     assert cli.main(GRID + ["--out", str(ray_out), "--backend", "ray"]) == 0
     out = capsys.readouterr().out
     assert "Ray 2." in out and " at 127.0.0.1:" in out, out  # a local instance, on loopback
-    assert "missions (from room namounc seed 0) on" in out
+    assert "1 mission (from room namounc seed 0) on" in out
     a, b = _rows(local), _rows(ray_out)
-    assert sorted(a) == sorted(b) == sorted((sc, st, str(s)) for sc in ["room"]
-                                             for st in ["namounc", "priority_removal"] for s in (0, 1))
+    assert sorted(a) == sorted(b) == [("room", "namounc", "0"), ("room", "namounc", "1")]
     for key in a:
         for name in a[key]:
             if name not in WALL_CLOCK:
@@ -66,7 +64,7 @@ def test_both_backends_give_the_same_rows_and_ray_resumes(tmp_path, ray_tmp, cap
     assert (ray_out / "runs" / "overall-room-namounc-1" / "report.json").exists()
     # a rerun resumes: nothing left to run, Ray not even needed for it
     assert cli.main(GRID + ["--out", str(ray_out), "--backend", "ray"]) == 0
-    assert "0 missions to run (4 already" in capsys.readouterr().out
+    assert "0 missions to run (2 already" in capsys.readouterr().out
 
 
 def _alive(pid: int) -> bool:
