@@ -236,18 +236,24 @@ class RobotLink:
                  claim_timeout: float = 30.0):
         self.robot = robot
         self.query_timeout = query_timeout
+        self._init_cache()
+        self._open_session(connect, lease_ms, open_timeout_ms, zenoh_file)
+        self._declare(take_over, claim_timeout)
+
+    def _open_session(self, connect: str, lease_ms: int | None, open_timeout_ms: int | None,
+                      zenoh_file: str | None) -> None:
+        """A Zenoh client session to ``connect`` (``LinkError`` when it cannot be opened,
+        ``ValueError`` for a bad ``zenoh_file``: bad input)."""
         if open_timeout_ms is None:
             open_timeout_ms = lease_ms if lease_ms is not None else ZENOH_OPEN_TIMEOUT_MS
         self.open_timeout = open_timeout_ms / 1000.0
         cfg = P.zenoh_config(listen=[], connect=[connect], mode="client", lease_ms=lease_ms)
         cfg.setdefault("transport", {}).setdefault("unicast", {})["open_timeout"] = int(open_timeout_ms)
-        self._init_cache()
-        config = P.zenoh_session_config(cfg, zenoh_file)  # ValueError: a bad file is bad input
+        config = P.zenoh_session_config(cfg, zenoh_file)
         try:
             self.session = zenoh.open(config)
         except zenoh.ZError as exc:  # nobody at the endpoint, a refused handshake, a bad endpoint
             raise LinkError(f"cannot open Zenoh session to {connect}: {P.zenoh_error(exc)}") from None
-        self._declare(take_over, claim_timeout)
 
     def _init_cache(self) -> None:
         """The caches, streams and counters, before any callback can run."""

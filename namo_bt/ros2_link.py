@@ -27,7 +27,7 @@ import zenoh
 
 from namo_bt import protocol as P
 from namo_bt import ros2_wire as R
-from namo_bt.link import ZENOH_OPEN_TIMEOUT_MS, GoalHandle, LinkError, RobotLink
+from namo_bt.link import GoalHandle, LinkError, RobotLink
 
 log = logging.getLogger("namo_bt.ros2_link")
 
@@ -57,11 +57,6 @@ class Ros2Link(RobotLink):
         self.robot = robot
         self.domain, self.namespace = R.check_domain(domain_id), R.check_namespace(namespace)
         self.query_timeout = query_timeout
-        if open_timeout_ms is None:
-            open_timeout_ms = lease_ms if lease_ms is not None else ZENOH_OPEN_TIMEOUT_MS
-        self.open_timeout = open_timeout_ms / 1000.0
-        cfg = P.zenoh_config(listen=[], connect=[connect], mode="client", lease_ms=lease_ms)
-        cfg.setdefault("transport", {}).setdefault("unicast", {})["open_timeout"] = int(open_timeout_ms)
         self._init_cache()
         self.grant = None  # type: ignore[assignment]  # no lease on this wire
         self._holder_token = None
@@ -69,11 +64,7 @@ class Ros2Link(RobotLink):
         self._robot_tokens: set[str] = set()
         self._call_seq = 0
         self._call_lock = threading.Lock()
-        config = P.zenoh_session_config(cfg, zenoh_file)
-        try:
-            self.session = zenoh.open(config)
-        except zenoh.ZError as exc:
-            raise LinkError(f"cannot open Zenoh session to {connect}: {P.zenoh_error(exc)}") from None
+        self._open_session(connect, lease_ms, open_timeout_ms, zenoh_file)
         try:
             self._declare_ros2()
             self._wait_robot(claim_timeout)
