@@ -76,6 +76,19 @@ class MoTrack:
                 "alpha": self.belief.alpha, "beta": self.belief.beta}
 
 
+def _leaving_cleared(inside: np.ndarray, distance: np.ndarray, tol: float = 1e-3) -> np.ndarray:
+    """``inside`` (N,) with its leading run cleared when the points' ``distance`` [m] to the
+    region does not decrease along it (the path leaves the region it starts in); unchanged when
+    the path goes deeper in first."""
+    n = int(np.argmin(inside)) if not inside.all() else len(inside)
+    lead = distance[:n]
+    if len(lead) > 1 and np.any(np.diff(lead) < -tol):
+        return inside
+    out = inside.copy()
+    out[:n] = False
+    return out
+
+
 @dataclass
 class Knowledge:
     """The executive's world model.
@@ -281,7 +294,9 @@ class Knowledge:
         """The first MO (along ``points``) whose dilated belief region meets the path, or None.
 
         ``margin_slack`` [m] shrinks the dilation, so that a path planned on the grid (exact to
-        a cell) around a region is not reported as meeting it.
+        a cell) around a region is not reported as meeting it. A path that starts inside a
+        region and leads straight out of it (the robot beside the MO it has just put down, or a
+        belief that moved onto the robot) does not meet that region until it comes back in.
         """
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         if len(points) == 0:
@@ -291,7 +306,11 @@ class Knowledge:
         for track in self.obstacles():
             if candidates is not None and track.marker_id not in candidates:
                 continue
-            hit = np.flatnonzero(track.ellipse(self.estimators.confidence).contains(points, margin))
+            ellipse = track.ellipse(self.estimators.confidence)
+            inside = ellipse.contains(points, margin)
+            if inside[0]:
+                inside = _leaving_cleared(inside, ellipse.distance(points))
+            hit = np.flatnonzero(inside)
             if len(hit) and hit[0] < best:
                 first, best = track.marker_id, int(hit[0])
         return first

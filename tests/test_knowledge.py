@@ -217,6 +217,21 @@ def test_margin_slack_shrinks_the_dilation():
     assert k.blocking(path, margin_slack=0.04) is None
 
 
+def test_a_path_from_inside_a_region_straight_out_of_it_is_not_blocked():
+    """The robot beside the MO it has just put down stands within that MO's dilated region."""
+    k = knowledge()
+    track_at(k, 7, 5.0, 2.0)
+    beside = 2.0 + 0.6  # the robot's centre 0.6 m north of the MO: inside the region (0.74)
+    assert k.blocking(line(5.0, beside, 5.0, 4.0)) is None  # driving away, north
+    assert k.blocking(line(5.0, beside, 8.0, 4.0)) is None  # away, north-east
+    # back past the MO: towards it first, so it blocks
+    assert k.blocking(line(5.0, beside, 5.0, 0.5)) == 7
+    # out, then round and back into the region: blocked where it comes back
+    out_and_back = np.vstack([line(5.0, beside, 5.0, 3.5), line(5.0, 3.5, 3.0, 3.5), line(3.0, 3.5, 3.0, 2.0),
+                              line(3.0, 2.0, 5.0, 2.0)])
+    assert k.blocking(out_and_back) == 7
+
+
 def test_the_first_mo_along_the_path_is_reported():
     k = knowledge()
     track_at(k, 9, 7.0, 2.0)
