@@ -55,6 +55,9 @@ def hostile(rng: np.random.Generator) -> bytes:
                        "stamp": -1, "marker_id": -7}).encode()
 
 
+FUZZ_TIME_LIMIT = 300.0  # [s] wall
+
+
 @pytest.fixture(scope="module")
 def robot():
     with start_robot_process("warehouse-AB", seed=5, extra_args=["--mode", "router"]) as proc:
@@ -76,6 +79,7 @@ def _truth_pose(session, link) -> tuple[float, float, float]:
     return got[-1]["x"], got[-1]["y"], got[-1]["theta"]
 
 
+@pytest.mark.timeout(420)  # a bound, not a speed target: on a loaded machine 10 000 payloads took over 120 s
 def test_ten_thousand_hostile_payloads_change_nothing(robot):
     rng = np.random.default_rng(2026)
     with RobotLink(robot.endpoint) as link:
@@ -88,8 +92,8 @@ def test_ten_thousand_hostile_payloads_change_nothing(robot):
             t0 = time.monotonic()
             answered = 0
             for i in range(N_PUTS + N_GETS):
-                if time.monotonic() - t0 > 120:
-                    pytest.fail(f"fuzzing took over 120 s after {i} payloads")
+                if time.monotonic() - t0 > FUZZ_TIME_LIMIT:
+                    pytest.fail(f"fuzzing took over {FUZZ_TIME_LIMIT:.0f} s after {i} payloads")
                 payload = hostile(rng)
                 if i < N_PUTS:
                     key = list(pubs)[int(rng.integers(len(pubs)))]
