@@ -23,6 +23,7 @@ Malformed, non-finite, oversized, stale or duplicate messages are dropped and co
 from __future__ import annotations
 
 import collections
+import contextlib
 import json
 import logging
 import os
@@ -31,7 +32,7 @@ import socket
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import zenoh
 
@@ -341,7 +342,7 @@ class RobotLink:
         key = self.grant.sensing_key
 
         def callback(sample: zenoh.Sample) -> None:
-            try:
+            with self._counting(name):
                 data = sample.payload.to_bytes()
                 mac = sample.attachment
                 if not P.verify(key, data, None if mac is None else mac.to_bytes()):
@@ -349,14 +350,20 @@ class RobotLink:
                     return
                 handler(data)
                 self.received[name] += 1
-            except P.DecodeError as exc:
-                self.dropped[(name, exc.kind)] += 1
-                log.debug("dropped %s: %s", name, exc.reason)
-            except Exception as exc:  # a callback must never raise into Zenoh: counted, logged
-                self.dropped[(name, "error")] += 1
-                log.warning("dropped %s: unexpected %s: %s", name, type(exc).__name__, exc,
-                            exc_info=True)
         return callback
+
+    @contextlib.contextmanager
+    def _counting(self, name: str) -> Iterator[None]:
+        """Around a sample callback's body: a malformed sample is dropped and counted by its
+        kind, anything else unexpected counted as ``error`` and logged; nothing raises into Zenoh."""
+        try:
+            yield
+        except P.DecodeError as exc:
+            self.dropped[(name, exc.kind)] += 1
+            log.debug("dropped %s: %s", name, exc.reason)
+        except Exception as exc:  # a callback must never raise into Zenoh: counted, logged
+            self.dropped[(name, "error")] += 1
+            log.warning("dropped %s: unexpected %s: %s", name, type(exc).__name__, exc, exc_info=True)
 
     def _foreign(self, name: str) -> None:
         """A message on ``name`` that the claimed robot did not sign: another publisher."""

@@ -133,7 +133,7 @@ class Ros2Link(RobotLink):
 
     def _sample(self, topic: str, handler: Callable[[bytes, int], None]):
         def callback(sample: zenoh.Sample) -> None:
-            try:
+            with self._counting(topic):
                 att = sample.attachment
                 meta = R.decode_attachment(None if att is None else att.to_bytes())
                 with self._lock:
@@ -143,12 +143,6 @@ class Ros2Link(RobotLink):
                     return
                 handler(sample.payload.to_bytes(), meta.seq)
                 self.received[topic] += 1
-            except P.DecodeError as exc:
-                self.dropped[(topic, exc.kind)] += 1
-                log.debug("dropped %s: %s", topic, exc.reason)
-            except Exception as exc:  # a callback must never raise into Zenoh: counted, logged
-                self.dropped[(topic, "error")] += 1
-                log.warning("dropped %s: unexpected %s: %s", topic, type(exc).__name__, exc, exc_info=True)
         return callback
 
     def _on_ros2_pose(self, data: bytes, seq: int) -> None:
