@@ -6,6 +6,7 @@ folder a short one of the test's), its tasks each with a real robot process."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import shutil
@@ -16,6 +17,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Iterator
 
 import pytest
 from waits import wait_until
@@ -67,6 +69,23 @@ def test_both_backends_give_the_same_rows_and_ray_resumes(tmp_path, ray_tmp, cap
     assert "0 missions to run (2 already" in capsys.readouterr().out
 
 
+@contextlib.contextmanager
+def _streamed(cmd: list[str]) -> Iterator[tuple[subprocess.Popen, list[str]]]:
+    """``cmd`` running, its output lines gathered as they come; killed on the way out if it runs on."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
+    reader.start()
+    try:
+        yield proc, lines
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+        reader.join(5)
+
+
 def _alive(pid: int) -> bool:
     """True while ``pid`` runs (a zombie waiting for its parent counts as gone)."""
     try:
@@ -80,12 +99,7 @@ def test_a_killed_workers_missions_are_retried_and_reported(tmp_path, ray_tmp):
     out = tmp_path / "ray"
     cmd = [sys.executable, "-m", "namo_bt.bench.cli", "overall", "--scenarios", "room", "--strategies",
            "namounc", "--trials", "3", "--workers", "2", "--backend", "ray", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
-    reader.start()
-    try:
+    with _streamed(cmd) as (proc, lines):
         # seeds 0 and 2 are one chunk: kill its worker once seed 0's row is in, during seed 2
         wait_until(lambda: any("room namounc seed 0: ok" in line for line in lines), 120.0, interval=0.05,
                    message="the first mission of the two-mission chunk ends")
@@ -95,11 +109,6 @@ def test_a_killed_workers_missions_are_retried_and_reported(tmp_path, ray_tmp):
         assert robots_before, "the worker runs its robot process"
         os.kill(worker, signal.SIGKILL)
         proc.wait(timeout=150)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
-        reader.join(5)
     text = "".join(lines)
     assert proc.returncode == 0, text
     assert f"worker pid {worker} on" in text and "failed (" in text, text
@@ -222,13 +231,8 @@ def test_ctrl_c_stops_every_process(tmp_path, ray_tmp, backend):
     out = tmp_path / backend
     cmd = [sys.executable, "-m", "namo_bt.bench.cli", "overall", "--scenarios", "room", "--strategies",
            "namounc", "--trials", "1", "--backend", backend, "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
-    reader.start()
     below: set[int] = set()
-    try:
+    with _streamed(cmd) as (proc, lines):
         def robots_running() -> bool:
             below.clear()
             below.update(_descendants(proc.pid))
@@ -239,11 +243,6 @@ def test_ctrl_c_stops_every_process(tmp_path, ray_tmp, backend):
         wait_until(robots_running, 120.0, interval=0.05, message="the worker starts its robot process")
         proc.send_signal(signal.SIGINT)  # the driver only, as a kill would
         proc.wait(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
-        reader.join(5)
     text = "".join(lines)
     assert proc.returncode == 130, text
     assert "interrupted" in text and "the same command resumes" in text and "Traceback" not in text, text
