@@ -79,3 +79,51 @@ def test_decide_takes_the_forced_option_at_the_decision_it_names(tmp_path):
     leaf.tick_once()
     assert py_trees.blackboard.Blackboard.get("/choice") == "remove:1"  # decision 1: forced
     assert [f["forced"] for kind, f in events if kind == "decision"] == [False, True]
+
+
+def test_the_results_doc_tables_the_calibration_per_configuration(tmp_path):
+    from namo_bt.bench.calibration import write_results
+    from namo_bt.bench.results_doc import calibration_section
+
+    def opt(option, lo, hi, realised, chosen, later=0, blocked=(0.0, 0.0)):
+        return {"option": option, "lo": lo, "hi": hi, "realised": realised, "success": True, "chosen": chosen,
+                "same_state": True, "decision_t": 0.1, "blocked": list(blocked), "later_decisions": later}
+
+    draws = [  # AB: chose the fastest once, then 6 s too slow; ABE: the bypass met a further MO
+        {"scenario": "warehouse-AB", "seed": 0, "trial": 0, "belief_holds": True,
+         "options": [opt("bypass", 20, 30, 24, True), opt("remove:2", 25, 50, 28, False)]},
+        {"scenario": "warehouse-AB", "seed": 1, "trial": 1, "belief_holds": True,
+         "options": [opt("bypass", 20, 30, 31, True), opt("remove:2", 25, 50, 25, False)]},
+        {"scenario": "warehouse-ABE", "seed": 0, "trial": 0, "belief_holds": False,
+         "options": [opt("bypass", 25, 45, 52, True, later=1, blocked=(5, 15)),
+                     opt("remove:2", 20, 60, 30, False)]}]
+    write_results(tmp_path, draws)
+    text = "\n".join(calibration_section(tmp_path))
+    # decisions, options, in interval, w/o blockage term (n), chose the fastest, mean regret
+    assert "| warehouse-AB | 2 | 4 | 0.75 | 0.75 (4) | 0.50 | 3.0 |" in text
+    assert "| warehouse-ABE | 1 | 2 | 0.50 | 1.00 (1) | 0.00 | 22.0 |" in text
+    assert "| **all** | 3 | 6 | 0.67 | 0.80 (5) | 0.33 | 9.3 |" in text
+    assert "belief_coverage 0.6667" in text
+    assert calibration_section(tmp_path / "not-run") == []
+
+
+def test_the_results_doc_sets_the_fusions_side_by_side_on_the_same_missions(tmp_path):
+    import csv
+
+    from namo_bt.bench.results_doc import fusion_section
+
+    def row(seed, checked, held, t):
+        return {"experiment": "overall", "scenario": "warehouse-AB", "strategy": "namounc", "seed": str(seed),
+                "success": "1", "mission_time": str(t), "beliefs_checked": str(checked), "beliefs_held": str(held)}
+
+    ours = [row(0, 2, 2, 20.0), row(1, 3, 3, 22.0), row(2, 1, 1, 30.0)]  # seed 2 was not run independently
+    (tmp_path / "ind").mkdir()
+    with open(tmp_path / "ind" / "results.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(ours[0]))
+        w.writeheader()
+        w.writerows([row(0, 2, 1, 21.0), row(1, 3, 0, 23.0)])
+    text = "\n".join(fusion_section(ours, tmp_path / "ind"))
+    assert "The same 2 missions" in text
+    assert "| pose error shared (shipped) | 5 | 5 | 1.000 (0.566–1.000) | 21.0 ± 12.7 | 0 |" in text
+    assert "| independent Kalman updates | 5 | 1 | 0.200 (0.036–0.624) | 22.0 ± 12.7 | 0 |" in text
+    assert fusion_section(ours, tmp_path / "none") == []

@@ -277,7 +277,7 @@ def run_experiment(experiment: str, out: Path, trials: int | None, workers: int,
         doc = out.resolve().parent / "docs" / "results.md"
         write_results_doc(doc, rows_all, run_minutes(out), "namo-bench all"
                           + (f" --trials {trials}" if trials is not None else "") + f" --workers {workers}"
-                          + (f" --seed {seed}" if seed else ""))
+                          + (f" --seed {seed}" if seed else ""), results=out)
         print(f"namo-bench all: wrote {doc} and its figures", flush=True)
     if lost:
         raise MissionsLost(lost)

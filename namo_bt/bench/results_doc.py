@@ -316,6 +316,90 @@ def realism_section(rows: list[dict]) -> list[str]:
     return out
 
 
+def calibration_section(cal: Path) -> list[str]:
+    """``namo-bench calibration``'s figures (``cal/results.csv``, ``cal/summary.json``), per
+    configuration and over all: does each interval meet what its option really cost?"""
+    import csv
+    import json
+
+    if not (cal / "results.csv").exists() or not (cal / "summary.json").exists():
+        return []
+    summary = json.loads((cal / "summary.json").read_text())
+    with open(cal / "results.csv", newline="") as f:
+        options = list(csv.DictReader(f))
+    if not options:
+        return []
+    out = ["### Calibration: each option executed from the same state", "",
+           "At the first decision of every draw, each option was executed in turn from the same seeded "
+           "state (`namo-bench calibration`); the realised cost is the robot time from the decision to "
+           "the goal. *Without blockage term*: the options whose run met no further MO, against their "
+           "interval without the expected cost of unseen MOs (see `namo_bt/bench/calibration.py`).", "",
+           "| configuration | decisions | options | in interval | in interval w/o blockage term (n) "
+           "| chose the fastest | mean regret [s] |", "|---|---|---|---|---|---|---|"]
+
+    def share(flags: list[bool]) -> str:
+        return f"{sum(flags) / len(flags):.2f}" if flags else "–"
+
+    by_draw: dict[tuple[str, str], list[dict]] = {}
+    for o in options:
+        by_draw.setdefault((o["scenario"], o["seed"]), []).append(o)
+    scenarios = list(dict.fromkeys(o["scenario"] for o in options))
+    for sc in scenarios + ["all"]:
+        opts = [o for o in options if sc in ("all", o["scenario"])]
+        draws = [d for (dsc, _), d in by_draw.items() if sc in ("all", dsc)]
+        unblocked = [float(o["lo"]) - float(o["blocked_lo"]) <= float(o["realised"])
+                     <= float(o["hi"]) - float(o["blocked_hi"])
+                     for o in opts if o["later_decisions"] == "0" and o["blocked_lo"] not in ("", None)]
+        fastest, regret = [], []
+        for d in draws:
+            chosen = [float(o["realised"]) for o in d if o["chosen"] == "1"]
+            if len(d) >= 2 and chosen:
+                best = min(float(o["realised"]) for o in d)
+                fastest.append(chosen[0] <= best + 1e-9)
+                regret.append(chosen[0] - best)
+        name = "**all**" if sc == "all" else sc
+        out.append(f"| {name} | {len(draws)} | {len(opts)} | {share([o['covered'] == '1' for o in opts])} | "
+                   f"{share(unblocked)} ({len(unblocked)}) | {share(fastest)} | "
+                   + (f"{np.mean(regret):.1f}" if regret else "–") + " |")
+    bc = summary.get("belief_coverage")
+    ic = summary.get("interval_coverage")
+    out += ["", f"`summary.json`: belief_coverage {bc} (aim ≥ 0.93), interval_coverage {ic} (aim ≥ 0.9), "
+            f"n_options {summary.get('n_options')}, chose_fastest {summary.get('chose_fastest')}, "
+            f"mean_regret_s {summary.get('mean_regret_s')}.", ""]
+    return out
+
+
+def fusion_section(rows: list[dict], independent: Path) -> list[str]:
+    """Belief coverage at the decisions with the shipped fusion (pose error shared between
+    sightings) beside independent Kalman updates (``independent/results.csv``), on the same
+    missions' cells."""
+    if not (independent / "results.csv").exists() or not rows or "beliefs_checked" not in rows[0]:
+        return []
+    import csv
+
+    with open(independent / "results.csv", newline="") as f:
+        other = list(csv.DictReader(f))
+    cells = {(r["experiment"], r["scenario"], r["strategy"], r["seed"]) for r in other}
+    ours = [r for r in rows if (r["experiment"], r["scenario"], r["strategy"], r["seed"]) in cells]
+    if not ours:
+        return []
+    out = ["### Belief fusion: the pose error shared between sightings, or independent updates", "",
+           f"The same {len(ours)} missions (NAMOUnc, {', '.join(sorted({r['scenario'] for r in ours}))}) with "
+           "the shipped fusion and with `configs/estimators-independent-fusion.yaml`: how often the "
+           "blocking MO's 95% belief region held its true centre at a decision (aim ≥ 0.93).", "",
+           "| fusion | estimates | held | share (95% CI) | mean mission time [s] | failures |",
+           "|---|---|---|---|---|---|"]
+    for name, rs in (("pose error shared (shipped)", ours), ("independent Kalman updates", other)):
+        checked = int(_floats(rs, "beliefs_checked").sum())
+        held = int(_floats(rs, "beliefs_held").sum())
+        lo, hi = wilson(held, checked)
+        t = _floats(rs, "mission_time")
+        fails = sum(1 for r in rs if str(r["success"]) in ("0", "False"))
+        share = f"{held / checked:.3f} ({lo:.3f}–{hi:.3f})" if checked else "–"
+        out.append(f"| {name} | {checked} | {held} | {share} | {t.mean():.1f} ± {ci95(t):.1f} | {fails} |")
+    return out + [""]
+
+
 def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bool = False, cols: int = 0) -> None:
     """One box plot per panel (name -> {series: values}), failures at 300 s visible as outliers."""
     import matplotlib
@@ -346,21 +430,30 @@ def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bo
     plt.close(fig)
 
 
-def generated_block(rows: list[dict], img: Path, elapsed_min: float | None, command: str) -> str:
-    """The generated part of ``docs/results.md``."""
+def generated_block(rows: list[dict], img: Path, elapsed_min: float | None, command: str,
+                    results: Path | None = None) -> str:
+    """The generated part of ``docs/results.md``; with ``results`` (the folder of ``rows``), also
+    the calibration (``results/calibration``) and the fusion side by side
+    (``results/fusion-independent``) where they were run."""
     img.mkdir(parents=True, exist_ok=True)
     n = len(rows)
     head = [BEGIN, "", f"Made by `{command}` ({n} missions"
             + (f", {elapsed_min:.1f} min on this machine" if elapsed_min is not None else "") + ").", ""]
-    body = (realism_section(rows) + blockage_section(rows, img) + action_section(rows, img)
-            + sr_bias_section(rows) + overall_section(rows, img))
+    body = realism_section(rows)
+    if results is not None:
+        body += fusion_section(rows, results / "fusion-independent")
+    body += (blockage_section(rows, img) + action_section(rows, img) + sr_bias_section(rows)
+             + overall_section(rows, img))
+    if results is not None:
+        body += calibration_section(results / "calibration")
     return "\n".join(head + body + [END])
 
 
-def write_results_doc(doc: Path, rows: list[dict], elapsed_min: float | None, command: str) -> None:
+def write_results_doc(doc: Path, rows: list[dict], elapsed_min: float | None, command: str,
+                      results: Path | None = None) -> None:
     """Rewrite the generated part of ``doc`` (created with a heading when missing); PNGs go to
     ``doc``'s folder, ``results/``."""
-    block = generated_block(rows, doc.parent / "results", elapsed_min, command)
+    block = generated_block(rows, doc.parent / "results", elapsed_min, command, results)
     if doc.exists():
         text = doc.read_text()
         if BEGIN in text and END in text:
