@@ -1,0 +1,18 @@
+# NAMOUnc parameters (paper section 4).
+confidence: 0.95             # T_conf
+max_attempts: 5              # M: load attempts before giving up and bypassing
+blockage:
+  k: 3.0                     # K of this sweep (seeds 100-104, disjoint from the evaluation's)
+  waypoint_spacing: 0.25     # [m] fixed, so that p(b|T) does not depend on the planner's sampling
+mo_size:                     # MO diameter l_MO ~ N(mu, sigma)
+  mu: 0.45                   # [m]
+  sigma: 0.05                # [m]
+mo_mass: 40.0               # [kg] nominal MO mass: loaded legs (back-out, carry) are slower by robot.yaml slip_per_kg per kg
+prior:                       # Beta(alpha, beta) counts of load outcomes from prior trials
+  alpha: 7.0
+  beta: 3.0
+mission:
+  time_limit: 300.0          # [s] robot clock
+  max_decisions: 20
+observation:
+  shared_pose_error: true    # with a drifting localiser: the pose error of successive sightings is one
