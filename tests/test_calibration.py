@@ -82,7 +82,8 @@ def test_decide_takes_the_forced_option_at_the_decision_it_names(tmp_path):
 
 
 def test_the_results_doc_tables_the_calibration_per_configuration(tmp_path):
-    from namo_bt.bench.calibration import write_results
+    import json
+
     from namo_bt.bench.results_doc import calibration_section
 
     def opt(option, lo, hi, realised, chosen, later=0, blocked=(0.0, 0.0)):
@@ -97,7 +98,9 @@ def test_the_results_doc_tables_the_calibration_per_configuration(tmp_path):
         {"scenario": "warehouse-ABE", "seed": 0, "trial": 0, "belief_holds": False,
          "options": [opt("bypass", 25, 45, 52, True, later=1, blocked=(5, 15)),
                      opt("remove:2", 20, 60, 30, False)]}]
-    write_results(tmp_path, draws)
+    (tmp_path / "draws").mkdir()
+    for d in draws:
+        (tmp_path / "draws" / f"{d['scenario']}-{d['seed']}.json").write_text(json.dumps(d))
     text = "\n".join(calibration_section(tmp_path))
     # decisions, options, in interval, w/o blockage term (n), chose the fastest, mean regret
     assert "| warehouse-AB | 2 | 4 | 0.75 | 0.75 (4) | 0.50 | 3.0 |" in text

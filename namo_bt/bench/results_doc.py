@@ -317,17 +317,16 @@ def realism_section(rows: list[dict]) -> list[str]:
 
 
 def calibration_section(cal: Path) -> list[str]:
-    """``namo-bench calibration``'s figures (``cal/results.csv``, ``cal/summary.json``), per
-    configuration and over all: does each interval meet what its option really cost?"""
-    import csv
+    """``namo-bench calibration``'s figures per configuration and over all, from its draws
+    (``cal/draws/*.json``) with :func:`namo_bt.bench.calibration.summarise`: does each interval
+    meet what its option really cost?"""
     import json
 
-    if not (cal / "results.csv").exists() or not (cal / "summary.json").exists():
-        return []
-    summary = json.loads((cal / "summary.json").read_text())
-    with open(cal / "results.csv", newline="") as f:
-        options = list(csv.DictReader(f))
-    if not options:
+    from namo_bt.bench.calibration import summarise
+
+    draws = [json.loads(f.read_text()) for f in sorted((cal / "draws").glob("*.json"))]
+    draws = [d for d in draws if d["options"]]
+    if not draws:
         return []
     out = ["### Calibration: each option executed from the same state", "",
            "At the first decision of every draw, each option was executed in turn from the same seeded "
@@ -337,35 +336,19 @@ def calibration_section(cal: Path) -> list[str]:
            "| configuration | decisions | options | in interval | in interval w/o blockage term (n) "
            "| chose the fastest | mean regret [s] |", "|---|---|---|---|---|---|---|"]
 
-    def share(flags: list[bool]) -> str:
-        return f"{sum(flags) / len(flags):.2f}" if flags else "–"
+    def fmt(x: float | None, digits: int = 2) -> str:
+        return "–" if x is None else f"{x:.{digits}f}"
 
-    by_draw: dict[tuple[str, str], list[dict]] = {}
-    for o in options:
-        by_draw.setdefault((o["scenario"], o["seed"]), []).append(o)
-    scenarios = list(dict.fromkeys(o["scenario"] for o in options))
-    for sc in scenarios + ["all"]:
-        opts = [o for o in options if sc in ("all", o["scenario"])]
-        draws = [d for (dsc, _), d in by_draw.items() if sc in ("all", dsc)]
-        unblocked = [float(o["lo"]) - float(o["blocked_lo"]) <= float(o["realised"])
-                     <= float(o["hi"]) - float(o["blocked_hi"])
-                     for o in opts if o["later_decisions"] == "0" and o["blocked_lo"] not in ("", None)]
-        fastest, regret = [], []
-        for d in draws:
-            chosen = [float(o["realised"]) for o in d if o["chosen"] == "1"]
-            if len(d) >= 2 and chosen:
-                best = min(float(o["realised"]) for o in d)
-                fastest.append(chosen[0] <= best + 1e-9)
-                regret.append(chosen[0] - best)
+    for sc in sorted({d["scenario"] for d in draws}) + ["all"]:
+        m = summarise([d for d in draws if sc in ("all", d["scenario"])])
         name = "**all**" if sc == "all" else sc
-        out.append(f"| {name} | {len(draws)} | {len(opts)} | {share([o['covered'] == '1' for o in opts])} | "
-                   f"{share(unblocked)} ({len(unblocked)}) | {share(fastest)} | "
-                   + (f"{np.mean(regret):.1f}" if regret else "–") + " |")
-    bc = summary.get("belief_coverage")
-    ic = summary.get("interval_coverage")
-    out += ["", f"`summary.json`: belief_coverage {bc} (aim ≥ 0.93), interval_coverage {ic} (aim ≥ 0.9), "
-            f"n_options {summary.get('n_options')}, chose_fastest {summary.get('chose_fastest')}, "
-            f"mean_regret_s {summary.get('mean_regret_s')}.", ""]
+        out.append(f"| {name} | {m['n_decisions']} | {m['n_options']} | {fmt(m['interval_coverage'])} | "
+                   f"{fmt(m['interval_coverage_unblocked'])} ({m['n_unblocked']}) | {fmt(m['chose_fastest'])} | "
+                   f"{fmt(m['mean_regret_s'], 1)} |")
+    m = summarise(draws)
+    out += ["", f"`summary.json`: belief_coverage {m['belief_coverage']} (aim ≥ 0.93), interval_coverage "
+            f"{m['interval_coverage']} (aim ≥ 0.9), n_options {m['n_options']}, chose_fastest "
+            f"{m['chose_fastest']}, mean_regret_s {m['mean_regret_s']}.", ""]
     return out
 
 
