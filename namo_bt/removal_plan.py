@@ -239,8 +239,7 @@ def way_on_after_unload(k: Knowledge, marker_id: int, stock: StockPose, stand: n
 
     grid = k.planning_grid(exclude=[marker_id]).with_regions(
         [Ellipse(stock.xy, (0.0, 0.0), 0.0)], k.mo_radius + k.clearance + DROP_SLACK)
-    path = GridPlanner(grid, spacing=k.estimators.blockage.waypoint_spacing).plan(stand, goal)
-    return path is not None
+    return GridPlanner(grid, spacing=k.estimators.blockage.waypoint_spacing).reaches(stand, goal)
 
 
 def stock_and_carry(k: Knowledge, track: MoTrack, backout: np.ndarray, through: np.ndarray,

@@ -364,3 +364,24 @@ try:
                 set(zip(r2[s2 == i].tolist(), c2[s2 == i].tolist(), strict=True)), i
 except ImportError:  # pragma: no cover - hypothesis is a test extra
     pass
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_reaches_is_whether_plan_finds_a_path(seed):
+    """The way-on test asks only whether a way exists: ``reaches`` must say what ``plan`` does,
+    for reachable, walled-off and snapped-or-unsnappable end points alike."""
+    g = _random_grid(seed)
+    occ = g.occupied.copy()
+    occ[:, 40] = True  # a full wall: about half the pairs are cut off
+    g = OccupancyGrid(occ, RES, g.origin)
+    planner = GridPlanner(g, snap_radius=0.1)
+    rng = np.random.default_rng(seed)
+    lo = np.array(g.origin)
+    hi = lo + [g.width, g.height]
+    answers = []
+    for _ in range(25):
+        s, t = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        expected = planner.plan(s, t) is not None
+        assert planner.reaches(s, t) == expected
+        answers.append(expected)
+    assert any(answers) and not all(answers)

@@ -166,6 +166,8 @@ class Ellipse:
         """
         y = self._local(points)
         a, b = self.semi_axes
+        if a == 0.0:  # a point (the t → 0+ limit below, without the bisection's 64 passes)
+            return np.hypot(y[:, 0], y[:, 1])
         axes = np.array([a, b])
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
             q = np.where(axes > 0.0, y / np.where(axes > 0.0, axes, 1.0), np.where(y > 0.0, np.inf, 0.0))

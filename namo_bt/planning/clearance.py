@@ -73,8 +73,20 @@ def tapered(need: np.ndarray, s: np.ndarray, taper: float) -> np.ndarray:
     """The push each sample gets [m]: the largest of its neighbours' needs, each falling off
     linearly to 0 over ``taper`` [m] of arc length, so a pushed stretch joins the rest of the
     path at a slope of band / taper instead of a kink."""
-    weight = np.clip(1.0 - np.abs(s[:, None] - s[None, :]) / taper, 0.0, None)
-    return (weight * need[None, :]).max(axis=1)
+    # only the samples that need a push weigh, and only on neighbours within ``taper``: pairs of
+    # those, not the (N, N) matrix of all pairs
+    out = need.copy()
+    pushed = np.flatnonzero(need > 0.0)
+    if len(pushed) == 0:
+        return out
+    lo = np.searchsorted(s, s[pushed] - taper, side="left")
+    hi = np.searchsorted(s, s[pushed] + taper, side="right")
+    counts = hi - lo
+    j = np.repeat(pushed, counts)
+    i = np.repeat(lo, counts) + np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    weight = np.clip(1.0 - np.abs(s[i] - s[j]) / taper, 0.0, None)
+    np.maximum.at(out, i, weight * need[j])
+    return out
 
 
 def keep_clear(grid: OccupancyGrid, vertices: np.ndarray, band: float = DEFAULT_BAND,

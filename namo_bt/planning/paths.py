@@ -312,6 +312,17 @@ class GridPlanner:
         cum, _ = self._mcp.find_costs([(int(r), int(c))])
         return cum * self.grid.resolution
 
+    def reaches(self, start: Any, goal: Any) -> bool:
+        """Whether :meth:`plan` would find a path from ``start`` to ``goal`` (the search alone,
+        without the smoothing: for a caller that only asks whether a way exists)."""
+        s = snap_to_free(self.grid, start, self.snap_radius)
+        g = snap_to_free(self.grid, goal, self.snap_radius)
+        if s is None or g is None:
+            return False
+        (sr,), (sc,) = self.grid.world_to_cell(s)
+        (gr,), (gc,) = self.grid.world_to_cell(g)
+        return self.cell_path((int(sr), int(sc)), (int(gr), int(gc))) is not None
+
     def plan(self, start: Any, goal: Any) -> Path | None:
         """Shortest smoothed path from ``start`` to ``goal`` (world (x, y) [m]), or None."""
         grid = self.grid
