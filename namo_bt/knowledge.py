@@ -22,7 +22,7 @@ from namo_bt.config import EstimatorConfig, RobotConfig
 from namo_bt.estimators import observation
 from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.planning.explored import ExploredMap
-from namo_bt.planning.grid import OccupancyGrid, region_mask
+from namo_bt.planning.grid import OccupancyGrid, occupied_box, region_mask, with_added
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.routes import RoutesTo
 
@@ -222,12 +222,17 @@ class Knowledge:
         # centimetres after planning does not report the path as blocked at once (see blocking)
         margin = self.mo_radius + self.clearance + extra_radius
         occupied = base.occupied.copy()
+        boxes = []
         if self.unknown.any():
-            occupied |= self._grown_unknown(self.clearance + extra_radius)
+            grown = self._grown_unknown(self.clearance + extra_radius)
+            occupied |= grown
+            box = occupied_box(grown)
+            boxes += [box] if box is not None else []
         for track in self.obstacles(exclude):
             rows, cols, inside = self._region_mask(track, margin)
             occupied[rows, cols] |= inside
-        return base.with_occupied(occupied)
+            boxes.append((rows, cols))
+        return with_added(base, occupied, boxes)
 
     def _region_mask(self, track: MoTrack, margin: float):
         """The cells of one track's dilated belief region, computed once per belief and margin."""

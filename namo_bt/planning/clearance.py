@@ -18,16 +18,20 @@ Control*, ICRA 1993); this is the smallest form of the band's repulsion:
    samples of straight stretches (Douglas-Peucker, 1 cm).
 
 The distance transform is the exact Euclidean one of the free cells (SciPy), computed once per
-grid. Units: metres.
+grid; a grid grown from another by a few obstacles (an MO's belief region drawn on the map) has
+its parent's field updated around them, to the same numbers. Units: metres.
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
 from skimage.measure import approximate_polygon
 
-from namo_bt.planning.grid import OccupancyGrid
+from namo_bt.planning.grid import OccupancyGrid, occupied_box
 
 #: [m] extra clearance kept beyond the inflated footprint where the free space allows it
 DEFAULT_BAND = 0.06
@@ -37,18 +41,120 @@ TAPER = 0.4  # [m] of arc length over which a push fades out
 SIMPLIFY_TOLERANCE = 0.01  # [m]
 
 
+SMOOTHING = 1.0  # [cells] the Gaussian the gradient is taken on
+_REACH = int(4.0 * SMOOTHING + 0.5)  # [cells] its kernel's radius (SciPy's truncate = 4)
+
+
+@dataclass(frozen=True)
+class _Field:
+    """The distance transform [m] of a grid's free cells and the gradient (d/dx, d/dy) of its
+    smoothed copy, with its largest distance [m]."""
+
+    dist: np.ndarray
+    d_x: np.ndarray
+    d_y: np.ndarray
+
+    @property
+    def farthest(self) -> float:
+        return float(self.dist.max())
+
+
 def clearance_field(grid: OccupancyGrid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Distance [m] of every cell centre to the nearest occupied cell, and its gradient
     (d/dx, d/dy, unitless), cached on the grid (grids are immutable)."""
+    f = _field(grid)
+    return f.dist, f.d_x, f.d_y
+
+
+def _field(grid: OccupancyGrid) -> _Field:
     cached = getattr(grid, "_clearance_field", None)
-    if cached is not None:
-        return cached
+    if cached is None:
+        grown = getattr(grid, "grown_from", None)
+        cached = _full_field(grid) if grown is None else _grown_field(grid, *grown)
+        object.__setattr__(grid, "_clearance_field", cached)
+    return cached
+
+
+def _full_field(grid: OccupancyGrid) -> _Field:
     dist = ndimage.distance_transform_edt(~grid.occupied) * grid.resolution
     # the gradient of a cell-quantised field is noisy: taken on a field smoothed over a cell
-    d_rows, d_cols = np.gradient(ndimage.gaussian_filter(dist, 1.0), grid.resolution)
-    field = (dist, d_cols, d_rows)  # rows grow with y, columns with x
-    object.__setattr__(grid, "_clearance_field", field)
-    return field
+    d_rows, d_cols = np.gradient(ndimage.gaussian_filter(dist, SMOOTHING), grid.resolution)
+    return _Field(dist, d_cols, d_rows)  # rows grow with y, columns with x
+
+
+def _grow(box: tuple[slice, slice], by: int, shape: tuple[int, int]) -> tuple[slice, slice]:
+    rs, cs = box
+    return (slice(max(rs.start - by, 0), min(rs.stop + by, shape[0])),
+            slice(max(cs.start - by, 0), min(cs.stop + by, shape[1])))
+
+
+def _inner(inner: tuple[slice, slice], outer: tuple[slice, slice]) -> tuple[slice, slice]:
+    """``inner`` as a window of the array cut out by ``outer``."""
+    return (slice(inner[0].start - outer[0].start, inner[0].stop - outer[0].start),
+            slice(inner[1].start - outer[1].start, inner[1].stop - outer[1].start))
+
+
+def _outer(inner: tuple[slice, slice], outer: tuple[slice, slice]) -> tuple[slice, slice]:
+    """A window ``inner`` of the array cut out by ``outer`` as a window of the whole array."""
+    return (slice(outer[0].start + inner[0].start, outer[0].start + inner[0].stop),
+            slice(outer[1].start + inner[1].start, outer[1].start + inner[1].stop))
+
+
+def _reached(parent: _Field, box: tuple[slice, slice], res: float) -> tuple[slice, slice]:
+    """The window of cells that new obstacles inside ``box`` can come nearer to than the
+    parent's nearest obstacle: a cell farther from the box than its parent distance keeps it."""
+    shape = parent.dist.shape
+    near = _grow(box, int(math.ceil(parent.farthest / res)) + 1, shape)
+    rows = np.arange(near[0].start, near[0].stop)[:, None]
+    cols = np.arange(near[1].start, near[1].stop)[None, :]
+    d_r = np.maximum(np.maximum(box[0].start - rows, rows - (box[0].stop - 1)), 0)
+    d_c = np.maximum(np.maximum(box[1].start - cols, cols - (box[1].stop - 1)), 0)
+    reach = parent.dist[near] > np.hypot(d_r, d_c) * res - 1e-9  # (never smaller by rounding)
+    found = occupied_box(reach)
+    if found is None:
+        return box
+    window = _outer(found, near)
+    return (slice(min(window[0].start, box[0].start), max(window[0].stop, box[0].stop)),
+            slice(min(window[1].start, box[1].start), max(window[1].stop, box[1].stop)))
+
+
+def _grown_field(grid: OccupancyGrid, parent_grid: OccupancyGrid, boxes) -> _Field:
+    """The field of ``parent_grid`` with obstacles added inside ``boxes``, updated where they
+    reach: the same arrays as :func:`_full_field` (the distance to a union of obstacles is the
+    smaller of the distances to each part; the smoothing and the gradient are local), for a
+    fraction of the map."""
+    added = grid.occupied & ~parent_grid.occupied
+    if (parent_grid.occupied & ~grid.occupied).any():
+        return _full_field(grid)  # not a grown grid after all
+    shape, res = grid.shape, grid.resolution
+    covered = np.zeros(shape, dtype=bool)
+    tight = []
+    for box in boxes:
+        covered[box] = True
+        found = occupied_box(added[box])
+        if found is not None:
+            tight.append(_outer(found, box))
+    if (added & ~covered).any():
+        return _full_field(grid)  # obstacles outside the boxes
+    parent = _field(parent_grid)
+    if not tight:
+        return parent
+    windows = [_reached(parent, b, res) for b in tight]
+    if sum((w[0].stop - w[0].start) * (w[1].stop - w[1].start) for w in windows) > grid.occupied.size // 2:
+        return _full_field(grid)
+    dist = parent.dist.copy()
+    for w in windows:
+        # every new obstacle of this box is inside the window: its distances there are exact
+        np.minimum(dist[w], ndimage.distance_transform_edt(~grid.occupied[w]) * res, out=dist[w])
+    d_x, d_y = parent.d_x.copy(), parent.d_y.copy()
+    for w in windows:
+        # the distances changed in the window: the smoothing kernel carries that _REACH cells
+        # further and the gradient one more; each is computed on a cut-out wide enough that its
+        # edges do not reach what is written (or that ends at the map's edge, as the map does)
+        keep, cut = _grow(w, _REACH + 1, shape), _grow(w, 2 * _REACH + 2, shape)
+        d_rows, d_cols = np.gradient(ndimage.gaussian_filter(dist[cut], SMOOTHING), res)
+        d_x[keep], d_y[keep] = d_cols[_inner(keep, cut)], d_rows[_inner(keep, cut)]
+    return _Field(dist, d_x, d_y)
 
 
 def clearance_at(grid: OccupancyGrid, xy: np.ndarray) -> np.ndarray:

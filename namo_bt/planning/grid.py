@@ -219,6 +219,27 @@ def region_mask(grid: OccupancyGrid, region: Any, margin: float) -> tuple[slice,
     return slice(r0, r1), slice(c0, c1), inside
 
 
+Box = tuple[slice, slice]  # (row slice, column slice) of a grid window
+
+
+def with_added(parent: OccupancyGrid, occupied: np.ndarray, boxes: Iterable[Box]) -> OccupancyGrid:
+    """A grid of ``parent``'s geometry whose occupied cells are ``parent``'s plus some inside
+    ``boxes`` only, and which says so (``grown_from``: the parent and the boxes), so that a field
+    derived from the parent's can be updated in the boxes instead of computed again over the
+    map (:func:`namo_bt.planning.clearance.clearance_field`)."""
+    grid = parent.with_occupied(occupied)
+    object.__setattr__(grid, "grown_from", (parent, tuple(boxes)))
+    return grid
+
+
+def occupied_box(mask: np.ndarray) -> Box | None:
+    """The smallest window holding every True cell of ``mask``, or None when there is none."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if len(rows) == 0:
+        return None
+    return slice(int(rows[0]), int(rows[-1]) + 1), slice(int(cols[0]), int(cols[-1]) + 1)
+
+
 def draw_regions(
     grid: OccupancyGrid, regions: Iterable[Any], margin: float | Sequence[float] | np.ndarray
 ) -> OccupancyGrid:
@@ -230,10 +251,12 @@ def draw_regions(
     regions = list(regions)
     margins = np.broadcast_to(np.asarray(margin, dtype=float), (len(regions),))
     occ = grid.occupied.copy()
+    boxes = []
     for region, m in zip(regions, margins, strict=True):
         rs, cs, inside = region_mask(grid, region, float(m))
         occ[rs, cs] |= inside
-    return grid.with_occupied(occ)
+        boxes.append((rs, cs))
+    return with_added(grid, occ, boxes)
 
 
 def planning_grid(
