@@ -274,31 +274,55 @@ def carry_leg(carrier: GridPlanner, stock: StockPose, backout: np.ndarray, stand
 
 
 def way_on_after_unload(k: Knowledge, marker_id: int, stock: StockPose, stand: np.ndarray,
-                        goal: np.ndarray) -> bool:
+                        goal: np.ndarray, routes: RoutesTo | None = None) -> bool:
     """Whether the robot, standing at ``stand`` once the MO is down at ``stock``, still has a
     way to ``goal`` around it: a stock region in a corner behind the robot, or across the one
     passage on, would leave it boxed in (the MO is drawn dilated like a known MO, plus
-    ``DROP_SLACK`` for where the drop really lands)."""
+    ``DROP_SLACK`` for where the drop really lands). ``routes`` (to the goal on a grid with no
+    fewer free cells) answers without a search when its route from the stand misses the MO."""
     from namo_bt.estimators.observation import Ellipse
 
     grid = k.planning_grid(exclude=[marker_id]).with_regions(
         [Ellipse(stock.xy, (0.0, 0.0), 0.0)], k.mo_radius + k.clearance + DROP_SLACK)
-    return GridPlanner(grid, spacing=k.estimators.blockage.waypoint_spacing).reaches(stand, goal)
+    planner = GridPlanner(grid, spacing=k.estimators.blockage.waypoint_spacing)
+    if routes is not None and route_stays_free(routes, planner, stand, goal):
+        return True
+    return planner.reaches(stand, goal)
+
+
+def route_stays_free(routes: RoutesTo, planner: GridPlanner, start: np.ndarray, goal: np.ndarray) -> bool:
+    """Whether the route of ``routes`` to ``goal`` from where ``planner`` would start (``start``
+    snapped to its grid) crosses only free cells of ``planner``'s grid, whose free cells the
+    routes' grid all has: then that grid has the way too (``planner.reaches``). False when that
+    cannot be told without a search (no free start, ``goal`` not free, the routes lead
+    elsewhere, or the routes' grid is not the emptier one)."""
+    grid, base = planner.grid, routes.planner.grid
+    if base.shape != grid.shape or base.origin != grid.origin or (base.occupied & ~grid.occupied).any():
+        return False
+    s = snap_to_free(grid, start, planner.snap_radius)
+    g = np.asarray(goal, dtype=float).reshape(1, 2)
+    if s is None or not grid.is_free(g)[0]:
+        return False
+    if tuple(v[0] for v in grid.world_to_cell(routes.goal)) != tuple(v[0] for v in grid.world_to_cell(g)):
+        return False
+    found = routes.route(s)
+    return found is not None and not grid.occupied[found[1][:, 0], found[1][:, 1]].any()
 
 
 def stock_and_carry(k: Knowledge, track: MoTrack, backout: np.ndarray, through: np.ndarray,
-                    grid) -> tuple[StockPose, np.ndarray, Path | None] | None:
+                    grid, routes: RoutesTo | None = None) -> tuple[StockPose, np.ndarray, Path | None] | None:
     """A stock region for the MO seen from ``backout`` and the carry leg to its unload stand.
 
     ``through`` (N, 2) is the way the robot takes after the removal, ending at the goal, which
     the stock region keeps clear of; the robot must have a way on to the goal from the unload
-    stand with the MO down (:func:`way_on_after_unload`). ``grid`` is :func:`carry_grid`. None
-    when there is no stock region."""
+    stand with the MO down (:func:`way_on_after_unload`, which ``routes`` to that goal, when
+    given, can answer without a search). ``grid`` is :func:`carry_grid`. None when there is no
+    stock region."""
     off = unload_standoff(k)
     goal = np.asarray(through, dtype=float).reshape(-1, 2)[-1]
 
     def leaves_a_way_on(stock: StockPose) -> bool:
-        return way_on_after_unload(k, track.marker_id, stock, drop_standpoint(stock, off), goal)
+        return way_on_after_unload(k, track.marker_id, stock, drop_standpoint(stock, off), goal, routes)
 
     stock = find_stock_pose(grid, k.static, track.mean, backout, through, k.mo_radius,
                             k.robot_radius, path_clearance=stock_clearance(k), batch=STOCK_BATCH,
@@ -333,7 +357,7 @@ def plan_removal(k: Knowledge, track: MoTrack, here: np.ndarray, routes: RoutesT
                        approach, backout, None, None, to_mo, None, None, through, reverse)
     if to_mo is None or through is None:
         return plan
-    found = stock_and_carry(k, track, backout, through, grid)
+    found = stock_and_carry(k, track, backout, through, grid, routes)
     if found is None:
         return plan
     stock, stand, carry = found

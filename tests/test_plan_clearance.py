@@ -48,7 +48,7 @@ def full_field(grid: OccupancyGrid):
 
 
 def assert_same_field(grid: OccupancyGrid) -> None:
-    for got, want, name in zip(clearance_field(grid), full_field(grid), ("distance", "d/dx", "d/dy")):
+    for got, want, name in zip(clearance_field(grid), full_field(grid), ("distance", "d/dx", "d/dy"), strict=True):
         assert np.array_equal(got, want), f"{name} differs in {np.count_nonzero(got != want)} cells"
 
 

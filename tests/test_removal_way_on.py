@@ -23,10 +23,12 @@ from namo_bt.planning.grid import OccupancyGrid, grid_from_map
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.stock import find_stock_pose
 from namo_bt.planning.clearance import clearance_at
-from namo_bt.removal_plan import (ARRIVAL_SLACK, approach_point, backout_point, carry_grid,
-                                  drop_standpoint, free_backout, loading_stand, standoff,
-                                  stock_and_carry, stock_clearance, unload_standoff,
-                                  way_on_after_unload)
+from namo_bt.estimators.observation import Ellipse
+from namo_bt.planning.stock import StockPose
+from namo_bt.removal_plan import (ARRIVAL_SLACK, DROP_SLACK, approach_point, backout_point,
+                                  carry_grid, drop_standpoint, free_backout, loading_stand,
+                                  route_stays_free, standoff, stock_and_carry, stock_clearance,
+                                  unload_standoff, way_on_after_unload)
 from namo_bt.robot_process import start_robot_process
 from namo_bt.world import load_world, rasterise
 
@@ -158,3 +160,36 @@ def test_a_removal_beside_the_north_wall_touches_no_wall(tmp_path):
     assert report["success"], report["reason"]
     assert any(d["choice"] == "remove:7" for d in report["decisions"])
     assert report["contacts"] == [], report["contacts"]
+
+
+def test_the_way_on_answers_from_the_routes_as_the_search_does():
+    """The way-on test reads the route to the goal instead of searching when that route misses
+    the dropped MO: it must answer what the search answers, for stock poses on the route, beside
+    it and in dead ends of the warehouse, and it must take the shortcut for some of them."""
+    from namo_bt.planning.routes import SharedRoutes
+
+    static = grid_from_map(rasterise(load_world("warehouse"), 0.05))
+    k = knowledge(static, {1: (0.96, 0.36), 2: (2.82, 0.31), 5: (4.65, 4.4)})  # ABE, seed 0
+    goal_in = np.array([2.83, 2.46])
+    planner = GridPlanner(k.planning_grid(exclude=[1]))
+    routes = planner.routes_to(goal_in, base=k.static_routes_to(goal_in))
+    assert isinstance(routes, SharedRoutes)
+    goal = planner.grid.cell_to_world(*planner.grid.world_to_cell(routes.goal))[0]
+    rng = np.random.default_rng(3)
+    free = np.argwhere(~carry_grid(k, 1).occupied)
+    shortcuts = answers = 0
+    for r, c in free[rng.choice(len(free), 60, replace=False)]:
+        xy = planner.grid.cell_to_world([r], [c])[0]
+        stock = StockPose(float(xy[0]), float(xy[1]), float(rng.uniform(-np.pi, np.pi)), 0.0, 0.0, 1.0, 1.0)
+        stand = drop_standpoint(stock, unload_standoff(k))
+        searched = way_on_after_unload(k, 1, stock, stand, goal)
+        assert way_on_after_unload(k, 1, stock, stand, goal, routes) == searched
+        answers += searched
+        grid = k.planning_grid(exclude=[1]).with_regions(
+            [Ellipse(stock.xy, (0.0, 0.0), 0.0)], k.mo_radius + k.clearance + DROP_SLACK)
+        shortcuts += route_stays_free(routes, GridPlanner(grid), stand, goal)
+    assert shortcuts > 10 and 0 < answers < 60
+    # routes on a grid with an obstacle this one lacks (MO 1) say nothing about this one
+    fuller = GridPlanner(k.planning_grid()).routes_to(goal_in)
+    assert fuller is not None and fuller.route(goal + [0.0, -1.0]) is not None
+    assert not route_stays_free(fuller, GridPlanner(k.planning_grid(exclude=[1])), goal + [0.0, -1.0], goal)
