@@ -18,7 +18,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from namo_bt.control import FollowerParams
 from namo_bt.estimators.interval import Interval
 from namo_bt.planning.clearance import DEFAULT_BAND, clearance_at
 from namo_bt.planning.paths import GridPlanner, Path, snap_to_free
@@ -40,9 +39,6 @@ CARRY_MARGIN = 0.05  # [m] added to the loaded footprint's radius
 CARRY_SNAP = 0.5  # [m] a carry leg may start this far from a free cell of the loaded grid (beside a wall)
 STAND_STEP = math.radians(15.0)  # [rad] a loading stand is turned about its MO in these steps
 STAND_TURN_MAX = math.radians(90.0)  # [rad] at most this far from the side the route comes from
-#: [m] the loaded footprint keeps this much clearance at the back-out point where it can: the
-#: robot stops within the follower's goal tolerance of its stand, and turns there with the MO
-ARRIVAL_SLACK = FollowerParams.goal_tolerance
 
 
 @dataclass(frozen=True)
@@ -166,73 +162,26 @@ def approach_along(route: np.ndarray | None, mo_xy: Any, here: np.ndarray, off: 
     return approach_point(mo, side, off)
 
 
-def stand_turns(mo_xy: Any, stand: np.ndarray) -> np.ndarray:
-    """The loading stand turned about the MO in steps of ``STAND_STEP`` [rad] either way up to
-    ``STAND_TURN_MAX``, nearest turn first (the stand itself first) (N, 2) [m]."""
+def clear_stand(grid, mo_xy: Any, stand: np.ndarray, band: float = DEFAULT_BAND) -> np.ndarray:
+    """The loading stand turned about the MO, in steps of ``STAND_STEP`` [rad] either way up to
+    ``STAND_TURN_MAX``, until it keeps ``band`` [m] of clearance on ``grid`` (the planning
+    grid without this MO): an MO beside a shelf corner is loaded from the open side, not from a
+    stand the robot can only reach by brushing the shelf. The nearest turn that clears wins;
+    with none, the stand of most clearance."""
     mo = np.asarray(mo_xy, dtype=float).reshape(2)
     d = np.asarray(stand, dtype=float).reshape(2) - mo
     off, a0 = float(np.hypot(*d)), math.atan2(d[1], d[0])
-    turns = np.array([0.0] + [sgn * k * STAND_STEP for k in range(1, int(STAND_TURN_MAX / STAND_STEP) + 1)
-                              for sgn in (1.0, -1.0)])
-    return mo + off * np.column_stack([np.cos(a0 + turns), np.sin(a0 + turns)])
-
-
-def loading_stand(grid, carrier, mo_xy: Any, stand: np.ndarray,
-                  band: float = DEFAULT_BAND) -> tuple[np.ndarray, np.ndarray]:
-    """Where the robot stands to load the MO and where it backs out to with it [m].
-
-    ``grid`` is the planning grid without this MO, ``carrier`` the loaded footprint's
-    (:func:`carry_grid`). An MO beside a wall, loaded from a stand along the wall, would be
-    carried back along it with the loaded footprint never free, and the first turn would swing
-    the MO into the wall; the robot also stops up to the follower's goal tolerance off its
-    stand. So of the stand's turns about the MO (:func:`stand_turns`, nearest first) the first
-    whose back-out point keeps ``ARRIVAL_SLACK`` [m] of clearance on ``carrier`` wins, a stand
-    that keeps ``band`` [m] on ``grid`` before one where the robot only fits; then the same with
-    a back-out point that is only free. With none of these, the nearest turn that keeps the
-    band (else the one of most clearance), with the back-out point nearest to free space
-    (:func:`backout_point`)."""
-    cands = stand_turns(mo_xy, stand)
+    turns = [0.0] + [sgn * k * STAND_STEP for k in range(1, int(STAND_TURN_MAX / STAND_STEP) + 1)
+                     for sgn in (1.0, -1.0)]
+    cands = mo + off * np.column_stack([np.cos(a0 + np.array(turns)), np.sin(a0 + np.array(turns))])
     clear = np.where(grid.is_free(cands), clearance_at(grid, cands), -1.0)
-    for slack in (ARRIVAL_SLACK, 0.0):
-        for ok in (clear >= band - 1e-9, clear >= 0.0):
-            for i in np.flatnonzero(ok):
-                backout = free_backout(mo_xy, cands[i], carrier, grid, slack)
-                if backout is not None:
-                    return cands[i], backout
-    keeps = np.flatnonzero(clear >= band - 1e-9)
-    best = cands[keeps[0]] if len(keeps) else cands[int(np.argmax(clear))]
-    return best, backout_point(mo_xy, best, carrier, grid)
+    ok = np.flatnonzero(clear >= band - 1e-9)
+    return cands[ok[0]] if len(ok) else cands[int(np.argmax(clear))]
 
 
 def drop_standpoint(stock: StockPose, off: float) -> np.ndarray:
     """Where the robot stands to unload: ``off`` [m] behind the drop point along the carry."""
     return stock.xy - off * np.array([math.cos(stock.theta), math.sin(stock.theta)])
-
-
-def _backout_line(mo_xy: Any, approach: np.ndarray, robot_grid=None) -> np.ndarray:
-    """Points (N, 2) [m] straight back from the MO, every ``BACKOUT_STEP`` from ``BACKOUT_MIN`` to
-    ``BACKOUT_MAX``, cut where the robot itself no longer fits on ``robot_grid`` (when given)."""
-    away = approach - np.asarray(mo_xy, dtype=float)
-    away = away / max(float(np.hypot(*away)), 1e-9)
-    steps = np.arange(BACKOUT_MIN, BACKOUT_MAX + 1e-9, BACKOUT_STEP)
-    candidates = approach + steps[:, None] * away
-    if robot_grid is not None:
-        fits = robot_grid.is_free(candidates)
-        if fits[0]:
-            candidates = candidates[: int(np.argmin(fits)) if not fits.all() else len(candidates)]
-    return candidates
-
-
-def free_backout(mo_xy: Any, approach: np.ndarray, grid, robot_grid=None,
-                 slack: float = 0.0) -> np.ndarray | None:
-    """The first point of the back-out line where the loaded footprint is free on ``grid``
-    with ``slack`` [m] of clearance to spare, or None (see :func:`backout_point`)."""
-    candidates = _backout_line(mo_xy, approach, robot_grid)
-    ok = grid.is_free(candidates)
-    if slack > 0.0:
-        ok &= clearance_at(grid, candidates) >= slack
-    free = np.flatnonzero(ok)
-    return candidates[free[0]] if len(free) else None
 
 
 def backout_point(mo_xy: Any, approach: np.ndarray, grid, robot_grid=None) -> np.ndarray:
@@ -243,10 +192,17 @@ def backout_point(mo_xy: Any, approach: np.ndarray, grid, robot_grid=None) -> np
     robot's grid, when given): a back-out parallel to a wall never frees the loaded footprint,
     and reversing on would take the robot and the MO it carries into the next wall. Without a
     free point, the point nearest to free space on ``grid`` wins (the carry leg starts there)."""
-    free = free_backout(mo_xy, approach, grid, robot_grid)
-    if free is not None:
-        return free
-    candidates = _backout_line(mo_xy, approach, robot_grid)
+    away = approach - np.asarray(mo_xy, dtype=float)
+    away = away / max(float(np.hypot(*away)), 1e-9)
+    steps = np.arange(BACKOUT_MIN, BACKOUT_MAX + 1e-9, BACKOUT_STEP)
+    candidates = approach + steps[:, None] * away
+    if robot_grid is not None:
+        fits = robot_grid.is_free(candidates)
+        if fits[0]:
+            candidates = candidates[: int(np.argmin(fits)) if not fits.all() else len(candidates)]
+    free = np.flatnonzero(grid.is_free(candidates))
+    if len(free):
+        return candidates[free[0]]
     gap = [float(np.hypot(*(q - c))) if (q := snap_to_free(grid, c, CARRY_SNAP)) is not None else math.inf
            for c in candidates]
     return candidates[int(np.argmin(gap))] if math.isfinite(min(gap)) else candidates[-1]
@@ -346,9 +302,9 @@ def plan_removal(k: Knowledge, track: MoTrack, here: np.ndarray, routes: RoutesT
     None when there is none (removal infeasible).
     """
     here = np.asarray(here, dtype=float).reshape(2)
+    approach = clear_stand(planner.grid, track.mean, approach_along(opened, track.mean, here, standoff(k)))
     grid = carry_grid(k, track.marker_id)
-    approach, backout = loading_stand(planner.grid, grid, track.mean,
-                                      approach_along(opened, track.mean, here, standoff(k)))
+    backout = backout_point(track.mean, approach, grid, planner.grid)
     reverse = backout_time(k, float(np.hypot(*(backout - approach))))
     to_mo = (routes.path_along(here, opened, approach) if opened is not None
              else planner.plan(here, approach))

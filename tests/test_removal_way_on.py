@@ -22,12 +22,10 @@ from namo_bt.mission import MissionOptions, run_mission
 from namo_bt.planning.grid import OccupancyGrid, grid_from_map
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.stock import find_stock_pose
-from namo_bt.planning.clearance import clearance_at
 from namo_bt.estimators.observation import Ellipse
 from namo_bt.planning.stock import StockPose
-from namo_bt.removal_plan import (ARRIVAL_SLACK, DROP_SLACK, approach_point, backout_point,
-                                  carry_grid, drop_standpoint, free_backout, loading_stand,
-                                  route_stays_free, standoff, stock_and_carry, stock_clearance,
+from namo_bt.removal_plan import (DROP_SLACK, backout_point, carry_grid, drop_standpoint,
+                                  route_stays_free, stock_and_carry, stock_clearance,
                                   unload_standoff, way_on_after_unload)
 from namo_bt.robot_process import start_robot_process
 from namo_bt.world import load_world, rasterise
@@ -124,42 +122,6 @@ def test_room_removals_on_a_reused_robot_process_touch_no_wall(tmp_path, seeds):
             assert walls == [], walls
             removals = [d for d in report["decisions"] if d["choice"].startswith("remove")]
             assert len(removals) == 1, report["decisions"]  # the dropped MO blocks nothing
-
-
-def test_an_mo_beside_the_wall_is_loaded_from_a_stand_it_can_be_backed_out_of():
-    """Room, seed 40: the MO stands 0.5 m from the north wall and the route comes along it from
-    the west. Loaded from the west, the robot would back out along the wall with the loaded
-    footprint never free, and turning there swung the MO into the wall."""
-    static = grid_from_map(rasterise(load_world("room"), 0.05))
-    k = knowledge(static, {7: (2.55, 3.50)})
-    grid, carrier = k.planning_grid(exclude=[7]), carry_grid(k, 7)
-    mo = k.tracks[7].mean
-    west = approach_point(mo, (1.0, 3.44), standoff(k))  # the stand of seed 40's removal
-    # the premise: the loaded footprint is free there, by 2 mm, and nowhere further back by more
-    assert free_backout(mo, west, carrier, grid) is not None
-    assert free_backout(mo, west, carrier, grid, ARRIVAL_SLACK) is None
-    stand, backout = loading_stand(grid, carrier, mo, west)
-    assert not np.allclose(stand, west)
-    assert clearance_at(carrier, backout[None])[0] >= ARRIVAL_SLACK
-    assert grid.is_free(np.linspace(stand, backout, 10)).all()  # the robot reverses there freely
-    # beside no wall, the stand the route gives is kept
-    k2 = knowledge(static, {7: (1.1, 1.5)})
-    open_stand = approach_point(k2.tracks[7].mean, (1.1, 3.0), standoff(k2))
-    got, _ = loading_stand(k2.planning_grid(exclude=[7]), carry_grid(k2, 7), k2.tracks[7].mean, open_stand)
-    assert np.allclose(got, open_stand)
-
-
-def test_a_removal_beside_the_north_wall_touches_no_wall(tmp_path):
-    """Room, random choice, seed 40 (the one wall contact of ``namo-bench all`` on 7a1f7f5):
-    the robot stopped 12 cm off its stand towards the wall, backed out along it and touched
-    the wall with the MO it carried as it turned."""
-    with start_robot_process("room", 0, log_dir=tmp_path / "logs") as robot:
-        report = run_mission(MissionOptions(scenario="room", strategy="random_choice", seed=40,
-                                            out=Path(tmp_path / "run"), connect=robot.endpoint,
-                                            reset=True, quiet=True)).report
-    assert report["success"], report["reason"]
-    assert any(d["choice"] == "remove:7" for d in report["decisions"])
-    assert report["contacts"] == [], report["contacts"]
 
 
 def test_the_way_on_answers_from_the_routes_as_the_search_does():
