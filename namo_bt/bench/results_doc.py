@@ -404,7 +404,8 @@ def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bo
         ax.set_ylabel("mission time [s]")
         ax.grid(axis="y", alpha=0.3)
         if rotate:
-            ax.tick_params(axis="x", rotation=40, labelsize=8)
+            # anchored at their right end under the tick: long neighbours do not run into each other
+            plt.setp(ax.get_xticklabels(), rotation=40, ha="right", rotation_mode="anchor", fontsize=8)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
     fig.suptitle(title + " (failures at 300 s)")
