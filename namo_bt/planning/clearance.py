@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy import ndimage
@@ -54,8 +55,9 @@ class _Field:
     d_x: np.ndarray
     d_y: np.ndarray
 
-    @property
+    @cached_property
     def farthest(self) -> float:
+        """The largest distance [m], computed once (every region grown on this field asks)."""
         return float(self.dist.max())
 
 
