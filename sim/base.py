@@ -25,7 +25,7 @@ from namo_bt import protocol as P
 from namo_bt.config import RobotConfig
 
 from sim.assets_gen import robot_urdf
-from sim.physics import DT, BulletClient
+from sim.physics import DT, ROBOT_GROUP, ROBOT_MASK, BulletClient
 from sim.world_builder import Scene
 
 WATCHDOG = 0.5  # [s robot clock] the base stops when no cmd/vel came for this long
@@ -67,6 +67,7 @@ class Base:
                                 flags=pb.URDF_USE_INERTIA_FROM_FILE)
         self.lift_joint = 0
         pb.changeDynamics(self.body, -1, lateralFriction=0.0, linearDamping=0.0, angularDamping=0.0)
+        pb.setCollisionFilterGroupMask(self.body, -1, ROBOT_GROUP, ROBOT_MASK)  # rays skip it
         for j in range(pb.getNumJoints(self.body)):
             pb.setJointMotorControl2(self.body, j, pb.POSITION_CONTROL, targetPosition=0.0, force=JOINT_FORCE)
         # PyBullet's base frame is the inertial frame (the URDF puts it 0.15 m above base_link):

@@ -20,6 +20,17 @@ PHYSICS_HZ = 100
 DT = 1.0 / PHYSICS_HZ  # [s] one physics tick
 SOLVER_ITERATIONS = 10  # contacts and the drive constraint converge well within this at 100 Hz
 GRAVITY = 9.81  # [m/s^2]
+# Bullet's collision groups. A ray test skips a body before its narrow phase only when the
+# body's mask lacks the ray's group, Bullet's DefaultFilter (pybullet's ``collisionFilterMask``
+# argument filters hits after the narrow phase, which saves nothing). Every lidar ray starts
+# inside the robot's bounding box, and testing 360 rays a scan against its cylinder, which no
+# ray can hit (they start outside it, pointing away), tripled a scan's cost. So the robot's
+# mask leaves out the rays' group, and the MOs, which had that group too, get one of their own:
+# every pair of bodies collides as before. Static bodies keep Bullet's StaticFilter (2).
+RAY_GROUP = 1  # btBroadphaseProxy::DefaultFilter: the group of pybullet's rays
+ROBOT_GROUP = 4
+ROBOT_MASK = -1 & ~RAY_GROUP
+MO_GROUP = 8
 
 # functions of the pybullet module that take no physicsClientId
 _UNBOUND = ("getQuaternionFromEuler", "getEulerFromQuaternion")

@@ -15,7 +15,7 @@ from typing import Any
 from namo_bt.world import Mission, MoTruth, World
 
 from sim.assets_gen import MO_OBJ, marker_texture
-from sim.physics import GRAVITY
+from sim.physics import GRAVITY, MO_GROUP
 
 COLOURS = {"wall": [0.75, 0.75, 0.72, 1], "shelf": [0.9, 0.75, 0.15, 1], "furniture": [0.55, 0.4, 0.25, 1]}
 MO_FRICTION = 0.8
@@ -120,4 +120,5 @@ def spawn_mo(pb: Any, m: MoTruth) -> int:
     pb.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1])
     pb.changeDynamics(body, -1, lateralFriction=MO_FRICTION, spinningFriction=0.02,
                       rollingFriction=0.0, linearDamping=0.1, angularDamping=0.1)
+    pb.setCollisionFilterGroupMask(body, -1, MO_GROUP, -1)  # see sim.physics.RAY_GROUP
     return body

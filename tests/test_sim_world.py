@@ -153,6 +153,27 @@ def test_pybullet_world_agrees_with_the_map(world):
         sim.close()
 
 
+def test_rays_pass_through_the_robot_and_hit_an_mo_behind_it():
+    """The robot is invisible to ray tests (its mask lacks the rays' group, sim.physics), so a
+    ray through it reaches the MO beyond it: the MO is still seen."""
+    from sim.engine import Simulator
+
+    sim = Simulator(load_robot_config())
+    try:
+        sim.reset("warehouse-ABC", 0)
+        pb = sim.pb
+        _, mo = sorted(sim.scene.mos.items())[0]
+        sx, sy, _ = sim.mission.start  # on the open floor south of the shelves
+        pb.resetBasePositionAndOrientation(mo.body, [sx + 1.0, sy, mo.size / 2], [0, 0, 0, 1])
+        pb.resetBasePositionAndOrientation(sim.base.body, [sx, sy, sim.base.com_z], [0, 0, 0, 1])
+        pb.stepSimulation()
+        hit = pb.rayTest([sx - 0.8, sy, 0.2], [sx + 1.5, sy, 0.2])[0]  # through the robot
+        assert hit[0] == mo.body
+        assert hit[3][0] == pytest.approx(sx + 1.0 - mo.size / 2, abs=1e-3)
+    finally:
+        sim.close()
+
+
 # ------------------------------------------------------------------- bad files
 
 
