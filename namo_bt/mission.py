@@ -373,6 +373,8 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
                                          strategy=opts.strategy, seed=opts.seed,
                                          start=list(mission.start), goal=list(mission.goal),
                                          tree=str(tree_path)))
+    if not truth.wait_for(ctx.clock):
+        log.info("no truth/pose of the mission's end (%.2f s) within 1 s: the report's truth is older", ctx.clock)
     report = {
         "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
         "success": loop.success, "reason": loop.reason, "mission_time": round(loop.mission_time, 3),

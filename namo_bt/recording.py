@@ -279,6 +279,8 @@ class TruthRecorder:
         self.onsets: list[dict] = []
         self.dropped = 0
         self.true_distance: float | None = None  # [m] driven, as the robot process integrates it
+        self.pose_stamp = float("-inf")  # [s] robot clock of the latest truth/pose
+        self._news = threading.Condition(self.lock)
         self.localisation: dict | None = None  # the localiser's score against the truth (sim/sensors)
         self._subs = [
             session.declare_subscriber(P.key(P.TRUTH_POSE, robot), self._guard(self._pose)),
@@ -304,6 +306,16 @@ class TruthRecorder:
                 self.true_distance = distance
             if isinstance(score, dict):
                 self.localisation = score
+            self.pose_stamp = max(self.pose_stamp, float(o["stamp"]))
+            self._news.notify_all()
+
+    def wait_for(self, stamp: float, timeout: float = 1.0) -> bool:
+        """Wait at most ``timeout`` [s wall] for the truth/pose of robot time ``stamp`` [s]:
+        the robot process publishes it after everything else of that tick, so the distance
+        and the contacts recorded then are those of the mission's end (Zenoh delivers them
+        apart from the sensing the executive stepped on). False when it did not come."""
+        with self._news:
+            return self._news.wait_for(lambda: self.pose_stamp >= stamp - 1e-9, timeout)
 
     def _mos(self, o: dict) -> None:
         with self.lock:

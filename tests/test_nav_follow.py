@@ -39,7 +39,7 @@ def test_twenty_seeded_warehouse_drives_arrive_with_zero_contacts():
             arrived, duration = drive_path(link, path.vertices, params, 120.0)
             end = link.snapshot().pose
             results.append((arrived, float(np.hypot(end.x - goal[0], end.y - goal[1])), duration))
-        link.step(CONTROL_DT)
+        assert truth.wait_for(link.step(CONTROL_DT))
         contacts = truth.contacts()
     assert all(r[0] for r in results), results
     assert max(r[1] for r in results) <= params.goal_tolerance + 0.05

@@ -71,6 +71,26 @@ def test_commands_move_the_robot_in_its_heading(link):
     assert abs(math.remainder(heading - s0.theta, 2 * math.pi)) < 0.15
 
 
+def test_the_truth_recorder_waits_for_the_truth_of_a_stamp(link):
+    """The report's truth (distance, contacts) comes on keys the step does not wait for:
+    ``TruthRecorder.wait_for`` holds until the truth/pose of a stamp came, and gives up on
+    one that never comes."""
+    from namo_bt.recording import TruthRecorder
+
+    truth = TruthRecorder(link.session, link.robot)
+    distances = []
+    for _ in range(15):  # driving 0.4 m/s
+        link.cmd_vel(0.4, 0.0)
+        stamp = link.step(0.1)
+        assert truth.wait_for(stamp)
+        assert truth.pose_stamp == pytest.approx(stamp)
+        distances.append(truth.true_distance)
+    assert distances == sorted(distances) and distances[-1] > 0.3
+    t0 = time.monotonic()
+    assert not truth.wait_for(stamp + 10.0, timeout=0.3)
+    assert 0.25 < time.monotonic() - t0 < 2.0
+
+
 def test_malformed_and_replayed_messages_are_dropped_and_counted(link, intruder):
     """Signed with the robot's sensing key (as if the robot itself sent them): the decoders and
     the seq check still drop them. Unsigned ones are another publisher's (test_authority.py)."""
