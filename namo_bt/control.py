@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -90,6 +91,14 @@ def wrap_angle(a: float) -> float:
     return w - math.pi
 
 
+def turn_remaining(alpha: float, way: float) -> float:
+    """The turn [rad] left to a heading error ``alpha`` [rad] in (-π, π] when the robot keeps
+    turning ``way`` (+1 counter-clockwise, -1 clockwise; 0: whichever way is shorter)."""
+    if way == 0.0 or alpha * way >= 0.0:
+        return alpha
+    return alpha + way * 2.0 * math.pi
+
+
 def _rate_limit(target: float, previous: float, max_rate: float, dt: float) -> float:
     step = max_rate * dt
     return min(max(target, previous - step), previous + step)
@@ -101,9 +110,14 @@ class PurePursuit:
     Args:
         path: waypoints (N, 2) in the map frame [m], N >= 1
         params: gains and limits
+        choose_turn: asked at the start of each turn in place with the heading error α [rad],
+            returns the turn to make [rad]; when that is the long way round, the robot keeps
+            turning that way until the turn is done (a carried MO, see
+            :mod:`namo_bt.planning.turn_sweep`). None: always the short way.
     """
 
-    def __init__(self, path: np.ndarray, params: FollowerParams):
+    def __init__(self, path: np.ndarray, params: FollowerParams,
+                 choose_turn: Callable[[float], float] | None = None):
         path = np.asarray(path, dtype=float).reshape(-1, 2)
         if len(path) == 0 or not np.all(np.isfinite(path)):
             raise ValueError("path: need at least one finite waypoint")
@@ -119,6 +133,9 @@ class PurePursuit:
         self._next_stop = 0
         self._progress = 0.0
         self._last = (0.0, 0.0)
+        self.choose_turn = choose_turn
+        self._turning = False  # in a turn in place
+        self._way = 0.0  # the way round a long turn in place goes (+1 / -1), 0: the short way
 
     def _sharp_vertices(self) -> np.ndarray:
         """Arc lengths of interior waypoints where the heading turns by more than ``sharp_turn``."""
@@ -191,9 +208,15 @@ class PurePursuit:
         alpha = wrap_angle(math.atan2(dy, dx) - theta) if dist > 1e-9 else 0.0
 
         if abs(alpha) > p.rotate_in_place:
+            if not self._turning and self.choose_turn is not None:
+                turn = self.choose_turn(alpha)
+                self._way = math.copysign(1.0, turn) if turn * alpha < 0.0 else 0.0
+            self._turning = True
+            alpha = turn_remaining(alpha, self._way)
             v_target = 0.0
             w_target = math.copysign(min(p.max_angular_speed, p.heading_gain * abs(alpha)), alpha)
         else:
+            self._turning, self._way = False, 0.0
             curvature = 2.0 * math.sin(alpha) / max(dist, 1e-6)
             v_target = p.max_linear_speed
             if abs(curvature) > 1e-9:

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numpy as np
 import py_trees
@@ -23,7 +24,7 @@ from py_trees.ports import PortInformation, PortsMixin
 
 from namo_bt import protocol as P
 from namo_bt.behaviours.context import MissionContext
-from namo_bt.control import FollowCommand, PurePursuit, wrap_angle
+from namo_bt.control import FollowCommand, PurePursuit, turn_remaining, wrap_angle
 from namo_bt.link import GoalHandle, LinkError
 
 
@@ -73,9 +74,12 @@ class DriveLeaf(MissionLeaf):
     FACE_TOLERANCE = 0.05  # [rad]
     PROGRESS_STEP = 0.05  # [m] progress that resets the stuck timer
 
-    def start_drive(self, waypoints: np.ndarray) -> None:
-        """Begin following ``waypoints`` (N, 2) [m]."""
-        self.follower = PurePursuit(np.asarray(waypoints, dtype=float), self.ctx.follower)
+    def start_drive(self, waypoints: np.ndarray, choose_turn: Callable[[float], float] | None = None) -> None:
+        """Begin following ``waypoints`` (N, 2) [m]; ``choose_turn`` picks the way round of each
+        turn in place, the final one to face the target too (see :class:`PurePursuit`)."""
+        self.follower = PurePursuit(np.asarray(waypoints, dtype=float), self.ctx.follower, choose_turn)
+        self._choose_turn = choose_turn
+        self._facing, self._face_way = False, 0.0
         self._arrived = False
         self._best = -1.0
         self._best_at = self.ctx.clock
@@ -83,6 +87,8 @@ class DriveLeaf(MissionLeaf):
 
     def start_facing(self) -> None:
         """Begin with the robot already at the end of its path: only the turn is left."""
+        self._choose_turn = None
+        self._facing, self._face_way = False, 0.0
         self._arrived = True
         self._best, self._best_at = -1.0, self.ctx.clock
         self._waiting_since = None
@@ -149,6 +155,11 @@ class DriveLeaf(MissionLeaf):
         if abs(err) <= self.FACE_TOLERANCE:
             self.ctx.link.stop()
             return True
+        if not self._facing and self._choose_turn is not None:
+            turn = self._choose_turn(err)
+            self._face_way = math.copysign(1.0, turn) if turn * err < 0.0 else 0.0
+        self._facing = True
+        err = turn_remaining(err, self._face_way)
         base = self.ctx.robot.base
         # proportional turn, slow enough to stop within one tick at the angular acceleration
         w = math.copysign(min(base.max_angular_speed, 1.5 * abs(err),

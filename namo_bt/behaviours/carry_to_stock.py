@@ -7,18 +7,29 @@ XML::
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import DriveLeaf
+from namo_bt.control import wrap_angle
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.stock import StockPose
+from namo_bt.planning.turn_sweep import LoadedFootprint, choose_turn, nudge_for_turn, scan_points
 from namo_bt.removal_plan import (BACKOUT_MAX, CARRY_SNAP, RemovalPlan, carry_grid, leg_is_clear,
                                   stock_and_carry, stock_occupied)
 
 #: the robot is at the plan's back-out point within this distance [m]
 AT_BACKOUT_TOLERANCE = 0.3
+#: a loaded turn in place goes the long way round when the short way swings the MO nearer
+#: than this to what the lidar sees and the long way keeps more [m]
+TURN_CLEARANCE = 0.05
+#: when neither way round keeps TURN_CLEARANCE, the robot first drives straight ahead (where it
+#: came from backing out, and where the MO stood) in steps of NUDGE_STEP up to NUDGE_MAX [m],
+#: at the loaded reverse speed, the footprint keeping NUDGE_KEEP [m] on the way
+NUDGE_STEP, NUDGE_MAX, NUDGE_KEEP = 0.05, 0.6, 0.02
 #: the back-out stops when the robot would come within BACKOUT_WALL_GAP of a wall or shelf
 #: this far behind it [m]
 BACKOUT_LOOK, BACKOUT_WALL_GAP = 0.1, 0.03
@@ -31,7 +42,11 @@ class CarryToStock(DriveLeaf, register=False):
     straight away from where the MO stood for the plan's back-out distance (further while the
     loaded disc is not free, by at most ``AT_BACKOUT_TOLERANCE``, so that the plan's carry leg
     still holds; never where the robot would no longer fit behind it), then follows the plan's carry leg to the
-    unload stand and faces the drop point. The stock region and carry leg are replanned from
+    unload stand and faces the drop point; each turn in place goes the way round that the lidar
+    shows keeps the MO clear (``TURN_CLEARANCE``, a ``turn`` event when it is the long way), and
+    when neither way does before the first one, the robot drives straight ahead until one does
+    (``NUDGE_MAX`` at most, a ``nudge`` event): the pose estimate can put a wall 10 cm off.
+    The stock region and carry leg are replanned from
     where the robot is, with a ``replan`` event naming the reason, only when the world changed
     since the plan was priced: the robot is off the back-out point (a failed load moved it), the
     carry leg meets an obstacle, or the stock region is no longer free. Writes the stock pose
@@ -92,8 +107,54 @@ class CarryToStock(DriveLeaf, register=False):
         self.emit("stock", mo=plan.marker_id, x=plan.stock.x, y=plan.stock.y, ok=plan.carry is not None)
         if plan.carry is None:
             return False
-        self.start_drive(plan.carry.vertices)
+        self.start_drive(plan.carry.vertices, choose_turn=self._choose_turn)
         return True
+
+    def _scan_points(self, fp: LoadedFootprint) -> np.ndarray | None:
+        """The latest scan's returns near the loaded footprint, in base_link [m]."""
+        scan = self.ctx.sensing.scan if self.ctx.sensing is not None else None
+        if scan is None:
+            return None
+        return scan_points(scan.ranges, scan.angle_min, scan.angle_increment, fp.reach + NUDGE_MAX + 0.5)
+
+    def _footprint(self) -> LoadedFootprint:
+        k = self.ctx.knowledge
+        return LoadedFootprint(k.robot_radius, k.robot.base.carry_offset, 0.5 * k.estimators.mo_size.mu)
+
+    def _nudge_distance(self) -> float:
+        """How far to drive straight ahead before the carry leg's first turn in place, so that
+        the lidar shows one way round keeping ``TURN_CLEARANCE`` (0: no turn, or no need); a
+        ``nudge`` event says so."""
+        fp = self._footprint()
+        points = self._scan_points(fp)
+        if points is None:
+            return 0.0
+        x, y, th = self.ctx.pose_tuple()
+        f = self.follower
+        target = f.point_at(min(f.params.lookahead, f.length))
+        alpha = wrap_angle(math.atan2(target[1] - y, target[0] - x) - th)
+        if abs(alpha) <= f.params.rotate_in_place:
+            return 0.0
+        steps = np.arange(NUDGE_STEP, NUDGE_MAX + 1e-9, NUDGE_STEP)
+        d, now, after = nudge_for_turn(alpha, points, fp, TURN_CLEARANCE, steps, NUDGE_KEEP)
+        if d > 0.0:
+            self.emit("nudge", mo=self.plan.marker_id, distance=round(d, 3), clearance=round(now, 3),
+                      clearance_after=round(after, 3))
+        return d
+
+    def _choose_turn(self, alpha: float) -> float:
+        """The way round a loaded turn in place by ``alpha`` [rad] goes: the short way unless
+        the lidar shows it swings the MO nearer than ``TURN_CLEARANCE`` to something and the
+        long way keeps more (:mod:`namo_bt.planning.turn_sweep`); a ``turn`` event says so."""
+        fp = self._footprint()
+        points = self._scan_points(fp)
+        if points is None:
+            return alpha
+        turn, short, other = choose_turn(alpha, points, fp, TURN_CLEARANCE)
+        if turn != alpha:
+            self.emit("turn", mo=self.plan.marker_id, turn=round(turn, 3), short_clearance=round(short, 3),
+                      long_clearance=round(other, 3))
+        return turn
 
     def _replan(self, k, here: np.ndarray) -> RemovalPlan | None:
         """The plan with its carry leg replanned from ``here``: to the priced stock region while
@@ -137,6 +198,21 @@ class CarryToStock(DriveLeaf, register=False):
             if not self._take_stock():
                 self.feedback_message = f"no stock region for MO {mid}"
                 return self.end_leg("carry", Status.FAILURE, self.plan, self.replanned)
+            self.phase = "carry"
+            self.nudge = self._nudge_distance()
+            if self.nudge > 0.0:
+                self.phase, self.nudge_from = "nudge", here
+                self.nudge_until = self.ctx.clock + self.nudge / self.ctx.robot.base.reverse_speed + 3.0
+        if self.phase == "nudge":
+            if self.stale_sensing():
+                return Status.RUNNING
+            here = np.array(self.ctx.pose_tuple()[:2])
+            moved = float(np.hypot(*(here - self.nudge_from)))
+            if moved < self.nudge and self.ctx.clock < self.nudge_until:
+                self.ctx.link.cmd_vel(self.ctx.robot.base.reverse_speed, 0.0)
+                self.feedback_message = f"moving ahead {self.nudge - moved:.2f} m to turn with MO {mid} clear"
+                return Status.RUNNING
+            self.ctx.link.stop()
             self.phase = "carry"
         stock = self.plan.stock
         status = self.drive_then_face((stock.x, stock.y), stuck="stuck while carrying",
