@@ -60,9 +60,18 @@ def test_a_ros2_peer_sees_the_executive_its_topics_and_its_cmd_vel(tmp_path):
         pub = info.publishers[0]
         assert (pub.node_name, pub.topic_type, pub.type_hash) == ("namo_mission", R.TWIST_TYPE, twist_hash)
         assert any(s.node_name == "namo_sim" for s in info.subscribers)
-        nodes = {str(r.ok.key_expr).rsplit("/", 1)[-1]
-                 for r in sdk.liveliness.get("@ros2_lv/0/*/*/*/NN/**", timeout=2.0) if r.ok is not None}
-        assert {"namo_mission", "namo_sim"} <= nodes
+        def graph_nodes() -> set[str]:
+            """``ros2 node list`` by liveliness, asked again until both nodes show (a loaded peer
+            can answer after the query's timeout)."""
+            deadline = time.monotonic() + 10.0
+            while True:
+                nodes = {str(r.ok.key_expr).rsplit("/", 1)[-1]
+                         for r in sdk.liveliness.get("@ros2_lv/0/*/*/*/NN/**", timeout=2.0) if r.ok is not None}
+                if {"namo_mission", "namo_sim"} <= nodes or time.monotonic() > deadline:
+                    return nodes
+                time.sleep(0.2)
+
+        assert {"namo_mission", "namo_sim"} <= graph_nodes()
         pose_info = topic_info("/amcl_pose")
         pose_def, pose_deps = msg_definitions(get_typestore(Stores.ROS2_JAZZY), R.POSE_TYPE)
         assert {(p.node_name, p.type_hash) for p in pose_info.publishers} == \
