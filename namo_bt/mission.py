@@ -215,7 +215,11 @@ def run_mission(opts: MissionOptions) -> MissionResult:
             link = _open_link(opts, endpoint)
         except ValueError as exc:  # a bad Zenoh configuration file is bad input
             raise ConfigError(opts.zenoh_config or "", "", opts.zenoh_config, str(exc)) from None
-        if opts.connect is not None and opts.reset:
+        # A robot process of its own is reset too in lockstep: the sensing of stamp 0 is
+        # published by a reset, and at start-up no one is subscribed yet; so the mission of a
+        # seed is the same whether it starts its robot process or an experiment's worker reuses one.
+        own_lockstep = proc is not None and opts.clock == "lockstep" and opts.wire == "namo"
+        if (opts.connect is not None and opts.reset) or own_lockstep:
             _wait_for_token(link)  # the robot's token before the first request
             link.reset(str(scenario.source or opts.scenario), opts.seed)
         report = _run_tree(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out,

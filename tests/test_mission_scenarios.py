@@ -115,6 +115,24 @@ def test_two_runs_with_one_seed_give_identical_reports(tmp_path):
     assert ra == rb
 
 
+def test_a_mission_with_its_own_robot_process_is_the_experiments_mission_of_its_seed(tmp_path):
+    # seed 1: B is in view from the start; the camera frame of stamp 0 is published by a reset,
+    # which an experiment's worker always sends and a fresh robot process used to skip
+    from namo_bt.robot_process import start_robot_process
+
+    own, own_events = _run(tmp_path, "warehouse-AB", seed=1, name="own")
+    with start_robot_process("room", 0, log_dir=tmp_path / "logs") as robot:
+        reused = run_mission(MissionOptions(scenario="warehouse-AB", strategy="namounc", seed=1,
+                                            out=tmp_path / "reused", connect=robot.endpoint,
+                                            reset=True, quiet=True))
+    reused_events = [json.loads(line) for line in (reused.out / "events.jsonl").read_text().splitlines()]
+    first_seen = [next(e for e in ev if e["event"] == "mo_seen") for ev in (own_events, reused_events)]
+    assert first_seen[0]["stamp"] == first_seen[1]["stamp"] == 0.0
+    wall = {"deliberation_time", "wall_time", "dropped_messages", "belief_store"}
+    assert {k: v for k, v in own.report.items() if k not in wall} == \
+        {k: v for k, v in reused.report.items() if k not in wall}
+
+
 @pytest.mark.parametrize("strategy", ["priority_removal", "oracle"])
 def test_room_other_strategies_remove_the_mo_and_arrive(tmp_path, strategy):
     result, events = _run(tmp_path, "room", strategy=strategy, seed=2)
