@@ -123,6 +123,31 @@ def test_the_realism_section_counts_contacts_and_beliefs_over_every_mission():
     assert "| 0.925 |" in text  # the median of the missions that have a score
 
 
+def test_the_cluster_bootstrap_widens_the_interval_when_the_misses_share_a_draw():
+    from namo_bt.bench.results_doc import cluster_bootstrap_share
+
+    assert cluster_bootstrap_share([(5, 5), (3, 3)]) == (1.0, 1.0)
+    spread = cluster_bootstrap_share([(9, 10)] * 10)  # one miss in each draw
+    shared = cluster_bootstrap_share([(10, 10)] * 9 + [(0, 10)])  # all ten misses in one draw
+    assert spread[0] == spread[1] == 0.9, "identical draws: nothing to resample"
+    assert shared[0] < 0.8 and shared[1] == 1.0
+    assert cluster_bootstrap_share([(1, 2), (0, 0)]) == (0.5, 0.5), "a draw without estimates is left out"
+
+
+def test_the_realism_section_gives_the_beliefs_interval_over_draws():
+    from namo_bt.bench.results_doc import realism_section
+
+    def row(scenario, seed, checked, held):
+        return {"scenario": scenario, "seed": seed, "collisions": 0, "beliefs_checked": checked,
+                "beliefs_held": held, "loc_inside_95": 0.95, "loc_p95_position_m": 0.06, "loc_p95_heading_rad": 0.03}
+
+    # warehouse seed 1 in two configurations is one draw; the room's seed 1 another
+    text = "\n".join(realism_section([row("warehouse-AB", "1", 2, 0), row("warehouse-ABC", "1", 2, 0),
+                                      row("room", "1", 4, 4), row("room", "2", 0, 0)]))
+    assert "resampling the 2 draws (world, seed)" in text and "1 of them had an estimate that missed" in text
+    assert "the 95% CI is 0.000–1.000" in text
+
+
 def test_the_realism_section_splits_contacts_by_world_and_what_was_touched():
     from namo_bt.bench.results_doc import realism_section
 

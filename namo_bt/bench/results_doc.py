@@ -269,6 +269,20 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(m - c, 0.0), min(m + c, 1.0)
 
 
+def cluster_bootstrap_share(counts: list[tuple[int, int]], resamples: int = 10000,
+                            seed: int = 0) -> tuple[float, float]:
+    """95% percentile interval of a share ``sum(k) / sum(n)`` whose trials come in clusters
+    ``counts = [(k, n), ...]`` that are not independent within (one draw's missions share its
+    sensing noise): the clusters are resampled with replacement, seeded."""
+    c = [(k, n) for k, n in counts if n > 0]
+    if not c:
+        return math.nan, math.nan
+    k, n = np.array(c, dtype=float).T
+    idx = np.random.default_rng(seed).integers(0, len(c), size=(resamples, len(c)))
+    shares = k[idx].sum(axis=1) / n[idx].sum(axis=1)
+    return float(np.percentile(shares, 2.5)), float(np.percentile(shares, 97.5))
+
+
 def _floats(rows: list[dict], field: str) -> np.ndarray:
     vals = [r.get(field) for r in rows]
     return np.array([float(v) for v in vals if v not in (None, "", "None")], dtype=float)
@@ -311,8 +325,20 @@ def realism_section(rows: list[dict]) -> list[str]:
                 f"{math.degrees(np.percentile(p95_th, 5)):.2f}–{math.degrees(np.percentile(p95_th, 95)):.2f} | 1–3 |", ""]
     if checked:
         lo, hi = wilson(held, checked)
+        draws: dict[tuple, list[int]] = {}
+        for r in rows:
+            d = draws.setdefault((r.get("scenario", "").split("-")[0], r.get("seed")), [0, 0])
+            d[0] += int(float(r.get("beliefs_held") or 0))
+            d[1] += int(float(r.get("beliefs_checked") or 0))
+        counts = [(k, n) for k, n in draws.values() if n]
+        clo, chi = cluster_bootstrap_share(counts)
         out += [f"Beliefs at the decisions: the blocking MO's 95% region held its true centre at "
-                f"{held} of {checked} estimates ({held / checked:.3f}, 95% CI {lo:.3f}–{hi:.3f}; aim ≥ 0.93).", ""]
+                f"{held} of {checked} estimates ({held / checked:.3f}, 95% CI {lo:.3f}–{hi:.3f}; aim ≥ 0.93). "
+                f"A world's seed fixes its start and its sensing noise, so the missions of one draw (the "
+                f"strategies, the ablations, the configurations) share their first sightings and their "
+                f"misses: resampling the "
+                f"{len(counts)} draws (world, seed) that had an estimate, the 95% CI is {clo:.3f}–{chi:.3f}; "
+                f"{sum(1 for k, n in counts if k < n)} of them had an estimate that missed.", ""]
     return out
 
 
