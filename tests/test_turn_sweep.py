@@ -1,10 +1,10 @@
 """The loaded turn in place, measured on the lidar (``namo_bt.planning.turn_sweep``): the swept
 clearance of the carried MO, which way round, and the nudge ahead that frees a turn beside a
-wall; and the room mission whose loaded turn touched the north wall (random choice, seed 40)."""
+wall (fast unit tests, in ``make mutants``' selection; the room mission whose loaded turn touched
+the north wall is ``tests/test_turn_sweep_mission.py``)."""
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from namo_bt.planning.turn_sweep import (LoadedFootprint, choose_turn, footprint_distance,
-                                         nudge_for_turn, scan_points, turn_clearance)
+from namo_bt.planning.turn_sweep import (SWEEP_STEP, LoadedFootprint, best_turn_clearance, choose_turn,
+                                         footprint_distance, nudge_for_turn, scan_points, turn_clearance)
 
 FP = LoadedFootprint(robot_radius=0.30, carry_offset=-0.08, mo_half=0.225)
 coord = st.floats(-1.5, 1.5, allow_nan=False)
@@ -116,17 +116,82 @@ def test_scan_points_are_the_near_finite_returns_in_base_link():
     np.testing.assert_allclose(p, [[-1.0, 0.0], [0.5, 0.0]], atol=1e-12)
 
 
-def test_the_room_mission_whose_loaded_turn_touched_the_wall_nudges_ahead_and_touches_nothing(tmp_path):
-    """Room, random choice, seed 40: the robot stood 11 cm nearer the north wall than its pose
-    estimate said, backed out along the wall, and its first loaded turn swung the MO's rear
-    corner into the wall (either way round, the lidar shows). It now drives ahead first."""
-    from namo_bt.mission import MissionOptions, run_mission
+def test_scan_points_turn_counter_clockwise_from_angle_min_and_keep_only_returns_nearer_than_within():
+    r = np.array([1.0, 2.0, 0.8])
+    p = scan_points(r, -math.pi / 2, math.pi / 3, 2.0)  # -90 deg, -30 deg, +30 deg
+    # the return at exactly ``within`` is left out
+    np.testing.assert_allclose(p, [[0.0, -1.0], [0.8 * math.cos(math.pi / 6), 0.4]], atol=1e-12)
 
-    out = tmp_path / "run"
-    report = run_mission(MissionOptions(scenario="room", strategy="random_choice", seed=40, out=out,
-                                        quiet=True)).report
-    assert report["success"], report["reason"]
-    events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
-    nudges = [e for e in events if e["event"] == "nudge"]
-    assert nudges and nudges[0]["clearance"] < 0.0 <= nudges[0]["clearance_after"], nudges
-    assert report["collisions"] == 0, report["contacts"]
+
+def test_when_neither_way_keeps_enough_and_they_keep_the_same_the_turn_goes_the_short_way():
+    # half a turn with something straight ahead: both ways round swing the MO's rear corners
+    # through it, mirror images of each other (the footprint is symmetric about x)
+    ahead = np.array([[FP.robot_radius + 0.01, 0.0]])
+    turn, short, other = choose_turn(math.pi, ahead, FP, 0.05)
+    assert short == other < 0.0
+    assert turn == math.pi
+
+
+def test_a_short_way_that_keeps_exactly_what_is_needed_is_taken_without_measuring_the_long_way():
+    pts = np.array([[-0.2, 0.35]])  # the long way keeps more (test above)
+    needed = turn_clearance(pts, FP, -2.0)
+    turn, short, other = choose_turn(-2.0, pts, FP, needed)
+    assert (turn, short) == (-2.0, needed) and math.isnan(other)
+
+
+def test_the_best_turn_clearance_is_the_better_of_the_two_ways_round():
+    pts = np.array([[-0.2, 0.35]])
+    for alpha in (-2.0, -3.0, 2.5):
+        ways = (turn_clearance(pts, FP, alpha), turn_clearance(pts, FP, alpha - math.copysign(2 * math.pi, alpha)))
+        assert best_turn_clearance(alpha, pts, FP) == max(ways)
+    assert turn_clearance(pts, FP, -2.0 + 2 * math.pi) > turn_clearance(pts, FP, -2.0)
+
+
+def test_a_long_turn_is_sampled_every_degree():
+    # a point on the circle the MO's rear corner sweeps, a third of the way round a 300 deg turn:
+    # sampled each SWEEP_STEP, the corner passes within half a step's arc of it
+    corner = math.hypot(abs(FP.carry_offset) + FP.mo_half, FP.mo_half)
+    start = math.atan2(FP.mo_half, FP.carry_offset - FP.mo_half)  # the rear left corner
+    a = start + math.radians(100.0) + SWEEP_STEP / 2
+    pts = np.array([[corner * math.cos(a), corner * math.sin(a)]])
+    assert -1e-3 <= turn_clearance(pts, FP, math.radians(300.0)) <= corner * SWEEP_STEP / 2 + 1e-4
+
+
+STEPS = np.arange(0.05, 0.61, 0.05)
+
+
+def test_a_turn_that_keeps_what_is_needed_needs_no_nudge():
+    far = _wall(0.7)
+    now = best_turn_clearance(-1.0, far, FP)
+    assert nudge_for_turn(-1.0, far, FP, 0.05, STEPS, 0.02) == (0.0, now, now)
+    assert nudge_for_turn(-1.0, far, FP, now, STEPS, 0.02) == (0.0, now, now), "exactly enough is enough"
+
+
+def test_one_return_is_enough_to_nudge_for():
+    # the one return nearest the MO's swing, of the wall that opens ahead
+    wall = _wall(0.34, slope=0.25)
+    worst = wall[[int(np.argmin([best_turn_clearance(-1.0, w[None], FP) for w in wall]))]]
+    d, now, after = nudge_for_turn(-1.0, worst, FP, 0.05, STEPS, 0.02)
+    assert now < 0.05 <= after and d > 0.0
+
+
+def test_something_far_ahead_does_not_stop_a_short_nudge():
+    wall = _wall(0.34, slope=0.25)
+    d0 = nudge_for_turn(-1.0, wall, FP, 0.05, STEPS, 0.02)[0]
+    ahead = np.column_stack([np.full(9, 1.5), np.linspace(-0.2, 0.2, 9)])  # 1.2 m beyond the base
+    assert nudge_for_turn(-1.0, np.vstack([wall, ahead]), FP, 0.05, STEPS, 0.02)[0] == d0 > 0.0
+
+
+def test_a_nudge_that_cannot_free_the_turn_goes_as_far_as_it_gains_a_centimetre():
+    # a wall that opens ahead, and one on the right 2.5 cm off the base all along: no way round
+    # keeps 5 cm anywhere, but driving ahead takes the left wall off the MO's swing
+    left = _wall(0.34, slope=0.25)
+    right = _wall(-(FP.robot_radius + 0.025))
+    d, now, after = nudge_for_turn(-1.0, np.vstack([left, right]), FP, 0.05, STEPS, 0.02)
+    assert now < 0.0 and after < 0.05 and after >= now + 0.01 and d > 0.0
+    assert after == pytest.approx(best_turn_clearance(-1.0, np.vstack([left, right]) - [d, 0.0], FP))
+    # a gain of less than a centimetre is not worth a move: 5 mm ahead gains a little
+    pts = np.vstack([left, right])
+    assert now < best_turn_clearance(-1.0, pts - [0.005, 0.0], FP) < now + 0.01
+    assert nudge_for_turn(-1.0, pts, FP, 0.05, np.array([0.005]), 0.02) == (0.0, now, now)
+
