@@ -16,11 +16,14 @@ from namo_bt.config import config_path
 from namo_bt.mission import EXIT_FAILED, EXIT_SUCCESS, MissionOptions, run_mission
 
 
+def _events(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+
+
 def _run(tmp_path: Path, scenario: str, strategy: str = "namounc", seed: int = 0, name: str = "run"):
     result = run_mission(MissionOptions(scenario=scenario, strategy=strategy, seed=seed,
                                         out=tmp_path / name, quiet=True))
-    events = [json.loads(line) for line in (result.out / "events.jsonl").read_text().splitlines()]
-    return result, events
+    return result, _events(result.out)
 
 
 def _loads(events, success=None):
@@ -125,8 +128,7 @@ def test_a_mission_with_its_own_robot_process_is_the_experiments_mission_of_its_
         reused = run_mission(MissionOptions(scenario="warehouse-AB", strategy="namounc", seed=1,
                                             out=tmp_path / "reused", connect=robot.endpoint,
                                             reset=True, quiet=True))
-    reused_events = [json.loads(line) for line in (reused.out / "events.jsonl").read_text().splitlines()]
-    first_seen = [next(e for e in ev if e["event"] == "mo_seen") for ev in (own_events, reused_events)]
+    first_seen = [next(e for e in ev if e["event"] == "mo_seen") for ev in (own_events, _events(reused.out))]
     assert first_seen[0]["stamp"] == first_seen[1]["stamp"] == 0.0
     wall = {"deliberation_time", "wall_time", "dropped_messages", "belief_store"}
     assert {k: v for k, v in own.report.items() if k not in wall} == \

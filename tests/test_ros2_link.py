@@ -45,14 +45,21 @@ def test_a_ros2_peer_sees_the_executive_its_topics_and_its_cmd_vel(tmp_path):
         sdk = ZenohSession.get_instance("127.0.0.1", port)
         twist_def, twist_deps = msg_definitions(get_typestore(Stores.ROS2_JAZZY), R.TWIST_TYPE)
         twist_hash = get_type_hash(R.TWIST_TYPE, msg_definition=twist_def, dependencies=twist_deps)
-        def topic_info(topic: str):
-            """``ros2 topic info -v`` by the SDK, asked again until publisher and subscriber show."""
-            deadline = time.monotonic() + 10.0
+        def asked_until(ask, shows, timeout: float = 10.0):
+            """``ask()`` again until ``shows`` its answer or ``timeout`` [s] of wall time has gone
+            (the graph is a real peer's, on no robot clock; a loaded peer can answer late)."""
+            deadline = time.monotonic() + timeout
             while True:
-                info = get_topic_info(topic, router_ip="127.0.0.1", router_port=port, timeout=1.0, verbose=True)
-                if (info is not None and info.publishers and info.subscribers) or time.monotonic() > deadline:
-                    return info
+                answer = ask()
+                if shows(answer) or time.monotonic() > deadline:
+                    return answer
                 time.sleep(0.2)
+
+        def topic_info(topic: str):
+            """``ros2 topic info -v`` by the SDK, until publisher and subscriber show."""
+            return asked_until(lambda: get_topic_info(topic, router_ip="127.0.0.1", router_port=port,
+                                                      timeout=1.0, verbose=True),
+                               lambda info: info is not None and bool(info.publishers and info.subscribers))
 
         # the graph: the executive's node, and its cmd_vel publisher with the type and hash
         info = topic_info("/cmd_vel")
@@ -60,18 +67,13 @@ def test_a_ros2_peer_sees_the_executive_its_topics_and_its_cmd_vel(tmp_path):
         pub = info.publishers[0]
         assert (pub.node_name, pub.topic_type, pub.type_hash) == ("namo_mission", R.TWIST_TYPE, twist_hash)
         assert any(s.node_name == "namo_sim" for s in info.subscribers)
-        def graph_nodes() -> set[str]:
-            """``ros2 node list`` by liveliness, asked again until both nodes show (a loaded peer
-            can answer after the query's timeout)."""
-            deadline = time.monotonic() + 10.0
-            while True:
-                nodes = {str(r.ok.key_expr).rsplit("/", 1)[-1]
-                         for r in sdk.liveliness.get("@ros2_lv/0/*/*/*/NN/**", timeout=2.0) if r.ok is not None}
-                if {"namo_mission", "namo_sim"} <= nodes or time.monotonic() > deadline:
-                    return nodes
-                time.sleep(0.2)
+        def node_names() -> set[str]:
+            """``ros2 node list`` by liveliness."""
+            return {str(r.ok.key_expr).rsplit("/", 1)[-1]
+                    for r in sdk.liveliness.get("@ros2_lv/0/*/*/*/NN/**", timeout=2.0) if r.ok is not None}
 
-        assert {"namo_mission", "namo_sim"} <= graph_nodes()
+        both = {"namo_mission", "namo_sim"}
+        assert both <= asked_until(node_names, lambda nodes: both <= nodes)
         pose_info = topic_info("/amcl_pose")
         pose_def, pose_deps = msg_definitions(get_typestore(Stores.ROS2_JAZZY), R.POSE_TYPE)
         assert {(p.node_name, p.type_hash) for p in pose_info.publishers} == \

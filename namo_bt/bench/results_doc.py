@@ -283,6 +283,11 @@ def cluster_bootstrap_share(counts: list[tuple[int, int]], resamples: int = 1000
     return float(np.percentile(shares, 2.5)), float(np.percentile(shares, 97.5))
 
 
+def _world(row: dict) -> str:
+    """The world of a row's scenario (``warehouse-ABE`` -> ``warehouse``)."""
+    return str(row.get("scenario", "")).split("-")[0]
+
+
 def _floats(rows: list[dict], field: str) -> np.ndarray:
     vals = [r.get(field) for r in rows]
     return np.array([float(v) for v in vals if v not in (None, "", "None")], dtype=float)
@@ -308,7 +313,7 @@ def realism_section(rows: list[dict]) -> list[str]:
         out += ["| world | missions | wall or shelf contacts (missions) | MO contacts (missions) |",
                 "|---|---|---|---|"]
         for world in ("room", "warehouse"):
-            sub = [r for r in rows if r["scenario"].split("-")[0] == world]
+            sub = [r for r in rows if _world(r) == world]
             w = [int(float(r["contacts_walls"])) for r in sub]
             m = [int(float(r["contacts_mos"])) for r in sub]
             out.append(f"| {world} | {len(sub)} | {sum(w)} ({sum(x > 0 for x in w)}) | "
@@ -327,7 +332,7 @@ def realism_section(rows: list[dict]) -> list[str]:
         lo, hi = wilson(held, checked)
         draws: dict[tuple, list[int]] = {}
         for r in rows:
-            d = draws.setdefault((r.get("scenario", "").split("-")[0], r.get("seed")), [0, 0])
+            d = draws.setdefault((_world(r), r.get("seed")), [0, 0])
             d[0] += int(float(r.get("beliefs_held") or 0))
             d[1] += int(float(r.get("beliefs_checked") or 0))
         counts = [(k, n) for k, n in draws.values() if n]
