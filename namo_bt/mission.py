@@ -55,6 +55,10 @@ STRATEGIES: dict[str, tuple[str, bool, bool]] = {
     "namounc": ("namounc", True, True),
     "namounc_no_action_unc": ("namounc", False, True),
     "namounc_no_blockage_unc": ("namounc", True, False),
+    # expected time with recourse (behaviours/recourse_costs.py), and its two ablations
+    "namounc_expected": ("namounc_expected", True, True),
+    "namounc_expected_no_action_unc": ("namounc_expected", False, True),
+    "namounc_expected_no_blockage_unc": ("namounc_expected", True, False),
     "priority_bypass": ("priority_bypass", True, True),
     "priority_removal": ("priority_removal", True, True),
     "random_choice": ("random_choice", True, True),
@@ -195,7 +199,8 @@ def run_mission(opts: MissionOptions) -> MissionResult:
         except OSError as exc:
             raise ConfigError("--groot", "", opts.groot, str(exc)) from None
     costs = CostSettings(model, est_cfg.max_attempts, est_cfg.confidence, mission.time_limit,
-                         action_unc, blockage_unc)
+                         action_unc, blockage_unc,
+                         criterion="expected" if tree_name == "namounc_expected" else "laplace")
 
     proc: RobotProcess | None = None
     if opts.connect is None:

@@ -53,6 +53,7 @@
       <input_port name="blocking_mo" type="int">the blocking MO</input_port>
       <input_port name="forced" type="dict" default="{}">decision number (from 0) -&gt; option to take instead (namo-bench calibration)</input_port>
       <input_port name="options" type="dict" default="{}">option name -&gt; cost Interval [s]</input_port>
+      <input_port name="utilities" type="dict" default="{}">option name -&gt; expected time [s] (strategy expected)</input_port>
       <output_port name="choice" type="str">'bypass' or 'remove:&lt;marker id&gt;'</output_port>
     </Action>
     <Action ID="DetectMOs">
@@ -65,6 +66,7 @@
       <input_port name="blocking_mo" type="int">marker id of the blocking MO</input_port>
       <output_port name="options" type="dict">option name -&gt; cost Interval [s]</output_port>
       <output_port name="plans" type="dict">marker id -&gt; removal_plan.RemovalPlan priced</output_port>
+      <output_port name="utilities" type="dict">option name -&gt; utility [s]: Laplace midpoint or expected time</output_port>
     </Action>
     <Action ID="FollowPath">
       <input_port name="path" type="object">planning.paths.Path to follow</input_port>

@@ -67,16 +67,22 @@ class OptionEstimate:
     success: Interval | None = None
     path: Path | None = None
     removal: RemovalPlan | None = None
+    fallback: Interval | None = None
+    expected: float | None = None
+    recourse: dict | None = None
 
     def to_dict(self) -> dict:
         d = {"cost": self.cost.to_list(), "nav": self.nav.to_list(), "p_block": self.p_block,
              "blocked": self.blocked.to_list()}
-        for key in ("c_mo", "t_mo", "success"):
+        for key in ("c_mo", "t_mo", "success", "fallback"):
             value = getattr(self, key)
             if value is not None:
                 d[key] = value.to_list()
         if self.removal is not None:
             d["plan"] = self.removal.to_dict()
+        if self.expected is not None:
+            d["expected"] = self.expected
+            d["recourse"] = self.recourse
         return d
 
 
@@ -91,6 +97,11 @@ class CostSettings:
         time_limit: the cost of giving up when no detour exists [s]
         action_uncertainty: price removal with the Beta interval and M attempts
         blockage_uncertainty: add the blockage terms
+        criterion: ``laplace`` (the paper's intervals and their midpoints) or ``expected``
+            (the expected time with recourse and its predictive interval,
+            :mod:`namo_bt.behaviours.recourse_costs`)
+        stop_before: how far before an obstacle on its path the robot stops to decide [m]
+            (DetectMOs' horizon), for the ``expected`` criterion
     """
 
     model: Any
@@ -99,6 +110,8 @@ class CostSettings:
     time_limit: float
     action_uncertainty: bool = True
     blockage_uncertainty: bool = True
+    criterion: str = "laplace"
+    stop_before: float = 2.0
 
 
 def path_poses(path: Path, heading: float) -> np.ndarray:
@@ -132,6 +145,22 @@ def path_blockage(k: Knowledge, path: Path | None) -> float:
     size = k.estimators.mo_size
     return float(blockage.trajectory_blockage(widths, k.robot_radius, size.mu, size.sigma,
                                               k.estimators.blockage.k, k.free_area))
+
+
+def path_hazards(k: Knowledge, path: Path | None) -> np.ndarray:
+    """The per-waypoint hazards of unseen MOs along the path (the factors of eq. 9), 0 at
+    waypoints in explored cells; ``(n,)`` for the path's ``n`` waypoints."""
+    if path is None or len(path.waypoints) == 0:
+        return np.zeros(0)
+    pts = np.asarray(path.waypoints, dtype=float)
+    unexplored = ~k.explored.is_explored(pts)
+    hazards = np.zeros(len(pts))
+    if unexplored.any():
+        widths = passage_widths(k.static, path.poses, max_range=5.0)[unexplored]
+        size = k.estimators.mo_size
+        hazards[unexplored] = blockage.waypoint_blockage(widths, k.robot_radius, size.mu, size.sigma,
+                                                         k.estimators.blockage.k, k.free_area)
+    return hazards
 
 
 def _blocked(p_block: float, c_mo: Interval) -> Interval:
@@ -222,6 +251,9 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     by_leg = prices.add(None if by_path is None else path_poses(by_path, float(pose[2])))
     legs = {mid: [prices.add(None if leg is None else path_poses(leg, heading))
                   for leg, heading in leg_headings(plan, float(pose[2]))] for mid, plan in plans.items()}
+    # the recourse of M failed loads: the detour from the loading stand (expected criterion)
+    fallback_legs = {mid: prices.add(_fallback_poses(routes, plan)) for mid, plan in plans.items()
+                     if s.criterion == "expected"}
     prices.run()
 
     by_nav = prices[by_leg]
@@ -236,8 +268,25 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
         est.blocked = _blocked(est.p_block, c_ref)
         assert est.c_mo is not None  # every removal option has its C_MO
         est.cost = est.c_mo + est.nav + est.blocked
+        if est.removal is not None and est.removal.marker_id in fallback_legs:
+            est.fallback = prices[fallback_legs[est.removal.marker_id]]
         options[est.name] = est
+    if s.criterion == "expected":
+        from namo_bt.behaviours.recourse_costs import price_with_recourse
+
+        price_with_recourse(k, options, s)
     return options
+
+
+def _fallback_poses(routes: RoutesTo | None, plan: RemovalPlan) -> np.ndarray | None:
+    """The poses of the detour from the plan's loading stand, facing the MO (None: no detour)."""
+    if routes is None or plan.to_mo is None:
+        return None
+    path = routes.path_from(plan.approach)
+    if path is None:
+        return None
+    mo = np.asarray(plan.mo, dtype=float) - np.asarray(plan.approach, dtype=float)
+    return path_poses(path, math.atan2(mo[1], mo[0]))
 
 
 def _removal_plans(k: Knowledge, here: np.ndarray, goal: tuple[float, float], by_path: Path | None,

@@ -4,6 +4,8 @@ XML::
 
     <Decide name="decide" options="{options}" blocking_mo="{blocking_mo}" choice="{choice}"
             strategy="laplace"/>
+    <Decide name="decide" options="{options}" utilities="{utilities}" blocking_mo="{blocking_mo}"
+            choice="{choice}" strategy="expected"/>
 """
 
 from __future__ import annotations
@@ -15,13 +17,15 @@ from namo_bt.behaviours.base import MissionLeaf
 from namo_bt.behaviours.costs import BYPASS, removal_option
 from namo_bt.estimators import decision
 
-STRATEGIES = ("laplace", "random", "remove_blocking", "bypass")
+STRATEGIES = ("laplace", "expected", "random", "remove_blocking", "bypass")
 
 
 class Decide(MissionLeaf, register=False):
     """Pick an option and record the decision with its intervals and utilities.
 
-    ``laplace`` (NAMOUnc, paper eq. 11): the smallest interval midpoint; ``random``: bypass or
+    ``laplace`` (NAMOUnc, paper eq. 11): the smallest interval midpoint; ``expected``
+    (``namounc_expected``): the smallest expected time with recourse, EstimateOptions'
+    ``utilities``, ties broken by name; ``random``: bypass or
     remove the blocking MO with probability 0.5 each (seeded); ``remove_blocking``: always remove
     the blocking MO (priority removal); ``bypass``: always bypass (priority bypass). ``forced``
     overrides the rule for the decisions it names (``{"0": "bypass"}``: the first decision
@@ -30,12 +34,14 @@ class Decide(MissionLeaf, register=False):
     Args:
         name: node name
         context: the mission context
-        strategy: one of laplace, random, remove_blocking, bypass
+        strategy: one of laplace, expected, random, remove_blocking, bypass
     """
 
     INPUT_PORTS = {
         "options": PortInformation(dict, required=False, default_value={},
                                    description="option name -> cost Interval [s]"),
+        "utilities": PortInformation(dict, required=False, default_value={},
+                                     description="option name -> expected time [s] (strategy expected)"),
         "blocking_mo": PortInformation(int, required=True, description="the blocking MO"),
         "forced": PortInformation(dict, required=False, default_value={},
                                   description="decision number (from 0) -> option to take instead "
@@ -56,21 +62,32 @@ class Decide(MissionLeaf, register=False):
         """The inputs a node with these XML attributes needs: ``options`` unless its rule
         ignores them (priority bypass and removal)."""
         needed = {"blocking_mo"}
-        if attributes.get("strategy", "laplace") in ("laplace",):
+        if attributes.get("strategy", "laplace") in ("laplace", "expected"):
             needed.add("options")
+        if attributes.get("strategy") == "expected":
+            needed.add("utilities")
         return needed
 
     def update(self) -> Status:
         """Decide once and record it."""
         options = self.get_input("options")
-        if self.strategy == "laplace" and not options:
+        if self.strategy in ("laplace", "expected") and not options:
             self.feedback_message = "no options to decide between"
             return Status.FAILURE
         blocking = self.get_input("blocking_mo")
         with self.ctx.deliberate():
-            utilities = {n: decision.laplace_utility(iv) for n, iv in options.items()}
+            if self.strategy == "expected":
+                utilities = {n: float(u) for n, u in self.get_input("utilities").items() if n in options}
+                if set(utilities) != set(options):
+                    self.feedback_message = f"no expected time for {sorted(set(options) - set(utilities))}"
+                    return Status.FAILURE
+                choice = min(sorted(utilities), key=lambda n: utilities[n])
+            else:
+                utilities = {n: decision.laplace_utility(iv) for n, iv in options.items()}
             if self.strategy == "laplace":
                 choice = decision.decide(options)
+            elif self.strategy == "expected":
+                pass  # chosen above, from the utilities
             elif self.strategy == "random":
                 choice = BYPASS if self.ctx.rng.random() < 0.5 else removal_option(blocking)
             elif self.strategy == "remove_blocking":

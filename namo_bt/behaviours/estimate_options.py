@@ -3,7 +3,7 @@
 XML::
 
     <EstimateOptions name="estimate" blocking_mo="{blocking_mo}" options="{options}"
-                     plans="{removal_plans}"/>
+                     plans="{removal_plans}" utilities="{utilities}"/>
 """
 
 from __future__ import annotations
@@ -18,7 +18,9 @@ from namo_bt.behaviours.costs import estimate_options
 class EstimateOptions(MissionLeaf, register=False):
     """Bypass and removal intervals with observation, model, action and blockage uncertainty.
 
-    Writes ``options`` (name -> Interval) and ``plans`` (marker id -> the
+    Writes ``options`` (name -> Interval: the paper's cost interval, or with the ``expected``
+    criterion the 5-95% predictive interval), ``utilities`` (name -> the Laplace midpoint, or
+    the expected time with recourse [s]) and ``plans`` (marker id -> the
     :class:`~namo_bt.removal_plan.RemovalPlan` each removal was priced on, with its legs'
     predicted intervals), which the removal leaves execute. Fails only when no option is finite.
 
@@ -31,6 +33,8 @@ class EstimateOptions(MissionLeaf, register=False):
                                                   description="marker id of the blocking MO")}
     OUTPUT_PORTS = {
         "options": PortInformation(dict, required=True, description="option name -> cost Interval [s]"),
+        "utilities": PortInformation(dict, required=False,
+                                     description="option name -> utility [s]: Laplace midpoint or expected time"),
         "plans": PortInformation(dict, required=False,
                                  description="marker id -> removal_plan.RemovalPlan priced"),
     }
@@ -44,6 +48,8 @@ class EstimateOptions(MissionLeaf, register=False):
                                          (float(self.ctx.goal[0]), float(self.ctx.goal[1])),
                                          blocking, self.ctx.costs)
         self._set_output("options", {n: e.cost for n, e in estimates.items()})
+        self._set_output("utilities", {n: e.cost.mid if e.expected is None else e.expected
+                                       for n, e in estimates.items()})
         self._set_output("plans", {e.removal.marker_id: e.removal for e in estimates.values()
                                    if e.removal is not None})
         tracks = self.ctx.knowledge.tracks

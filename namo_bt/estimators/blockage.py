@@ -33,7 +33,8 @@ from scipy.special import ndtr
 
 from namo_bt.estimators.interval import Interval, check_probability, check_real
 
-__all__ = ["blockage_given_size", "corridor_blockage", "trajectory_blockage", "blockage_cost"]
+__all__ = ["blockage_given_size", "corridor_blockage", "waypoint_blockage", "trajectory_blockage",
+           "blockage_cost"]
 
 _GL_NODES = 32  # Gauss-Legendre nodes over at most ±8σ of the Gaussian: |error| < 1e-11 vs adaptive quad
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(_GL_NODES)
@@ -148,6 +149,25 @@ def corridor_blockage(width, robot_radius: float, mu: float, sigma: float, rng=N
     return float(p) if p.ndim == 0 else p
 
 
+def waypoint_blockage(widths, robot_radius: float, mu: float, sigma: float, k: float,
+                      free_area: float, rng=None) -> np.ndarray:
+    """The per-waypoint hazards ``p(b | W_i, r) · p(pt_i)`` with ``p(pt_i) = W_i K / A`` (the
+    factors of paper eq. 9), ``(n,)`` in [0, 1]: the chance that an unseen MO blocks the path at
+    waypoint ``i``. Arguments as in :func:`trajectory_blockage`."""
+    w = _array("widths", widths, allow_inf=True).reshape(-1)
+    r = check_real("robot_radius", robot_radius, lo=0.0)
+    mu, sigma = _size_params(mu, sigma)
+    k = check_real("k", k, lo=0.0)
+    area = check_real("free_area", free_area, lo=0.0, lo_open=True)
+    if w.size == 0:
+        return np.zeros(0)
+    finite = np.isfinite(w)
+    w_f = np.where(finite, w, 0.0)
+    p_b = _corridor(w_f, r, mu, sigma) if rng is None else _monte_carlo(w_f, r, mu, sigma, rng, MC_SAMPLES)
+    p_pt = np.clip(w_f * (k / area), 0.0, 1.0)
+    return np.where(finite, p_b * p_pt, 0.0)
+
+
 def trajectory_blockage(widths, robot_radius: float, mu: float, sigma: float, k: float, free_area: float, rng=None) -> float:
     """``p(b | T, r) = 1 - Π_i (1 - p(b | W_i, r) · p(pt_i))`` with ``p(pt_i) = W_i K / A``
     (paper eq. 9), over the waypoints of a path that lie in unexplored space.
@@ -164,18 +184,9 @@ def trajectory_blockage(widths, robot_radius: float, mu: float, sigma: float, k:
 
     ``p(pt_i)`` is clipped to [0, 1]; the product is evaluated as ``-expm1(Σ log1p(-p_i))``.
     """
-    w = _array("widths", widths, allow_inf=True).reshape(-1)
-    r = check_real("robot_radius", robot_radius, lo=0.0)
-    mu, sigma = _size_params(mu, sigma)
-    k = check_real("k", k, lo=0.0)
-    area = check_real("free_area", free_area, lo=0.0, lo_open=True)
-    if w.size == 0:
+    p_i = waypoint_blockage(widths, robot_radius, mu, sigma, k, free_area, rng)
+    if p_i.size == 0:
         return 0.0
-    finite = np.isfinite(w)
-    w_f = np.where(finite, w, 0.0)
-    p_b = _corridor(w_f, r, mu, sigma) if rng is None else _monte_carlo(w_f, r, mu, sigma, rng, MC_SAMPLES)
-    p_pt = np.clip(w_f * (k / area), 0.0, 1.0)
-    p_i = np.where(finite, p_b * p_pt, 0.0)
     with np.errstate(divide="ignore"):
         total = -np.expm1(np.sum(np.log1p(-p_i)))
     return float(min(max(total, 0.0), 1.0))

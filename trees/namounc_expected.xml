@@ -1,0 +1,102 @@
+<?xml version='1.0' encoding='utf-8'?>
+<root BTCPP_format="4" main_tree_to_execute="NAMOUncExpected">
+  <!-- NAMOUnc with expected time (strategy namounc_expected): the NAMOUnc tree, with each option priced as the expected robot time of carrying it out with recourse (retries priced as retries, an unseen MO as the removal or the turn back it forces) and chosen by the smallest expectation; its 5-95% predictive interval is the option interval. The ablations are this tree with a configuration switch (namounc_expected_no_action_unc, namounc_expected_no_blockage_unc). The TreeNodesModel at the end is generated from the leaves' ports (namo_bt.trees.write_tree_nodes_model) so that Groot2 opens the file. -->
+  <BehaviorTree ID="NAMOUncExpected">
+    <Sequence name="mission">
+      <WaitForRobot name="wait_for_robot" timeout="30.0" />
+      <PlanPath name="plan_to_goal" path="{path}" />
+      <RetryUntilSuccessful name="until_goal_reached" num_attempts="{max_decisions}">
+        <Sequence name="leg">
+          <Fallback name="navigate_or_handle_blockage">
+            <Parallel name="navigate" success_count="1" failure_count="1">
+              <FollowPath name="follow_path" path="{path}" />
+              <DetectMOs name="detect_mos" path="{path}" blocking_mo="{blocking_mo}" />
+            </Parallel>
+            <Sequence name="on_blockage">
+              <EstimateOptions name="estimate" blocking_mo="{blocking_mo}" options="{options}" plans="{removal_plans}" utilities="{utilities}" />
+              <Decide name="decide" options="{options}" utilities="{utilities}" blocking_mo="{blocking_mo}" choice="{choice}" forced="{forced_choices}" strategy="expected" />
+              <Fallback name="remove_or_bypass">
+                <Sequence name="remove">
+                  <IsRemoval name="removal_chosen" choice="{choice}" target="{target_mo}" />
+                  <PlanRemoval name="removal_plan" target="{target_mo}" plans="{removal_plans}" plan="{removal_plan}" />
+                  <RetryUntilSuccessful name="load_attempts" num_attempts="{max_attempts}">
+                    <Sequence name="approach_and_load">
+                      <ApproachMO name="approach" plan="{removal_plan}" />
+                      <LoadMO name="load" target="{target_mo}" />
+                    </Sequence>
+                  </RetryUntilSuccessful>
+                  <CarryToStock name="carry" plan="{removal_plan}" stock="{stock}" />
+                  <RetryUntilSuccessful name="unload_attempts" num_attempts="3">
+                    <UnloadMO name="unload" target="{target_mo}" stock="{stock}" />
+                  </RetryUntilSuccessful>
+                  <PlanPath name="replan" path="{path}" />
+                </Sequence>
+                <PlanPath name="bypass" path="{path}" bypass="{blocking_mo}" />
+              </Fallback>
+            </Sequence>
+          </Fallback>
+          <AtGoal name="goal_reached" />
+        </Sequence>
+      </RetryUntilSuccessful>
+    </Sequence>
+  </BehaviorTree>
+  <TreeNodesModel>
+    <Action ID="ApproachMO">
+      <input_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan to follow</input_port>
+    </Action>
+    <Condition ID="AtGoal" />
+    <Action ID="CarryToStock">
+      <input_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan to follow</input_port>
+      <output_port name="stock" type="StockPose">planning.stock.StockPose where the MO goes</output_port>
+    </Action>
+    <Action ID="Decide">
+      <input_port name="strategy" type="str" default="laplace">node parameter</input_port>
+      <input_port name="blocking_mo" type="int">the blocking MO</input_port>
+      <input_port name="forced" type="dict" default="{}">decision number (from 0) -&gt; option to take instead (namo-bench calibration)</input_port>
+      <input_port name="options" type="dict" default="{}">option name -&gt; cost Interval [s]</input_port>
+      <input_port name="utilities" type="dict" default="{}">option name -&gt; expected time [s] (strategy expected)</input_port>
+      <output_port name="choice" type="str">'bypass' or 'remove:&lt;marker id&gt;'</output_port>
+    </Action>
+    <Action ID="DetectMOs">
+      <input_port name="horizon" type="float" default="2.0">node parameter</input_port>
+      <input_port name="unknown_horizon" type="float" default="1.0">node parameter</input_port>
+      <input_port name="path" type="object">planning.paths.Path being followed</input_port>
+      <output_port name="blocking_mo" type="int" default="-1">marker id of the blocking MO</output_port>
+    </Action>
+    <Action ID="EstimateOptions">
+      <input_port name="blocking_mo" type="int">marker id of the blocking MO</input_port>
+      <output_port name="options" type="dict">option name -&gt; cost Interval [s]</output_port>
+      <output_port name="plans" type="dict">marker id -&gt; removal_plan.RemovalPlan priced</output_port>
+      <output_port name="utilities" type="dict">option name -&gt; utility [s]: Laplace midpoint or expected time</output_port>
+    </Action>
+    <Action ID="FollowPath">
+      <input_port name="path" type="object">planning.paths.Path to follow</input_port>
+    </Action>
+    <Condition ID="IsRemoval">
+      <input_port name="choice" type="str">the decision</input_port>
+      <output_port name="target" type="int" default="-1">marker id of the MO to remove</output_port>
+    </Condition>
+    <Action ID="LoadMO">
+      <input_port name="timeout" type="float" default="30.0">node parameter</input_port>
+      <input_port name="target" type="int">MO to load</input_port>
+    </Action>
+    <Action ID="PlanPath">
+      <input_port name="bypass" type="int" default="-1">MO being bypassed (-1: none)</input_port>
+      <output_port name="path" type="object">planning.paths.Path in the map frame</output_port>
+    </Action>
+    <Action ID="PlanRemoval">
+      <input_port name="plans" type="dict" default="{}">marker id -&gt; removal_plan.RemovalPlan priced</input_port>
+      <input_port name="target" type="int">marker id of the MO to remove</input_port>
+      <output_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan to execute</output_port>
+    </Action>
+    <Action ID="RevealTruth" />
+    <Action ID="UnloadMO">
+      <input_port name="timeout" type="float" default="30.0">node parameter</input_port>
+      <input_port name="stock" type="StockPose">planning.stock.StockPose where the MO goes</input_port>
+      <input_port name="target" type="int">MO being carried</input_port>
+    </Action>
+    <Action ID="WaitForRobot">
+      <input_port name="timeout" type="float" default="10.0">node parameter</input_port>
+    </Action>
+  </TreeNodesModel>
+</root>
