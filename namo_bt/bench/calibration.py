@@ -1,7 +1,8 @@
 """``namo-bench calibration``: does each interval meet what its option really costs?
 
-For every draw (a warehouse configuration and a seed), NAMOUnc runs to its first decision and
-on; then every other option of that decision is executed in turn from the same seeded state
+For every draw (a warehouse configuration and a seed), a strategy (``--strategy``, NAMOUnc by
+default) runs to its first decision and on; then every other option of that decision is
+executed in turn from the same seeded state
 (lockstep, the choice forced with ``MissionOptions.forced``), so that each option's interval
 meets the cost its option realised: the robot time from the decision to the goal [s] (the
 mission time limit when the goal is not reached). The draw's first decision also tells whether
@@ -21,8 +22,13 @@ the blocking MO's 95% belief region held its true centre.
   far more) or not (and costs less), so the full interval is not a prediction interval for a
   single run; without the term it is, for the runs that met none.
 
-Each draw is kept in ``draws/<scenario>-<seed>.json`` as soon as it is done, so an interrupted
-run resumes where it stopped.
+- ``hindsight_s``: per draw, the realised cost of its fastest executed option (the best that any
+  choice at that decision could have done, a lower bound on it), in ``hindsight.csv``.
+
+Later decisions (after the forced first one) follow the strategy's own rule. Scenarios are names
+or scenario files (``--scenarios a,b|FILE.yaml``). Each draw is kept in
+``draws/<scenario>-<seed>.json`` as soon as it is done, so an interrupted run resumes where it
+stopped.
 """
 
 from __future__ import annotations
@@ -107,23 +113,28 @@ def blockage_term(events: list[dict], option: str) -> tuple[float, float]:
     return _num(blocked[0]), _num(blocked[1])
 
 
+def scenario_key(scenario: str) -> str:
+    """The name a draw's files carry: the scenario name, or a scenario file's stem."""
+    return Path(scenario).stem if scenario.endswith((".yaml", ".yml")) else scenario
+
+
 def run_draw(scenario: str, seed: int, trial: int, out: Path, endpoint: str,
-             estimator_config: str | None = None) -> dict:
-    """One draw: NAMOUnc, then every other option of its first decision forced."""
+             estimator_config: str | None = None, strategy: str = "namounc") -> dict:
+    """One draw: ``strategy``, then every other option of its first decision forced."""
     from namo_bt.mission import MissionOptions, run_mission
 
     def mission(forced: dict | None, name: str):
-        run_dir = out / "runs" / f"{scenario}-{seed}-{name}"
-        result = run_mission(MissionOptions(scenario=scenario, strategy="namounc", seed=seed, out=run_dir,
+        run_dir = out / "runs" / f"{scenario_key(scenario)}-{seed}-{name}"
+        result = run_mission(MissionOptions(scenario=scenario, strategy=strategy, seed=seed, out=run_dir,
                                             connect=endpoint, reset=True, quiet=True, forced=forced,
                                             estimator_config=estimator_config))
         return result.report, _events(run_dir)
 
-    report, events = mission(None, "namounc")
+    report, events = mission(None, strategy)
     limit = 300.0
     executed: list[dict] = []
-    draw: dict = {"scenario": scenario, "seed": seed, "trial": trial, "options": executed,
-                  "belief_holds": None}
+    draw: dict = {"scenario": scenario_key(scenario), "seed": seed, "trial": trial, "options": executed,
+                  "belief_holds": None, "strategy": strategy}
     decision = _first_decision(events)
     if decision is None:
         return draw
@@ -154,17 +165,17 @@ def _num(v) -> float:
     return float("inf") if v == "inf" else float(v)
 
 
-def _run_chunk(args: tuple[list[tuple[str, int, int]], str, str | None]) -> None:
+def _run_chunk(args: tuple[list[tuple[str, int, int]], str, str | None, str]) -> None:
     """A worker: one robot process, its draws one after another."""
     from namo_bt.robot_process import start_robot_process
 
-    draws, out_dir, estimator_config = args
+    draws, out_dir, estimator_config, strategy = args
     out = Path(out_dir)
     (out / "draws").mkdir(parents=True, exist_ok=True)
     with start_robot_process(draws[0][0], draws[0][1], log_dir=out / "logs") as robot:
         for scenario, seed, trial in draws:
-            draw = run_draw(scenario, seed, trial, out, robot.endpoint, estimator_config)
-            path = out / "draws" / f"{scenario}-{seed}.json"
+            draw = run_draw(scenario, seed, trial, out, robot.endpoint, estimator_config, strategy)
+            path = out / "draws" / f"{scenario_key(scenario)}-{seed}.json"
             path.write_text(json.dumps(draw, indent=1) + "\n")
             n = len(draw["options"])
             print(f"  calibration {scenario} seed {seed}: {n} options executed", flush=True)
@@ -191,7 +202,15 @@ def summarise(draws: list[dict]) -> dict:
             "n_compared": len(fastest), "chose_fastest": _share(fastest),
             "mean_regret_s": round(float(np.mean(regret)), 3) if regret else None,
             "interval_coverage_unblocked": _share(unblocked), "n_unblocked": len(unblocked),
-            "same_state": _share([o["same_state"] for o in options])}
+            "same_state": _share([o["same_state"] for o in options]),
+            "hindsight_s": round(float(np.mean(list(hindsight(draws).values()))), 3) if draws else None}
+
+
+def hindsight(draws: list[dict]) -> dict[tuple[str, int], float]:
+    """``{(scenario, seed): realised cost of the draw's fastest executed option [s]}``: the
+    hindsight reference at the first decision (robot time from it to the goal)."""
+    return {(d["scenario"], int(d["seed"])): min(o["realised"] for o in d["options"])
+            for d in draws if d["options"]}
 
 
 def _share(flags: list[bool]) -> float | None:
@@ -212,26 +231,40 @@ def write_results(out: Path, draws: list[dict]) -> dict:
                             "decision_t": o["decision_t"], "blocked_lo": o.get("blocked", [None])[0],
                             "blocked_hi": o.get("blocked", [None, None])[1],
                             "later_decisions": o.get("later_decisions")})
+    with open(out / "hindsight.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["scenario", "seed", "decision_t", "hindsight_cost", "best_option"])
+        for d in draws:
+            if d["options"]:
+                best = min(d["options"], key=lambda o: o["realised"])
+                w.writerow([d["scenario"], d["seed"], best["decision_t"], best["realised"], best["option"]])
     summary = summarise(draws)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
 
 def run_calibration(out: Path, trials: int, workers: int, seed: int = 0,
-                    scenarios: list[str] | None = None, estimator_config: str | None = None) -> dict:
+                    scenarios: list[str] | None = None, estimator_config: str | None = None,
+                    strategy: str = "namounc") -> dict:
     """Run the draws not yet in ``out/draws``, then write the results; ``estimator_config`` is
-    every mission's ``estimators.yaml`` (e.g. the fusion of independent sightings)."""
+    every mission's ``estimators.yaml`` (e.g. the fusion of independent sightings), ``strategy``
+    the one whose first decision is calibrated."""
     out.mkdir(parents=True, exist_ok=True)
     scenarios = scenarios or WAREHOUSE + ALL_BLOCKED
     todo = [(sc, seed + t, t) for sc in scenarios for t in range(trials)
-            if not (out / "draws" / f"{sc}-{seed + t}.json").exists()]
+            if not (out / "draws" / f"{scenario_key(sc)}-{seed + t}.json").exists()]
+    for path in sorted((out / "draws").glob("*.json")):
+        done = json.loads(path.read_text()).get("strategy", "namounc")
+        if done != strategy:
+            raise SystemExit(f"namo-bench calibration: {path} is a draw of strategy {done}, not {strategy}: "
+                             "resume it with --strategy " + done + ", or start a new --out")
     started = time.monotonic()
-    print(f"namo-bench calibration: {len(todo)} draws to run, {workers} workers", flush=True)
+    print(f"namo-bench calibration: {len(todo)} draws of {strategy} to run, {workers} workers", flush=True)
     if todo:
         chunks = [todo[i::workers] for i in range(workers) if todo[i::workers]]
         ctx = multiprocessing.get_context("spawn")
         with ctx.Pool(len(chunks)) as pool:
-            pool.map(_run_chunk, [(c, str(out), estimator_config) for c in chunks])
+            pool.map(_run_chunk, [(c, str(out), estimator_config, strategy) for c in chunks])
     draws = [json.loads(p.read_text()) for p in sorted((out / "draws").glob("*.json"))]
     summary = write_results(out, draws)
     print(f"namo-bench calibration: {len(draws)} draws in {(time.monotonic() - started) / 60:.1f} min: "

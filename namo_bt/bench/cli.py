@@ -63,10 +63,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--strategies", default=None,
                         help="experiments only: comma-separated strategies to run (default: the experiment's)")
+    parser.add_argument("--strategy", default=None,
+                        help="calibration only: the strategy whose first decisions are calibrated (default namounc)")
     parser.add_argument("--estimator-config", default=None,
                         help="experiments only: estimators.yaml for every mission (default configs/estimators.yaml)")
     parser.add_argument("--scenarios", default=None,
-                        help="experiments only: comma-separated scenarios of the grid to run (default: all of them)")
+                        help="experiments: comma-separated scenarios of the grid to run (default: all of them); "
+                        "calibration: scenario names or scenario files")
     parser.add_argument("--backend", choices=("local", "ray"), default="local",
                         help="experiments only: where the missions run: local processes (default) or Ray tasks "
                         "(pip install -e '.[cluster]')")
@@ -202,9 +205,31 @@ def run_calibration_command(args: argparse.Namespace, parser: argparse.ArgumentP
 
     from namo_bt.bench.calibration import run_calibration
 
+    from namo_bt.config import ConfigError
+    from namo_bt.mission import STRATEGIES
+    from namo_bt.world.scenario import load_scenario
+
+    strategy = args.strategy or "namounc"
+    if strategy not in STRATEGIES:
+        parser.print_usage(sys.stderr)
+        print(f"namo-bench: error: --strategy: unknown {strategy!r}; known: {sorted(STRATEGIES)}", file=sys.stderr)
+        return 2
+    scenarios = None
+    if args.scenarios is not None:
+        scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+        if not scenarios:
+            parser.print_usage(sys.stderr)
+            print("namo-bench: error: --scenarios: empty", file=sys.stderr)
+            return 2
+        for name in scenarios:
+            try:
+                load_scenario(name)
+            except ConfigError as e:
+                print(f"namo-bench: error: --scenarios: {e}", file=sys.stderr)
+                return 2
     out = Path(args.out or "results/calibration")
     summary = run_calibration(out, trials=args.trials or 12, workers=args.workers, seed=args.seed,
-                              estimator_config=args.estimator_config)
+                              estimator_config=args.estimator_config, scenarios=scenarios, strategy=strategy)
     print(json.dumps(summary, indent=2))
     return 0
 
@@ -229,12 +254,17 @@ def main(argv: list[str] | None = None) -> int:
     _one_blas_thread()
     if args.command not in EXPERIMENTS:
         for flag, given in (("--backend ray", args.backend == "ray"), ("--ray-address", args.ray_address),
-                            ("--scenarios", args.scenarios)):
+                            ("--scenarios", args.scenarios if args.command != "calibration" else None)):
             if given:
                 parser.print_usage(sys.stderr)
                 print(f"namo-bench: error: {flag}: for the experiments only ({'|'.join(EXPERIMENTS)}); "
                       f"{args.command} runs locally", file=sys.stderr)
                 return 2
+    if args.strategy is not None and args.command != "calibration":
+        parser.print_usage(sys.stderr)
+        print("namo-bench: error: --strategy: for calibration only (the experiments take --strategies)",
+              file=sys.stderr)
+        return 2
     if args.ray_address is not None and args.backend != "ray":
         parser.print_usage(sys.stderr)
         print("namo-bench: error: --ray-address: needs --backend ray", file=sys.stderr)
