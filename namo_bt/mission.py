@@ -11,7 +11,7 @@ Groot2 watches the tree live (:mod:`namo_bt.groot2`).
 The run is three parts: :func:`run_mission` (inputs, robot process, link), :class:`TickLoop`
 (stepping the robot clock, sensing, ticking) and :mod:`namo_bt.recording` (events, snapshots,
 ground truth, the report). Ground truth (``truth/**``) is recorded for evaluation only; the tree
-never sees it, except the oracle's ``RevealTruth`` step, which is given the scenario's MOs.
+never sees it, except the informed reference's ``RevealTruth`` step, which is given the scenario's MOs.
 """
 
 from __future__ import annotations
@@ -62,8 +62,8 @@ STRATEGIES: dict[str, tuple[str, bool, bool]] = {
     "priority_bypass": ("priority_bypass", True, True),
     "priority_removal": ("priority_removal", True, True),
     "random_choice": ("random_choice", True, True),
-    # the clairvoyant reference: its tree reveals every MO's true pose and success rate
-    "oracle": ("oracle", True, False),
+    # the cost model told the truth (was "oracle"): its tree reveals every MO's true pose and SR
+    "informed": ("informed", True, False),
 }
 TOKEN_TIMEOUT = 30.0  # [s, wall clock] for the robot's liveliness token and first pose
 EXIT_SUCCESS, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_ROBOT_LOST = 0, 1, 2, 3
@@ -355,7 +355,7 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
     knowledge = Knowledge(static, robot_cfg, est_cfg, mission.prior, store=store)
     ctx = MissionContext(link, knowledge, np.array(mission.goal), mission.goal_tolerance,
                          robot_cfg, est_cfg, costs, events, np.random.default_rng([opts.seed, 99]),
-                         truth=mission.mos if opts.strategy == "oracle" else None)
+                         truth=mission.mos if opts.strategy == "informed" else None)
     events.clock = lambda: ctx.clock
     py_trees.blackboard.Blackboard.clear()
     registry = trees.node_registry(lambda: ctx.clock, mission_leaves(ctx))

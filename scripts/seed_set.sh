@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Run the same-seed comparison set: 7 scenarios x (namounc, priority_removal, oracle) x seeds 0, 1
+# Run the same-seed comparison set: 7 scenarios x (namounc, priority_removal, informed) x seeds 0, 1
 # (42 lockstep missions, --fresh) from the checkout SRC into OUT; done missions are skipped.
 # Compare two sets with scripts/compare_reports.py OUT_A OUT_B.
 set -euo pipefail
@@ -7,7 +7,7 @@ SRC=${1:?checkout}; OUT=${2:?output directory}
 PY=${PY:-$SRC/.venv/bin/namo-mission}
 mkdir -p "$OUT"
 for sc in room warehouse-ABC warehouse-AB warehouse-BC warehouse-ABE warehouse-ABD warehouse-BCE; do
-  for st in namounc priority_removal oracle; do
+  for st in namounc priority_removal informed; do
     for seed in 0 1; do
       d="$OUT/$sc-$st-$seed"
       [ -f "$d/report.json" ] && continue

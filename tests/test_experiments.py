@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 
 from namo_bt.bench import cli
 from namo_bt.bench.experiments import cells_for, done_keys
@@ -73,18 +74,29 @@ def test_results_doc_rewrites_only_its_block_and_counts_failures(tmp_path):
             + _rows("overall", "room", "namounc", [35, 36, 34])
             + _rows("overall", "room", "priority_bypass", [300, 300, 300], fail_at=(0, 1, 2))
             + _rows("overall", "warehouse-AB", "namounc", [20, 22, 21])
-            + _rows("overall", "warehouse-AB", "oracle", [20, 20, 20]))
+            + _rows("overall", "warehouse-AB", "informed", [20, 20, 20]))
     doc = tmp_path / "docs" / "results.md"
     doc.parent.mkdir()
     doc.write_text(f"# Results\n\nDiscussion before.\n\n{BEGIN}\nold\n{END}\n\nDiscussion after.\n")
-    write_results_doc(doc, rows, 12.5, "namo-bench all --trials 3")
+    # the hindsight reference: the fastest option executed at each draw's first decision
+    draws = tmp_path / "calibration" / "draws"
+    draws.mkdir(parents=True)
+    for seed in range(3):
+        opts = [{"option": n, "lo": 0, "hi": 99, "realised": r, "chosen": n == "bypass", "success": True,
+                 "decision_t": 2.0, "blocked": [0, 0], "later_decisions": 0, "same_state": True}
+                for n, r in (("bypass", 19.0), ("remove:2", 18.0))]
+        (draws / f"warehouse-AB-{seed}.json").write_text(json.dumps(
+            {"scenario": "warehouse-AB", "seed": seed, "trial": seed, "options": opts, "belief_holds": True}))
+    write_results_doc(doc, rows, 12.5, "namo-bench all --trials 3", results=tmp_path)
     text = doc.read_text()
     assert "Discussion before." in text and "Discussion after." in text and "old" not in text
     assert "12.5 min" in text and "`namo-bench all --trials 3`" in text
     assert "| ABE | 128.3 ± 148.7 | 30.0 ± 1.0 | -98.3" in text  # w/o, w/, paired w/ − w/o
     assert "| room | 35.0 | 300.0 (3) |" in text
     assert "prio. bypass 300.0 s, 3/3 failed" in text
-    assert "| NAMOUnc | 3 | 21.0 ± 2.5 | 0 | 1.050 |" in text  # ratio to the oracle
+    assert "| NAMOUnc | 3 | 21.0 ± 2.5 | 0 | 1.050 |" in text  # ratio to hindsight (2 + 18 s)
+    assert "| informed | 3 | 20.0 ± 0.0 | 0 | 1.000 |" in text
+    assert "| hindsight | 3 | 20.0 ± 0.0 | 0 | 1.000 |" in text
     assert (doc.parent / "results" / "overall.png").stat().st_size > 1000
     assert (doc.parent / "results" / "blockage.png").stat().st_size > 1000
 

@@ -135,19 +135,19 @@ def test_a_mission_with_its_own_robot_process_is_the_experiments_mission_of_its_
         {k: v for k, v in reused.report.items() if k not in wall}
 
 
-@pytest.mark.parametrize("strategy", ["priority_removal", "oracle"])
+@pytest.mark.parametrize("strategy", ["priority_removal", "informed"])
 def test_room_other_strategies_remove_the_mo_and_arrive(tmp_path, strategy):
     result, events = _run(tmp_path, "room", strategy=strategy, seed=2)
     assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
     assert _loads(events, success=True)
 
 
-def test_the_oracle_decides_with_the_truth_even_at_a_blockage_in_view_from_the_start(tmp_path):
+def test_the_informed_reference_decides_with_the_truth_even_at_a_blockage_in_view_from_the_start(tmp_path):
     # seed 8: B is in view from the start, so the first decision comes in the first tick
-    result, events = _run(tmp_path, "warehouse-ABE", strategy="oracle", seed=8)
+    result, events = _run(tmp_path, "warehouse-ABE", strategy="informed", seed=8)
     assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
     kinds = [e["event"] for e in events]
-    assert kinds.index("plan") < kinds.index("oracle") < kinds.index("decision")
+    assert kinds.index("plan") < kinds.index("informed") < kinds.index("decision")
     first = result.report["decisions"][0]["options"]
     assert "remove:5" in first, "E, out of sight behind the shelves, is known: the truth is in"
 

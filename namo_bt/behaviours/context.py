@@ -72,7 +72,7 @@ class MissionContext:
         emit: records an event: ``emit(kind, **fields)``
         rng: the executive's seeded random stream (random choice baseline)
         dt: tick period [s]
-        truth: the scenario's true MOs, given to the oracle baseline only (``RevealTruth``)
+        truth: the scenario's true MOs, given to the informed reference only (``RevealTruth``)
     """
 
     link: RobotLink

@@ -1,4 +1,4 @@
-"""RevealTruth: the oracle baseline's clairvoyance, as a step of its tree.
+"""RevealTruth: the informed reference's clairvoyance, as a step of its tree.
 
 XML::
 
@@ -21,7 +21,7 @@ TRUE_POSE_VARIANCE = 1e-6  # [m^2] a point belief
 class RevealTruth(MissionLeaf, register=False):
     """Give the world model every MO's true pose and success rate and the whole map explored.
 
-    Only the oracle's tree has this node, right after its first plan: that plan is made as if no
+    Only the informed tree has this node, right after its first plan: that plan is made as if no
     MO were there (none is known yet), so the tree drives into every blockage on the way and
     decides there with the truth. With near-point intervals, NAMOUnc's decision then takes the
     minimum expected-time way: the reference no executive with partial knowledge beats on
@@ -40,7 +40,7 @@ class RevealTruth(MissionLeaf, register=False):
         """Reveal once."""
         truth = self.ctx.truth
         if truth is None:
-            self.feedback_message = "no ground truth given to this mission (oracle only)"
+            self.feedback_message = "no ground truth given to this mission (informed only)"
             return Status.FAILURE
         k = self.ctx.knowledge
         for mo in truth:
@@ -50,6 +50,6 @@ class RevealTruth(MissionLeaf, register=False):
                                              SuccessBelief(p * ORACLE_COUNTS, (1 - p) * ORACLE_COUNTS),
                                              last_seen=self.ctx.clock)
         k.explored.explored[:] = True
-        self.emit("oracle", mos=[m.marker_id for m in truth])
+        self.emit("informed", mos=[m.marker_id for m in truth])
         self.feedback_message = f"{len(truth)} MOs revealed"
         return Status.SUCCESS

@@ -30,7 +30,7 @@ WAREHOUSE = ["warehouse-ABC", "warehouse-AB", "warehouse-BC", "warehouse-ABE", "
 #: beside the paper's six: every way to the goal blocked (A, B, D and E), where bypassing alone fails
 ALL_BLOCKED = ["warehouse-ABDE"]
 ALL_STRATEGIES = ["namounc", "priority_bypass", "priority_removal", "random_choice",
-                  "namounc_no_action_unc", "namounc_no_blockage_unc", "oracle"]
+                  "namounc_no_action_unc", "namounc_no_blockage_unc", "informed"]
 
 #: paper numbers [s] for summary.md (mean ± std where the paper gives them)
 PAPER = {
@@ -352,7 +352,7 @@ def write_summary(out: Path, rows: list[dict], elapsed: float) -> None:
         by_seed = {st: {int(r["seed"]): float(r["mission_time"]) for r in rs} for st, rs in strategies.items()}
         if "namounc" in strategies:
             for st in sorted(strategies):
-                if st in ("namounc", "oracle"):
+                if st in ("namounc", "informed"):
                     continue
                 mean, half, p, n = paired(by_seed["namounc"], by_seed[st])
                 if n >= 2:

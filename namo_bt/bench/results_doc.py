@@ -19,16 +19,22 @@ import numpy as np
 BEGIN = "<!-- namo-bench all: generated from here -->"
 END = "<!-- namo-bench all: generated up to here -->"
 
+HINDSIGHT = "hindsight"  # per draw, the best option executed at its first decision
 W_ACTION, WO_ACTION = "namounc", "namounc_no_action_unc"
 W_BLOCK, WO_BLOCK = "namounc", "namounc_no_blockage_unc"
 CONFIGS = ["ABC", "AB", "BC", "ABE", "ABD", "BCE"]
 #: configurations beside the paper's six, not pooled with them: every way to the goal blocked
 ALL_BLOCKED = ["ABDE"]
 STRATEGIES = ["namounc", "priority_bypass", "priority_removal", "random_choice",
-              "namounc_no_action_unc", "namounc_no_blockage_unc", "oracle"]
+              "namounc_no_action_unc", "namounc_no_blockage_unc", "informed",
+              "namounc_expected", "namounc_expected_no_action_unc", "namounc_expected_no_blockage_unc"]
 SHORT = {"namounc": "NAMOUnc", "priority_bypass": "prio. bypass", "priority_removal": "prio. removal",
          "random_choice": "random", "namounc_no_action_unc": "w/o action unc.",
-         "namounc_no_blockage_unc": "w/o blockage unc.", "oracle": "oracle"}
+         "namounc_no_blockage_unc": "w/o blockage unc.", "informed": "informed",
+         "namounc_expected": "NAMOUnc-E", "namounc_expected_no_action_unc": "E w/o action unc.",
+         "namounc_expected_no_blockage_unc": "E w/o blockage unc.", HINDSIGHT: "hindsight"}
+#: the calibration folders (under results/) whose executed options make the hindsight reference
+CALIBRATIONS = ["calibration", "calibration-expected"]
 
 #: the paper's numbers [s]: (experiment, key) -> text
 PAPER_BLOCKAGE = {("AB", "w/o"): "67.04 ± 2.54", ("AB", "w/"): "77.77 ± 2.63",
@@ -206,8 +212,41 @@ def sr_bias_section(rows: list[dict]) -> list[str]:
     return out + [""]
 
 
-def overall_section(rows: list[dict], img: Path) -> list[str]:
-    strategies = [s for s in STRATEGIES if any(r["strategy"] == s and r["experiment"] == "overall" for r in rows)]
+def hindsight_rows(rows: list[dict], results: Path | None) -> list[dict]:
+    """Overall rows of the hindsight reference: per warehouse draw, the mission time had the first
+    decision taken the option that turned out fastest (its time to the decision plus the least
+    realised cost of any option executed there, over every calibration run in ``CALIBRATIONS``);
+    a draw with no decision takes NAMOUnc's time (every strategy drives the same way there)."""
+    import json
+
+    if results is None:
+        return []
+    best: dict[tuple[str, int], float] = {}
+    seen: set[tuple[str, int]] = set()
+    for name in CALIBRATIONS:
+        for f in sorted((results / name / "draws").glob("*.json")):
+            d = json.loads(f.read_text())
+            key = (d["scenario"], int(d["seed"]))
+            seen.add(key)
+            for o in d["options"]:
+                t = float(o["decision_t"]) + float(o["realised"])
+                best[key] = min(best.get(key, math.inf), t)
+    out = []
+    for r in rows:
+        key = (r["scenario"], int(r["seed"]))
+        if r["experiment"] != "overall" or r["strategy"] != "namounc" or key not in seen:
+            continue
+        t = best.get(key, float(r["mission_time"]))
+        out.append({"experiment": "overall", "scenario": r["scenario"], "strategy": HINDSIGHT,
+                    "seed": r["seed"], "mission_time": min(t, float(r["mission_time"])),
+                    "success": int(t < 300.0)})
+    return out
+
+
+def overall_section(rows: list[dict], img: Path, results: Path | None = None) -> list[str]:
+    rows = rows + hindsight_rows(rows, results)
+    strategies = [s for s in STRATEGIES + [HINDSIGHT]
+                  if any(r["strategy"] == s and r["experiment"] == "overall" for r in rows)]
     if not strategies:
         return []
     out = ["### Overall comparison (paper Fig. 6)", "",
@@ -232,18 +271,26 @@ def overall_section(rows: list[dict], img: Path) -> list[str]:
     # the warehouse pooled: paired over (config, seed)
     pooled = {st: {(sc, s): t for sc in six for s, t in times(rows, "overall", sc, st).items()}
               for st in strategies}
-    oracle = pooled.get("oracle", {})
-    out += ["", "Warehouse, all six configurations pooled:", "",
-            "| strategy | n | mean ± 95% CI [s] | failures | ratio to oracle | NAMOUnc − strategy |",
-            "|---|---|---|---|---|---|"]
+    reference = pooled.get(HINDSIGHT, {})
+    expected = pooled.get("namounc_expected", {})
+    out += ["", "Warehouse, all six configurations pooled (*hindsight*: per draw, the option of the first "
+            "decision that turned out fastest when every option was executed, `namo-bench calibration`; "
+            "the ratio is to it, paired over the draws it covers):", "",
+            "| strategy | n | mean ± 95% CI [s] | failures | ratio to hindsight | NAMOUnc − strategy "
+            "| NAMOUnc-E − strategy |",
+            "|---|---|---|---|---|---|---|"]
     for st in strategies:
         pooled_t = np.array(list(pooled[st].values()))
         if len(pooled_t) == 0:
             continue
         f = sum(fails(sc, st) for sc in six)
-        ratio = f"{pooled_t.mean() / np.mean(list(oracle.values())):.3f}" if oracle else "–"
+        common = [k for k in pooled[st] if k in reference]
+        ratio = (f"{np.mean([pooled[st][k] for k in common]) / np.mean([reference[k] for k in common]):.3f}"
+                 if common else "–")
         diff = "" if st == "namounc" else fmt_diff(paired(pooled["namounc"], pooled[st]))
-        out.append(f"| {SHORT[st]} | {len(pooled_t)} | {pooled_t.mean():.1f} ± {ci95(pooled_t):.1f} | {f} | {ratio} | {diff} |")
+        diff_e = "" if st == "namounc_expected" or not expected else fmt_diff(paired(expected, pooled[st]))
+        out.append(f"| {SHORT[st]} | {len(pooled_t)} | {pooled_t.mean():.1f} ± {ci95(pooled_t):.1f} | {f} | "
+                   f"{ratio} | {diff} | {diff_e} |")
     room = {st: times(rows, "overall", "room", st) for st in strategies}
     out += ["", "Room: " + "; ".join(
         f"{SHORT[st]} {np.mean(list(room[st].values())):.1f} s, {fails('room', st)}/{len(room[st])} failed"
@@ -359,7 +406,10 @@ def calibration_section(cal: Path) -> list[str]:
     draws = [d for d in draws if d["options"]]
     if not draws:
         return []
-    out = ["### Calibration: each option executed from the same state", "",
+    strategy = draws[0].get("strategy", "namounc")
+    out = [f"### Calibration of {SHORT.get(strategy, strategy)}: each option executed from the same state", "",
+           f"`namo-bench calibration --strategy {strategy} --out {cal.as_posix()}`"
+           + (f"; seeds {min(int(d['seed']) for d in draws)}–{max(int(d['seed']) for d in draws)}." ), "",
            "At the first decision of every draw, each option was executed in turn from the same seeded "
            "state (`namo-bench calibration`); the realised cost is the robot time from the decision to "
            "the goal. *Without blockage term*: the options whose run met no further MO, against their "
@@ -379,7 +429,7 @@ def calibration_section(cal: Path) -> list[str]:
     m = summarise(draws)
     out += ["", f"`summary.json`: belief_coverage {m['belief_coverage']} (aim ≥ 0.93), interval_coverage "
             f"{m['interval_coverage']} (aim ≥ 0.9), n_options {m['n_options']}, chose_fastest "
-            f"{m['chose_fastest']}, mean_regret_s {m['mean_regret_s']}.", ""]
+            f"{m['chose_fastest']}, mean_regret_s {m['mean_regret_s']}, hindsight_s {m['hindsight_s']}.", ""]
     return out
 
 
@@ -458,9 +508,10 @@ def generated_block(rows: list[dict], img: Path, elapsed_min: float | None, comm
     if results is not None:
         body += fusion_section(rows, results / "fusion-independent")
     body += (blockage_section(rows, img) + action_section(rows, img) + sr_bias_section(rows)
-             + overall_section(rows, img))
+             + overall_section(rows, img, results))
     if results is not None:
-        body += calibration_section(results / "calibration")
+        for name in CALIBRATIONS:
+            body += calibration_section(results / name)
     return "\n".join(head + body + [END])
 
 

@@ -220,7 +220,7 @@ def draw_mission(scenario: Scenario | str, seed: int, world: World | None = None
     Independent RNG streams (numpy ``default_rng([seed, stream])``): stream 1 MO jitter,
     stream 2 start, stream 3 goal. The start keeps ``start.clearance`` from boxes and MO
     footprints, the goal ``goal.clearance``. ``mos`` is ground truth: an executive must not
-    use it except in the oracle baseline.
+    use it except in the informed reference.
     """
     sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
     w = world or load_world(sc.world)

@@ -1,7 +1,7 @@
 <?xml version='1.0' encoding='utf-8'?>
-<root BTCPP_format="4" main_tree_to_execute="Oracle">
-  <!-- The clairvoyant oracle: the NAMOUnc tree with the truth revealed right after the first plan (RevealTruth: every MO's true pose and success rate, the map explored), so each decision is the minimum expected-time one; run as strategy oracle (without the blockage terms: nothing is unseen). The TreeNodesModel at the end is generated from the leaves' ports. -->
-  <BehaviorTree ID="Oracle">
+<root BTCPP_format="4" main_tree_to_execute="Informed">
+  <!-- The informed reference (formerly "oracle"): the NAMOUnc cost model told the truth, not a lower bound; the NAMOUnc tree with the truth revealed right after the first plan (RevealTruth: every MO's true pose and success rate, the map explored), so each decision is the minimum expected-time one; run as strategy informed (without the blockage terms: nothing is unseen). The TreeNodesModel at the end is generated from the leaves' ports. -->
+  <BehaviorTree ID="Informed">
     <Sequence name="mission">
       <WaitForRobot name="wait_for_robot" timeout="30.0" />
       <PlanPath name="plan_to_goal" path="{path}" />
