@@ -288,6 +288,27 @@ class MissionConfig:
 
 
 @dataclass(frozen=True)
+class LegModelConfig:
+    """How one kind of GLR-priced leg really runs on this robot, measured on its drives
+    (``namo-bench legs``): the actual duration is ``scale`` times the GLR's mean, with the GLR's
+    σ (scaled) and ``extra_sd`` more spread."""
+
+    scale: float = spec(1.0, lo=0.1, hi=10.0, lo_open=False, doc="actual / predicted mean duration")
+    extra_sd: float = spec(0.0, lo=0.0, hi=60.0, unit="s", doc="spread beyond the GLR's σ")
+
+
+@dataclass(frozen=True)
+class ExpectedConfig:
+    """Strategy ``namounc_expected`` only: what its pricing measured of the robot (dev seeds
+    >= 1000, ``namo-bench legs``; see docs/results.md)."""
+
+    approach: LegModelConfig = field(default_factory=LegModelConfig)
+    carry: LegModelConfig = field(default_factory=LegModelConfig)
+    after: LegModelConfig = field(default_factory=LegModelConfig)
+    bypass: LegModelConfig = field(default_factory=LegModelConfig)
+
+
+@dataclass(frozen=True)
 class EstimatorConfig:
     """``configs/estimators.yaml``: the NAMOUnc parameters."""
 
@@ -300,6 +321,7 @@ class EstimatorConfig:
     prior: PriorConfig = field(default_factory=PriorConfig)
     mission: MissionConfig = field(default_factory=MissionConfig)
     observation: ObservationConfig = field(default_factory=ObservationConfig)
+    expected: ExpectedConfig = field(default_factory=ExpectedConfig)
 
     def validate(self, file: str, prefix: str) -> None:
         if self.confidence >= 1.0:

@@ -117,6 +117,9 @@ class ReportBuilder:
         elif kind == "decision":
             self._close_route(e["t"], ok=False)
             record = {k: v for k, v in e.items() if k not in ("t", "event", "node")}
+            recourse = {n: o["recourse"] for n, o in (self._options or {}).items() if o.get("recourse")}
+            if recourse:  # namounc_expected: the terms of each option's expected time
+                record["recourse"] = recourse
             record["legs"] = []
             self.decisions.append(record)
             self._unloaded = False

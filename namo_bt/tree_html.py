@@ -34,7 +34,8 @@ def page_data(track: StatusTrack, report: dict, events: list[dict]) -> dict[str,
               "depth": n.depth, "ports": n.ports} for n in track.uids.nodes]
     decisions = [{"t": round(float(d["stamp"]) - t0, 3), "mo": d.get("mo"),
                   "options": d.get("options", {}), "utilities": d.get("utilities", {}),
-                  "choice": d.get("choice", ""), "legs": d.get("legs", [])}
+                  "choice": d.get("choice", ""), "legs": d.get("legs", []),
+                  "strategy": d.get("strategy", ""), "recourse": d.get("recourse", {})}
                  for d in report.get("decisions", []) if "stamp" in d]
     marks = [{"t": round(float(e["t"]) - t0, 3), "event": e["event"],
               "text": ", ".join(f"{k}={e[k]}" for k in MARKED_EVENTS[e["event"]] if k in e)}
@@ -161,7 +162,9 @@ function showDecision(t) {
       d.t.toFixed(1) + " s: MO " + d.mo + " -> " + d.choice));
   const hi = Math.max(1e-9, ...Object.values(d.options).map(iv => Number(iv[1])).filter(isFinite));
   const table = el("table"); const head = el("tr");
-  for (const h of ["option", "cost interval [s]", "", "utility"]) head.append(el("th", "", h));
+  const expected = d.strategy === "expected";
+  for (const h of ["option", expected ? "5-95% interval [s]" : "cost interval [s]", "",
+                   expected ? "expected [s]" : "utility"]) head.append(el("th", "", h));
   table.append(head);
   for (const [name, iv] of Object.entries(d.options)) {
     const row = el("tr", name === d.choice ? "chosen" : "");
@@ -174,6 +177,13 @@ function showDecision(t) {
     row.append(el("td", "", name), el("td", "", "[" + fmt(iv[0]) + ", " + fmt(iv[1]) + "]"), cell,
                el("td", "", fmt(d.utilities[name] ?? "")));
     table.append(row);
+    const terms = d.recourse[name];
+    if (terms) {  // the recourse terms of the expected time
+      const tr = el("tr", "recourse"); const td = el("td", "", Object.entries(terms)
+          .filter(([, v]) => v !== null).map(([k, v]) => k + " " + (typeof v === "number" && Math.abs(v) < 1 ? v.toFixed(3) : fmt(v)))
+          .join(", "));
+      td.colSpan = 4; tr.append(td); table.append(tr);
+    }
   }
   panel.append(table);
   if (d.legs.length) {

@@ -130,3 +130,60 @@ def test_the_results_doc_sets_the_fusions_side_by_side_on_the_same_missions(tmp_
     assert "| pose error shared (shipped) | 5 | 5 | 1.000 (0.566–1.000) | 21.0 ± 12.7 | 0 |" in text
     assert "| independent Kalman updates | 5 | 1 | 0.200 (0.036–0.624) | 22.0 ± 12.7 | 0 |" in text
     assert fusion_section(ours, tmp_path / "none") == []
+
+
+def test_decide_expected_takes_the_smallest_expected_time_not_the_interval_midpoint(tmp_path):
+    k, _ = _world()
+    ctx, events = context(k, START, GOAL)
+    # the removal's predictive interval has the larger midpoint (25 s) but the smaller expectation
+    options = {"bypass": Interval(20.0, 22.0), "remove:1": Interval(10.0, 40.0)}
+    xml = ('<Decide name="decide" options="{options}" utilities="{utilities}" blocking_mo="{blocking_mo}" '
+           'choice="{choice}" strategy="expected"/>')
+    leaf = _leaf(tmp_path, ctx, xml, {"/options": options, "/blocking_mo": 1,
+                                      "/utilities": {"bypass": 21.0, "remove:1": 18.5}})
+    leaf.tick_once()
+    assert py_trees.blackboard.Blackboard.get("/choice") == "remove:1"
+    decision = [f for kind, f in events if kind == "decision"][0]
+    assert decision["utilities"] == {"bypass": 21.0, "remove:1": 18.5}
+    assert decision["options"]["remove:1"] == [10.0, 40.0]
+
+
+def test_decide_expected_fails_when_an_option_has_no_expected_time(tmp_path):
+    k, _ = _world()
+    ctx, events = context(k, START, GOAL)
+    xml = ('<Decide name="decide" options="{options}" utilities="{utilities}" blocking_mo="{blocking_mo}" '
+           'choice="{choice}" strategy="expected"/>')
+    leaf = _leaf(tmp_path, ctx, xml, {"/options": {"bypass": Interval(20.0, 22.0), "remove:1": Interval(1, 2)},
+                                      "/blocking_mo": 1, "/utilities": {"bypass": 21.0}})
+    leaf.tick_once()
+    assert leaf.status == py_trees.common.Status.FAILURE
+    assert "remove:1" in leaf.feedback_message
+
+
+def test_the_hindsight_reference_is_each_draws_fastest_executed_option():
+    from namo_bt.bench.calibration import hindsight
+
+    draws = [{"scenario": "warehouse-AB", "seed": 3, "options": [
+        {"option": "bypass", "realised": 24.0}, {"option": "remove:1", "realised": 22.0}]},
+        {"scenario": "warehouse-AB", "seed": 4, "options": []}]
+    assert hindsight(draws) == {("warehouse-AB", 3): 22.0}
+
+
+def test_calibration_names_a_bad_strategy_or_scenario_and_refuses_to_mix_strategies(tmp_path, capsys):
+    import json
+
+    from namo_bt.bench import cli
+    from namo_bt.bench.calibration import run_calibration
+
+    assert cli.main(["calibration", "--strategy", "teleport", "--out", str(tmp_path / "a")]) == 2
+    assert "teleport" in capsys.readouterr().err
+    assert cli.main(["calibration", "--scenarios", "warehouse-XYZ", "--out", str(tmp_path / "a")]) == 2
+    assert "warehouse-XYZ" in capsys.readouterr().err
+    assert cli.main(["overall", "--strategy", "namounc", "--out", str(tmp_path / "a")]) == 2
+    assert not (tmp_path / "a").exists()
+    (tmp_path / "b" / "draws").mkdir(parents=True)
+    (tmp_path / "b" / "draws" / "warehouse-AB-0.json").write_text(json.dumps(
+        {"scenario": "warehouse-AB", "seed": 0, "trial": 0, "options": [], "belief_holds": None}))
+    with pytest.raises(SystemExit, match="strategy namounc, not namounc_expected"):
+        run_calibration(tmp_path / "b", trials=1, workers=1, scenarios=["warehouse-AB"],
+                        strategy="namounc_expected")

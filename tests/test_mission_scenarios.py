@@ -167,3 +167,24 @@ def test_warehouse_abde_blocks_every_way_so_bypassing_alone_fails_and_namounc_ar
     assert any(d["choice"].startswith("remove:") for d in result.report["decisions"])
     bypass, events = _run(tmp_path, "warehouse-ABDE", strategy="priority_bypass", seed=0, name="bypass")
     assert bypass.exit_code == EXIT_FAILED and not _loads(events)
+
+
+def test_namounc_expected_removes_b_where_the_paper_bypasses_into_e(tmp_path):
+    # warehouse-ABE seed 0: the paper's intervals choose the detour through aisle 3-4 (and meet
+    # E there); priced with recourse, the detour's unseen MO makes it dearer than removing B
+    result, events = _run(tmp_path, "warehouse-ABE", strategy="namounc_expected", seed=0)
+    assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
+    decision = result.report["decisions"][0]
+    estimate = next(e for e in events if e["event"] == "estimate")
+    expected = {n: o["expected"] for n, o in estimate["options"].items()}
+    assert decision["utilities"] == pytest.approx(expected)
+    assert decision["choice"] == min(expected, key=expected.get) == "remove:2"
+    for name, (lo, hi) in decision["options"].items():
+        assert lo <= expected[name] <= hi, name  # the expectation lies in its predictive interval
+    bypass = estimate["options"]["bypass"]["recourse"]
+    assert bypass["p_block"] > 0.0 and bypass["blocked_extra"] > 0.0
+    removal = estimate["options"]["remove:2"]["recourse"]
+    assert 1.0 < removal["expected_attempts"] < 5.0 and 0.0 < removal["p_all_fail"] < 0.05
+    paper, _ = _run(tmp_path, "warehouse-ABE", strategy="namounc", seed=0, name="paper")
+    assert paper.report["decisions"][0]["choice"] == "bypass"
+    assert result.report["mission_time"] < paper.report["mission_time"]

@@ -26,7 +26,7 @@ it (``options``), and its terms go to the ``estimate`` event as ``recourse``.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -40,6 +40,16 @@ if TYPE_CHECKING:
 
 PREDICTIVE = (0.05, 0.95)  # the predictive interval's quantiles
 Gauss = TimeDistribution.of_interval
+
+
+def leg_time(iv: Interval, model: Any) -> TimeDistribution:
+    """A GLR-priced leg's duration as this robot drives it (``estimators.yaml`` ``expected``,
+    measured by ``namo-bench legs``): the mean times ``scale``, the σ scaled and ``extra_sd`` added."""
+    d = Gauss(iv)
+    if not d.is_finite:
+        return d
+    return TimeDistribution.gaussian(d.mean * model.scale, math.hypot(float(d.stds[0]) * model.scale,
+                                                                      model.extra_sd))
 
 
 def collapsed(d: TimeDistribution) -> TimeDistribution:
@@ -97,12 +107,13 @@ def along_path(nav: TimeDistribution, path: Path | None, hazards: np.ndarray, st
                "p_removed_there": removed_there}
 
 
-def unseen_removal_time(est: OptionEstimate, alpha: float, beta: float, max_attempts: int) -> TimeDistribution:
+def unseen_removal_time(k: Knowledge, est: OptionEstimate, alpha: float, beta: float,
+                        max_attempts: int) -> TimeDistribution:
     """Removing an unseen MO met on the way, priced on a known removal plan's legs: loads, back-out,
     carry, unload, and the carry's length again back to the path."""
     assert est.removal is not None
     p = est.removal.predicted
-    carry = Gauss(p["carry"])
+    carry = leg_time(p["carry"], k.estimators.expected.carry)
     on = Gauss(p["backout"]).then(carry).then(Gauss(p["unload"])).then(carry)
     d, _ = loads_then(alpha, beta, max_attempts, p["load"].mid, on, carry.then(carry))
     return d
@@ -114,16 +125,18 @@ def removal_time(k: Knowledge, est: OptionEstimate, s: CostSettings,
     assert est.removal is not None
     p = est.removal.predicted
     belief = k.tracks[est.removal.marker_id].belief
+    legs = k.estimators.expected
     m = s.max_attempts if s.action_uncertainty else 1
     alpha, beta = (belief.alpha, belief.beta) if s.action_uncertainty else (1e9, 1e-9)
-    detour = Gauss(est.fallback) if est.fallback is not None and est.fallback.is_finite else give_up
-    after, blocked = along_path(Gauss(p["after"]), est.path,
+    detour = (leg_time(est.fallback, legs.bypass) if est.fallback is not None and est.fallback.is_finite
+              else give_up)
+    after, blocked = along_path(leg_time(p["after"], legs.after), est.path,
                                 _hazards(k, est.path, s), s.stop_before,
-                                unseen_removal_time(est, belief.alpha, belief.beta, s.max_attempts),
+                                unseen_removal_time(k, est, belief.alpha, belief.beta, s.max_attempts),
                                 detour)
-    on = Gauss(p["backout"]).then(Gauss(p["carry"])).then(Gauss(p["unload"])).then(after)
+    on = Gauss(p["backout"]).then(leg_time(p["carry"], legs.carry)).then(Gauss(p["unload"])).then(after)
     loads, terms = loads_then(alpha, beta, m, p["load"].mid, on, detour)
-    d = Gauss(p["approach"]).then(loads)
+    d = leg_time(p["approach"], legs.approach).then(loads)
     terms.update(blocked)
     terms.update({"approach": p["approach"].mid, "after_success": on.mean,
                   "fallback": detour.mean if detour.is_finite else None})
@@ -152,11 +165,11 @@ def price_with_recourse(k: Knowledge, options: dict[str, OptionEstimate], s: Cos
     if bypass.nav.is_finite:
         if best is not None:
             belief = k.tracks[best.removal.marker_id].belief  # type: ignore[union-attr]
-            unseen = unseen_removal_time(best, belief.alpha, belief.beta, s.max_attempts)
+            unseen = unseen_removal_time(k, best, belief.alpha, belief.beta, s.max_attempts)
         else:
             unseen = give_up
         times[BYPASS], bypass.recourse = along_path(
-            Gauss(bypass.nav), bypass.path, _hazards(k, bypass.path, s), s.stop_before, unseen,
+            leg_time(bypass.nav, k.estimators.expected.bypass), bypass.path, _hazards(k, bypass.path, s), s.stop_before, unseen,
             times[best.name] if best is not None else None)
     for name, est in options.items():
         d = times.get(name)

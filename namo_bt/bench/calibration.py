@@ -209,8 +209,8 @@ def summarise(draws: list[dict]) -> dict:
 def hindsight(draws: list[dict]) -> dict[tuple[str, int], float]:
     """``{(scenario, seed): realised cost of the draw's fastest executed option [s]}``: the
     hindsight reference at the first decision (robot time from it to the goal)."""
-    return {(d["scenario"], int(d["seed"])): min(o["realised"] for o in d["options"])
-            for d in draws if d["options"]}
+    return {(d.get("scenario", ""), int(d.get("seed", i))): min(o["realised"] for o in d["options"])
+            for i, d in enumerate(draws) if d["options"]}
 
 
 def _share(flags: list[bool]) -> float | None:

@@ -1,10 +1,10 @@
 """``namo-bench``: experiments and benchmarks (design section 8).
 
-``namo-bench perf|collect|regression|action|sr-bias|blockage|overall|calibration|all [--trials N]
-[--workers N] [--out DIR] [--seed N]``; the experiments also take ``--strategies``,
-``--scenarios``, ``--estimator-config`` and ``--backend local|ray [--ray-address ADDR]``. This
-build implements ``perf``; the other subcommands are recognised and exit 2 naming the issue that
-brings them, so scripts fail loudly rather than silently producing nothing.
+``namo-bench perf|collect|regression|action|sr-bias|blockage|overall|calibration|legs|all
+[--trials N] [--workers N] [--out DIR] [--seed N]``; the experiments also take ``--strategies``,
+``--scenarios``, ``--estimator-config`` and ``--backend local|ray [--ray-address ADDR]``;
+``calibration`` takes ``--strategy`` and ``--scenarios``; ``legs --from DIR[,DIR]`` fits the
+legs of ``namounc_expected`` on the missions of earlier runs (:mod:`namo_bt.bench.legs`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ import sys
 # subcommand -> the issue that implements it
 PENDING: dict[str, int] = {}
 EXPERIMENTS = ("action", "sr-bias", "blockage", "overall", "all")
-COMMANDS = ("perf", "collect", "regression", "action", "sr-bias", "blockage", "overall", "calibration", "all")
+COMMANDS = ("perf", "collect", "regression", "action", "sr-bias", "blockage", "overall", "calibration", "legs",
+            "all")
 
 
 def _positive_int(text: str) -> int:
@@ -63,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--strategies", default=None,
                         help="experiments only: comma-separated strategies to run (default: the experiment's)")
+    parser.add_argument("--from", dest="from_dirs", default=None,
+                        help="legs only: comma-separated folders of earlier runs (calibration or experiment "
+                        "--out) whose missions' legs are fitted")
     parser.add_argument("--strategy", default=None,
                         help="calibration only: the strategy whose first decisions are calibrated (default namounc)")
     parser.add_argument("--estimator-config", default=None,
@@ -234,7 +238,31 @@ def run_calibration_command(args: argparse.Namespace, parser: argparse.ArgumentP
     return 0
 
 
-HANDLERS = {"perf": run_perf_command, "collect": run_collect_command,
+def run_legs_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``namo-bench legs``: see :mod:`namo_bt.bench.legs`."""
+    import json
+    from pathlib import Path
+
+    from namo_bt.bench.legs import run_legs
+    from namo_bt.config import ConfigError
+
+    folders = [Path(f.strip()) for f in (args.from_dirs or "").split(",") if f.strip()]
+    missing = [str(f) for f in folders if not f.is_dir()]
+    if not folders or missing:
+        parser.print_usage(sys.stderr)
+        print(f"namo-bench: error: --from: needs existing folders of earlier runs; not found: {missing}",
+              file=sys.stderr)
+        return 2
+    try:
+        summary = run_legs(folders, Path(args.out or "results/legs"), args.estimator_config)
+    except ConfigError as e:
+        print(f"namo-bench: error: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(summary["legs"], indent=2))
+    return 0
+
+
+HANDLERS = {"perf": run_perf_command, "legs": run_legs_command, "collect": run_collect_command,
             "regression": run_regression_command, "calibration": run_calibration_command,
             **{name: run_experiment_command for name in EXPERIMENTS}}
 
