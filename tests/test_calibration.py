@@ -187,3 +187,20 @@ def test_calibration_names_a_bad_strategy_or_scenario_and_refuses_to_mix_strateg
     with pytest.raises(SystemExit, match="strategy namounc, not namounc_expected"):
         run_calibration(tmp_path / "b", trials=1, workers=1, scenarios=["warehouse-AB"],
                         strategy="namounc_expected")
+
+
+def test_the_observable_best_gives_draws_that_saw_the_same_the_same_choice():
+    from namo_bt.bench.calibration import observable_best
+
+    def draw(seed, bypass, remove, lo=20.0):
+        return {"seed": seed, "options": [
+            {"option": "bypass", "lo": lo, "hi": 40.0, "realised": bypass},
+            {"option": "remove:2", "lo": 22.0, "hi": 44.0, "realised": remove}]}
+
+    # seed 1 in AB (bypass 22 best) and ABE (bypass meets E: 43): one choice for both, remove (25 + 25)
+    # seed 2 saw something else (its own intervals): bypass there
+    draws = [draw(1, 22.0, 25.0), draw(1, 43.0, 25.0), draw(2, 21.0, 24.0, lo=19.0)]
+    got = observable_best(draws)
+    assert got["n_groups"] == 2
+    assert got["observable_chose_fastest"] == pytest.approx(2 / 3, abs=1e-4)
+    assert got["observable_regret_s"] == pytest.approx((3.0 + 0.0 + 0.0) / 3)

@@ -21,9 +21,12 @@ def test_grids_name_existing_scenarios_and_strategies():
             assert c.strategy in STRATEGIES
 
 
+PAPER_PAIR = "namounc,namounc_no_blockage_unc"  # the blockage grid has NAMOUnc-E's pair too
+
+
 def test_a_small_run_writes_results_and_resumes_without_redoing(tmp_path, capsys):
     out = tmp_path / "blockage"
-    assert cli.main(["blockage", "--trials", "1", "--workers", "2", "--out", str(out)]) == 0
+    assert cli.main(["blockage", "--trials", "1", "--workers", "2", "--strategies", PAPER_PAIR, "--out", str(out)]) == 0
     with open(out / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 4
@@ -34,7 +37,7 @@ def test_a_small_run_writes_results_and_resumes_without_redoing(tmp_path, capsys
     assert "## blockage: warehouse-ABE" in summary and "95% CI" in summary
     assert (out / "blockage_warehouse-AB.png").stat().st_size > 1000
     capsys.readouterr()
-    assert cli.main(["blockage", "--trials", "1", "--workers", "2", "--out", str(out)]) == 0
+    assert cli.main(["blockage", "--trials", "1", "--workers", "2", "--strategies", PAPER_PAIR, "--out", str(out)]) == 0
     assert "0 missions to run (4 already" in capsys.readouterr().out
     assert len(done_keys(out / "results.csv")) == 4
     # a second draw for one strategy only
@@ -172,3 +175,18 @@ def test_the_realism_section_splits_contacts_by_world_and_what_was_touched():
                                       row("warehouse-ABDE", 0, 0)]))
     assert "| room | 2 | 0 (0) | 3 (2) |" in text
     assert "| warehouse | 2 | 3 (1) | 0 (0) |" in text
+
+
+def test_the_expected_pricings_ablations_are_paired_per_grid_and_pooled():
+    from namo_bt.bench.results_doc import expected_ablation_section
+
+    rows = (_rows("blockage", "warehouse-AB", "namounc_expected", [20, 21, 22])
+            + _rows("blockage", "warehouse-AB", "namounc_expected_no_blockage_unc", [20, 21, 22])
+            + _rows("blockage", "warehouse-ABE", "namounc_expected", [25, 26, 27])
+            + _rows("blockage", "warehouse-ABE", "namounc_expected_no_blockage_unc", [45, 46, 50])
+            + _rows("blockage", "warehouse-ABE", "namounc", [99, 99, 99]))
+    text = "\n".join(expected_ablation_section(rows))
+    assert "| blockage | warehouse-ABE | blockage unc. | 47.0 ± 2.6 | 26.0 ± 1.0 | -21.0" in text
+    assert "| blockage | **pooled** | blockage unc. | 34.0 ± 14.4 | 23.5 ± 2.9 | -10.5" in text
+    assert "action" not in text.split("|---|")[-1]  # no action rows without action missions
+    assert expected_ablation_section(_rows("blockage", "warehouse-AB", "namounc", [1, 2])) == []

@@ -75,13 +75,14 @@ def loads_then(alpha: float, beta: float, max_attempts: int, t_load: float,
 
 
 def along_path(nav: TimeDistribution, path: Path | None, hazards: np.ndarray, stop_before: float,
-               unseen_removal: TimeDistribution, turn_back: TimeDistribution | None
-               ) -> tuple[TimeDistribution, dict]:
+               unseen_removal: TimeDistribution, turn_back: TimeDistribution | None,
+               turn_around: float = 0.0) -> tuple[TimeDistribution, dict]:
     """Driving ``path`` (``nav`` [s]) when an unseen MO may be met on it, and the terms.
 
     A first MO met at waypoint i (``hazards``) stops the robot ``stop_before`` [m] ahead of it,
-    at the fraction f of the path: then either remove it (``unseen_removal``) and drive the rest,
-    or drive back (f again) and take ``turn_back``, whichever is cheaper in expectation."""
+    at the fraction f of the path: then either remove it (``unseen_removal``, from the stop) and
+    drive the rest, or turn around (``turn_around`` [s]), drive back (f again) and take
+    ``turn_back``, whichever is cheaper in expectation."""
     if path is None or hazards.size == 0 or not hazards.any() or not nav.is_finite:
         return nav, {"p_block": 0.0, "blocked_extra": 0.0}
     p_first, p_clear = first_blockage(hazards)
@@ -97,8 +98,9 @@ def along_path(nav: TimeDistribution, path: Path | None, hazards: np.ndarray, st
     for i in np.flatnonzero(p_first > 0.0):
         f = float(frac[i])
         on = nav1.then(remove)  # to the stop, the removal, the rest: the whole path once
-        if back is not None and 2.0 * f * nav1.mean + back.mean < on.mean:
-            parts.append((float(p_first[i]), nav1.scaled(2.0 * f).then(back)))
+        if back is not None and 2.0 * f * nav1.mean + turn_around + back.mean < on.mean:
+            parts.append((float(p_first[i]), nav1.scaled(2.0 * f).then(back).then(
+                TimeDistribution.gaussian(turn_around))))
         else:
             removed_there += float(p_first[i])
             parts.append((float(p_first[i]), on))
@@ -107,16 +109,31 @@ def along_path(nav: TimeDistribution, path: Path | None, hazards: np.ndarray, st
                "p_removed_there": removed_there}
 
 
+def stop_to_stand_time(k: Knowledge, stop_before: float) -> float:
+    """From the stop in front of a newly met MO to its loading stand, facing it [s]: the rest of
+    ``stop_before`` beyond the stand-off at full speed, the speed-up and slow-down, a quarter turn."""
+    from namo_bt.removal_plan import standoff
+
+    b = k.robot.base
+    run = max(stop_before - standoff(k), 0.0)
+    return run / b.max_linear_speed + b.max_linear_speed / b.max_linear_accel + 0.5 * math.pi / b.max_angular_speed
+
+
+def turn_around_time(k: Knowledge) -> float:
+    """Turning back on the spot [s]: half a turn at the yaw-rate limit."""
+    return math.pi / k.robot.base.max_angular_speed
+
+
 def unseen_removal_time(k: Knowledge, est: OptionEstimate, alpha: float, beta: float,
-                        max_attempts: int) -> TimeDistribution:
-    """Removing an unseen MO met on the way, priced on a known removal plan's legs: loads, back-out,
-    carry, unload, and the carry's length again back to the path."""
+                        max_attempts: int, stop_before: float) -> TimeDistribution:
+    """Removing an unseen MO met on the way, priced on a known removal plan's legs: from the stop
+    to its stand, loads, back-out, carry, unload, and the carry's length again back to the path."""
     assert est.removal is not None
     p = est.removal.predicted
     carry = leg_time(p["carry"], k.estimators.expected.carry)
     on = Gauss(p["backout"]).then(carry).then(Gauss(p["unload"])).then(carry)
     d, _ = loads_then(alpha, beta, max_attempts, p["load"].mid, on, carry.then(carry))
-    return d
+    return TimeDistribution.gaussian(stop_to_stand_time(k, stop_before)).then(d)
 
 
 def removal_time(k: Knowledge, est: OptionEstimate, s: CostSettings,
@@ -132,8 +149,9 @@ def removal_time(k: Knowledge, est: OptionEstimate, s: CostSettings,
               else give_up)
     after, blocked = along_path(leg_time(p["after"], legs.after), est.path,
                                 _hazards(k, est.path, s), s.stop_before,
-                                unseen_removal_time(k, est, belief.alpha, belief.beta, s.max_attempts),
-                                detour)
+                                unseen_removal_time(k, est, belief.alpha, belief.beta, s.max_attempts,
+                                                    s.stop_before),
+                                detour, turn_around_time(k))
     on = Gauss(p["backout"]).then(leg_time(p["carry"], legs.carry)).then(Gauss(p["unload"])).then(after)
     loads, terms = loads_then(alpha, beta, m, p["load"].mid, on, detour)
     d = leg_time(p["approach"], legs.approach).then(loads)
@@ -165,12 +183,12 @@ def price_with_recourse(k: Knowledge, options: dict[str, OptionEstimate], s: Cos
     if bypass.nav.is_finite:
         if best is not None:
             belief = k.tracks[best.removal.marker_id].belief  # type: ignore[union-attr]
-            unseen = unseen_removal_time(k, best, belief.alpha, belief.beta, s.max_attempts)
+            unseen = unseen_removal_time(k, best, belief.alpha, belief.beta, s.max_attempts, s.stop_before)
         else:
             unseen = give_up
         times[BYPASS], bypass.recourse = along_path(
-            leg_time(bypass.nav, k.estimators.expected.bypass), bypass.path, _hazards(k, bypass.path, s), s.stop_before, unseen,
-            times[best.name] if best is not None else None)
+            leg_time(bypass.nav, k.estimators.expected.bypass), bypass.path, _hazards(k, bypass.path, s),
+            s.stop_before, unseen, times[best.name] if best is not None else None, turn_around_time(k))
     for name, est in options.items():
         d = times.get(name)
         if d is None:

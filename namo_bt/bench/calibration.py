@@ -203,7 +203,40 @@ def summarise(draws: list[dict]) -> dict:
             "mean_regret_s": round(float(np.mean(regret)), 3) if regret else None,
             "interval_coverage_unblocked": _share(unblocked), "n_unblocked": len(unblocked),
             "same_state": _share([o["same_state"] for o in options]),
-            "hindsight_s": round(float(np.mean(list(hindsight(draws).values()))), 3) if draws else None}
+            "hindsight_s": round(float(np.mean(list(hindsight(draws).values()))), 3) if draws else None,
+            **observable_best(draws)}
+
+
+def observable_best(draws: list[dict]) -> dict:
+    """What the best rule that sees only what the robot saw could reach: draws whose first
+    decision had the same seed and the same options with the same intervals (the same world
+    model: configurations that differ only where the robot has not looked yet) must get the same
+    choice, so per such group the one option of least total realised cost is taken.
+
+    ``observable_chose_fastest`` and ``observable_regret_s`` are that rule's figures, the bounds
+    of ``chose_fastest`` and ``mean_regret_s`` for any executive with partial knowledge;
+    ``n_groups`` the groups."""
+    groups: dict[tuple, list[dict]] = {}
+    for d in draws:
+        if len(d["options"]) < 2:
+            continue
+        key = (d.get("seed"), tuple(sorted((o["option"], round(float(o["lo"]), 3), round(float(o["hi"]), 3))
+                                           for o in d["options"])))
+        groups.setdefault(key, []).append(d)
+    fastest, regret = [], []
+    for members in groups.values():
+        names = set.intersection(*({o["option"] for o in d["options"]} for d in members))
+        cost = {n: sum(next(o["realised"] for o in d["options"] if o["option"] == n) for d in members)
+                for n in names}
+        pick = min(sorted(cost), key=lambda n: cost[n])
+        for d in members:
+            best = min(o["realised"] for o in d["options"])
+            mine = next(o["realised"] for o in d["options"] if o["option"] == pick)
+            fastest.append(mine <= best + 1e-9)
+            regret.append(mine - best)
+    return {"observable_chose_fastest": _share(fastest),
+            "observable_regret_s": round(float(np.mean(regret)), 3) if regret else None,
+            "n_groups": len(groups)}
 
 
 def hindsight(draws: list[dict]) -> dict[tuple[str, int], float]:
@@ -232,12 +265,12 @@ def write_results(out: Path, draws: list[dict]) -> dict:
                             "blocked_hi": o.get("blocked", [None, None])[1],
                             "later_decisions": o.get("later_decisions")})
     with open(out / "hindsight.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["scenario", "seed", "decision_t", "hindsight_cost", "best_option"])
+        rows = csv.writer(f)
+        rows.writerow(["scenario", "seed", "decision_t", "hindsight_cost", "best_option"])
         for d in draws:
             if d["options"]:
                 best = min(d["options"], key=lambda o: o["realised"])
-                w.writerow([d["scenario"], d["seed"], best["decision_t"], best["realised"], best["option"]])
+                rows.writerow([d["scenario"], d["seed"], best["decision_t"], best["realised"], best["option"]])
     summary = summarise(draws)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary

@@ -30,7 +30,11 @@ WAREHOUSE = ["warehouse-ABC", "warehouse-AB", "warehouse-BC", "warehouse-ABE", "
 #: beside the paper's six: every way to the goal blocked (A, B, D and E), where bypassing alone fails
 ALL_BLOCKED = ["warehouse-ABDE"]
 ALL_STRATEGIES = ["namounc", "priority_bypass", "priority_removal", "random_choice",
-                  "namounc_no_action_unc", "namounc_no_blockage_unc", "informed"]
+                  "namounc_no_action_unc", "namounc_no_blockage_unc", "informed",
+                  "namounc_expected", "namounc_expected_no_action_unc", "namounc_expected_no_blockage_unc"]
+#: the paper's ablations, and the same under the expected time with recourse
+BLOCKAGE_PAIRS = ["namounc", "namounc_no_blockage_unc", "namounc_expected", "namounc_expected_no_blockage_unc"]
+ACTION_PAIRS = ["namounc", "namounc_no_action_unc", "namounc_expected", "namounc_expected_no_action_unc"]
 
 #: paper numbers [s] for summary.md (mean ± std where the paper gives them)
 PAPER = {
@@ -82,10 +86,10 @@ def cells_for(experiment: str, trials: int | None, seed: int = 0) -> list[Cell]:
                 out.extend(Cell(experiment, sc, st, seed + t, t) for t in range(n))
 
     if experiment == "blockage":
-        add(["warehouse-AB", "warehouse-ABE"], ["namounc", "namounc_no_blockage_unc"])
+        add(["warehouse-AB", "warehouse-ABE"], BLOCKAGE_PAIRS)
     elif experiment == "action":
         add([f"{sc}-sr{sr}" for sr in ("0.9", "0.2") for sc in ("warehouse-ABC", "warehouse-AB", "warehouse-BC")],
-            ["namounc", "namounc_no_action_unc"])
+            ACTION_PAIRS)
     elif experiment == "sr-bias":
         unbiased = [f"warehouse-ABC-sr{sr}" for sr in ("0.9", "0.5", "0.2")]
         biased = [f"warehouse-ABC-est{e}-sr{r}" for e in ("0.9", "0.5", "0.2") for r in ("0.9", "0.5", "0.2") if e != r]

@@ -86,15 +86,16 @@ def run_legs(folders: list[Path], out: Path, estimator_config: str | None = None
     samples = leg_samples(reports)
     fits = {kind: fit_leg(samples[kind]) for kind in KINDS}
     out.mkdir(parents=True, exist_ok=True)
+    sources = [str(f) for f in folders]
     summary = {"missions": len(reports), "seeds": [seeds[0], seeds[-1]] if seeds else [],
-               "from": [str(f) for f in folders], "legs": fits}
+               "from": sources, "legs": fits}
     (out / "legs.json").write_text(json.dumps(summary, indent=2) + "\n")
     lines = ["| leg | n | predicted mean [s] | actual mean [s] | scale | extra σ [s] |", "|---|---|---|---|---|---|"]
     for kind, f in fits.items():
         lines.append(f"| {kind} | {f['n']} | {f.get('predicted_mean', '–')} | {f.get('actual_mean', '–')} | "
                      f"{f['scale']} | {f['extra_sd']} |")
     (out / "legs.md").write_text(f"Legs of {len(reports)} missions, seeds {summary['seeds']}, from "
-                                 f"{', '.join(summary['from'])}.\n\n" + "\n".join(lines) + "\n")
+                                 f"{', '.join(sources)}.\n\n" + "\n".join(lines) + "\n")
     source = Path(estimator_config) if estimator_config else config_path("estimators.yaml")
     load_estimator_config(source)  # a bad file is named before anything is written from it
     raw = yaml.safe_load(source.read_text()) or {}
@@ -113,7 +114,7 @@ def _plot(samples: dict, fits: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(KINDS), figsize=(4 * len(KINDS), 4))
-    for ax, kind in zip(axes, KINDS):
+    for ax, kind in zip(axes, KINDS, strict=True):
         a = np.asarray(samples[kind], dtype=float).reshape(-1, 3)
         top = max(float(a[:, [0, 2]].max()) if len(a) else 1.0, 1.0) * 1.05
         ax.plot([0, top], [0, top], color="0.6", lw=1, label="actual = predicted")

@@ -178,10 +178,13 @@ def perf_planner(trials: int | None = None, seed: int = 0) -> dict:
 
 def perf_decision(trials: int | None = None, seed: int = 0) -> dict:
     """The executive section (issue 5): ``{"decision_cycle_ms": {p50, p99, ...}}``, the whole
-    estimate-and-decide step at a warehouse blockage (:mod:`namo_bt.bench.perf_decision`)."""
+    estimate-and-decide step at a warehouse blockage (:mod:`namo_bt.bench.perf_decision`), and
+    ``decision_cycle_expected_ms`` the same step priced with recourse (``namounc_expected``)."""
     from namo_bt.bench.perf_decision import decision_cycle_times
 
-    return {"decision_cycle_ms": decision_cycle_times(n=30 if trials is None else trials)}
+    n = 30 if trials is None else trials
+    return {"decision_cycle_ms": decision_cycle_times(n=n),
+            "decision_cycle_expected_ms": decision_cycle_times(n=n, criterion="expected")}
 
 
 def perf_sim(trials: int | None = None, seed: int = 0) -> dict:

@@ -45,21 +45,25 @@ def blockage_world(scenario: str = "warehouse-ABE", seed: int = 0, seen: tuple[s
     return k, (x, y, th), mission.goal, mission
 
 
-def decision_cycle_times(n: int = 30, model=None) -> dict:
-    """Wall time [ms] of one estimate-and-decide cycle: p50, p99 and the options seen."""
+def decision_cycle_times(n: int = 30, model=None, criterion: str = "laplace") -> dict:
+    """Wall time [ms] of one estimate-and-decide cycle: p50, p99 and the options seen;
+    ``criterion`` ``laplace`` (the paper's intervals) or ``expected`` (with recourse)."""
     from namo_bt.mission import load_bypass_model
 
     model = model or load_bypass_model()
     k, pose, goal, mission = blockage_world()
     est = k.estimators
-    settings = CostSettings(model, est.max_attempts, est.confidence, mission.time_limit)
+    settings = CostSettings(model, est.max_attempts, est.confidence, mission.time_limit, criterion=criterion)
     blocking = min(k.tracks)  # A or B: the first id
     estimate_options(k, pose, goal, blocking, settings)  # warm-up (caches, BLAS)
     times = []
     for _ in range(n):
         t0 = time.perf_counter()
         options = estimate_options(k, pose, goal, blocking, settings)
-        choice = decision.decide({name: o.cost for name, o in options.items()})
+        if criterion == "expected":
+            choice = min(sorted(options), key=lambda name: float(options[name].expected or math.inf))
+        else:
+            choice = decision.decide({name: o.cost for name, o in options.items()})
         times.append(1e3 * (time.perf_counter() - t0))
     t = np.array(times)
     return {"p50": float(np.percentile(t, 50)), "p99": float(np.percentile(t, 99)), "n": n,

@@ -306,6 +306,41 @@ def overall_section(rows: list[dict], img: Path, results: Path | None = None) ->
     return out + [""]
 
 
+def expected_ablation_section(rows: list[dict]) -> list[str]:
+    """Whether blockage and action uncertainty still pay when the options are priced as expected
+    time with recourse: ``namounc_expected`` against its ablations, paired on the same draws, in the
+    blockage and action grids and over the overall comparison's warehouse."""
+    e, e_nb, e_na = "namounc_expected", "namounc_expected_no_blockage_unc", "namounc_expected_no_action_unc"
+    cells = []
+    for experiment, scenarios, ablation in (
+            ("blockage", ["warehouse-AB", "warehouse-ABE"], e_nb),
+            ("action", [f"warehouse-{c}-sr{sr}" for sr in ("0.9", "0.2") for c in ("ABC", "AB", "BC")], e_na),
+            ("overall", ["room"] + [f"warehouse-{c}" for c in CONFIGS + ALL_BLOCKED], e_nb),
+            ("overall", ["room"] + [f"warehouse-{c}" for c in CONFIGS + ALL_BLOCKED], e_na)):
+        pool_w: dict = {}
+        pool_wo: dict = {}
+        for sc in scenarios:
+            w, wo = times(rows, experiment, sc, e), times(rows, experiment, sc, ablation)
+            if w and wo:
+                cells.append((experiment, sc, ablation, w, wo))
+                pool_w.update({(sc, s): t for s, t in w.items()})
+                pool_wo.update({(sc, s): t for s, t in wo.items()})
+        if len({k[0] for k in pool_w}) > 1:
+            cells.append((experiment, "**pooled**", ablation, pool_w, pool_wo))
+    if not cells:
+        return []
+    out = ["### Do blockage and action uncertainty pay under NAMOUnc-E?", "",
+           "NAMOUnc-E (`namounc_expected`) against the same pricing without one uncertainty, on the same "
+           "draws: mean ± std [s], the paired difference w/ − w/o with its 95% CI and p (negative: the "
+           "uncertainty pays).", "",
+           "| experiment | env | without | w/o (ours) | w/ (ours) | w/ − w/o |", "|---|---|---|---|---|---|"]
+    for experiment, sc, ablation, w, wo in cells:
+        what = "blockage unc." if ablation == e_nb else "action unc."
+        out.append(f"| {experiment} | {sc} | {what} | {fmt_mean(wo.values())} | {fmt_mean(w.values())} | "
+                   f"{fmt_diff(paired(w, wo))} |")
+    return out + [""]
+
+
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     """Wilson's 95% interval of a share ``k / n``."""
     if n == 0:
@@ -508,7 +543,7 @@ def generated_block(rows: list[dict], img: Path, elapsed_min: float | None, comm
     if results is not None:
         body += fusion_section(rows, results / "fusion-independent")
     body += (blockage_section(rows, img) + action_section(rows, img) + sr_bias_section(rows)
-             + overall_section(rows, img, results))
+             + overall_section(rows, img, results) + expected_ablation_section(rows))
     if results is not None:
         for name in CALIBRATIONS:
             body += calibration_section(results / name)
