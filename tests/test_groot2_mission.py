@@ -178,3 +178,22 @@ def test_tree_html_opens_at_the_time_in_its_fragment_and_plays(room, browser):
         time.sleep(0.05)
     assert float(browser.evaluate("document.body.dataset.t")) > 12.5, "play moves the time on"
     browser.evaluate("document.getElementById('play').click()")
+
+
+def test_tree_html_shows_the_expected_time_and_the_recourse_of_each_option(tmp_path, browser):
+    result = run_mission(MissionOptions(scenario="warehouse-ABE", strategy="namounc_expected", seed=0,
+                                        out=tmp_path / "expected", quiet=True))
+    assert result.exit_code == EXIT_SUCCESS
+    decision = result.report["decisions"][0]
+    assert decision["strategy"] == "expected"
+    assert set(decision["recourse"]) == set(decision["options"])
+    browser.open((result.out / "tree.html").as_uri())
+    log = read_btlog(result.out / "tree.btlog")
+    _slide(browser, round(decision["stamp"] - log.first_usec / 1e6, 1))
+    panel = browser.evaluate("document.getElementById('decision').textContent")
+    assert "5-95% interval [s]" in panel and "expected [s]" in panel
+    assert f"{decision['utilities']['remove:2']:.1f}" in panel
+    rows = browser.evaluate("[...document.querySelectorAll('#decision tr.recourse')].map(r => r.textContent)")
+    assert len(rows) == len(decision["options"])
+    assert any("expected_attempts 1.5" in r and "p_all_fail 0.010" in r for r in rows), rows
+    assert any(r.startswith("p_block 0.501") for r in rows), rows
