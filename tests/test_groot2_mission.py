@@ -195,5 +195,5 @@ def test_tree_html_shows_the_expected_time_and_the_recourse_of_each_option(tmp_p
     assert f"{decision['utilities']['remove:2']:.1f}" in panel
     rows = browser.evaluate("[...document.querySelectorAll('#decision tr.recourse')].map(r => r.textContent)")
     assert len(rows) == len(decision["options"])
-    assert any("expected_attempts 1.5" in r and "p_all_fail 0.010" in r for r in rows), rows
+    assert any("expected_attempts 1.5" in r and "p_all_fail 0.01" in r for r in rows), rows
     assert any(r.startswith("p_block 0.501") for r in rows), rows
