@@ -81,6 +81,14 @@ def test_a_sum_of_times_has_the_summed_mean_and_variance(m1, s1, m2, s2):
     assert d.quantile(0.95) == pytest.approx(norm.ppf(0.95, m1 + m2, math.hypot(s1, s2)), rel=1e-6, abs=1e-6)
 
 
+def test_a_sum_of_mixtures_weighs_each_pair_of_outcomes_by_their_product():
+    a = TimeDistribution.mixture([(0.2, TimeDistribution.gaussian(0.0)), (0.8, TimeDistribution.gaussian(10.0))])
+    b = TimeDistribution.mixture([(0.5, TimeDistribution.gaussian(0.0)), (0.5, TimeDistribution.gaussian(100.0))])
+    d = a.then(b)
+    assert d.mean == pytest.approx(8.0 + 50.0)
+    assert d.cdf(5.0) == pytest.approx(0.2 * 0.5)  # both at 0
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.floats(0.05, 1.0), st.floats(0, 200), st.floats(0.0, 20)), min_size=1, max_size=8),
        st.floats(0.02, 0.98))
