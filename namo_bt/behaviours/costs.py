@@ -68,6 +68,7 @@ class OptionEstimate:
     path: Path | None = None
     removal: RemovalPlan | None = None
     fallback: Interval | None = None
+    hazards: np.ndarray | None = None
     expected: float | None = None
     recourse: dict | None = None
 
@@ -135,23 +136,15 @@ def leg_headings(plan: RemovalPlan, heading: float) -> list[tuple[Path | None, f
 
 def path_blockage(k: Knowledge, path: Path | None) -> float:
     """p(b|T, r) over the path's waypoints in unexplored cells."""
-    if path is None or len(path.waypoints) == 0:
-        return 0.0
-    pts = np.asarray(path.waypoints, dtype=float)
-    unexplored = ~k.explored.is_explored(pts)
-    if not unexplored.any():
-        return 0.0
-    widths = passage_widths(k.static, path.poses, max_range=5.0)[unexplored]
-    size = k.estimators.mo_size
-    return float(blockage.trajectory_blockage(widths, k.robot_radius, size.mu, size.sigma,
-                                              k.estimators.blockage.k, k.free_area))
+    return blockage_of(path_hazards(k, path))
 
 
-def path_hazards(k: Knowledge, path: Path | None) -> np.ndarray:
-    """The per-waypoint hazards of unseen MOs along the path (the factors of eq. 9), 0 at
-    waypoints in explored cells; ``(n,)`` for the path's ``n`` waypoints."""
+def path_hazards(k: Knowledge, path: Path | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(hazards, unexplored)``: the per-waypoint hazards of unseen MOs along the path (the
+    factors of eq. 9), 0 at waypoints in explored cells, and which waypoints are unexplored;
+    ``(n,)`` each for the path's ``n`` waypoints."""
     if path is None or len(path.waypoints) == 0:
-        return np.zeros(0)
+        return np.zeros(0), np.zeros(0, dtype=bool)
     pts = np.asarray(path.waypoints, dtype=float)
     unexplored = ~k.explored.is_explored(pts)
     hazards = np.zeros(len(pts))
@@ -160,7 +153,13 @@ def path_hazards(k: Knowledge, path: Path | None) -> np.ndarray:
         size = k.estimators.mo_size
         hazards[unexplored] = blockage.waypoint_blockage(widths, k.robot_radius, size.mu, size.sigma,
                                                          k.estimators.blockage.k, k.free_area)
-    return hazards
+    return hazards, unexplored
+
+
+def blockage_of(hazards: tuple[np.ndarray, np.ndarray]) -> float:
+    """p(b|T, r) of :func:`path_hazards`' result: eq. 9's product over the unexplored waypoints."""
+    h, unexplored = hazards
+    return blockage.hazards_blockage(h[unexplored])
 
 
 def _blocked(p_block: float, c_mo: Interval) -> Interval:
@@ -260,10 +259,11 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     removals = {mid: _removal_estimate(k, plan, [prices[i] for i in legs[mid]], by_nav, s)
                 for mid, plan in sorted(plans.items())}
     c_ref = blockage_reference(removals, blocking_id, s.time_limit)
-    by_p = path_blockage(k, by_path) if s.blockage_uncertainty else 0.0
+    by_h = path_hazards(k, by_path) if s.blockage_uncertainty else None
+    by_p = blockage_of(by_h) if by_h is not None else 0.0
     by_blocked = _blocked(by_p, c_ref)
     options = {BYPASS: OptionEstimate(BYPASS, by_nav + by_blocked, by_nav, by_p, by_blocked,
-                                      path=by_path)}
+                                      path=by_path, hazards=None if by_h is None else by_h[0])}
     for _, est in sorted(removals.items()):
         est.blocked = _blocked(est.p_block, c_ref)
         assert est.c_mo is not None  # every removal option has its C_MO
@@ -317,9 +317,11 @@ def _removal_estimate(k: Knowledge, plan: RemovalPlan, leg_prices: list[Interval
                         "unload": Interval.point(base.unload_duration), "after": after})
     t_mo = removal_time(plan)
     c_mo, success = removal_cost(t_mo, k.tracks[plan.marker_id], by_nav, s)
-    p_block = path_blockage(k, plan.after) if s.blockage_uncertainty else 0.0
+    hazards = path_hazards(k, plan.after) if s.blockage_uncertainty else None
+    p_block = blockage_of(hazards) if hazards is not None else 0.0
     return OptionEstimate(removal_option(plan.marker_id), INFEASIBLE, after, p_block,
-                          Interval(0.0, 0.0), c_mo, t_mo, success, path=plan.after, removal=plan)
+                          Interval(0.0, 0.0), c_mo, t_mo, success, path=plan.after, removal=plan,
+                          hazards=None if hazards is None else hazards[0])
 
 
 def blockage_reference(removals: dict[int, OptionEstimate], blocking_id: int | None,

@@ -148,7 +148,7 @@ def removal_time(k: Knowledge, est: OptionEstimate, s: CostSettings,
     detour = (leg_time(est.fallback, legs.bypass) if est.fallback is not None and est.fallback.is_finite
               else give_up)
     after, blocked = along_path(leg_time(p["after"], legs.after), est.path,
-                                _hazards(k, est.path, s), s.stop_before,
+                                _hazards(est), s.stop_before,
                                 unseen_removal_time(k, est, belief.alpha, belief.beta, s.max_attempts,
                                                     s.stop_before),
                                 detour, turn_around_time(k))
@@ -161,10 +161,9 @@ def removal_time(k: Knowledge, est: OptionEstimate, s: CostSettings,
     return d, terms
 
 
-def _hazards(k: Knowledge, path: Path | None, s: CostSettings) -> np.ndarray:
-    from namo_bt.behaviours.costs import path_hazards
-
-    return path_hazards(k, path) if s.blockage_uncertainty else np.zeros(0)
+def _hazards(est: OptionEstimate) -> np.ndarray:
+    """The option's per-waypoint hazards (none without blockage uncertainty)."""
+    return np.zeros(0) if est.hazards is None else est.hazards
 
 
 def price_with_recourse(k: Knowledge, options: dict[str, OptionEstimate], s: CostSettings) -> None:
@@ -187,7 +186,7 @@ def price_with_recourse(k: Knowledge, options: dict[str, OptionEstimate], s: Cos
         else:
             unseen = give_up
         times[BYPASS], bypass.recourse = along_path(
-            leg_time(bypass.nav, k.estimators.expected.bypass), bypass.path, _hazards(k, bypass.path, s),
+            leg_time(bypass.nav, k.estimators.expected.bypass), bypass.path, _hazards(bypass),
             s.stop_before, unseen, times[best.name] if best is not None else None, turn_around_time(k))
     for name, est in options.items():
         d = times.get(name)

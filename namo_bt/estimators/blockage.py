@@ -34,7 +34,7 @@ from scipy.special import ndtr
 from namo_bt.estimators.interval import Interval, check_probability, check_real
 
 __all__ = ["blockage_given_size", "corridor_blockage", "waypoint_blockage", "trajectory_blockage",
-           "blockage_cost"]
+           "hazards_blockage", "blockage_cost"]
 
 _GL_NODES = 32  # Gauss-Legendre nodes over at most ±8σ of the Gaussian: |error| < 1e-11 vs adaptive quad
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(_GL_NODES)
@@ -184,7 +184,13 @@ def trajectory_blockage(widths, robot_radius: float, mu: float, sigma: float, k:
 
     ``p(pt_i)`` is clipped to [0, 1]; the product is evaluated as ``-expm1(Σ log1p(-p_i))``.
     """
-    p_i = waypoint_blockage(widths, robot_radius, mu, sigma, k, free_area, rng)
+    return hazards_blockage(waypoint_blockage(widths, robot_radius, mu, sigma, k, free_area, rng))
+
+
+def hazards_blockage(hazards) -> float:
+    """``1 - Π_i (1 - h_i)`` of per-waypoint hazards (eq. 9's product, as ``-expm1(Σ log1p(-h_i))``);
+    0 for none."""
+    p_i = np.asarray(hazards, dtype=float).reshape(-1)
     if p_i.size == 0:
         return 0.0
     with np.errstate(divide="ignore"):

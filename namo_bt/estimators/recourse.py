@@ -37,7 +37,7 @@ __all__ = ["TimeDistribution", "load_outcomes", "first_blockage", "PRUNE_WEIGHT"
 
 PRUNE_WEIGHT = 1e-9  # components lighter than this are dropped (their mass re-spread)
 MAX_COMPONENTS = 4096  # a sum of mixtures keeps at most this many components (the heaviest)
-_BISECTIONS = 60  # quantile bisection steps: the bracket shrinks by 2^-60
+_GRID, _ROUNDS = 64, 6  # quantile search: the bracket shrinks by 64^6 ≈ 7e10
 
 
 @dataclass(frozen=True)
@@ -115,33 +115,41 @@ class TimeDistribution:
             return math.inf
         return float(np.dot(self.weights, self.means))
 
-    def cdf(self, t: float) -> float:
-        """``P(duration <= t)``."""
-        with np.errstate(over="ignore", divide="ignore"):
-            z = np.where(self.stds > 0.0, (t - self.means) / np.where(self.stds > 0.0, self.stds, 1.0),
-                         np.where(t >= self.means, np.inf, -np.inf))
-        return float(np.dot(self.weights, ndtr(z)))
+    def cdf(self, t):
+        """``P(duration <= t)``, for a number or an array of times."""
+        t_arr = np.asarray(t, dtype=float)[..., None]
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            z = np.where(self.stds > 0.0, (t_arr - self.means) / np.where(self.stds > 0.0, self.stds, 1.0),
+                         np.where(t_arr >= self.means, np.inf, -np.inf))
+        p = ndtr(z) @ self.weights
+        return float(p) if np.ndim(p) == 0 else p
+
+    def quantiles(self, qs) -> np.ndarray:
+        """The ``qs`` quantiles [s] (each in (0, 1)), by a bracketing search on :meth:`cdf`
+        evaluated at ``_GRID`` points a round: the bracket shrinks by ``_GRID`` each round."""
+        q = np.array([check_real("q", v, lo=0.0, hi=1.0, lo_open=True, hi_open=True) for v in np.ravel(qs)])
+        if not self.is_finite:
+            return np.full(q.shape, math.inf)
+        lo = np.full(q.shape, float(np.min(self.means - 9.0 * self.stds)))
+        hi = np.full(q.shape, float(np.max(self.means + 9.0 * self.stds)))
+        steps = np.linspace(0.0, 1.0, _GRID + 1)
+        for _ in range(_ROUNDS):
+            grid = lo[:, None] + (hi - lo)[:, None] * steps  # (k, GRID + 1)
+            below = self.cdf(grid) < q[:, None]  # True up to the quantile (the cdf is monotone)
+            i = np.clip(below.sum(axis=1) - 1, 0, _GRID - 1)
+            rows = np.arange(len(q))
+            lo, hi = grid[rows, i], grid[rows, i + 1]
+        return 0.5 * (lo + hi)
 
     def quantile(self, q: float) -> float:
-        """The ``q`` quantile [s] by bisection on :meth:`cdf` (``inf`` when not finite)."""
-        q = check_real("q", q, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
-        if not self.is_finite:
-            return math.inf
-        lo = float(np.min(self.means - 9.0 * self.stds))
-        hi = float(np.max(self.means + 9.0 * self.stds))
-        for _ in range(_BISECTIONS):
-            mid = 0.5 * (lo + hi)
-            if self.cdf(mid) < q:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi)
+        """The ``q`` quantile [s] (``inf`` when not finite)."""
+        return float(self.quantiles([q])[0])
 
     def interval(self, lo_q: float = 0.05, hi_q: float = 0.95) -> Interval:
         """The predictive interval ``[q_lo, q_hi]`` [s], clipped at 0 s."""
         if not self.is_finite:
             return Interval(math.inf, math.inf)
-        lo, hi = max(self.quantile(lo_q), 0.0), max(self.quantile(hi_q), 0.0)
+        lo, hi = (max(float(v), 0.0) for v in self.quantiles([lo_q, hi_q]))
         return Interval(lo, max(lo, hi))
 
 
