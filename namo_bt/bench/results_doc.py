@@ -315,18 +315,22 @@ def expected_ablation_section(rows: list[dict]) -> list[str]:
     for experiment, scenarios, ablation in (
             ("blockage", ["warehouse-AB", "warehouse-ABE"], e_nb),
             ("action", [f"warehouse-{c}-sr{sr}" for sr in ("0.9", "0.2") for c in ("ABC", "AB", "BC")], e_na),
-            ("overall", ["room"] + [f"warehouse-{c}" for c in CONFIGS + ALL_BLOCKED], e_nb),
-            ("overall", ["room"] + [f"warehouse-{c}" for c in CONFIGS + ALL_BLOCKED], e_na)):
+            ("overall", [f"warehouse-{c}" for c in CONFIGS], e_nb),
+            ("overall", [f"warehouse-{c}" for c in CONFIGS], e_na),
+            ("overall", [f"warehouse-{c}" for c in ALL_BLOCKED], e_nb),
+            ("overall", [f"warehouse-{c}" for c in ALL_BLOCKED], e_na)):
         pool_w: dict = {}
         pool_wo: dict = {}
         for sc in scenarios:
             w, wo = times(rows, experiment, sc, e), times(rows, experiment, sc, ablation)
             if w and wo:
-                cells.append((experiment, sc, ablation, w, wo))
+                if experiment != "overall" or len(scenarios) == 1:  # the overall's six: pooled only
+                    cells.append((experiment, sc, ablation, w, wo))
                 pool_w.update({(sc, s): t for s, t in w.items()})
                 pool_wo.update({(sc, s): t for s, t in wo.items()})
         if len({k[0] for k in pool_w}) > 1:
-            cells.append((experiment, "**pooled**", ablation, pool_w, pool_wo))
+            label = "**warehouse pooled**" if experiment == "overall" else "**pooled**"
+            cells.append((experiment, label, ablation, pool_w, pool_wo))
     if not cells:
         return []
     out = ["### Do blockage and action uncertainty pay under NAMOUnc-E?", "",
@@ -464,7 +468,10 @@ def calibration_section(cal: Path) -> list[str]:
     m = summarise(draws)
     out += ["", f"`summary.json`: belief_coverage {m['belief_coverage']} (aim ≥ 0.93), interval_coverage "
             f"{m['interval_coverage']} (aim ≥ 0.9), n_options {m['n_options']}, chose_fastest "
-            f"{m['chose_fastest']}, mean_regret_s {m['mean_regret_s']}, hindsight_s {m['hindsight_s']}.", ""]
+            f"{m['chose_fastest']}, mean_regret_s {m['mean_regret_s']}, hindsight_s {m['hindsight_s']}; the "
+            f"observable bound (the best single choice per group of draws that saw the same at their first "
+            f"decision, {m['n_groups']} groups): chose the fastest {m['observable_chose_fastest']}, regret "
+            f"{m['observable_regret_s']} s.", ""]
     return out
 
 
