@@ -123,7 +123,8 @@ def sim_command() -> list[str]:
 def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", rtf: float | None = None,
                         robot: str = "robot0", gui: bool = False, extra_args: list[str] | None = None,
                         log_dir: str | Path | None = None, timeout: float = 60.0,
-                        lease_ms: int = 1000, robot_config: str | Path | None = None) -> RobotProcess:
+                        lease_ms: int = 1000, robot_config: str | Path | None = None,
+                        env: dict[str, str] | None = None) -> RobotProcess:
     """Start ``namo-sim`` on a free loopback port and wait for its ready line.
 
     Args:
@@ -140,6 +141,7 @@ def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", r
             after about this long [ms]
         robot_config: the robot.yaml the robot process simulates (default configs/robot.yaml);
             the executive must read the same file
+        env: more environment variables of the child (e.g. ``NAMO_SIM_PROFILE``)
     """
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -155,10 +157,10 @@ def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", r
     log_dir = Path(log_dir) if log_dir else Path(tempfile.mkdtemp(prefix="namo-sim-"))
     log_dir.mkdir(parents=True, exist_ok=True)
     log_path = log_dir / f"namo-sim-{port}.log"
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    child_env = dict(os.environ, PYTHONUNBUFFERED="1", **(env or {}))
     with open(log_path, "w", encoding="utf-8") as log:  # the child keeps its own descriptor
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                env=env, start_new_session=True)
+                                env=child_env, start_new_session=True)
     child = RobotProcess(proc, endpoint, log_path, robot)
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

@@ -31,6 +31,7 @@ from sim.faults import FaultInjector, FaultSpecError, parse_faults
 from sim.physics import DT
 
 TRACE = bool(os.environ.get("NAMO_SIM_TRACE"))
+PROFILE_ENV = "NAMO_SIM_PROFILE"  # a file: the serving loop runs under cProfile, its stats go there
 QUERY_TIMEOUT = 120.0  # [s wall] a query waits at most this long for the main loop
 CMD_WAIT = 1.0  # [s wall] a step with cmd_seq waits at most this long for that cmd/vel
 TOKEN_QUERY_TIMEOUT = 1.0  # [s wall] asking Zenoh whether a holder's liveliness token is there
@@ -452,10 +453,19 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    profile_path = os.environ.get(PROFILE_ENV)
+    profiler = None
+    if profile_path:  # namo_bt.bench.perf_profile: the serving loop under cProfile
+        import cProfile
+        profiler = cProfile.Profile()
+        profiler.enable()
     try:
         server.run()
     finally:
         server.close()
+        if profiler is not None:
+            profiler.disable()
+            profiler.dump_stats(profile_path)
     return 0
 
 

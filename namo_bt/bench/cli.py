@@ -59,7 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--sections",
         default=None,
-        help="perf only: comma-separated sections to run (default: all of this build)",
+        help="perf only: comma-separated sections to run (default: all but mission, the "
+             "end-to-end mission set: --sections mission)",
     )
     parser.add_argument("--strategies", default=None,
                         help="experiments only: comma-separated strategies to run (default: the experiment's)")

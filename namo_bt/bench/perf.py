@@ -32,6 +32,7 @@ __all__ = [
     "perf_estimators",
     "perf_planner",
     "perf_faults",
+    "perf_mission",
     "SECTIONS",
     "TARGETS_MS",
     "machine_info",
@@ -203,9 +204,28 @@ def perf_faults(trials: int | None = None, seed: int = 0) -> dict:
     return {"faults": robot_lost_times(trials=3 if trials is None else trials, seed=seed + 1)}
 
 
+def perf_mission(trials: int | None = None, seed: int = 0, out: str | Path | None = None) -> dict:
+    """The end-to-end section (issue 25): ``{"mission": {rtf: {p50, p10, ...}, wall_total_s,
+    missions: [...]}}``, the fixed lockstep mission set of :mod:`namo_bt.bench.perf_mission`
+    (``trials``: only the first that many missions of it). Run directories go under
+    ``out/missions/runs``."""
+    import tempfile
+
+    from namo_bt.bench.perf_mission import MISSION_SET, run_mission_set
+
+    missions = MISSION_SET if trials is None else MISSION_SET[:max(1, trials)]
+    where = Path(out) / "missions" if out is not None else Path(tempfile.mkdtemp(prefix="namo-perf-mission-"))
+    return run_mission_set(where, missions)
+
+
 SECTIONS: dict[str, Callable[..., dict]] = {"estimators": perf_estimators, "planner": perf_planner,
                                             "decision": perf_decision, "sim": perf_sim,
-                                            "faults": perf_faults}
+                                            "faults": perf_faults, "mission": perf_mission}
+#: sections that keep files of their own under ``out`` (their functions take ``out``)
+WRITES_FILES = {"mission"}
+#: what ``namo-bench perf`` runs without ``--sections``: the mission set (minutes of missions)
+#: only when asked for
+DEFAULT_SECTIONS = [name for name in SECTIONS if name != "mission"]
 
 
 def machine_info() -> dict:
@@ -264,7 +284,10 @@ def format_table(summary: dict) -> str:
         ok = "" if target is None else ("yes" if v["p50"] <= target else "NO")
         t = "" if target is None else f"<= {target:g}"
         low = f"{v['min']:>10.4f}" if "min" in v else f"{'':>10s}"
-        lines.append(f"{name:44s} {v['p50']:>10.4f} {v['p99']:>10.4f} {low} {t:>9s}  {ok}")
+        high = f"{v['p99']:>10.4f}" if "p99" in v else f"{'':>10s}"
+        lines.append(f"{name:44s} {v['p50']:>10.4f} {high} {low} {t:>9s}  {ok}")
+        if "p10" in v:  # a rate (the mission set's real-time factor): its low tail
+            lines.append(f"{name + ' p10':44s} {v['p10']:>10.4f}")
     return "\n".join(lines)
 
 
@@ -276,15 +299,16 @@ def _ratios(summary: dict) -> None:
 
 
 def run_perf(out_dir: str | Path, sections: list[str] | None = None, *, trials: int | None = None, seed: int = 0, echo=print) -> dict:
-    """Run the ``sections`` (all registered when ``None``), merge their dicts with the machine
+    """Run the ``sections`` (:data:`DEFAULT_SECTIONS` when ``None``), merge their dicts with the machine
     info into ``out_dir/summary.json``, print the table, and return the summary."""
-    names = list(SECTIONS) if sections is None else list(sections)
+    names = list(DEFAULT_SECTIONS) if sections is None else list(sections)
     unknown = [s for s in names if s not in SECTIONS]
     if unknown:
         raise ValueError(f"unknown perf section(s) {unknown}; known: {sorted(SECTIONS)}")
     summary: dict = {"machine": machine_info(), "sections": names, "stamp": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     for name in names:
-        part = SECTIONS[name](trials=trials, seed=seed)
+        extra = {"out": out_dir} if name in WRITES_FILES else {}
+        part = SECTIONS[name](trials=trials, seed=seed, **extra)
         clash = set(part) & set(summary)
         if clash:
             raise RuntimeError(f"perf section {name!r} redefines keys {sorted(clash)}")
