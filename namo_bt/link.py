@@ -60,6 +60,18 @@ class AuthorityError(LinkError):
         self.holder = holder
 
 
+def direct(callback: Callable[[Any], None]) -> Any:
+    """``callback`` as a Zenoh handler run on Zenoh's receiving thread itself, not handed to a
+    Python thread of its own (zenoh-python's default, ``indirect=True``): that hand-off was
+    most of a ``sim/step`` round trip (1.6 ms against 0.3 ms, measured here). Only for short
+    callbacks that never block (a lock held for a copy, a decode). Falls back to the plain
+    callback where zenoh-python has no such option (it is marked unstable)."""
+    try:
+        return zenoh.handlers.Callback(callback, indirect=False)
+    except TypeError:
+        return callback
+
+
 def executive_name() -> str:
     """How this executive names itself to the robot and to other operators."""
     return f"namo-mission pid {os.getpid()} on {socket.gethostname()}"
@@ -209,6 +221,38 @@ class _Stream:
         return None
 
 
+class _Replies:
+    """The replies of one query, handed from Zenoh's callback thread to the waiting one: the
+    payloads of the ok replies in arrival order, then :attr:`END` once the query is finished."""
+
+    NONE = object()  # nothing arrived within the wait
+    END = object()  # the query is over: no more replies
+
+    def __init__(self) -> None:
+        self._items: collections.deque = collections.deque()
+        self._cv = threading.Condition()
+
+    def reply(self, reply: Any) -> None:
+        if reply.ok is None:  # an error reply: as before, skipped
+            return
+        data = reply.ok.payload.to_bytes()
+        with self._cv:
+            self._items.append(data)
+            self._cv.notify()
+
+    def done(self) -> None:
+        with self._cv:
+            self._items.append(self.END)
+            self._cv.notify()
+
+    def next(self, timeout: float) -> Any:
+        """The next payload (bytes), :attr:`END`, or :attr:`NONE` after ``timeout`` [s]."""
+        with self._cv:
+            if not self._items:
+                self._cv.wait(timeout)
+            return self._items.popleft() if self._items else self.NONE
+
+
 class RobotLink:
     """Zenoh client of the robot process.
 
@@ -286,7 +330,7 @@ class RobotLink:
             return P.key(name, robot)
 
         self._alive_sub = self.session.liveliness().declare_subscriber(
-            k(P.ALIVE), self._on_liveliness, history=True)
+            k(P.ALIVE), direct(self._on_liveliness), history=True)
         self._holder_token = None
         try:
             self.grant = self._claim(take_over, claim_timeout)
@@ -294,16 +338,18 @@ class RobotLink:
             self._close_session()
             raise
         # subscribed after the claim: the sensing key it brings verifies every message
+        # the callbacks run on Zenoh's thread (direct): each is a lock held for a copy
         self._subs = [
-            self.session.declare_subscriber(k(P.POSE), self._guard(P.POSE, self._on_pose)),
-            self.session.declare_subscriber(k(P.SCAN), self._guard(P.SCAN, self._on_scan)),
-            self.session.declare_subscriber(k(P.MARKERS), self._guard(P.MARKERS, self._on_markers)),
-            self.session.declare_subscriber(k(P.SIM_CLOCK), self._guard(P.SIM_CLOCK, self._on_clock)),
-            self.session.declare_subscriber(k(P.DIAGNOSTICS), self._guard(P.DIAGNOSTICS, self._on_diagnostics)),
+            self.session.declare_subscriber(k(P.POSE), direct(self._guard(P.POSE, self._on_pose))),
+            self.session.declare_subscriber(k(P.SCAN), direct(self._guard(P.SCAN, self._on_scan))),
+            self.session.declare_subscriber(k(P.MARKERS), direct(self._guard(P.MARKERS, self._on_markers))),
+            self.session.declare_subscriber(k(P.SIM_CLOCK), direct(self._guard(P.SIM_CLOCK, self._on_clock))),
+            self.session.declare_subscriber(k(P.DIAGNOSTICS),
+                                            direct(self._guard(P.DIAGNOSTICS, self._on_diagnostics))),
         ]
         for action in P.ACTIONS:
             self._subs.append(self.session.declare_subscriber(
-                P.action_key(action, "status", robot), self._guard("status", self._on_status)))
+                P.action_key(action, "status", robot), direct(self._guard("status", self._on_status))))
         # DROP: a command the transport cannot take now is stale by the next tick anyway, and
         # a hung robot must not block the executive (the robot's watchdog stops it)
         self._cmd_pub = self.session.declare_publisher(
@@ -540,29 +586,31 @@ class RobotLink:
 
     def _query(self, key_expr: str, payload: bytes) -> dict:
         """One request-reply; gives up at ``query_timeout`` or as soon as the robot's liveliness
-        token goes (a hung robot loses it at its Zenoh lease), whichever comes first."""
+        token goes (a hung robot loses it at its Zenoh lease), whichever comes first.
+
+        The replies come to a callback that wakes this thread (no polling: a lockstep mission
+        makes one of these a tick, and a poll's sleep was most of the wire's time)."""
         deadline = time.monotonic() + self.query_timeout
+        waiter = _Replies()
         try:
-            replies = self.session.get(key_expr, payload=payload, attachment=self._signed(payload),
-                                       timeout=self.query_timeout)
+            self.session.get(key_expr, payload=payload, attachment=self._signed(payload),
+                             timeout=self.query_timeout,
+                             handler=self._reply_handler(waiter))
         except zenoh.ZError as exc:  # the session is closed
             raise LinkError(f"{key_expr}: query failed: {exc}") from None
-        polls = 0
-        while time.monotonic() < deadline:
-            try:
-                reply = replies.try_recv()
-            except zenoh.ZError:  # "channel is empty and closed": every reply has been received
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
                 break
-            if reply is None:
+            item = waiter.next(min(left, 0.05))
+            if item is _Replies.NONE:  # nothing yet
                 if self.lost:
                     raise LinkError(f"{key_expr}: the robot's liveliness token is gone")
-                polls += 1
-                time.sleep(0 if polls < 50 else 0.001)  # the common reply takes ~2 ms
                 continue
-            if reply.ok is None:
-                continue
+            if item is _Replies.END:  # every reply has been received
+                break
             try:
-                answer = P.decode_json(reply.ok.payload.to_bytes())
+                answer = P.decode_json(item)
             except P.DecodeError as exc:
                 self.dropped[(key_expr, exc.kind)] += 1
                 continue
@@ -573,6 +621,14 @@ class RobotLink:
                 raise LinkError(f"{key_expr}: {answer.get('error', 'refused')}")
             return answer
         raise LinkError(f"{key_expr}: no reply (robot gone or hung?)")
+
+    @staticmethod
+    def _reply_handler(waiter: "_Replies") -> Any:
+        """The replies' handler: on Zenoh's thread (see :func:`direct`), ending with ``done``."""
+        try:
+            return zenoh.handlers.Callback(waiter.reply, waiter.done, indirect=False)
+        except TypeError:  # no such option in this zenoh-python
+            return zenoh.handlers.Callback(waiter.reply, waiter.done)
 
     def send_goal(self, action: str, payload: bytes) -> GoalHandle:
         """Start an action; the robot answers at once whether it accepted the goal."""

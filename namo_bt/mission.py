@@ -150,13 +150,28 @@ def default_run_dir(scenario: str, strategy: str) -> Path:
     return Path("runs") / f"{stamp}-{Path(scenario).stem}-{strategy}"
 
 
+#: the bypass-time model last loaded, by (file, mtime, size): a worker's missions share it
+_MODEL_CACHE: dict[tuple, object] = {}
+
+
 def load_bypass_model():
-    """The shipped GLR bypass-time model (``namo_bt/models/bypass_glr.json``)."""
+    """The shipped GLR bypass-time model (``namo_bt/models/bypass_glr.json``).
+
+    Loading refits the GP with its saved hyperparameters (a Cholesky factor of the training
+    set, about 0.1 s); the fitted model is kept for the next mission of this process, while the
+    file is unchanged (its ``predict`` changes nothing in it)."""
     from namo_bt.estimators import bypass
     path = Path(__file__).resolve().parent / "models" / "bypass_glr.json"
     if not path.is_file():
         raise ConfigError(path, "", str(path), "the bypass-time model is missing (run namo-bench collect)")
-    return bypass.BypassTimeModel.load(path)
+    st = path.stat()
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    model = _MODEL_CACHE.get(key)
+    if model is None:
+        model = bypass.BypassTimeModel.load(path)
+        _MODEL_CACHE.clear()
+        _MODEL_CACHE[key] = model
+    return model
 
 
 def run_mission(opts: MissionOptions) -> MissionResult:

@@ -1,8 +1,9 @@
 """``namo-sim``: the PyBullet robot process served over Zenoh.
 
 The main thread owns PyBullet. Zenoh callbacks (their own threads) only put requests on one
-FIFO queue, in arrival order; a query callback then waits for the main loop's answer and
-replies (any exception becomes an ``{ok: false, error}`` reply, never a silent empty answer).
+FIFO queue, in arrival order, a query with its request; the main loop replies to each query
+once it has handled it (any exception becomes an ``{ok: false, error}`` reply, never a silent
+empty answer).
 
 Clocks: ``lockstep`` advances only on ``sim/step {dt}``; ``realtime --rtf X`` advances the
 robot clock at X times the wall clock (``sim/step`` is then refused).
@@ -32,7 +33,7 @@ from sim.physics import DT
 
 TRACE = bool(os.environ.get("NAMO_SIM_TRACE"))
 PROFILE_ENV = "NAMO_SIM_PROFILE"  # a file: the serving loop runs under cProfile, its stats go there
-QUERY_TIMEOUT = 120.0  # [s wall] a query waits at most this long for the main loop
+QUERY_TIMEOUT = 120.0  # [s wall] a ros2 service call waits at most this long for the main loop
 CMD_WAIT = 1.0  # [s wall] a step with cmd_seq waits at most this long for that cmd/vel
 TOKEN_QUERY_TIMEOUT = 1.0  # [s wall] asking Zenoh whether a holder's liveliness token is there
 SENSING_SEQ = {P.POSE: "pose", P.SCAN: "scan", P.MARKERS: "markers"}  # key -> Simulator.seqs name
@@ -53,6 +54,17 @@ class Request:
     mac: bytes | None = None  # the Zenoh attachment: a command's signature (sim/authority.py)
     done: threading.Event = field(default_factory=threading.Event)
     reply: bytes = b""
+    query: Any = None  # the Zenoh query the main loop answers with ``reply`` (None: no query here)
+
+
+def _direct(callback: Callable[[Any], None]) -> Any:
+    """``callback`` run on Zenoh's receiving thread (not handed to a Python thread of its own,
+    zenoh-python's default): every callback here only puts a request on the queue. Falls back
+    to the plain callback where zenoh-python lacks the (unstable) option."""
+    try:
+        return zenoh.handlers.Callback(callback, indirect=False)
+    except TypeError:
+        return callback
 
 
 def _payload(sample_or_query: Any) -> bytes | None:
@@ -93,6 +105,10 @@ class Server:
         self.delivery = FaultInjector(spec, args.seed)
         self.pubs: dict[str, Any] = {}
         self.session: Any = None
+        # During a lockstep step: the publications nobody waits for before the step's reply
+        # (every key but the sensing the reply's ``last`` names), put right after the reply,
+        # so the executive ticks while they go out. Each is byte for byte what was emitted.
+        self.held: list[tuple[str, bytes, int, Callable[[bytes], None]]] | None = None
         self.sim = Simulator(load_robot_config(args.robot_config), gui=args.gui, emit=self._emit)
         self.sim.hung_manipulator = spec["mute_actions"]
         self.sim.diagnostics_extra = lambda: {"authority": self.authority.as_dict(),
@@ -108,19 +124,19 @@ class Server:
         """The namo wire's subscribers, queryables and the robot's liveliness token."""
         s = self.session
         k = lambda name: P.key(name, self.robot)  # noqa: E731
-        self.subs = [s.declare_subscriber(k(P.CMD_VEL), self._on_cmd),
-                     s.liveliness().declare_subscriber(k(P.HOLDER_TOKEN) + "/*", self._on_holder_token)]
+        self.subs = [s.declare_subscriber(k(P.CMD_VEL), _direct(self._on_cmd)),
+                     s.liveliness().declare_subscriber(k(P.HOLDER_TOKEN) + "/*", _direct(self._on_holder_token))]
         self.queryables = [
-            s.declare_queryable(k(P.AUTHORITY_CLAIM), self._query_cb("claim", None)),
-            s.declare_queryable(k(P.SIM_STEP), self._query_cb("step", None)),
-            s.declare_queryable(k(P.SIM_RESET), self._query_cb("reset", None)),
-            s.declare_queryable(k(P.SIM_MISSION), self._query_cb("mission", None)),
+            s.declare_queryable(k(P.AUTHORITY_CLAIM), _direct(self._query_cb("claim", None))),
+            s.declare_queryable(k(P.SIM_STEP), _direct(self._query_cb("step", None))),
+            s.declare_queryable(k(P.SIM_RESET), _direct(self._query_cb("reset", None))),
+            s.declare_queryable(k(P.SIM_MISSION), _direct(self._query_cb("mission", None))),
         ]
         for action in P.ACTIONS:
             self.queryables.append(s.declare_queryable(P.action_key(action, "goal", self.robot),
-                                                       self._query_cb("goal", action)))
+                                                       _direct(self._query_cb("goal", action))))
             self.queryables.append(s.declare_queryable(P.action_key(action, "cancel", self.robot),
-                                                       self._query_cb("cancel", action)))
+                                                       _direct(self._query_cb("cancel", action))))
         self.token = s.liveliness().declare_token(k(P.ALIVE))
 
     # ------------------------------------------------------------ zenoh side
@@ -138,8 +154,20 @@ class Server:
         seq_name = SENSING_SEQ.get(name)
         seq = self.sim.seqs[seq_name] - 1 if seq_name else -1
         key = self.authority.sensing_key
-        # signed: an executive believes only what this process published (sim/authority.py)
-        self.delivery.send(name, data, seq, lambda d: pub.put(d, attachment=P.sign(key, d)))
+
+        def put(d: bytes) -> None:
+            # signed: an executive believes only what this process published (sim/authority.py)
+            pub.put(d, attachment=P.sign(key, d))
+        if self.held is not None and seq_name is None:
+            self.held.append((name, data, seq, put))  # after the step's reply: nobody waits for it
+            return
+        self.delivery.send(name, data, seq, put)
+
+    def _release_held(self) -> None:
+        """Put what a step held back (truth, clock, diagnostics, statuses), in emission order."""
+        held, self.held = self.held, None
+        for name, data, seq, put in held or ():
+            self.delivery.send(name, data, seq, put)
 
     def _on_cmd(self, sample: Any) -> None:
         # an unbounded queue: never raises
@@ -159,18 +187,29 @@ class Server:
             return False
 
     def _query_cb(self, kind: str, arg: Any) -> Callable[[Any], None]:
+        """The callback of a queryable: the query goes on the queue with its request, and the
+        main loop replies to it as soon as it has handled it (:meth:`_answer`). The callback
+        thread does not wait for the main loop and hand the reply back: that hand-off cost a
+        thread switch on every ``sim/step``."""
         def cb(query: Any) -> None:
-            req = Request(kind, arg, _payload(query), _attachment(query))
-            self.q.put(req)
-            if req.done.wait(QUERY_TIMEOUT):
-                reply = req.reply
-            else:
-                reply = P.error_reply("timeout: the simulator did not answer")
-            try:
-                query.reply(query.key_expr, reply)
-            except zenoh.ZError as exc:  # the querier left or the session closed
-                log.warning("reply on %s not sent: %s", query.key_expr, exc)
+            self.q.put(Request(kind, arg, _payload(query), _attachment(query), query=query))
         return cb
+
+    @staticmethod
+    def _answer(req: Request) -> None:
+        """Send ``req.reply`` to the query of ``req`` (if it came as one) and finalise it."""
+        query, req.query = req.query, None
+        if query is None:
+            return
+        try:
+            query.reply(query.key_expr, req.reply)
+        except zenoh.ZError as exc:  # the querier left or the session closed
+            log.warning("reply on %s not sent: %s", query.key_expr, exc)
+        finally:
+            try:
+                query.drop()  # finalised: the querier's get ends now, not at its timeout
+            except zenoh.ZError as exc:
+                log.debug("query drop: %s", exc)
 
     # ------------------------------------------------------------- main loop
 
@@ -185,6 +224,8 @@ class Server:
             log.error("%s request failed", req.kind, exc_info=True)
             req.reply = P.error_reply(f"internal error: {type(exc).__name__}: {exc}")
         finally:
+            self._answer(req)
+            self._release_held()
             req.done.set()
 
     def _on_cmd_request(self, req: Request) -> None:
@@ -253,6 +294,7 @@ class Server:
             self._await_cmd(cmd_seq)
         sim.step_statuses.clear()
         self.delivery.take_step_sent()
+        self.held = []  # released by _handle once the reply is sent
         stamp = sim.step(dt)
         # the last seq sent during this step on each sensing key: a client waits for these, so
         # its next read holds exactly this step's sensing whatever order its callbacks ran in;
@@ -369,6 +411,7 @@ class Server:
         """Answer the queries still waiting, withdraw every declaration, close the session."""
         for req in self.deferred + list(self.q.queue):
             req.reply = P.error_reply("shutting down")
+            self._answer(req)
             req.done.set()
         for obj in [self.token, *self.subs, *self.queryables, *self.pubs.values()]:
             try:
