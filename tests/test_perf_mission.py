@@ -48,6 +48,7 @@ def test_one_mission_of_the_set_end_to_end(tmp_path):
     assert out["rtf"]["p50"] == out["rtf"]["p10"] == row["rtf"]
     assert out["n"] == 1 and out["wall_total_s"] >= row["wall_s"] - 0.01
     assert out["cpu_s"]["executive"] > 0 and out["cpu_s"]["robot"] > 0
+    assert abs(out["rtf_cpu"] - report["mission_time"] / sum(out["cpu_s"].values())) < 0.01
 
 
 def _work():

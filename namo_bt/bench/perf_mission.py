@@ -10,7 +10,8 @@ start, which a worker pays once). The imports a worker has after its first missi
 before the first one is timed.
 
 Returns ``{"mission": {rtf: {p50, p10, min, max}, wall_total_s, robot_time_total_s,
-start_s, cpu_s: {executive, robot}, n, missions: [...]}}``; each mission's row carries what
+start_s, cpu_s: {executive, robot}, rtf_cpu, n, missions: [...]}}`` (``rtf_cpu``: robot time over
+the CPU time of both processes); each mission's row carries what
 must not change when the code gets faster (success, mission time, choices, load attempts,
 contacts) and its run directory is ``OUT/runs/<scenario>-<strategy>-<seed>``, the layout of
 ``scripts/seed_set.sh``, so ``scripts/compare_reports.py`` compares two runs of the set.
@@ -103,6 +104,10 @@ def run_mission_set(out: str | Path, missions: list[tuple[str, str, int]] | None
                 "min": float(rtf.min()), "max": float(rtf.max()), "n": len(rows)},
         "wall_total_s": round(wall_total, 2), "robot_time_total_s": round(robot_time, 2),
         "rtf_total": round(robot_time / wall_total, 3), "start_s": round(start_s, 2), "cpu_s": cpu,
+        # robot time per CPU-second of both processes: lockstep runs them one after the other,
+        # so this is the RTF of the set on an idle machine, and it moves less than the wall
+        # clock when other jobs share the cores
+        "rtf_cpu": round(robot_time / max(1e-9, cpu["executive"] + cpu["robot"]), 3),
         "deliberation_total_s": round(sum(r["deliberation_time"] for r in rows), 2),
         "n": len(rows), "missions": rows}}
 
@@ -124,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     (a.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     m = summary["mission"]
     print(f"RTF p50 {m['rtf']['p50']:.2f}x p10 {m['rtf']['p10']:.2f}x; wall {m['wall_total_s']} s "
-          f"for {m['robot_time_total_s']} s of robot time; CPU {m['cpu_s']}")
+          f"for {m['robot_time_total_s']} s of robot time; CPU {m['cpu_s']} (RTF per CPU-second "
+          f"{m['rtf_cpu']:.2f}x)")
     return 0
 
 

@@ -58,22 +58,22 @@ SIM_PARTS = [
     ("  sim/step", "sim/server.py", "_on_step"),
     ("    wait for the step's cmd/vel", "sim/server.py", "_await_cmd"),
     ("    physics tick (Simulator.advance)", "sim/engine.py", "advance"),
-    ("      stepSimulation", "~", "<built-in method pybullet.stepSimulation>"),
     ("      drive (Base.drive)", "sim/base.py", "drive"),
     ("      contacts (Base.after_tick)", "sim/base.py", "after_tick"),
     ("      actions (Manipulator.update)", "sim/actions.py", "update"),
     ("      publications due", "sim/engine.py", "_publish_due"),
     ("        state/pose", "sim/engine.py", "_pub_pose"),
     ("        lidar (sensors/scan)", "sim/engine.py", "_pub_scan"),
-    ("          rayTestBatch", "~", "<built-in method pybullet.rayTestBatch>"),
+    ("          rays + ranges (Lidar.scan)", "sim/sensors.py", "scan"),
     ("        camera (sensors/markers)", "sim/engine.py", "_pub_markers"),
-    ("          render (getCameraImage)", "~", "<built-in method pybullet.getCameraImage>"),
+    ("          render (Camera.render)", "sim/sensors.py", "render"),
     ("          ArUco detect + solvePnP", "sim/sensors.py", "detect"),
     ("        truth/pose", "sim/engine.py", "_pub_truth_pose"),
     ("        truth/mos + collisions", "sim/engine.py", "_pub_truth_world"),
     ("        diagnostics", "sim/engine.py", "publish_diagnostics"),
     ("        emit: sign + put (all keys)", "sim/server.py", "_emit"),
-    ("          put (Zenoh)", "~", "put"),
+    ("          put (Zenoh)", "~", "<method 'put' of 'builtins.Publisher' objects>"),
+    ("  puts held until after a step's reply", "sim/server.py", "_release_held"),
     ("  sim/reset", "sim/server.py", "_on_reset"),
     ("  cmd/vel", "sim/server.py", "_on_cmd_request"),
 ]
@@ -85,8 +85,7 @@ def _lookup(stats: pstats.Stats, suffix: str, name: str) -> tuple[int, float]:
     calls, ct = 0, 0.0
     for (file, _line, func), (_cc, nc, _tt, cum, _callers) in stats.stats.items():  # type: ignore[attr-defined]
         if func != name:
-            if not (suffix == "~" and name == "put" and func == "<method 'put' of 'builtins.Publisher' objects>"):
-                continue
+            continue
         if suffix == "~" or file.endswith(suffix):
             calls += nc
             ct += cum
@@ -101,6 +100,36 @@ def parts(prof: str | Path, table: list[tuple[str, str, str]]) -> list[dict]:
         calls, ct = _lookup(stats, suffix, name)
         out.append({"part": label, "calls": calls, "seconds": round(ct, 3)})
     return out
+
+
+def _frame_matches(frame: str, suffix: str, name: str) -> bool:
+    """Does a py-spy frame ``"Class.func (path:line)"`` name ``name`` in a file ending ``suffix``?"""
+    func, _, where = frame.partition(" (")
+    path = where.rsplit(":", 1)[0]
+    return (func == name or func.endswith("." + name)) and path.endswith(suffix)
+
+
+def spy_parts(path: str | Path, rate: float) -> dict:
+    """The parts of a ``py-spy record --subprocesses --idle --threads --format raw`` file, main
+    threads only, inclusive (a sample counts for every part on its stack), in seconds (samples
+    / ``rate``); a builtin (``~``) is invisible to py-spy without ``--native``: None."""
+    tables = {"executive": EXEC_PARTS, "robot": SIM_PARTS}
+    counts = {who: [0] * len(t) for who, t in tables.items()}
+    for line in Path(path).read_text().splitlines():
+        stack, _, n = line.rpartition(" ")
+        frames = stack.split(";")
+        procs = [f for f in frames if f.startswith("process ")]
+        threads = [f for f in frames if f.startswith("thread ")]
+        if not procs or not threads or "MainThread" not in threads[0]:
+            continue
+        who = "robot" if "namo-sim" in procs[-1] else "executive"
+        body = [f for f in frames if not f.startswith(("process ", "thread "))]
+        for i, (_label, suffix, name) in enumerate(tables[who]):
+            if suffix != "~" and any(_frame_matches(f, suffix, name) for f in body):
+                counts[who][i] += int(n)
+    return {who: [{"part": label, "seconds": None if suffix == "~" else round(c / rate, 2)}
+                  for (label, suffix, _), c in zip(tables[who], counts[who], strict=True)]
+            for who in tables}
 
 
 def callback_estimate(link, received: dict) -> dict:
@@ -237,7 +266,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--no-cprofile", action="store_true", help="run unprofiled (under py-spy)")
+    ap.add_argument("--spy", type=Path, default=None,
+                    help="only summarise a py-spy raw file (record --subprocesses --idle --threads --format raw)")
+    ap.add_argument("--rate", type=float, default=100.0, help="py-spy's sampling rate of --spy [Hz]")
     a = ap.parse_args(argv)
+    if a.spy is not None:
+        for who, rows in spy_parts(a.spy, a.rate).items():
+            print(f"| {who} (py-spy, main thread) | s |\n|---|---|")
+            for r in rows:
+                if r["seconds"] is not None:
+                    print(f"| {r['part'].replace('  ', '&nbsp;&nbsp;')} | {r['seconds']:.2f} |")
+            print()
+        return 0
     out = a.out or Path(tempfile.mkdtemp(prefix="namo-profile-"))
     from namo_bt.bench.cli import _one_blas_thread
     _one_blas_thread()  # as namo-bench's workers run
