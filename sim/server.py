@@ -506,7 +506,7 @@ def main(argv: list[str] | None = None) -> int:
         server.run()
     finally:
         server.close()
-        if profiler is not None:
+        if profiler is not None and profile_path:
             profiler.disable()
             profiler.dump_stats(profile_path)
     return 0
