@@ -60,16 +60,17 @@ class AuthorityError(LinkError):
         self.holder = holder
 
 
-def direct(callback: Callable[[Any], None]) -> Any:
+def direct(callback: Callable[[Any], None], drop: Callable[[], None] | None = None) -> Any:
     """``callback`` as a Zenoh handler run on Zenoh's receiving thread itself, not handed to a
     Python thread of its own (zenoh-python's default, ``indirect=True``): that hand-off was
     most of a ``sim/step`` round trip (1.6 ms against 0.3 ms, measured here). Only for short
-    callbacks that never block (a lock held for a copy, a decode). Falls back to the plain
-    callback where zenoh-python has no such option (it is marked unstable)."""
+    callbacks of rare messages (a query's reply): the callback waits for the GIL on Zenoh's
+    receiving thread, which receives nothing else meanwhile. Falls back to the plain callback
+    where zenoh-python has no such option (it is marked unstable)."""
     try:
-        return zenoh.handlers.Callback(callback, indirect=False)
+        return zenoh.handlers.Callback(callback, drop, indirect=False)
     except TypeError:
-        return callback
+        return zenoh.handlers.Callback(callback, drop)
 
 
 def executive_name() -> str:
@@ -330,7 +331,7 @@ class RobotLink:
             return P.key(name, robot)
 
         self._alive_sub = self.session.liveliness().declare_subscriber(
-            k(P.ALIVE), direct(self._on_liveliness), history=True)
+            k(P.ALIVE), self._on_liveliness, history=True)
         self._holder_token = None
         try:
             self.grant = self._claim(take_over, claim_timeout)
@@ -338,18 +339,20 @@ class RobotLink:
             self._close_session()
             raise
         # subscribed after the claim: the sensing key it brings verifies every message
-        # the callbacks run on Zenoh's thread (direct): each is a lock held for a copy
+        # zenoh-python's default threads here, not direct(): a sample is only dropped by its
+        # sender when this process cannot keep up, and a direct callback waits for the GIL on
+        # Zenoh's receiving thread (a burst, or a realtime robot publishing while the tree
+        # deliberates, would back up to the sender)
         self._subs = [
-            self.session.declare_subscriber(k(P.POSE), direct(self._guard(P.POSE, self._on_pose))),
-            self.session.declare_subscriber(k(P.SCAN), direct(self._guard(P.SCAN, self._on_scan))),
-            self.session.declare_subscriber(k(P.MARKERS), direct(self._guard(P.MARKERS, self._on_markers))),
-            self.session.declare_subscriber(k(P.SIM_CLOCK), direct(self._guard(P.SIM_CLOCK, self._on_clock))),
-            self.session.declare_subscriber(k(P.DIAGNOSTICS),
-                                            direct(self._guard(P.DIAGNOSTICS, self._on_diagnostics))),
+            self.session.declare_subscriber(k(P.POSE), self._guard(P.POSE, self._on_pose)),
+            self.session.declare_subscriber(k(P.SCAN), self._guard(P.SCAN, self._on_scan)),
+            self.session.declare_subscriber(k(P.MARKERS), self._guard(P.MARKERS, self._on_markers)),
+            self.session.declare_subscriber(k(P.SIM_CLOCK), self._guard(P.SIM_CLOCK, self._on_clock)),
+            self.session.declare_subscriber(k(P.DIAGNOSTICS), self._guard(P.DIAGNOSTICS, self._on_diagnostics)),
         ]
         for action in P.ACTIONS:
             self._subs.append(self.session.declare_subscriber(
-                P.action_key(action, "status", robot), direct(self._guard("status", self._on_status))))
+                P.action_key(action, "status", robot), self._guard("status", self._on_status)))
         # DROP: a command the transport cannot take now is stale by the next tick anyway, and
         # a hung robot must not block the executive (the robot's watchdog stops it)
         self._cmd_pub = self.session.declare_publisher(
@@ -595,7 +598,7 @@ class RobotLink:
         try:
             self.session.get(key_expr, payload=payload, attachment=self._signed(payload),
                              timeout=self.query_timeout,
-                             handler=self._reply_handler(waiter))
+                             handler=direct(waiter.reply, waiter.done))
         except zenoh.ZError as exc:  # the session is closed
             raise LinkError(f"{key_expr}: query failed: {exc}") from None
         while True:
@@ -621,14 +624,6 @@ class RobotLink:
                 raise LinkError(f"{key_expr}: {answer.get('error', 'refused')}")
             return answer
         raise LinkError(f"{key_expr}: no reply (robot gone or hung?)")
-
-    @staticmethod
-    def _reply_handler(waiter: "_Replies") -> Any:
-        """The replies' handler: on Zenoh's thread (see :func:`direct`), ending with ``done``."""
-        try:
-            return zenoh.handlers.Callback(waiter.reply, waiter.done, indirect=False)
-        except TypeError:  # no such option in this zenoh-python
-            return zenoh.handlers.Callback(waiter.reply, waiter.done)
 
     def send_goal(self, action: str, payload: bytes) -> GoalHandle:
         """Start an action; the robot answers at once whether it accepted the goal."""

@@ -282,12 +282,10 @@ class TruthRecorder:
         self.pose_stamp = float("-inf")  # [s] robot clock of the latest truth/pose
         self._news = threading.Condition(self.lock)
         self.localisation: dict | None = None  # the localiser's score against the truth (sim/sensors)
-        from namo_bt.link import direct  # on Zenoh's thread: short callbacks, one lock
-
         self._subs = [
-            session.declare_subscriber(P.key(P.TRUTH_POSE, robot), direct(self._guard(self._pose))),
-            session.declare_subscriber(P.key(P.TRUTH_MOS, robot), direct(self._guard(self._mos))),
-            session.declare_subscriber(P.key(P.TRUTH_COLLISIONS, robot), direct(self._guard(self._coll))),
+            session.declare_subscriber(P.key(P.TRUTH_POSE, robot), self._guard(self._pose)),
+            session.declare_subscriber(P.key(P.TRUTH_MOS, robot), self._guard(self._mos)),
+            session.declare_subscriber(P.key(P.TRUTH_COLLISIONS, robot), self._guard(self._coll)),
         ]
 
     def _guard(self, handler):

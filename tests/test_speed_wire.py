@@ -244,3 +244,23 @@ def test_a_step_puts_its_sensing_before_the_reply_and_the_rest_right_after():
     log.clear()
     emit(P.TRUTH_POSE, b"truth-3")  # outside a step: at once
     assert log == [(P.TRUTH_POSE, b"truth-3")]
+
+
+def test_the_bypass_model_is_loaded_once_per_file_version(monkeypatch):
+    """A worker's missions share the fitted GLR model while its file is unchanged."""
+    from namo_bt import mission
+    from namo_bt.estimators import bypass
+
+    loads = []
+    real = bypass.BypassTimeModel.load
+
+    def counting(path):
+        loads.append(path)
+        return real(path)
+    monkeypatch.setattr(bypass.BypassTimeModel, "load", counting)
+    monkeypatch.setattr(mission, "_MODEL_CACHE", {("another file", 0, 0): object()})
+    first = mission.load_bypass_model()
+    assert mission.load_bypass_model() is first and len(loads) == 1
+    assert list(mission._MODEL_CACHE) != [("another file", 0, 0)]  # a stale entry is replaced
+    monkeypatch.setattr(mission, "_MODEL_CACHE", {})  # as if the file had changed: read again
+    assert mission.load_bypass_model() is not first and len(loads) == 2
