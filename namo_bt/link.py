@@ -234,6 +234,7 @@ class _Replies:
         self._cv = threading.Condition()
 
     def reply(self, reply: Any) -> None:
+        """Zenoh's reply callback: keep an ok reply's payload and wake the waiter."""
         if reply.ok is None:  # an error reply: as before, skipped
             return
         data = reply.ok.payload.to_bytes()
@@ -242,6 +243,7 @@ class _Replies:
             self._cv.notify()
 
     def done(self) -> None:
+        """Zenoh's drop callback: the query is over."""
         with self._cv:
             self._items.append(self.END)
             self._cv.notify()

@@ -95,6 +95,7 @@ table { border-collapse: collapse; width: 100%; } td, th { padding: 2px 4px; tex
 .bar { position: relative; height: 10px; background: #eee; min-width: 120px; }
 .bar span { position: absolute; top: 0; height: 10px; background: #7e57c2; }
 tr.chosen td { font-weight: 700; } tr.chosen .bar span { background: #2e7d32; }
+tr.recourse td { font-size: 85%; color: #555; padding-bottom: 6px; }
 .legend span { display: inline-block; padding: 0 6px; margin-right: 4px; border-radius: 3px; }
 </style></head>
 <body data-t="0">
@@ -181,7 +182,7 @@ function showDecision(t) {
     if (terms) {  // the recourse terms of the expected time
       const tr = el("tr", "recourse"); const td = el("td", "", Object.entries(terms)
           .filter(([, v]) => v !== null).map(([k, v]) => k + " " + (typeof v === "number" && Math.abs(v) < 1 ? v.toFixed(3) : fmt(v)))
-          .join(", "));
+          .join(", ") + " (times [s])");
       td.colSpan = 4; tr.append(td); table.append(tr);
     }
   }

@@ -132,16 +132,21 @@ def test_the_results_doc_sets_the_fusions_side_by_side_on_the_same_missions(tmp_
     assert fusion_section(ours, tmp_path / "none") == []
 
 
-def test_decide_expected_takes_the_smallest_expected_time_not_the_interval_midpoint(tmp_path):
+def _decide_expected(tmp_path, options: dict, utilities: dict):
+    """A ``Decide strategy="expected"`` leaf on these ports, ticked once; (leaf, events)."""
     k, _ = _world()
     ctx, events = context(k, START, GOAL)
-    # the removal's predictive interval has the larger midpoint (25 s) but the smaller expectation
-    options = {"bypass": Interval(20.0, 22.0), "remove:1": Interval(10.0, 40.0)}
     xml = ('<Decide name="decide" options="{options}" utilities="{utilities}" blocking_mo="{blocking_mo}" '
            'choice="{choice}" strategy="expected"/>')
-    leaf = _leaf(tmp_path, ctx, xml, {"/options": options, "/blocking_mo": 1,
-                                      "/utilities": {"bypass": 21.0, "remove:1": 18.5}})
+    leaf = _leaf(tmp_path, ctx, xml, {"/options": options, "/blocking_mo": 1, "/utilities": utilities})
     leaf.tick_once()
+    return leaf, events
+
+
+def test_decide_expected_takes_the_smallest_expected_time_not_the_interval_midpoint(tmp_path):
+    # the removal's predictive interval has the larger midpoint (25 s) but the smaller expectation
+    options = {"bypass": Interval(20.0, 22.0), "remove:1": Interval(10.0, 40.0)}
+    _, events = _decide_expected(tmp_path, options, {"bypass": 21.0, "remove:1": 18.5})
     assert py_trees.blackboard.Blackboard.get("/choice") == "remove:1"
     decision = [f for kind, f in events if kind == "decision"][0]
     assert decision["utilities"] == {"bypass": 21.0, "remove:1": 18.5}
@@ -149,13 +154,8 @@ def test_decide_expected_takes_the_smallest_expected_time_not_the_interval_midpo
 
 
 def test_decide_expected_fails_when_an_option_has_no_expected_time(tmp_path):
-    k, _ = _world()
-    ctx, events = context(k, START, GOAL)
-    xml = ('<Decide name="decide" options="{options}" utilities="{utilities}" blocking_mo="{blocking_mo}" '
-           'choice="{choice}" strategy="expected"/>')
-    leaf = _leaf(tmp_path, ctx, xml, {"/options": {"bypass": Interval(20.0, 22.0), "remove:1": Interval(1, 2)},
-                                      "/blocking_mo": 1, "/utilities": {"bypass": 21.0}})
-    leaf.tick_once()
+    leaf, _ = _decide_expected(tmp_path, {"bypass": Interval(20.0, 22.0), "remove:1": Interval(1, 2)},
+                               {"bypass": 21.0})
     assert leaf.status == py_trees.common.Status.FAILURE
     assert "remove:1" in leaf.feedback_message
 

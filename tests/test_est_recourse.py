@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from scipy.special import beta as beta_fn
 from scipy.stats import norm
 
-from namo_bt.behaviours.recourse_costs import along_path, collapsed, loads_then
+from namo_bt.behaviours.recourse_costs import along_path, loads_then
 from namo_bt.estimators import blockage, removal
 from namo_bt.estimators.recourse import TimeDistribution, first_blockage, load_outcomes
 
@@ -112,7 +112,7 @@ def test_predictive_interval_of_one_gaussian_is_its_5_to_95_percent():
 def test_collapsed_keeps_mean_and_variance():
     d = TimeDistribution.mixture([(0.5, TimeDistribution.gaussian(10.0, 1.0)),
                                   (0.5, TimeDistribution.gaussian(20.0, 1.0))])
-    c = collapsed(d)
+    c = d.collapsed()
     assert c.mean == pytest.approx(15.0)
     assert c.stds[0] == pytest.approx(math.sqrt(1.0 + 25.0))
 

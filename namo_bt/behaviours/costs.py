@@ -162,6 +162,14 @@ def blockage_of(hazards: tuple[np.ndarray, np.ndarray]) -> float:
     return blockage.hazards_blockage(h[unexplored])
 
 
+def path_risk(k: Knowledge, path: Path | None, s: CostSettings) -> tuple[float, np.ndarray | None]:
+    """``(p(b|T, r), per-waypoint hazards)`` of a path; ``(0, None)`` without blockage uncertainty."""
+    if not s.blockage_uncertainty:
+        return 0.0, None
+    found = path_hazards(k, path)
+    return blockage_of(found), found[0]
+
+
 def _blocked(p_block: float, c_mo: Interval) -> Interval:
     if p_block <= 0.0:
         return Interval(0.0, 0.0)
@@ -259,11 +267,10 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     removals = {mid: _removal_estimate(k, plan, [prices[i] for i in legs[mid]], by_nav, s)
                 for mid, plan in sorted(plans.items())}
     c_ref = blockage_reference(removals, blocking_id, s.time_limit)
-    by_h = path_hazards(k, by_path) if s.blockage_uncertainty else None
-    by_p = blockage_of(by_h) if by_h is not None else 0.0
+    by_p, by_hazards = path_risk(k, by_path, s)
     by_blocked = _blocked(by_p, c_ref)
     options = {BYPASS: OptionEstimate(BYPASS, by_nav + by_blocked, by_nav, by_p, by_blocked,
-                                      path=by_path, hazards=None if by_h is None else by_h[0])}
+                                      path=by_path, hazards=by_hazards)}
     for _, est in sorted(removals.items()):
         est.blocked = _blocked(est.p_block, c_ref)
         assert est.c_mo is not None  # every removal option has its C_MO
@@ -317,11 +324,10 @@ def _removal_estimate(k: Knowledge, plan: RemovalPlan, leg_prices: list[Interval
                         "unload": Interval.point(base.unload_duration), "after": after})
     t_mo = removal_time(plan)
     c_mo, success = removal_cost(t_mo, k.tracks[plan.marker_id], by_nav, s)
-    hazards = path_hazards(k, plan.after) if s.blockage_uncertainty else None
-    p_block = blockage_of(hazards) if hazards is not None else 0.0
+    p_block, hazards = path_risk(k, plan.after, s)
     return OptionEstimate(removal_option(plan.marker_id), INFEASIBLE, after, p_block,
                           Interval(0.0, 0.0), c_mo, t_mo, success, path=plan.after, removal=plan,
-                          hazards=None if hazards is None else hazards[0])
+                          hazards=hazards)
 
 
 def blockage_reference(removals: dict[int, OptionEstimate], blocking_id: int | None,

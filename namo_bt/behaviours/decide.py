@@ -78,16 +78,16 @@ class Decide(MissionLeaf, register=False):
         with self.ctx.deliberate():
             if self.strategy == "expected":
                 utilities = {n: float(u) for n, u in self.get_input("utilities").items() if n in options}
-                if set(utilities) != set(options):
-                    self.feedback_message = f"no expected time for {sorted(set(options) - set(utilities))}"
+                missing = sorted(set(options) - set(utilities))
+                if missing:
+                    self.feedback_message = f"no expected time for {missing}"
                     return Status.FAILURE
-                choice = min(sorted(utilities), key=lambda n: utilities[n])
             else:
                 utilities = {n: decision.laplace_utility(iv) for n, iv in options.items()}
-            if self.strategy == "laplace":
+            if self.strategy == "expected":
+                choice = min(sorted(utilities), key=utilities.__getitem__)
+            elif self.strategy == "laplace":
                 choice = decision.decide(options)
-            elif self.strategy == "expected":
-                pass  # chosen above, from the utilities
             elif self.strategy == "random":
                 choice = BYPASS if self.ctx.rng.random() < 0.5 else removal_option(blocking)
             elif self.strategy == "remove_blocking":

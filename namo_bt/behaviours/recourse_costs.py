@@ -30,11 +30,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from namo_bt.behaviours.costs import BYPASS, CostSettings, OptionEstimate
 from namo_bt.estimators.interval import Interval
 from namo_bt.estimators.recourse import TimeDistribution, first_blockage, load_outcomes
 
 if TYPE_CHECKING:
-    from namo_bt.behaviours.costs import CostSettings, OptionEstimate
     from namo_bt.knowledge import Knowledge
     from namo_bt.planning.paths import Path
 
@@ -50,16 +50,6 @@ def leg_time(iv: Interval, model: Any) -> TimeDistribution:
         return d
     return TimeDistribution.gaussian(d.mean * model.scale, math.hypot(float(d.stds[0]) * model.scale,
                                                                       model.extra_sd))
-
-
-def collapsed(d: TimeDistribution) -> TimeDistribution:
-    """One Gaussian with the mixture's mean and variance (inside a blockage branch, where the
-    detail of a nested mixture would multiply the components)."""
-    if not d.is_finite:
-        return TimeDistribution.gaussian(math.inf)
-    mean = d.mean
-    var = float(np.dot(d.weights, d.stds ** 2 + (d.means - mean) ** 2))
-    return TimeDistribution.gaussian(mean, math.sqrt(max(var, 0.0)))
 
 
 def loads_then(alpha: float, beta: float, max_attempts: int, t_load: float,
@@ -90,14 +80,13 @@ def along_path(nav: TimeDistribution, path: Path | None, hazards: np.ndarray, st
     length = max(float(path.length), 1e-9)
     arc = np.minimum(np.arange(n) * length / max(n - 1, 1), length)
     frac = np.clip((arc - stop_before) / length, 0.0, 1.0)
-    nav1 = collapsed(nav)
-    remove = collapsed(unseen_removal)
-    back = None if turn_back is None or not turn_back.is_finite else collapsed(turn_back)
+    nav1 = nav.collapsed()
+    on = nav1.then(unseen_removal.collapsed())  # to the stop, the removal, the rest: the path once
+    back = None if turn_back is None or not turn_back.is_finite else turn_back.collapsed()
     parts = [(p_clear, nav1)]
     removed_there = 0.0
     for i in np.flatnonzero(p_first > 0.0):
         f = float(frac[i])
-        on = nav1.then(remove)  # to the stop, the removal, the rest: the whole path once
         if back is not None and 2.0 * f * nav1.mean + turn_around + back.mean < on.mean:
             parts.append((float(p_first[i]), nav1.scaled(2.0 * f).then(back).then(
                 TimeDistribution.gaussian(turn_around))))
@@ -136,8 +125,8 @@ def unseen_removal_time(k: Knowledge, est: OptionEstimate, alpha: float, beta: f
     return TimeDistribution.gaussian(stop_to_stand_time(k, stop_before)).then(d)
 
 
-def removal_time(k: Knowledge, est: OptionEstimate, s: CostSettings,
-                 give_up: TimeDistribution) -> tuple[TimeDistribution, dict]:
+def removal_with_recourse(k: Knowledge, est: OptionEstimate, s: CostSettings,
+                          give_up: TimeDistribution) -> tuple[TimeDistribution, dict]:
     """A removal option's time with recourse (module docstring) and its terms."""
     assert est.removal is not None
     p = est.removal.predicted
@@ -169,14 +158,12 @@ def _hazards(est: OptionEstimate) -> np.ndarray:
 def price_with_recourse(k: Knowledge, options: dict[str, OptionEstimate], s: CostSettings) -> None:
     """Set each option's ``expected`` time, its predictive interval as ``cost`` and its
     ``recourse`` terms (removals first: the detour's blockage recourse is the best removal)."""
-    from namo_bt.behaviours.costs import BYPASS
-
     give_up = TimeDistribution.gaussian(s.time_limit)
     times: dict[str, TimeDistribution] = {}
     removals = [e for e in options.values() if e.removal is not None and e.c_mo is not None
                 and e.c_mo.is_finite and e.nav.is_finite]
     for est in removals:
-        times[est.name], est.recourse = removal_time(k, est, s, give_up)
+        times[est.name], est.recourse = removal_with_recourse(k, est, s, give_up)
     bypass = options[BYPASS]
     best = min(removals, key=lambda e: times[e.name].mean, default=None)
     if bypass.nav.is_finite:

@@ -192,7 +192,7 @@ def summarise(draws: list[dict]) -> dict:
     for d in draws:
         if len(d["options"]) < 2:
             continue
-        best = min(o["realised"] for o in d["options"])
+        best = fastest_option(d)["realised"]
         chosen = [o["realised"] for o in d["options"] if o["chosen"]]
         if chosen:
             fastest.append(chosen[0] <= best + 1e-9)
@@ -203,7 +203,8 @@ def summarise(draws: list[dict]) -> dict:
             "mean_regret_s": round(float(np.mean(regret)), 3) if regret else None,
             "interval_coverage_unblocked": _share(unblocked), "n_unblocked": len(unblocked),
             "same_state": _share([o["same_state"] for o in options]),
-            "hindsight_s": round(float(np.mean(list(hindsight(draws).values()))), 3) if draws else None,
+            "hindsight_s": (round(float(np.mean([fastest_option(d)["realised"] for d in draws if d["options"]])), 3)
+                            if any(d["options"] for d in draws) else None),
             **observable_best(draws)}
 
 
@@ -230,7 +231,7 @@ def observable_best(draws: list[dict]) -> dict:
                 for n in names}
         pick = min(sorted(cost), key=lambda n: cost[n])
         for d in members:
-            best = min(o["realised"] for o in d["options"])
+            best = fastest_option(d)["realised"]
             mine = next(o["realised"] for o in d["options"] if o["option"] == pick)
             fastest.append(mine <= best + 1e-9)
             regret.append(mine - best)
@@ -239,11 +240,15 @@ def observable_best(draws: list[dict]) -> dict:
             "n_groups": len(groups)}
 
 
+def fastest_option(draw: dict) -> dict:
+    """The draw's executed option of least realised cost: the hindsight reference at its first
+    decision (``realised``: robot time from the decision to the goal [s])."""
+    return min(draw["options"], key=lambda o: o["realised"])
+
+
 def hindsight(draws: list[dict]) -> dict[tuple[str, int], float]:
-    """``{(scenario, seed): realised cost of the draw's fastest executed option [s]}``: the
-    hindsight reference at the first decision (robot time from it to the goal)."""
-    return {(d.get("scenario", ""), int(d.get("seed", i))): min(o["realised"] for o in d["options"])
-            for i, d in enumerate(draws) if d["options"]}
+    """``{(scenario, seed): realised cost of the draw's fastest executed option [s]}``."""
+    return {(d["scenario"], int(d["seed"])): fastest_option(d)["realised"] for d in draws if d["options"]}
 
 
 def _share(flags: list[bool]) -> float | None:
@@ -269,7 +274,7 @@ def write_results(out: Path, draws: list[dict]) -> dict:
         rows.writerow(["scenario", "seed", "decision_t", "hindsight_cost", "best_option"])
         for d in draws:
             if d["options"]:
-                best = min(d["options"], key=lambda o: o["realised"])
+                best = fastest_option(d)
                 rows.writerow([d["scenario"], d["seed"], best["decision_t"], best["realised"], best["option"]])
     summary = summarise(draws)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

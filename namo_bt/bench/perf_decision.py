@@ -61,7 +61,8 @@ def decision_cycle_times(n: int = 30, model=None, criterion: str = "laplace") ->
         t0 = time.perf_counter()
         options = estimate_options(k, pose, goal, blocking, settings)
         if criterion == "expected":
-            choice = min(sorted(options), key=lambda name: float(options[name].expected or math.inf))
+            expected = {name: math.inf if o.expected is None else o.expected for name, o in options.items()}
+            choice = min(sorted(expected), key=expected.__getitem__)
         else:
             choice = decision.decide({name: o.cost for name, o in options.items()})
         times.append(1e3 * (time.perf_counter() - t0))

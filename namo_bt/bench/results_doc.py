@@ -219,6 +219,8 @@ def hindsight_rows(rows: list[dict], results: Path | None) -> list[dict]:
     a draw with no decision takes NAMOUnc's time (every strategy drives the same way there)."""
     import json
 
+    from namo_bt.bench.calibration import fastest_option
+
     if results is None:
         return []
     best: dict[tuple[str, int], float] = {}
@@ -228,9 +230,9 @@ def hindsight_rows(rows: list[dict], results: Path | None) -> list[dict]:
             d = json.loads(f.read_text())
             key = (d["scenario"], int(d["seed"]))
             seen.add(key)
-            for o in d["options"]:
-                t = float(o["decision_t"]) + float(o["realised"])
-                best[key] = min(best.get(key, math.inf), t)
+            if d["options"]:
+                o = fastest_option(d)
+                best[key] = min(best.get(key, math.inf), float(o["decision_t"]) + float(o["realised"]))
     out = []
     for r in rows:
         key = (r["scenario"], int(r["seed"]))
@@ -519,7 +521,10 @@ def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bo
         return
     cols = min(cols or n, n)
     rows_ = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows_, cols, figsize=(3.4 * cols + 0.5, 3.4 * rows_ + 0.6), squeeze=False)
+    # a panel widens with its boxes, so that its labels and the figure's title fit
+    heading = title + " (failures at 300 s)"
+    width = max(3.4, 0.45 * max(len(v) for v in panels.values()) + 1.2, (0.09 * len(heading) - 0.5) / cols)
+    fig, axes = plt.subplots(rows_, cols, figsize=(width * cols + 0.5, 3.4 * rows_ + 0.6), squeeze=False)
     for ax, (name, series) in zip(axes.ravel(), panels.items(), strict=False):  # spare axes stay empty
         labels = [k for k, v in series.items() if len(v)]
         ax.boxplot([series[k] for k in labels], tick_labels=labels)
@@ -531,7 +536,7 @@ def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bo
             plt.setp(ax.get_xticklabels(), rotation=40, ha="right", rotation_mode="anchor", fontsize=8)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
-    fig.suptitle(title + " (failures at 300 s)")
+    fig.suptitle(heading)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -103,6 +103,15 @@ class TimeDistribution:
             w, m, s = w[top], m[top], s[top]
         return TimeDistribution(w / w.sum(), m, s)
 
+    def collapsed(self) -> "TimeDistribution":
+        """One Gaussian with this mixture's mean and variance (inside a branch of another
+        mixture, where the detail of a nested mixture would multiply the components)."""
+        if not self.is_finite:
+            return TimeDistribution.gaussian(math.inf)
+        mean = self.mean
+        var = float(np.dot(self.weights, self.stds ** 2 + (self.means - mean) ** 2))
+        return TimeDistribution.gaussian(mean, math.sqrt(max(var, 0.0)))
+
     @property
     def is_finite(self) -> bool:
         """Every component has a finite mean (the option has a way)."""
