@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test lint types mission bench-perf mutants clean
+.PHONY: venv test test-unit lint types imports mission bench-perf mutants clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,14 +19,22 @@ $(MUTATION_STAMP): $(STAMP)
 
 venv: $(STAMP)
 
-test: lint types
+test: lint types imports
 	$(PY) -m pytest -q
+
+# the unit tests alone (tests/unit/: no processes, no Zenoh; about 2 min)
+test-unit: $(STAMP)
+	$(PY) -m pytest -q tests/unit
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check namo_bt sim tests
 
 types: $(STAMP)
 	$(VENV)/bin/mypy
+
+# the layering as import-linter contracts ([tool.importlinter] in pyproject.toml)
+imports: $(STAMP)
+	$(VENV)/bin/lint-imports --no-cache
 
 mission: $(STAMP)
 	$(VENV)/bin/namo-mission
@@ -35,7 +43,7 @@ bench-perf: $(STAMP)
 	$(VENV)/bin/namo-bench perf --out results/perf
 
 # Mutation testing (docs/mutation.md): mutmut over [tool.mutmut] only_mutate (estimators,
-# behaviours, planning) on the fast unit tests, one worker, niced, BLAS on one thread (the GP
+# pricing, behaviours, planning) on the unit tests (tests/unit/), one worker, niced, BLAS on one thread (the GP
 # fits are 4x slower on a loaded machine otherwise); a fresh mutants/ each run.
 # MUTATE narrows it to a mutant-name glob, e.g. make mutants MUTATE='namo_bt.estimators.*'
 MUTATE ?=

@@ -1,6 +1,6 @@
 """namo-bt: a behaviour-tree mission executive for navigation among movable obstacles.
 
-Kept light on purpose: the robot process imports ``namo_bt.protocol`` and ``namo_bt.config``
+Kept light on purpose: the robot process imports ``namo_bt.transport.protocol`` and ``namo_bt.config``
 without pulling in py_trees, zenoh or the planner.
 """
 

@@ -3,24 +3,18 @@
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import sys
 import threading
 from pathlib import Path
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
+from namo_bt.belief_store import default_state_dir
 from namo_bt.config import ConfigError
 
 EXIT_BAD_INPUT = 2
 
 
-def default_state_dir() -> Path:
-    """``$NAMO_STATE``, else ``$XDG_STATE_HOME/namo-bt``, else ``~/.local/state/namo-bt``."""
-    if os.environ.get("NAMO_STATE"):
-        return Path(os.environ["NAMO_STATE"])
-    base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
-    return Path(base) / "namo-bt"
 
 
 def mission_parser() -> argparse.ArgumentParser:
@@ -80,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``namo-mission``."""
     args = mission_parser().parse_args(argv)
     from namo_bt.bench.cli import _one_blas_thread
-    from namo_bt.link import AuthorityError, LinkError
+    from namo_bt.transport.link import AuthorityError, LinkError
     from namo_bt.mission import MissionOptions, run_mission
 
     _one_blas_thread()
@@ -142,7 +136,7 @@ def watch_main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     import zenoh
 
-    from namo_bt.console import Console
+    from namo_bt.observe.console import Console
 
     cfg = P.zenoh_config(listen=[], connect=[args.connect], mode="client")
     done = threading.Event()
@@ -195,7 +189,7 @@ def watch_main(argv: list[str] | None = None) -> int:
 def _snapshot_lines(snap: dict, console) -> list[str]:
     """A ``bt/snapshot`` as lines: a header on mission time, then one node a line, indented
     under its parent, with the status marks of ``snapshots.txt``."""
-    from namo_bt.dumps import status_mark
+    from namo_bt.observe.dumps import status_mark
 
     stamp = float(snap["stamp"])
     if console.origin is None and "mission_time" in snap:  # joined after the mission started

@@ -98,7 +98,7 @@ class Knowledge:
         robot: robot configuration
         estimators: NAMOUnc parameters
         prior: Beta(alpha, beta) prior of a newly seen MO's success rate
-        store: learned Beta counts of earlier missions (``namo_bt.state.BeliefStore``) or None
+        store: learned Beta counts of earlier missions (``namo_bt.belief_store.BeliefStore``) or None
     """
 
     static: OccupancyGrid
@@ -106,7 +106,7 @@ class Knowledge:
     estimators: EstimatorConfig
     prior: tuple[float, float]
     tracks: dict[int, MoTrack] = field(default_factory=dict)
-    store: Any = None  # namo_bt.state.BeliefStore, beliefs learned in earlier missions
+    store: Any = None  # namo_bt.belief_store.BeliefStore, beliefs learned in earlier missions
 
     def __post_init__(self) -> None:
         self.robot_radius = self.robot.base.radius

@@ -4,12 +4,12 @@
 ``trees/*.xml``, ticks it at 10 Hz of robot time (stepping a lockstep robot one tick at a time,
 so a seeded run repeats exactly), and writes the run directory of design section 8:
 ``report.json``, ``events.jsonl``, ``tree.dot`` (and ``tree.svg`` with Graphviz),
-``snapshots.txt``, ``trajectory.png``, ``tree.btlog`` (Groot2's replay, :mod:`namo_bt.btlog`),
-``tree.html`` (:mod:`namo_bt.tree_html`) and the prior map it planned on. With ``groot`` set,
-Groot2 watches the tree live (:mod:`namo_bt.groot2`).
+``snapshots.txt``, ``trajectory.png``, ``tree.btlog`` (Groot2's replay, :mod:`namo_bt.observe.btlog`),
+``tree.html`` (:mod:`namo_bt.observe.tree_html`) and the prior map it planned on. With ``groot`` set,
+Groot2 watches the tree live (:mod:`namo_bt.observe.groot2`).
 
 The run is three parts: :func:`run_mission` (inputs, robot process, link), :class:`TickLoop`
-(stepping the robot clock, sensing, ticking) and :mod:`namo_bt.recording` (events, snapshots,
+(stepping the robot clock, sensing, ticking) and :mod:`namo_bt.observe.recording` (events, snapshots,
 ground truth, the report). Ground truth (``truth/**``) is recorded for evaluation only; the tree
 never sees it, except the informed reference's ``RevealTruth`` step, which is given the scenario's MOs.
 """
@@ -30,22 +30,22 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 from namo_bt import world as W
 from namo_bt.behaviours.context import MissionContext
-from namo_bt.behaviours.costs import CostSettings
+from namo_bt.pricing.costs import CostSettings
 from namo_bt.behaviours.registry import mission_leaves
-from namo_bt.btlog import BtLogWriter
+from namo_bt.observe.btlog import BtLogWriter
 from namo_bt.config import ConfigError, load_estimator_config, load_robot_config
-from namo_bt.console import Console
-from namo_bt.dumps import write_tree_dot
-from namo_bt.groot2 import Groot2Server, StatusTrack, UidTree
+from namo_bt.observe.console import Console
+from namo_bt.observe.dumps import write_tree_dot
+from namo_bt.observe.groot2 import Groot2Server, StatusTrack, UidTree
 from namo_bt.knowledge import Knowledge
-from namo_bt.link import AuthorityError, LinkError, RobotLink, Sensing
+from namo_bt.transport.link import AuthorityError, LinkError, RobotLink, Sensing
 from namo_bt.planning.grid import load_map
-from namo_bt.recording import EventLog, ReportBuilder, SnapshotLog, TruthRecorder, jsonable
+from namo_bt.observe.recording import EventLog, ReportBuilder, SnapshotLog, TruthRecorder, jsonable
 from namo_bt.robot_process import RobotProcess, start_robot_process
-from namo_bt.state import UNSAVED_FILE, BeliefStore
+from namo_bt.belief_store import UNSAVED_FILE, BeliefStore
 from namo_bt import trees
 
 log = logging.getLogger("namo_bt.mission")
@@ -55,7 +55,7 @@ STRATEGIES: dict[str, tuple[str, bool, bool]] = {
     "namounc": ("namounc", True, True),
     "namounc_no_action_unc": ("namounc", False, True),
     "namounc_no_blockage_unc": ("namounc", True, False),
-    # expected time with recourse (behaviours/recourse_costs.py), and its two ablations
+    # expected time with recourse (pricing/recourse_costs.py), and its two ablations
     "namounc_expected": ("namounc_expected", True, True),
     "namounc_expected_no_action_unc": ("namounc_expected", False, True),
     "namounc_expected_no_blockage_unc": ("namounc_expected", True, False),
@@ -111,7 +111,7 @@ class MissionOptions:
         groot: serve Groot2 on this port (REP) and the next (PUB); None: no server
         groot_address: the interface the Groot2 ports bind
         wire: ``namo`` (this project's keys) or ``ros2`` (rmw_zenoh's: a ROS 2 robot;
-            realtime clock only, :mod:`namo_bt.ros2_link`)
+            realtime clock only, :mod:`namo_bt.transport.ros2_link`)
         domain_id: ROS_DOMAIN_ID of the ros2 wire
         namespace: the robot's ROS namespace on the ros2 wire
     """
@@ -271,12 +271,12 @@ def _open_link(opts: MissionOptions, endpoint: str) -> RobotLink:
     ROS 2 has no leases; ``--take-over`` has nothing to take)."""
     if opts.wire == "namo":
         return RobotLink(endpoint, zenoh_file=opts.zenoh_config, take_over=opts.take_over)
-    from namo_bt import ros2_wire
-    from namo_bt.ros2_link import Ros2Link
+    from namo_bt.transport import ros2
+    from namo_bt.transport.ros2_link import Ros2Link
     try:
-        ros2_wire.check_domain(opts.domain_id)
-        ros2_wire.check_namespace(opts.namespace)
-        ros2_wire.typestore()
+        ros2.check_domain(opts.domain_id)
+        ros2.check_namespace(opts.namespace)
+        ros2.typestore()
     except ValueError as exc:
         raise ConfigError("--domain-id/--namespace", "", f"{opts.domain_id} {opts.namespace!r}", str(exc)) from None
     except RuntimeError as exc:  # rosbags missing
@@ -330,11 +330,11 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
         events("mission_end", success=report["success"], reason=report["reason"],
                mission_time=report["mission_time"])
     (out / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
-    from namo_bt.plots import plot_trajectory
+    from namo_bt.observe.plots import plot_trajectory
     events_written = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
     plot_trajectory(out / "trajectory.png", run.knowledge, mission, run.trajectory, truth, report,
                     events_written)
-    from namo_bt.tree_html import write_tree_html
+    from namo_bt.observe.tree_html import write_tree_html
     write_tree_html(out / "tree.html", run.track, report, events_written)
     if run.interrupted is not None:
         raise Interrupted(run.interrupted, MissionResult(report, 128 + run.interrupted, out))

@@ -21,7 +21,7 @@ import secrets
 from dataclasses import dataclass
 from typing import Callable
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 
 log = logging.getLogger("namo-sim")
 

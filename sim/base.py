@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
 
 from sim.assets_gen import robot_urdf

@@ -20,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
 from namo_bt.world import Mission, Scenario, World, draw_mission, load_scenario, load_world
 

@@ -23,7 +23,7 @@ from typing import Callable
 
 import numpy as np
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 
 SENSING = (P.POSE, P.SCAN, P.MARKERS)
 FAULT_STREAM = 21

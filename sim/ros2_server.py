@@ -23,8 +23,8 @@ from typing import Any, Callable
 
 import zenoh
 
-from namo_bt import protocol as P
-from namo_bt import ros2_wire as R
+from namo_bt.transport import protocol as P
+from namo_bt.transport import ros2 as R
 from sim.server import QUERY_TIMEOUT, SENSING_SEQ, Request, Server, _attachment, _payload
 
 log = logging.getLogger("namo-sim")

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
 
 from sim.assets_gen import MARKER_FRACTION

@@ -25,7 +25,7 @@ from typing import Any, Callable
 
 import zenoh
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 from namo_bt.config import ConfigError, load_robot_config
 from sim.authority import Authority
 from sim.faults import FaultInjector, FaultSpecError, parse_faults
@@ -452,7 +452,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     if a.wire == "ros2" and a.clock != "realtime":
         ap.error("--wire ros2 needs --clock realtime (lockstep stepping is the namo wire's)")
     if a.wire == "ros2":
-        from namo_bt import ros2_wire as R
+        from namo_bt.transport import ros2 as R
         try:
             R.check_domain(a.domain_id)
             R.check_namespace(a.namespace)

@@ -12,14 +12,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 from namo_bt.behaviours.context import MissionContext
-from namo_bt.behaviours.costs import CostSettings
+from namo_bt.pricing.costs import CostSettings
 from namo_bt.config import load_estimator_config, load_robot_config
 from namo_bt.estimators.bypass import trajectory_features
 from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.knowledge import Knowledge, MoTrack
-from namo_bt.link import Sensing
+from namo_bt.transport.link import Sensing
 from namo_bt.planning.grid import OccupancyGrid
 
 RES = 0.05  # [m]

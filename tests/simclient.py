@@ -1,6 +1,6 @@
 """A raw test client of ``namo-sim``, for the robot-process tests.
 
-Not the executive's link (:class:`namo_bt.link.RobotLink`, which the mission and the other
+Not the executive's link (:class:`namo_bt.transport.link.RobotLink`, which the mission and the other
 tests use): this one keeps every message it receives, truth and diagnostics included, sends raw
 payloads and reads raw replies (malformed commands, error replies), which is what the tests of
 the robot process need.
@@ -16,9 +16,9 @@ from typing import Any, Callable
 import zenoh
 from waits import wait_until
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 from namo_bt.bench.perf_sim import QueryError, open_client, query
-from namo_bt.link import claim
+from namo_bt.transport.link import claim
 
 
 class SimClient:

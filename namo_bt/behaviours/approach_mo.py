@@ -13,7 +13,7 @@ from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import DriveLeaf
 from namo_bt.planning.paths import GridPlanner
-from namo_bt.removal_plan import RemovalPlan, approach_grid, leg_is_clear
+from namo_bt.pricing.removal_plan import RemovalPlan, approach_grid, leg_is_clear
 
 #: the robot is "where the plan starts" (or "at the stand") within this distance [m]
 AT_PLAN_TOLERANCE = 0.3

@@ -22,10 +22,10 @@ import py_trees
 from py_trees.common import Status
 from py_trees.ports import PortInformation, PortsMixin
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 from namo_bt.behaviours.context import MissionContext
 from namo_bt.control import FollowCommand, PurePursuit, turn_remaining, wrap_angle
-from namo_bt.link import GoalHandle, LinkError
+from namo_bt.transport.link import GoalHandle, LinkError
 
 
 class MissionLeaf(PortsMixin, py_trees.behaviour.Behaviour, register=False):

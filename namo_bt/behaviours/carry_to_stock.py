@@ -18,7 +18,7 @@ from namo_bt.control import wrap_angle
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.stock import StockPose
 from namo_bt.planning.turn_sweep import LoadedFootprint, choose_turn, nudge_for_turn, scan_points
-from namo_bt.removal_plan import (BACKOUT_MAX, CARRY_SNAP, RemovalPlan, carry_grid, leg_is_clear,
+from namo_bt.pricing.removal_plan import (BACKOUT_MAX, CARRY_SNAP, RemovalPlan, carry_grid, leg_is_clear,
                                   stock_and_carry, stock_occupied)
 
 #: the robot is at the plan's back-out point within this distance [m]

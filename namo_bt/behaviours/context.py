@@ -20,11 +20,11 @@ from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
-from namo_bt.behaviours.costs import CostSettings
+from namo_bt.pricing.costs import CostSettings
 from namo_bt.config import EstimatorConfig, RobotConfig
 from namo_bt.control import FollowerParams
 from namo_bt.knowledge import Knowledge
-from namo_bt.link import RobotLink, Sensing
+from namo_bt.transport.link import RobotLink, Sensing
 
 CONTROL_DT = 0.1  # [s] the tick period on the robot clock (10 Hz)
 MARKER_BACKLOG = 512  # marker messages kept for the detector (about 100 s at 5 Hz)

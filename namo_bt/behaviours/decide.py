@@ -14,7 +14,7 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import MissionLeaf
-from namo_bt.behaviours.costs import BYPASS, removal_option
+from namo_bt.pricing.costs import BYPASS, removal_option
 from namo_bt.estimators import decision
 
 STRATEGIES = ("laplace", "expected", "random", "remove_blocking", "bypass")

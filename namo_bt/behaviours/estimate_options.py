@@ -12,7 +12,7 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import MissionLeaf
-from namo_bt.behaviours.costs import estimate_options
+from namo_bt.pricing.costs import estimate_options
 
 
 class EstimateOptions(MissionLeaf, register=False):
@@ -21,7 +21,7 @@ class EstimateOptions(MissionLeaf, register=False):
     Writes ``options`` (name -> Interval: the paper's cost interval, or with the ``expected``
     criterion the 5-95% predictive interval), ``utilities`` (name -> the Laplace midpoint, or
     the expected time with recourse [s]) and ``plans`` (marker id -> the
-    :class:`~namo_bt.removal_plan.RemovalPlan` each removal was priced on, with its legs'
+    :class:`~namo_bt.pricing.removal_plan.RemovalPlan` each removal was priced on, with its legs'
     predicted intervals), which the removal leaves execute. Fails only when no option is finite.
 
     Args:

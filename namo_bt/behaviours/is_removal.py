@@ -11,7 +11,7 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import MissionLeaf
-from namo_bt.behaviours.costs import option_target
+from namo_bt.pricing.costs import option_target
 
 
 class IsRemoval(MissionLeaf, register=False):

@@ -14,7 +14,7 @@ from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import MissionLeaf
 from namo_bt.planning.paths import GridPlanner
-from namo_bt.removal_plan import RemovalPlan, plan_removal
+from namo_bt.pricing.removal_plan import RemovalPlan, plan_removal
 
 
 class PlanRemoval(MissionLeaf, register=False):

@@ -14,7 +14,7 @@ from py_trees.ports import PortInformation
 from namo_bt.behaviours.base import ActionLeaf
 from namo_bt.knowledge import REMOVED
 from namo_bt.planning.stock import StockPose
-from namo_bt.removal_plan import unload_standoff
+from namo_bt.pricing.removal_plan import unload_standoff
 
 
 class UnloadMO(ActionLeaf, register=False):

@@ -7,7 +7,7 @@ turn of up to 180°, which a model trained on longer drives only extrapolates to
 and seeded. Each drive starts and ends at rest, with whatever heading the
 previous drive left, exactly as a detour or a removal leg does when the executive prices it.
 One drive is one sample: the features (F_l, F_s, F_v) of the planned poses with the robot's
-initial heading first (:func:`namo_bt.behaviours.costs.path_poses`, so the initial turn counts)
+initial heading first (:func:`namo_bt.pricing.costs.path_poses`, so the initial turn counts)
 and the robot-clock duration from the first command to arrival [s].
 
 Departure from the paper, on purpose: the paper cuts random sub-segments out of long recorded
@@ -30,13 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 from namo_bt import world as W
-from namo_bt.behaviours.costs import path_poses
+from namo_bt.pricing.costs import path_poses
 from namo_bt.config import load_robot_config
 from namo_bt.control import FollowerParams, PurePursuit
 from namo_bt.estimators import bypass
-from namo_bt.link import LinkError, RobotLink
+from namo_bt.transport.link import LinkError, RobotLink
 from namo_bt.planning.grid import grid_from_map
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.robot_process import start_robot_process

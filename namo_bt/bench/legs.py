@@ -1,7 +1,7 @@
 """``namo-bench legs``: how the GLR-priced legs really run on this robot, measured on its missions.
 
 Every decision in a ``report.json`` lists the legs executed after it with their predicted
-interval ``[T - 2σ, T + 2σ]`` and the actual robot time (:class:`namo_bt.recording.ReportBuilder`).
+interval ``[T - 2σ, T + 2σ]`` and the actual robot time (:class:`namo_bt.observe.recording.ReportBuilder`).
 For each kind of leg (``approach``, ``carry``, ``after``, ``bypass``) this fits::
 
     actual ≈ scale · T + ε,   ε ~ N(0, (scale σ)² + extra_sd²)

@@ -14,9 +14,9 @@ import time
 
 import numpy as np
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 from namo_bt import world as W
-from namo_bt.behaviours.costs import CostSettings, estimate_options
+from namo_bt.pricing.costs import CostSettings, estimate_options
 from namo_bt.config import load_estimator_config, load_robot_config
 from namo_bt.estimators import decision
 from namo_bt.knowledge import Knowledge

@@ -52,8 +52,8 @@ def warm_up() -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot  # noqa: F401
 
-    import namo_bt.plots  # noqa: F401
-    import namo_bt.tree_html  # noqa: F401
+    import namo_bt.observe.plots  # noqa: F401
+    import namo_bt.observe.tree_html  # noqa: F401
 
 
 def mission_row(report: dict) -> dict:

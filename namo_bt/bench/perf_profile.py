@@ -31,24 +31,24 @@ from pathlib import Path
 EXEC_PARTS = [
     ("mission (run_mission)", "namo_bt/mission.py", "run_mission"),
     ("open link (session, claim)", "namo_bt/mission.py", "_open_link"),
-    ("sim/reset", "namo_bt/link.py", "reset"),
+    ("sim/reset", "namo_bt/transport/link.py", "reset"),
     ("tick loop", "namo_bt/mission.py", "run"),
-    ("  step: robot work + wire", "namo_bt/link.py", "step"),
+    ("  step: robot work + wire", "namo_bt/transport/link.py", "step"),
     ("  sensing snapshot", "namo_bt/behaviours/context.py", "refresh"),
     ("  tree tick", "py_trees/trees.py", "tick"),
     ("    world model: observe", "namo_bt/knowledge.py", "observe"),
     ("    world model: look (explored map)", "namo_bt/knowledge.py", "look"),
     ("    world model: scan (lidar layer)", "namo_bt/knowledge.py", "scan"),
-    ("    cmd/vel", "namo_bt/link.py", "cmd_vel"),
-    ("  snapshots.txt", "namo_bt/recording.py", "record"),
-    ("events (events.jsonl, mission/events)", "namo_bt/recording.py", "__call__"),
-    ("outputs: trajectory.png", "namo_bt/plots.py", "plot_trajectory"),
-    ("outputs: tree.html", "namo_bt/tree_html.py", "write_tree_html"),
-    ("outputs: tree.dot", "namo_bt/dumps.py", "write_tree_dot"),
+    ("    cmd/vel", "namo_bt/transport/link.py", "cmd_vel"),
+    ("  snapshots.txt", "namo_bt/observe/recording.py", "record"),
+    ("events (events.jsonl, mission/events)", "namo_bt/observe/recording.py", "__call__"),
+    ("outputs: trajectory.png", "namo_bt/observe/plots.py", "plot_trajectory"),
+    ("outputs: tree.html", "namo_bt/observe/tree_html.py", "write_tree_html"),
+    ("outputs: tree.dot", "namo_bt/observe/dumps.py", "write_tree_dot"),
     ("outputs: map files", "namo_bt/world/occupancy.py", "write_world_map"),
     ("load tree (checks, parse)", "namo_bt/trees.py", "load_tree"),
     ("bypass model load", "namo_bt/mission.py", "load_bypass_model"),
-    ("close link", "namo_bt/link.py", "close"),
+    ("close link", "namo_bt/transport/link.py", "close"),
 ]
 
 #: the robot process's parts
@@ -135,7 +135,7 @@ def spy_parts(path: str | Path, rate: float) -> dict:
 def callback_estimate(link, received: dict) -> dict:
     """The executive's Zenoh callbacks' decoding, estimated: each sensing decoder (with the
     signature check) timed on a typical payload, times the messages received of its kind."""
-    from namo_bt import protocol as P
+    from namo_bt.transport import protocol as P
     import numpy as np
 
     key = link.grant.sensing_key
@@ -163,8 +163,8 @@ def warm_up() -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot  # noqa: F401
-    import namo_bt.plots  # noqa: F401
-    import namo_bt.tree_html  # noqa: F401
+    import namo_bt.observe.plots  # noqa: F401
+    import namo_bt.observe.tree_html  # noqa: F401
     from namo_bt.mission import load_bypass_model
 
     load_bypass_model()

@@ -5,7 +5,7 @@ camera 5 Hz as in robot.yaml) with :func:`namo_bt.robot_process.start_robot_proc
 a Zenoh peer, and drives the robot from the south floor north into the aisles and back while
 stepping 50 ms at a time (``cmd/vel`` then ``sim/step``, like an executive ticking at 20 Hz),
 so MOs are in the camera's view for much of the run. The round trip is that of the bare query
-(no wait for the sensing, unlike :meth:`namo_bt.link.RobotLink.step`). Returns::
+(no wait for the sensing, unlike :meth:`namo_bt.transport.link.RobotLink.step`). Returns::
 
     {"sim_rtf": robot seconds / wall seconds, "step_rtt_ms": {"p50", "p99"},
      "sim_seconds", "wall_seconds", "steps", "camera": {"frames", "skipped", "pixels"}}
@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from namo_bt import protocol as P
+from namo_bt.transport import protocol as P
 from namo_bt.robot_process import start_robot_process
 
 
@@ -69,7 +69,7 @@ def measure(seconds: float = 60.0, scenario: str = "warehouse-ABC", seed: int = 
                     if time.monotonic() > deadline:
                         raise
                     time.sleep(0.1)
-            from namo_bt.link import claim  # the lease that lets this client drive the robot
+            from namo_bt.transport.link import claim  # the lease that lets this client drive the robot
             grant, _token = claim(s, holder="namo-bench perf")
             key = grant.command_key
             n = int(round(seconds / dt))

@@ -9,5 +9,5 @@ Modules (import them directly; this package imports nothing, to stay light):
 - ``widths``: passage widths by perpendicular ray casting;
 - ``explored``: the camera's explored map;
 - ``stock``: stock-region search;
-- (the removal plan and T_MO live in ``namo_bt.removal_plan`` and ``behaviours/costs.py``)
+- (the removal plan and T_MO live in ``namo_bt.pricing.removal_plan`` and ``pricing/costs.py``)
 """

@@ -1,0 +1,57 @@
+"""Ctrl-C (SIGINT) and SIGTERM during a mission: a real namo-mission process driving a real
+robot process. The executive stops the robot (its last command is a stop), writes report.json
+with ``success: false, reason: "interrupted"`` and exits 130 or 143 (128 + the signal)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from waits import wait_until
+
+from namo_bt.transport import protocol as P
+from namo_bt.robot_process import start_robot_process
+
+MISSION = str(Path(sys.executable).with_name("namo-mission"))
+EXIT_TIMEOUT_S = 60.0  # the picture and the interpreter's teardown on a loaded machine
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_the_robot_and_writes_the_report(tmp_path, sig):
+    import zenoh
+
+    run = tmp_path / "run"
+    with start_robot_process("warehouse-AB", seed=2, clock="realtime", rtf=1.0) as robot:
+        truth, commands = [], []
+        cfg = P.zenoh_config(listen=[], connect=[robot.endpoint], mode="client")
+        session = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+        session.declare_subscriber(P.key(P.TRUTH_POSE), lambda s: truth.append(json.loads(s.payload.to_bytes())))
+        session.declare_subscriber(P.key(P.CMD_VEL), lambda s: commands.append(json.loads(s.payload.to_bytes())))
+        mission = subprocess.Popen([MISSION, "--scenario", "warehouse-AB", "--seed", "2", "--connect",
+                                    robot.endpoint, "--clock", "realtime", "--out", str(run), "--quiet",
+                                    "--fresh"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            wait_until(lambda: truth and abs(truth[-1]["v"]) > 0.2, 60.0, interval=0.02,
+                       message="the robot drives")
+            os.kill(mission.pid, sig)
+            _, stderr = mission.communicate(timeout=EXIT_TIMEOUT_S)
+            stopped_at = truth[-1]["stamp"]
+            wait_until(lambda: truth[-1]["stamp"] >= stopped_at + 1.0, 30.0, interval=0.02,
+                       message="truth keeps coming for 1 s of robot time")
+        finally:
+            mission.kill()
+            session.close()
+    assert mission.returncode == 128 + sig, (mission.returncode, stderr)
+    assert "Traceback" not in stderr and "interrupted" in stderr, stderr
+    report = json.loads((run / "report.json").read_text())
+    assert report["success"] is False and report["reason"] == "interrupted"
+    assert (commands[-1]["v"], commands[-1]["w"]) == (0.0, 0.0), "the executive's last command is a stop"
+    after = [t for t in truth if t["stamp"] >= stopped_at + 0.8]
+    assert after and all(abs(t["v"]) < 0.02 and abs(t["w"]) < 0.02 for t in after), after[:5]
+    events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]
+    assert events[-1]["event"] == "mission_end" and events[-1]["reason"] == "interrupted"

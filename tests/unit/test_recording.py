@@ -1,0 +1,98 @@
+"""The report's record of a mission, built from its events alone (``ReportBuilder``)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from namo_bt.observe.recording import EventLog, ReportBuilder
+
+
+def _feed(events):
+    b = ReportBuilder()
+    for e in events:
+        b.event(e)
+    return b
+
+
+ESTIMATE = {"t": 3.5, "event": "estimate", "options": {
+    "bypass": {"nav": [20.0, 22.0]}, "remove:2": {"nav": [6.0, 7.0]}}}
+
+
+def test_a_removal_decision_gets_its_legs_and_the_route_after_it():
+    b = _feed([
+        {"t": 0.1, "event": "plan", "ok": True, "bypass": -1},
+        {"t": 3.5, "event": "blockage", "mo": 2},
+        ESTIMATE,
+        {"t": 3.5, "event": "decision", "mo": 2, "choice": "remove:2", "options": {}, "utilities": {}},
+        {"t": 8.0, "event": "leg", "leg": "approach", "mo": 2, "predicted": [4.0, 5.0], "actual": 4.5},
+        {"t": 12.0, "event": "load", "mo": 2, "success": False, "attempted": True},
+        {"t": 12.0, "event": "leg", "leg": "load", "mo": 2, "predicted": [4.0, 4.0], "actual": 4.0,
+         "ok": False},
+        {"t": 12.0, "event": "load", "mo": 2, "success": True, "attempted": True},
+        {"t": 19.0, "event": "unload", "mo": 2, "success": True},
+        {"t": 19.0, "event": "plan", "ok": True, "bypass": -1},
+        {"t": 27.5, "event": "mission_end", "success": True},
+    ])
+    assert b.load_attempts == 2
+    (d,) = b.decisions
+    assert d["choice"] == "remove:2"
+    assert [leg["name"] for leg in d["legs"]] == ["approach", "load", "after"]
+    assert d["legs"][1]["ok"] is False
+    after = d["legs"][-1]
+    assert after["predicted"] == [6.0, 7.0] and after["actual"] == 8.5 and after["ok"] is True
+
+
+def test_a_bypass_is_timed_until_the_next_blockage_and_marked_cut_short():
+    b = _feed([
+        {"t": 3.5, "event": "blockage", "mo": 2}, ESTIMATE,
+        {"t": 3.5, "event": "decision", "mo": 2, "choice": "bypass", "options": {}, "utilities": {}},
+        {"t": 3.5, "event": "plan", "ok": True, "bypass": 2},
+        {"t": 10.0, "event": "blockage", "mo": 5},
+        {"t": 10.0, "event": "decision", "mo": 5, "choice": "bypass", "options": {}, "utilities": {}},
+    ])
+    first, second = b.decisions
+    assert first["legs"] == [{"name": "bypass", "mo": 2, "predicted": [20.0, 22.0], "actual": 6.5,
+                              "ok": False, "replanned": ""}]
+    assert second["legs"] == []
+
+
+def test_the_distance_adds_the_way_between_poses():
+    b = ReportBuilder()
+    for x in [0.025 * i for i in range(201)] + [5.0] * 40:  # 5 m at 0.5 m/s and 20 Hz, then stop
+        b.pose(x, 2.0)
+    assert b.distance == pytest.approx(5.0, abs=0.1)
+
+
+def test_pose_noise_around_a_standing_robot_adds_no_distance():
+    import numpy as np
+
+    b = ReportBuilder()
+    rng = np.random.default_rng(3)
+    for x, y in rng.normal(0.0, 0.02, size=(2000, 2)):  # 100 s at 20 Hz, sigma 2 cm
+        b.pose(float(x), float(y))
+    assert b.distance == 0.0
+
+
+def test_a_contact_is_given_the_leaf_that_was_running_when_it_began():
+    b = ReportBuilder()
+    b.phase(0.1, "follow_path")
+    b.phase(3.5, "estimate")
+    b.phase(3.6, "approach")
+    b.phase(8.0, "load")
+    onsets = [{"stamp": 3.5, "with": ["walls"], "walls": 1, "mos": 0},
+              {"stamp": 7.9, "with": ["walls"], "walls": 2, "mos": 0},
+              {"stamp": 8.0, "with": ["mos"], "walls": 2, "mos": 1}]
+    assert [c["phase"] for c in b.contacts(onsets)] == ["follow_path", "approach", "approach"]
+    assert b.contacts(onsets)[2]["what"] == ["mos"]
+
+
+def test_the_event_log_writes_strict_json_and_feeds_the_report(tmp_path):
+    b = ReportBuilder()
+    with EventLog(tmp_path / "events.jsonl", b) as log:
+        log("decision", mo=1, choice="bypass", options={"bypass": [1.0, float("inf")]}, utilities={})
+    (line,) = (tmp_path / "events.jsonl").read_text().splitlines()
+    assert json.loads(line)["options"]["bypass"] == [1.0, "inf"]
+    assert b.decisions[0]["options"]["bypass"] == [1.0, float("inf")]
+    assert log.file.closed
