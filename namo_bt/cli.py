@@ -73,11 +73,11 @@ def _interrupt(signum, frame) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``namo-mission``."""
     args = mission_parser().parse_args(argv)
-    from namo_bt.bench.cli import _one_blas_thread
+    from namo_bt.bench.worker import one_blas_thread
     from namo_bt.transport.link import AuthorityError, LinkError
     from namo_bt.mission import MissionOptions, run_mission
 
-    _one_blas_thread()
+    one_blas_thread()
     from namo_bt.robot_process import RobotProcessError
 
     opts = MissionOptions(scenario=args.scenario, strategy=args.strategy, seed=args.seed, out=args.out,

@@ -24,7 +24,7 @@ from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.planning.explored import ExploredMap
 from namo_bt.planning.grid import OccupancyGrid, occupied_box, region_mask, with_added
 from namo_bt.planning.paths import GridPlanner
-from namo_bt.planning.routes import RoutesTo
+from namo_bt.planning.routes import RoutesTo, routes_to
 
 SEEN, BYPASSED, CARRIED, REMOVED = "seen", "bypassed", "carried", "removed"
 UNKNOWN_STATIC_MARGIN = 0.15  # [m] lidar returns this close to the static map are the map
@@ -259,7 +259,7 @@ class Knowledge:
         if key not in self._static_routes:
             if len(self._static_routes) > 4:
                 self._static_routes.clear()
-            self._static_routes[key] = GridPlanner(self.inflated).routes_to(xy, remember=False)
+            self._static_routes[key] = routes_to(GridPlanner(self.inflated), xy, remember=False)
         return self._static_routes[key]
 
     def removal_lower_bound(self, track: MoTrack, here, to_goal: "RoutesTo") -> float:

@@ -12,7 +12,7 @@ from py_trees.common import Status
 from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import MissionLeaf
-from namo_bt.pricing.costs import estimate_options
+from namo_bt.pricing.options import estimate_options
 
 
 class EstimateOptions(MissionLeaf, register=False):

@@ -14,6 +14,7 @@ from py_trees.ports import PortInformation
 from namo_bt.behaviours.base import MissionLeaf
 from namo_bt.knowledge import BYPASSED, CARRIED, SEEN
 from namo_bt.planning.paths import GridPlanner
+from namo_bt.planning.routes import routes_to
 from namo_bt.pricing.removal_plan import carried_radius
 
 
@@ -46,7 +47,7 @@ class PlanPath(MissionLeaf, register=False):
             planner = GridPlanner(k.planning_grid(extra_radius=extra),
                                   spacing=k.estimators.blockage.waypoint_spacing)
             # read off the static map's routes (kept per goal) unless the known MOs block them
-            routes = planner.routes_to(self.ctx.goal, base=k.static_routes_to(self.ctx.goal))
+            routes = routes_to(planner, self.ctx.goal, base=k.static_routes_to(self.ctx.goal))
             path = routes.path_from(self.ctx.pose_tuple()[:2]) if routes is not None else None
         if path is None:
             self.feedback_message = "no path to the goal around the known MOs"

@@ -14,6 +14,7 @@ from py_trees.ports import PortInformation
 
 from namo_bt.behaviours.base import MissionLeaf
 from namo_bt.planning.paths import GridPlanner
+from namo_bt.planning.routes import routes_to
 from namo_bt.pricing.removal_plan import RemovalPlan, plan_removal
 
 
@@ -61,7 +62,7 @@ class PlanRemoval(MissionLeaf, register=False):
         here = np.array(self.ctx.pose_tuple()[:2])
         planner = GridPlanner(k.planning_grid(exclude=[target]),
                               spacing=k.estimators.blockage.waypoint_spacing)
-        routes = planner.routes_to(self.ctx.goal, base=k.static_routes_to(self.ctx.goal))
+        routes = routes_to(planner, self.ctx.goal, base=k.static_routes_to(self.ctx.goal))
         if routes is None:
             return None
         return plan_removal(k, track, here, routes, planner, routes.cells_from(here))

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from namo_bt.bench.experiments import ALL_BLOCKED, WAREHOUSE
+from namo_bt.bench.coverage import belief_holds_truth
 
 FIELDS = ["experiment", "scenario", "seed", "trial", "option", "lo", "hi", "realised", "covered",
           "chosen", "success", "decision_t", "blocked_lo", "blocked_hi", "later_decisions"]
@@ -63,43 +63,6 @@ def realised_cost(events: list[dict], time_limit: float) -> tuple[float, bool] |
     if end["success"]:
         return end["t"] - decision["t"], True
     return start + time_limit - decision["t"], False
-
-
-def _estimate_holds(estimate: dict, truth: dict, confidence: float) -> bool | None:
-    from namo_bt.estimators.observation import belief_ellipse
-
-    if estimate["mo"] not in truth:
-        return None
-    belief = estimate["beliefs"].get(str(estimate["mo"])) or estimate["beliefs"].get(estimate["mo"])
-    if belief is None:
-        return None
-    ellipse = belief_ellipse(np.array(belief["mean"]), np.array(belief["cov"]), confidence)
-    true_xy = np.array([[truth[estimate["mo"]]["x"], truth[estimate["mo"]]["y"]]])
-    return bool(ellipse.contains(true_xy)[0])
-
-
-def belief_holds_truth(events: list[dict], report: dict, confidence: float = 0.95) -> bool | None:
-    """Whether the blocking MO's belief region at the first decision holds its true centre."""
-    estimate = next((e for e in events if e["event"] == "estimate"), None)
-    truth = {m["marker_id"]: m for m in report.get("true_mos_at_start") or []}
-    return None if estimate is None else _estimate_holds(estimate, truth, confidence)
-
-
-def beliefs_at_decisions(events: list[dict], report: dict, confidence: float = 0.95) -> tuple[int, int]:
-    """``(checked, held)``: of the estimates at a blockage whose MO had not been moved yet, how
-    many had the blocking MO's 95% region hold its true centre (the truth at the start)."""
-    truth = {m["marker_id"]: m for m in report.get("true_mos_at_start") or []}
-    checked = held = 0
-    moved: set = set()
-    for e in events:
-        if e["event"] == "load" and e.get("success"):
-            moved.add(e.get("mo"))
-        elif e["event"] == "estimate" and e.get("mo") not in moved:
-            holds = _estimate_holds(e, truth, confidence)
-            if holds is not None:
-                checked += 1
-                held += int(holds)
-    return checked, held
 
 
 def _first_decision(events: list[dict]) -> dict | None:
@@ -281,14 +244,13 @@ def write_results(out: Path, draws: list[dict]) -> dict:
     return summary
 
 
-def run_calibration(out: Path, trials: int, workers: int, seed: int = 0,
-                    scenarios: list[str] | None = None, estimator_config: str | None = None,
-                    strategy: str = "namounc") -> dict:
-    """Run the draws not yet in ``out/draws``, then write the results; ``estimator_config`` is
+def run_calibration(out: Path, trials: int, workers: int, scenarios: list[str], seed: int = 0,
+                    estimator_config: str | None = None, strategy: str = "namounc") -> dict:
+    """Run the draws of ``scenarios`` (names or files) not yet in ``out/draws``, then write
+    the results; ``estimator_config`` is
     every mission's ``estimators.yaml`` (e.g. the fusion of independent sightings), ``strategy``
     the one whose first decision is calibrated."""
     out.mkdir(parents=True, exist_ok=True)
-    scenarios = scenarios or WAREHOUSE + ALL_BLOCKED
     todo = [(sc, seed + t, t) for sc in scenarios for t in range(trials)
             if not (out / "draws" / f"{scenario_key(sc)}-{seed + t}.json").exists()]
     for path in sorted((out / "draws").glob("*.json")):

@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from namo_bt.bench.worker import one_blas_thread
+
 # subcommand -> the issue that implements it
 PENDING: dict[str, int] = {}
 EXPERIMENTS = ("action", "sr-bias", "blockage", "overall", "all")
@@ -209,7 +211,7 @@ def run_calibration_command(args: argparse.Namespace, parser: argparse.ArgumentP
     from pathlib import Path
 
     from namo_bt.bench.calibration import run_calibration
-
+    from namo_bt.bench.experiments import ALL_BLOCKED, WAREHOUSE
     from namo_bt.config import ConfigError
     from namo_bt.mission import STRATEGIES
     from namo_bt.world.scenario import load_scenario
@@ -219,7 +221,7 @@ def run_calibration_command(args: argparse.Namespace, parser: argparse.ArgumentP
         parser.print_usage(sys.stderr)
         print(f"namo-bench: error: --strategy: unknown {strategy!r}; known: {sorted(STRATEGIES)}", file=sys.stderr)
         return 2
-    scenarios = None
+    scenarios = WAREHOUSE + ALL_BLOCKED  # the overall comparison's draws
     if args.scenarios is not None:
         scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
         if not scenarios:
@@ -268,19 +270,10 @@ HANDLERS = {"perf": run_perf_command, "legs": run_legs_command, "collect": run_c
             **{name: run_experiment_command for name in EXPERIMENTS}}
 
 
-def _one_blas_thread() -> None:
-    """One BLAS thread: the robot processes share the two cores, and OpenBLAS threads spin."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # comes with scikit-learn; without it, BLAS keeps its default
-        return
-    threadpool_limits(1)
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    _one_blas_thread()
+    one_blas_thread()
     if args.command not in EXPERIMENTS:
         for flag, given in (("--backend ray", args.backend == "ray"), ("--ray-address", args.ray_address),
                             ("--scenarios", args.scenarios if args.command != "calibration" else None)):

@@ -15,16 +15,16 @@ from __future__ import annotations
 import csv
 import multiprocessing
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from namo_bt.bench.worker import Cell, iter_cells
 
 FIELDS = ["experiment", "scenario", "strategy", "seed", "trial", "success", "mission_time",
           "deliberation_time", "decisions", "load_attempts", "collisions", "reason",
           "true_distance", "loc_inside_95", "loc_p95_position_m", "loc_p95_heading_rad",
           "beliefs_checked", "beliefs_held", "contacts_walls", "contacts_mos"]
-TIME_LIMIT = 300.0
 WAREHOUSE = ["warehouse-ABC", "warehouse-AB", "warehouse-BC", "warehouse-ABE", "warehouse-ABD",
              "warehouse-BCE"]
 #: beside the paper's six: every way to the goal blocked (A, B, D and E), where bypassing alone fails
@@ -46,20 +46,6 @@ PAPER = {
     ("overall", "room", "priority_removal"): "77.68 (mean)",
     ("overall", "room", "priority_bypass"): "300 (always fails)",
 }
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One mission of an experiment."""
-
-    experiment: str
-    scenario: str
-    strategy: str
-    seed: int
-    trial: int
-
-    def key(self) -> tuple:
-        return (self.experiment, self.scenario, self.strategy, str(self.seed), str(self.trial))
 
 
 #: start/goal draws per (scenario, strategy) when ``--trials`` is not given: 20 a cell in the
@@ -117,39 +103,6 @@ def done_keys(path: Path) -> set[tuple]:
             raise SystemExit(f"namo-bench: {path} has the columns {reader.fieldnames}, this version writes "
                              f"{FIELDS}: resume it with the version that wrote it, or start a new --out")
         return {(r["experiment"], r["scenario"], r["strategy"], r["seed"], r["trial"]) for r in reader}
-
-
-def iter_cells(cells: list[Cell], out_dir: str, estimator_config: str | None):
-    """The body of a worker, on either backend: one robot process on this host's loopback, its
-    missions one after another; yields each mission's row as it ends (the driver writes it)."""
-    import json
-
-    from namo_bt.bench.calibration import beliefs_at_decisions
-    from namo_bt.mission import MissionOptions, run_mission
-    from namo_bt.robot_process import start_robot_process
-
-    out = Path(out_dir)
-    with start_robot_process(cells[0].scenario, cells[0].seed, log_dir=out / "logs") as robot:
-        for c in cells:
-            run_dir = out / "runs" / f"{c.experiment}-{c.scenario}-{c.strategy}-{c.seed}"
-            r = run_mission(MissionOptions(scenario=c.scenario, strategy=c.strategy, seed=c.seed,
-                                           out=run_dir, connect=robot.endpoint, reset=True, quiet=True,
-                                           estimator_config=estimator_config)).report
-            loc = r.get("localisation") or {}
-            checked, held = beliefs_at_decisions(
-                [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()], r)
-            yield {"experiment": c.experiment, "scenario": c.scenario, "strategy": c.strategy,
-                   "seed": c.seed, "trial": c.trial, "success": int(bool(r["success"])),
-                   "mission_time": r["mission_time"] if r["success"] else TIME_LIMIT,
-                   "deliberation_time": r["deliberation_time"], "decisions": len(r["decisions"]),
-                   "load_attempts": r["load_attempts"], "collisions": r["collisions"], "reason": r["reason"],
-                   "true_distance": r.get("true_distance"), "loc_inside_95": loc.get("inside_95"),
-                   "loc_p95_position_m": loc.get("p95_position_error"),
-                   "loc_p95_heading_rad": loc.get("p95_heading_error"),
-                   "beliefs_checked": checked, "beliefs_held": held,
-                   # contact onsets by what was touched (an MO may be the one being loaded)
-                   "contacts_walls": sum("walls" in t["what"] for t in r.get("contacts", [])),
-                   "contacts_mos": sum("mos" in t["what"] for t in r.get("contacts", []))}
 
 
 #: a local worker's way to the driver (set in each pool process by :func:`_init_worker`)

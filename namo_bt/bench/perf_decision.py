@@ -16,7 +16,8 @@ import numpy as np
 
 from namo_bt.transport import protocol as P
 from namo_bt import world as W
-from namo_bt.pricing.costs import CostSettings, estimate_options
+from namo_bt.pricing.costs import CostSettings
+from namo_bt.pricing.options import estimate_options
 from namo_bt.config import load_estimator_config, load_robot_config
 from namo_bt.estimators import decision
 from namo_bt.knowledge import Knowledge

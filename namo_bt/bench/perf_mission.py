@@ -120,9 +120,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("out", type=Path)
     ap.add_argument("--missions", type=int, default=None, help="only the first N of the set")
     a = ap.parse_args(argv)
-    from namo_bt.bench.cli import _one_blas_thread
+    from namo_bt.bench.worker import one_blas_thread
 
-    _one_blas_thread()
+    one_blas_thread()
     missions = MISSION_SET[: a.missions] if a.missions else None
     summary = run_mission_set(a.out, missions, echo=print)
     a.out.mkdir(parents=True, exist_ok=True)

@@ -279,8 +279,8 @@ def main(argv: list[str] | None = None) -> int:
             print()
         return 0
     out = a.out or Path(tempfile.mkdtemp(prefix="namo-profile-"))
-    from namo_bt.bench.cli import _one_blas_thread
-    _one_blas_thread()  # as namo-bench's workers run
+    from namo_bt.bench.worker import one_blas_thread
+    one_blas_thread()  # as namo-bench's workers run
     summary = profile_mission(a.scenario, a.strategy, a.seed, out, cprofile=not a.no_cprofile)
     if a.no_cprofile:
         print(json.dumps(summary))

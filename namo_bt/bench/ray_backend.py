@@ -1,7 +1,7 @@
 """``namo-bench EXPERIMENT --backend ray``: the missions as Ray tasks, here or on a cluster.
 
 Each chunk of missions is one Ray task (one CPU) that starts its own robot process on the
-loopback of the node it runs on (:func:`namo_bt.bench.experiments.iter_cells`, Zenoh multicast
+loopback of the node it runs on (:func:`namo_bt.bench.worker.iter_cells`, Zenoh multicast
 scouting off, so missions on one node never hear each other) and yields each mission's row as
 the mission ends; the driver writes ``results.csv`` as rows arrive, as on the local backend. A
 task that fails or whose worker or node is lost has its missions without a row resubmitted as a
@@ -60,7 +60,7 @@ def _ray_chunk(cells, out_dir: str, estimator_config: str | None):
     """The Ray task: where it runs, then each mission's row (``("start", info)``, ``("row", row)``)."""
     import ray
 
-    from namo_bt.bench.experiments import iter_cells
+    from namo_bt.bench.worker import iter_cells
     from namo_bt.bench.reaper import Reaper
 
     yield ("start", {"host": socket.gethostname(), "pid": os.getpid(),

@@ -4,6 +4,7 @@ Modules (import them directly; this package imports nothing, to stay light):
 
 - ``grid``: :class:`~namo_bt.planning.grid.OccupancyGrid`, map_server I/O, exact inflation,
   MO belief regions (Minkowski-dilated ellipses), ``planning_grid``;
+- ``collision``: the cells a segment crosses, whether segments and polylines are free;
 - ``paths``: MCP_Geometric shortest paths, line-of-sight shortcutting, fixed-spacing poses;
 - ``routes``: routes from anywhere to one goal from one search, and read off the static map's;
 - ``widths``: passage widths by perpendicular ray casting;

@@ -32,6 +32,7 @@ import numpy as np
 from scipy import ndimage
 from skimage.measure import approximate_polygon
 
+from namo_bt.planning.collision import polyline_free
 from namo_bt.planning.grid import OccupancyGrid, occupied_box
 
 #: [m] extra clearance kept beyond the inflated footprint where the free space allows it
@@ -202,8 +203,6 @@ def keep_clear(grid: OccupancyGrid, vertices: np.ndarray, band: float = DEFAULT_
     """The path (N, 2) [m] moved up to ``band`` [m] away from the free space's edge where it
     runs closer than that (see the module docstring); ``vertices`` itself when nothing is
     moved or the moved path would leave the free space."""
-    from namo_bt.planning.paths import polyline_free
-
     v = np.asarray(vertices, dtype=float).reshape(-1, 2)
     if band <= 0.0 or len(v) < 2:
         return v

@@ -23,16 +23,14 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from skimage.graph import MCP_Geometric
 
 from namo_bt.planning.clearance import DEFAULT_BAND, keep_clear
+from namo_bt.planning.collision import segments_free
 from namo_bt.planning.grid import OccupancyGrid
-
-if TYPE_CHECKING:
-    from namo_bt.planning.routes import RoutesTo
 
 log = logging.getLogger(__name__)
 
@@ -117,77 +115,6 @@ def poses_from_points(points: Any) -> np.ndarray:
     """(N, 3) poses (x, y, heading) from (N, 2) points."""
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     return np.column_stack([p, headings(p)])
-
-
-# ---------------------------------------------------------------------- collision checks
-
-
-def _line_crossings(u0: np.ndarray, du: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
-    """Where segments u0[i] -> u0[i] + du[i] (cell units) cross the grid lines normal to
-    ``axis`` strictly inside their span: (segment index, parameter t in (0, 1)), by segment."""
-    m = len(u0)
-    lo = np.minimum(u0[:, axis], u0[:, axis] + du[:, axis])
-    hi = np.maximum(u0[:, axis], u0[:, axis] + du[:, axis])
-    kmin = np.floor(lo) + 1.0
-    n = np.maximum(np.ceil(hi) - kmin, 0).astype(np.int64)
-    n[np.abs(du[:, axis]) < 1e-12] = 0
-    total = int(n.sum())
-    seg = np.repeat(np.arange(m), n)
-    k = np.arange(total) - np.repeat(np.cumsum(n) - n, n)
-    return seg, (kmin[seg] + k - u0[seg, axis]) / du[seg, axis]
-
-
-def crossed_cells(grid: OccupancyGrid, p0: Any, p1: Any, return_t: bool = False) -> tuple[np.ndarray, ...]:
-    """Cells whose interior each segment p0[i] -> p1[i] crosses (exact, vectorised).
-
-    Each piece of a segment between grid-line crossings lies in one cell, named by the point
-    just past where the piece starts: the start point, and each crossing moved on by 1e-7 of a
-    cell along the segment. A segment through a grid vertex therefore enters the diagonal cell
-    and does not touch the two cells that only share that vertex; a piece shorter than 1e-9 of
-    the segment is none. Cells may be out of bounds. Returns (segment index, rows,
-    cols), (K,) int arrays, a cell may repeat; with ``return_t`` also the segment parameter
-    in [0, 1] (K,) where each piece enters its cell."""
-    a = np.asarray(p0, dtype=float).reshape(-1, 2)
-    b = np.asarray(p1, dtype=float).reshape(-1, 2)
-    m = len(a)
-    u0 = (a - grid.origin) / grid.resolution
-    du = (b - a) / grid.resolution
-    nudge = 1e-7 / np.maximum(np.abs(du).max(axis=1), 1e-9)  # [segment parameter]
-    zero = np.flatnonzero(np.hypot(du[:, 0], du[:, 1]) < 1e-12)  # occupies its own cell too
-    ts, ids = [np.minimum(nudge, 0.5), np.zeros(len(zero))], [np.arange(m), zero]
-    enters = [np.zeros(m), np.zeros(len(zero))]
-    for axis in (0, 1):
-        seg, t = _line_crossings(u0, du, axis)
-        keep = t < 1.0 - 1e-9  # a piece shorter than that is none
-        ts.append(t[keep] + nudge[seg[keep]])
-        enters.append(t[keep])
-        ids.append(seg[keep])
-    seg = np.concatenate(ids)
-    pts = u0[seg] + np.minimum(np.concatenate(ts), 1.0)[:, None] * du[seg]
-    rows, cols = np.floor(pts[:, 1]).astype(np.int64), np.floor(pts[:, 0]).astype(np.int64)
-    if return_t:
-        return seg, rows, cols, np.concatenate(enters)
-    return seg, rows, cols
-
-
-def segments_free(grid: OccupancyGrid, p0: Any, p1: Any) -> np.ndarray:
-    """bool (M,): segment i crosses only free, in-bounds cells of ``grid``."""
-    a = np.asarray(p0, dtype=float).reshape(-1, 2)
-    seg, rows, cols = crossed_cells(grid, a, p1)
-    inside = grid.in_bounds(rows, cols)
-    blocked = np.ones(len(seg), dtype=bool)
-    blocked[inside] = grid.occupied[rows[inside], cols[inside]]
-    out = np.ones(len(a), dtype=bool)
-    out[seg[blocked]] = False
-    return out
-
-
-def polyline_free(grid: OccupancyGrid, points: Any) -> bool:
-    """Whether every segment of an (N, 2) polyline is collision-free on ``grid``."""
-    p = np.asarray(points, dtype=float).reshape(-1, 2)
-    if len(p) == 1:
-        return bool(grid.is_free(p)[0])
-    return bool(segments_free(grid, p[:-1], p[1:]).all())
 
 
 # ---------------------------------------------------------------------- smoothing
@@ -367,33 +294,6 @@ class GridPlanner:
             start_snapped=not np.array_equal(s, s_in),
             goal_snapped=not np.array_equal(g, g_in),
         )
-
-    def routes_to(self, goal: Any, base: "RoutesTo | None" = None,
-                  remember: bool = True) -> "RoutesTo | None":
-        """One Dijkstra rooted at ``goal``; then the path from any start is a traceback.
-
-        Several queries to one goal on one grid (the detour, the path after a removal, from
-        the unload stand) cost one search instead of one each. None when the goal is occupied
-        with no free cell within the snap radius.
-
-        With ``base``, routes to the same goal searched on a grid whose free cells include all
-        of this grid's (the static map, without MOs), no search is made until a query's route
-        on ``base`` crosses a cell this grid has occupied (:class:`SharedRoutes`).
-        ``remember`` keeps each traced route for the next query from the same cell (off for
-        routes kept for a whole mission, whose starts rarely repeat).
-        """
-        from namo_bt.planning.routes import RoutesTo, SharedRoutes  # routes build on this module
-
-        if base is not None:
-            return SharedRoutes(self, base)
-        g_in = np.asarray(goal, dtype=float).reshape(2)
-        g = snap_to_free(self.grid, g_in, self.snap_radius)
-        if g is None:
-            return None
-        (gr,), (gc,) = self.grid.world_to_cell(g)
-        mcp = MCP_Geometric(self.costs, fully_connected=True)
-        cum, _ = mcp.find_costs([(int(gr), int(gc))])
-        return RoutesTo(self, mcp, cum, g, g_in, remember)
 
 
 def plan_path(

@@ -4,7 +4,7 @@
 from any start is a traceback; :class:`SharedRoutes` reads the routes of a grid with fewer
 obstacles (the static map) as long as they stay free on this one, and searches only when they do
 not (a shortest route on a grid with fewer obstacles that stays free is a shortest route on the
-fuller grid). Both come from :meth:`namo_bt.planning.paths.GridPlanner.routes_to`.
+fuller grid). Both come from :func:`routes_to`.
 
 Units: metres [m]; lengths in cells where said.
 """
@@ -17,10 +17,11 @@ from typing import Any
 import numpy as np
 from skimage.graph import MCP_Geometric
 
-from namo_bt.planning.paths import GridPlanner, Path, path_length, polyline_free, snap_to_free
+from namo_bt.planning.collision import polyline_free
+from namo_bt.planning.paths import GridPlanner, Path, path_length, snap_to_free
 
 class RoutesTo:
-    """Shortest paths from anywhere to one goal (from :meth:`GridPlanner.routes_to`)."""
+    """Shortest paths from anywhere to one goal (from :func:`routes_to`)."""
 
     def __init__(self, planner: GridPlanner, mcp: MCP_Geometric, cum: np.ndarray, goal: np.ndarray,
                  goal_in: np.ndarray, remember: bool = True):
@@ -145,7 +146,7 @@ class SharedRoutes(RoutesTo):
     def _search(self) -> RoutesTo | None:
         if not self._searched:
             self._searched = True
-            self._own = self.planner.routes_to(self._goal_in)
+            self._own = routes_to(self.planner, self._goal_in)
         return self._own
 
     def route(self, start: Any):
@@ -171,3 +172,29 @@ class SharedRoutes(RoutesTo):
         """See :meth:`RoutesTo.distance`."""
         found = self.route(xy)
         return math.inf if found is None else found[2] * self.planner.grid.resolution
+
+
+def routes_to(planner: GridPlanner, goal: Any, base: RoutesTo | None = None,
+              remember: bool = True) -> RoutesTo | None:
+    """One Dijkstra rooted at ``goal``; then the path from any start is a traceback.
+
+    Several queries to one goal on one grid (the detour, the path after a removal, from
+    the unload stand) cost one search instead of one each. None when the goal is occupied
+    with no free cell within the snap radius.
+
+    With ``base``, routes to the same goal searched on a grid whose free cells include all
+    of ``planner``'s grid (the static map, without MOs), no search is made until a query's route
+    on ``base`` crosses a cell ``planner``'s grid has occupied (:class:`SharedRoutes`).
+    ``remember`` keeps each traced route for the next query from the same cell (off for
+    routes kept for a whole mission, whose starts rarely repeat).
+    """
+    if base is not None:
+        return SharedRoutes(planner, base)
+    g_in = np.asarray(goal, dtype=float).reshape(2)
+    g = snap_to_free(planner.grid, g_in, planner.snap_radius)
+    if g is None:
+        return None
+    (gr,), (gc,) = planner.grid.world_to_cell(g)
+    mcp = MCP_Geometric(planner.costs, fully_connected=True)
+    cum, _ = mcp.find_costs([(int(gr), int(gc))])
+    return RoutesTo(planner, mcp, cum, g, g_in, remember)

@@ -38,7 +38,8 @@ import numpy as np
 from skimage.graph import MCP_Geometric
 
 from namo_bt.planning.grid import OccupancyGrid
-from namo_bt.planning.paths import crossed_cells, snap_to_free
+from namo_bt.planning.collision import crossed_cells
+from namo_bt.planning.paths import snap_to_free
 from namo_bt.planning.widths import ray_distances
 
 _CHORDS = np.array([0.0, np.pi / 4, np.pi / 2, 3 * np.pi / 4])

@@ -7,7 +7,7 @@ paper's blocking figure). Two rays, left and right of the path heading, are marc
 the two hit distances, each capped at ``max_range``.
 
 All waypoints and both sides are cast at once: the exact grid traversal of every ray
-(:func:`namo_bt.planning.paths.crossed_cells`, one vectorised call) gives where each ray
+(:func:`namo_bt.planning.collision.crossed_cells`, one vectorised call) gives where each ray
 enters each cell; the distance is the entry into the first occupied (or out-of-map) cell, so a
 ray grazing a cell corner is caught, as a sampled march would not.
 
@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from namo_bt.planning.grid import OccupancyGrid
-from namo_bt.planning.paths import crossed_cells
+from namo_bt.planning.collision import crossed_cells
 
 DEFAULT_MAX_RANGE = 3.0  # [m] per side; W > 4r + l_MO already gives zero blockage
 

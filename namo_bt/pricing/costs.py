@@ -35,7 +35,7 @@ from namo_bt.estimators.bypass import trajectory_features
 from namo_bt.estimators.interval import INFEASIBLE, Interval, duration_interval
 from namo_bt.knowledge import Knowledge, MoTrack
 from namo_bt.planning.paths import GridPlanner, Path
-from namo_bt.planning.routes import RoutesTo
+from namo_bt.planning.routes import RoutesTo, routes_to
 from namo_bt.planning.widths import passage_widths
 from namo_bt.pricing.removal_plan import RemovalPlan, plan_removal
 
@@ -240,9 +240,11 @@ class _LegPrices:
         return duration_interval(self.mean[i], self.std[i])
 
 
-def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple[float, float],
-                     blocking_id: int | None, s: CostSettings) -> dict[str, OptionEstimate]:
-    """Every option at this blockage with its cost interval (see the module docstring).
+def paper_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple[float, float],
+                  blocking_id: int | None, s: CostSettings) -> dict[str, OptionEstimate]:
+    """Every option at this blockage with its cost interval (see the module docstring); with
+    ``s.criterion == "expected"`` also each removal's fallback leg, which
+    :func:`namo_bt.pricing.recourse_costs.price_with_recourse` reads.
 
     Two passes: the geometry of every option (paths, stock regions), then one batched GLR
     prediction for all their legs and the interval arithmetic."""
@@ -250,8 +252,8 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
     # every option's routes are first read off the static map's (cached per goal), searched
     # on the option's own grid only when the static route is blocked there
     static = k.static_routes_to(goal)
-    routes = GridPlanner(k.planning_grid(), spacing=k.estimators.blockage.waypoint_spacing
-                         ).routes_to(goal, base=static)
+    routes = routes_to(GridPlanner(k.planning_grid(), spacing=k.estimators.blockage.waypoint_spacing),
+                       goal, base=static)
     by_path = routes.path_from(here) if routes is not None else None
     plans = _removal_plans(k, here, goal, by_path, static)
     prices = _LegPrices(s.model)
@@ -278,10 +280,6 @@ def estimate_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple
         if est.removal is not None and est.removal.marker_id in fallback_legs:
             est.fallback = prices[fallback_legs[est.removal.marker_id]]
         options[est.name] = est
-    if s.criterion == "expected":
-        from namo_bt.pricing.recourse_costs import price_with_recourse
-
-        price_with_recourse(k, options, s)
     return options
 
 
@@ -347,7 +345,7 @@ def _removal_geometry(k: Knowledge, track: MoTrack, here: np.ndarray, goal: tupl
     (``static``: the static map's routes to the goal, read first)."""
     spacing = k.estimators.blockage.waypoint_spacing
     planner = GridPlanner(k.planning_grid(exclude=[track.marker_id]), spacing=spacing)
-    routes = planner.routes_to(goal, base=static)
+    routes = routes_to(planner, goal, base=static)
     if routes is None:
         return None
     # cheap test first: the geodesic distance from here without this MO

@@ -21,6 +21,7 @@ from namo_bt.knowledge import REMOVED, MoTrack
 from namo_bt.mission import MissionOptions, run_mission
 from namo_bt.planning.grid import OccupancyGrid, grid_from_map
 from namo_bt.planning.paths import GridPlanner
+from namo_bt.planning.routes import routes_to
 from namo_bt.planning.stock import find_stock_pose
 from namo_bt.estimators.observation import Ellipse
 from namo_bt.planning.stock import StockPose
@@ -134,7 +135,7 @@ def test_the_way_on_answers_from_the_routes_as_the_search_does():
     k = knowledge(static, {1: (0.96, 0.36), 2: (2.82, 0.31), 5: (4.65, 4.4)})  # ABE, seed 0
     goal_in = np.array([2.83, 2.46])
     planner = GridPlanner(k.planning_grid(exclude=[1]))
-    routes = planner.routes_to(goal_in, base=k.static_routes_to(goal_in))
+    routes = routes_to(planner, goal_in, base=k.static_routes_to(goal_in))
     assert isinstance(routes, SharedRoutes)
     goal = planner.grid.cell_to_world(*planner.grid.world_to_cell(routes.goal))[0]
     rng = np.random.default_rng(3)
@@ -152,6 +153,6 @@ def test_the_way_on_answers_from_the_routes_as_the_search_does():
         shortcuts += route_stays_free(routes, GridPlanner(grid), stand, goal)
     assert shortcuts > 10 and 0 < answers < 60
     # routes on a grid with an obstacle this one lacks (MO 1) say nothing about this one
-    fuller = GridPlanner(k.planning_grid()).routes_to(goal_in)
+    fuller = routes_to(GridPlanner(k.planning_grid()), goal_in)
     assert fuller is not None and fuller.route(goal + [0.0, -1.0]) is not None
     assert not route_stays_free(fuller, GridPlanner(k.planning_grid(exclude=[1])), goal + [0.0, -1.0], goal)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import py_trees
 import pytest
 
-from namo_bt.bench.calibration import belief_holds_truth, realised_cost, summarise
+from namo_bt.bench.calibration import realised_cost, summarise
+from namo_bt.bench.coverage import belief_holds_truth
 from namo_bt.estimators.interval import Interval
 from test_removal_leaves import GOAL, START, _leaf, _world
 from fixtures_world import context

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from fixtures_world import corridor_grid, hand_interval, knowledge, settings
-from namo_bt.pricing.costs import (BYPASS, OptionEstimate, blockage_reference, estimate_options,
-                                     option_target, path_blockage, path_poses, removal_option,
-                                     removal_time)
+from namo_bt.pricing.costs import (BYPASS, OptionEstimate, blockage_reference, option_target,
+                                   path_blockage, path_poses, removal_option, removal_time)
+from namo_bt.pricing.options import estimate_options
 from namo_bt.estimators import blockage, removal
 from namo_bt.estimators.interval import Interval
 from namo_bt.pricing.removal_plan import backout_time

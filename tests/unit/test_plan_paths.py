@@ -12,16 +12,8 @@ from scipy.sparse.csgraph import dijkstra
 
 from namo_bt.planning.grid import OccupancyGrid, grid_from_map
 from namo_bt.planning.clearance import DEFAULT_BAND, clearance_at
-from namo_bt.planning.paths import (
-    GridPlanner,
-    path_length,
-    plan_path,
-    polyline_free,
-    resample,
-    segments_free,
-    snap_to_free,
-    crossed_cells,
-)
+from namo_bt.planning.collision import crossed_cells, polyline_free, segments_free
+from namo_bt.planning.paths import GridPlanner, path_length, plan_path, resample, snap_to_free
 
 RES = 0.05
 

@@ -7,7 +7,9 @@ import pytest
 
 from namo_bt import world as W
 from namo_bt.planning.grid import grid_from_map
-from namo_bt.planning.paths import GridPlanner, polyline_free
+from namo_bt.planning.collision import polyline_free
+from namo_bt.planning.paths import GridPlanner
+from namo_bt.planning.routes import routes_to
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +23,7 @@ def test_routes_to_a_goal_match_separate_queries(planner):
     rows, cols = np.nonzero(~planner.grid.occupied)
     free = planner.grid.cell_to_world(rows, cols)
     goal = free[rng.integers(len(free))]
-    routes = planner.routes_to(goal)
+    routes = routes_to(planner, goal)
     for start in free[rng.integers(len(free), size=12)]:
         single = planner.plan(start, goal)
         many = routes.path_from(start)
@@ -36,15 +38,15 @@ def test_routes_to_a_goal_match_separate_queries(planner):
 
 def test_unreachable_and_occupied_goals(planner):
     inside_shelf = (0.0, 2.0)  # the middle of shelf 1
-    assert planner.routes_to(inside_shelf) is None
-    routes = planner.routes_to((2.8, 2.0))
+    assert routes_to(planner, inside_shelf) is None
+    routes = routes_to(planner, (2.8, 2.0))
     assert routes.path_from(inside_shelf) is None
     assert routes.distance(inside_shelf) == float("inf")
 
 
 def test_path_along_a_route_is_free_and_ends_beside_it(planner):
     goal, start = np.array([2.8, 2.0]), np.array([0.0, -2.5])
-    routes = planner.routes_to(goal)
+    routes = routes_to(planner, goal)
     route = routes.cells_from(start)
     beside = route[len(route) // 2] + np.array([0.03, 0.02])
     part = routes.path_along(start, route, beside)
@@ -83,9 +85,9 @@ def test_shared_routes_answer_exactly_like_a_search_of_their_own_grid(planner, s
     rows, cols = np.nonzero(~planner.grid.occupied)
     free = planner.grid.cell_to_world(rows, cols)
     goal = free[rng.integers(len(free))]
-    base = planner.routes_to(goal)
+    base = routes_to(planner, goal)
     sub = GridPlanner(_with_blocks(planner.grid, rng, 4))
-    own, shared = sub.routes_to(goal), sub.routes_to(goal, base=base)
+    own, shared = routes_to(sub, goal), routes_to(sub, goal, base=base)
     for start in free[rng.integers(len(free), size=15)]:
         assert shared.distance(start) == pytest.approx(own.distance(start), abs=1e-9)
         path = shared.path_from(start)
@@ -98,7 +100,7 @@ def test_shared_routes_answer_exactly_like_a_search_of_their_own_grid(planner, s
 
 def test_shared_routes_search_only_when_the_base_route_is_blocked(planner):
     goal, start = np.array([2.8, 2.0]), np.array([0.0, -2.5])
-    base = planner.routes_to(goal)
+    base = routes_to(planner, goal)
     route = base.cells_from(start)
     # a block far from the route: answered from base, no search
     occ = planner.grid.occupied.copy()
@@ -106,15 +108,15 @@ def test_shared_routes_search_only_when_the_base_route_is_blocked(planner):
     cells = planner.grid.cell_to_world(rows, cols)
     away = np.min(np.hypot(cells[:, None, 0] - route[None, ::5, 0], cells[:, None, 1] - route[None, ::5, 1]), axis=1)
     occ[rows[away > 1.5], cols[away > 1.5]] = True
-    far = GridPlanner(planner.grid.with_occupied(occ)).routes_to(goal, base=base)
+    far = routes_to(GridPlanner(planner.grid.with_occupied(occ)), goal, base=base)
     occ = planner.grid.occupied.copy()
     assert far.path_from(start) is not None and not far.searched
     # a block on the route: the grid is searched, and the way goes round it
     r, c = planner.grid.world_to_cell(route[len(route) // 2])
     occ[int(r[0]) - 4 : int(r[0]) + 5, int(c[0]) - 4 : int(c[0]) + 5] = True
     blocked = GridPlanner(planner.grid.with_occupied(occ))
-    shared = blocked.routes_to(goal, base=base)
+    shared = routes_to(blocked, goal, base=base)
     path = shared.path_from(start)
     assert shared.searched
     assert path is None or polyline_free(blocked.grid, path.vertices)
-    assert shared.distance(start) == pytest.approx(blocked.routes_to(goal).distance(start), abs=1e-9)
+    assert shared.distance(start) == pytest.approx(routes_to(blocked, goal).distance(start), abs=1e-9)

@@ -18,7 +18,8 @@ from py_trees.parsers import behaviour_tree_xml
 
 from fixtures_world import context, corridor_grid, knowledge, place, settings
 from namo_bt import trees
-from namo_bt.pricing.costs import estimate_options, removal_option
+from namo_bt.pricing.costs import removal_option
+from namo_bt.pricing.options import estimate_options
 from namo_bt.behaviours.registry import mission_leaves
 from namo_bt.knowledge import MoTrack
 from namo_bt.estimators.removal import SuccessBelief

@@ -1,0 +1,71 @@
+"""One worker of an experiment: a robot process of its own, its missions one after another.
+
+The same body runs in a local pool process (``--backend local``) and in a Ray task
+(``--backend ray``, :mod:`namo_bt.bench.ray_backend`); the driver
+(:mod:`namo_bt.bench.experiments`) writes the rows it yields.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from namo_bt.bench.coverage import beliefs_at_decisions
+
+#: a failed mission counts at the paper's time limit [s]
+TIME_LIMIT = 300.0
+
+
+def one_blas_thread() -> None:
+    """One BLAS thread: the robot processes share the two cores, and OpenBLAS threads spin."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # comes with scikit-learn; without it, BLAS keeps its default
+        return
+    threadpool_limits(1)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One mission of an experiment."""
+
+    experiment: str
+    scenario: str
+    strategy: str
+    seed: int
+    trial: int
+
+    def key(self) -> tuple:
+        return (self.experiment, self.scenario, self.strategy, str(self.seed), str(self.trial))
+
+
+def iter_cells(cells: list[Cell], out_dir: str, estimator_config: str | None):
+    """The body of a worker, on either backend: one robot process on this host's loopback, its
+    missions one after another; yields each mission's row as it ends (the driver writes it)."""
+    # here, not at the top: the driver imports this module and needs neither
+    from namo_bt.mission import MissionOptions, run_mission
+    from namo_bt.robot_process import start_robot_process
+
+    out = Path(out_dir)
+    with start_robot_process(cells[0].scenario, cells[0].seed, log_dir=out / "logs") as robot:
+        for c in cells:
+            run_dir = out / "runs" / f"{c.experiment}-{c.scenario}-{c.strategy}-{c.seed}"
+            r = run_mission(MissionOptions(scenario=c.scenario, strategy=c.strategy, seed=c.seed,
+                                           out=run_dir, connect=robot.endpoint, reset=True, quiet=True,
+                                           estimator_config=estimator_config)).report
+            loc = r.get("localisation") or {}
+            checked, held = beliefs_at_decisions(
+                [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()], r)
+            yield {"experiment": c.experiment, "scenario": c.scenario, "strategy": c.strategy,
+                   "seed": c.seed, "trial": c.trial, "success": int(bool(r["success"])),
+                   "mission_time": r["mission_time"] if r["success"] else TIME_LIMIT,
+                   "deliberation_time": r["deliberation_time"], "decisions": len(r["decisions"]),
+                   "load_attempts": r["load_attempts"], "collisions": r["collisions"], "reason": r["reason"],
+                   "true_distance": r.get("true_distance"), "loc_inside_95": loc.get("inside_95"),
+                   "loc_p95_position_m": loc.get("p95_position_error"),
+                   "loc_p95_heading_rad": loc.get("p95_heading_error"),
+                   "beliefs_checked": checked, "beliefs_held": held,
+                   # contact onsets by what was touched (an MO may be the one being loaded)
+                   "contacts_walls": sum("walls" in t["what"] for t in r.get("contacts", [])),
+                   "contacts_mos": sum("mos" in t["what"] for t in r.get("contacts", []))}
