@@ -1,4 +1,4 @@
-"""``namo-sim``: the PyBullet robot process served over Zenoh.
+"""The robot process served over Zenoh on the namo wire (``namo-sim``, started by :mod:`sim.main`).
 
 The main thread owns PyBullet. Zenoh callbacks (their own threads) only put requests on one
 FIFO queue, in arrival order, a query with its request; the main loop replies to each query
@@ -16,8 +16,6 @@ import logging
 import math
 import os
 import queue
-import signal
-import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -28,7 +26,7 @@ import zenoh
 from namo_bt.transport import protocol as P
 from namo_bt.config import ConfigError, load_robot_config
 from sim.authority import Authority
-from sim.faults import FaultInjector, FaultSpecError, parse_faults
+from sim.faults import FaultInjector, parse_faults
 from sim.physics import DT
 
 TRACE = bool(os.environ.get("NAMO_SIM_TRACE"))
@@ -467,50 +465,3 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     except ValueError as exc:
         ap.error(str(exc))
     return a
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``namo-sim``: 0 after a clean stop (SIGINT / SIGTERM), 2 on bad input."""
-    args = parse_args(argv)
-    logging.basicConfig(level=logging.WARNING, format="namo-sim: %(levelname)s: %(message)s", stream=sys.stderr)
-    if args.gui:
-        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            print("namo-sim: warning: --gui without a display; running headless", file=sys.stderr)
-            args.gui = False
-    server: Server | None = None
-    try:
-        if args.wire == "ros2":
-            from sim.ros2_server import Ros2Server
-            server = Ros2Server(args)
-        else:
-            server = Server(args)
-    except (ConfigError, FaultSpecError) as exc:
-        print(f"namo-sim: error: {exc}", file=sys.stderr)
-        return 2
-    except Exception as exc:  # noqa: BLE001 - reported with its reason: e.g. an endpoint that cannot be opened
-        print(f"namo-sim: error: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 2
-
-    def on_signal(signum, frame):
-        server.stop.set()
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    profile_path = os.environ.get(PROFILE_ENV)
-    profiler = None
-    if profile_path:  # namo_bt.bench.perf_profile: the serving loop under cProfile
-        import cProfile
-        profiler = cProfile.Profile()
-        profiler.enable()
-    try:
-        server.run()
-    finally:
-        server.close()
-        if profiler is not None and profile_path:
-            profiler.disable()
-            profiler.dump_stats(profile_path)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

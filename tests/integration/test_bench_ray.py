@@ -127,7 +127,7 @@ def test_a_killed_workers_missions_are_retried_and_reported(tmp_path, ray_tmp):
 
 
 def _robot_pids(worker: int) -> list[int]:
-    """The robot processes (``namo-sim`` / ``sim.server``) whose parent is ``worker``."""
+    """The robot processes (``namo-sim`` / ``sim.main``) whose parent is ``worker``."""
     pids = []
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
@@ -135,7 +135,7 @@ def _robot_pids(worker: int) -> list[int]:
             cmdline = (stat.parent / "cmdline").read_bytes()
         except (OSError, ValueError, IndexError):
             continue
-        if ppid == worker and (b"namo-sim" in cmdline or b"sim.server" in cmdline):
+        if ppid == worker and (b"namo-sim" in cmdline or b"sim.main" in cmdline):
             pids.append(int(stat.parent.name))
     return pids
 
