@@ -41,7 +41,8 @@ from namo_bt.observe.console import Console
 from namo_bt.observe.dumps import write_tree_dot
 from namo_bt.observe.groot2 import Groot2Server, StatusTrack, UidTree
 from namo_bt.knowledge import Knowledge
-from namo_bt.transport.link import AuthorityError, LinkError, RobotLink, Sensing
+from namo_bt.transport.link import AuthorityError, LinkError, RobotLink, Sensing, SteppedLink
+from namo_bt.transport.namo_wire import namo_link
 from namo_bt.planning.grid import load_map
 from namo_bt.observe.recording import EventLog, ReportBuilder, SnapshotLog, TruthRecorder, jsonable
 from namo_bt.robot_process import RobotProcess, start_robot_process
@@ -111,7 +112,7 @@ class MissionOptions:
         groot: serve Groot2 on this port (REP) and the next (PUB); None: no server
         groot_address: the interface the Groot2 ports bind
         wire: ``namo`` (this project's keys) or ``ros2`` (rmw_zenoh's: a ROS 2 robot;
-            realtime clock only, :mod:`namo_bt.transport.ros2_link`)
+            realtime clock only, :mod:`namo_bt.transport.ros2_wire`)
         domain_id: ROS_DOMAIN_ID of the ros2 wire
         namespace: the robot's ROS namespace on the ros2 wire
     """
@@ -240,7 +241,7 @@ def run_mission(opts: MissionOptions) -> MissionResult:
         # seed is the same whether it starts its robot process or an experiment's worker reuses one.
         own_lockstep = proc is not None and opts.clock == "lockstep" and opts.wire == "namo"
         if (opts.connect is not None and opts.reset) or own_lockstep:
-            _wait_for_token(link)  # the robot's token before the first request
+            link.wait_alive(TOKEN_TIMEOUT)  # the robot's token before the first request
             link.reset(str(scenario.source or opts.scenario), opts.seed)
         report = _run_tree(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out,
                            groot)
@@ -267,12 +268,12 @@ def _wire_args(opts: MissionOptions) -> list[str]:
 
 
 def _open_link(opts: MissionOptions, endpoint: str) -> RobotLink:
-    """The link of the wire: :class:`RobotLink` on namo, :class:`Ros2Link` on ros2 (no claim:
+    """The link over the wire: :func:`namo_link` on namo, :func:`ros2_link` on ros2 (no claim:
     ROS 2 has no leases; ``--take-over`` has nothing to take)."""
     if opts.wire == "namo":
-        return RobotLink(endpoint, zenoh_file=opts.zenoh_config, take_over=opts.take_over)
+        return namo_link(endpoint, zenoh_file=opts.zenoh_config, take_over=opts.take_over)
     from namo_bt.transport import ros2
-    from namo_bt.transport.ros2_link import Ros2Link
+    from namo_bt.transport.ros2_wire import ros2_link
     try:
         ros2.check_domain(opts.domain_id)
         ros2.check_namespace(opts.namespace)
@@ -281,16 +282,7 @@ def _open_link(opts: MissionOptions, endpoint: str) -> RobotLink:
         raise ConfigError("--domain-id/--namespace", "", f"{opts.domain_id} {opts.namespace!r}", str(exc)) from None
     except RuntimeError as exc:  # rosbags missing
         raise ConfigError("--wire", "wire", opts.wire, str(exc)) from None
-    return Ros2Link(endpoint, domain_id=opts.domain_id, namespace=opts.namespace, zenoh_file=opts.zenoh_config)
-
-
-def _wait_for_token(link: RobotLink, timeout: float | None = None) -> bool:
-    """Wait (wall clock: the robot clock does not run yet) for the robot's liveliness token,
-    at most ``timeout`` [s] (default :data:`TOKEN_TIMEOUT`)."""
-    deadline = time.perf_counter() + (TOKEN_TIMEOUT if timeout is None else timeout)
-    while not link.alive and time.perf_counter() < deadline:
-        time.sleep(0.02)
-    return link.alive
+    return ros2_link(endpoint, domain_id=opts.domain_id, namespace=opts.namespace, zenoh_file=opts.zenoh_config)
 
 
 @dataclass
@@ -385,7 +377,7 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
     # the statuses after every tick, on the robot clock: tree.btlog, tree.html, Groot2
     track = StatusTrack(uids, lambda: ctx.clock)
     bt.add_post_tick_handler(track)
-    loop = TickLoop(bt, ctx, snapshots, builder, lockstep=opts.clock == "lockstep",
+    loop = TickLoop(bt, ctx, link, snapshots, builder, lockstep=opts.clock == "lockstep",
                     rtf=opts.rtf, time_limit=mission.time_limit, console=console, groot=groot)
     wall0 = time.perf_counter()
     with BtLogWriter(out / "tree.btlog", uids.xml) as btlog:
@@ -426,7 +418,8 @@ class TickLoop:
 
     Args:
         bt: the tree
-        ctx: the mission context (its link steps and senses)
+        ctx: the mission context (the leaves' resources; its link senses for them)
+        link: the robot link the loop steps and watches (the context's own)
         snapshots: where changed trees are recorded
         report: the report builder (poses for the distance)
         lockstep: step a lockstep robot one tick at a time (else sleep a tick of wall time)
@@ -438,10 +431,11 @@ class TickLoop:
 
     PROGRESS_EVERY = 50  # ticks between progress lines
 
-    def __init__(self, bt, ctx: MissionContext, snapshots: SnapshotLog, report: ReportBuilder, *,
+    def __init__(self, bt, ctx: MissionContext, link: SteppedLink, snapshots: SnapshotLog, report: ReportBuilder, *,
                  lockstep: bool, rtf: float, time_limit: float, console: Console | None = None,
                  groot: Groot2Server | None = None):
         self.bt, self.ctx, self.snapshots, self.report = bt, ctx, snapshots, report
+        self.link = link
         self.groot = groot
         self.lockstep, self.rtf, self.time_limit, self.console = lockstep, rtf, time_limit, console
         self.success, self.reason = False, ""
@@ -460,7 +454,7 @@ class TickLoop:
         """Let one tick of robot time pass; a reason when the robot is lost, else ""."""
         try:
             if self.lockstep:
-                self.ctx.link.step(self.ctx.dt)
+                self.link.step(self.ctx.dt)
             else:
                 time.sleep(self.ctx.dt / max(self.rtf, 1e-3))
         except AuthorityError as exc:  # a lockstep robot taken over refuses this executive's steps
@@ -522,7 +516,7 @@ class TickLoop:
         Ctrl-C or SIGTERM (a ``KeyboardInterrupt``) ends it with reason ``interrupted`` and
         the signal in :attr:`interrupted`."""
         deadline = time.perf_counter() + TOKEN_TIMEOUT
-        _wait_for_token(self.ctx.link)  # the robot process's token, before its clock runs
+        self.link.wait_alive(TOKEN_TIMEOUT)  # the robot process's token, before its clock runs
         try:
             while not self.reason:
                 self.reason = self.advance()
@@ -555,7 +549,7 @@ class TickLoop:
         finally:
             self.bt.interrupt()
             try:
-                self.ctx.link.stop()
+                self.link.stop()
             except LinkError as exc:  # the robot is gone: nothing left to stop
                 log.info("stopping the robot: %s", exc)
 

@@ -19,7 +19,7 @@ from namo_bt.config import load_estimator_config, load_robot_config
 from namo_bt.estimators.bypass import trajectory_features
 from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.knowledge import Knowledge, MoTrack
-from namo_bt.transport.link import Sensing
+from namo_bt.transport.link import GoalHandle, Sensing
 from namo_bt.planning.grid import OccupancyGrid
 
 RES = 0.05  # [m]
@@ -72,10 +72,13 @@ def settings(k: Knowledge, action: bool = True, blockage: bool = True) -> CostSe
 
 @dataclass
 class RecordingLink:
-    """A robot link that records the commands a leaf sends (the leaf is what is tested)."""
+    """A robot link (:class:`namo_bt.transport.link.Link`) that records the commands a leaf
+    sends and refuses every goal (the leaf is what is tested)."""
 
     commands: list = field(default_factory=list)
     stops: int = 0
+    goals: list = field(default_factory=list)
+    cancels: list = field(default_factory=list)
 
     def cmd_vel(self, v: float, w: float) -> None:
         self.commands.append((v, w))
@@ -83,12 +86,32 @@ class RecordingLink:
     def stop(self) -> None:
         self.stops += 1
 
+    def load(self, marker_id: int) -> GoalHandle:
+        self.goals.append(("load", marker_id))
+        return GoalHandle("load", None, False, "a recording link takes no goal")
+
+    def unload(self, x: float, y: float, theta: float | None = None) -> GoalHandle:
+        self.goals.append(("unload", (x, y, theta)))
+        return GoalHandle("unload", None, False, "a recording link takes no goal")
+
+    def cancel(self, handle: GoalHandle) -> None:
+        self.cancels.append(handle)
+
+    def goal_status(self, handle: GoalHandle) -> dict | None:
+        return None
+
+    def clock(self) -> float:
+        return 0.0
+
+    def snapshot(self) -> Sensing:
+        return Sensing(0.0, None, None, (), True)
+
 
 def context(k: Knowledge, pose: tuple[float, float, float], goal: tuple[float, float],
             clock: float = 0.0) -> tuple[MissionContext, list]:
     """A mission context around ``k`` with the robot at ``pose``; returns it and its events."""
     events: list = []
-    ctx = MissionContext(RecordingLink(), k, np.array(goal, dtype=float), 0.3, k.robot, k.estimators,  # type: ignore[arg-type]
+    ctx = MissionContext(RecordingLink(), k, np.array(goal, dtype=float), 0.3, k.robot, k.estimators,
                          settings(k), lambda kind, **f: events.append((kind, f)),
                          np.random.default_rng(0))
     place(ctx, pose, clock)

@@ -18,7 +18,7 @@ from waits import wait_until
 
 from namo_bt.transport import protocol as P
 from namo_bt.bench.perf_sim import QueryError, open_client, query
-from namo_bt.transport.link import claim
+from namo_bt.transport.namo_wire import claim
 
 
 class SimClient:

@@ -24,7 +24,7 @@ from namo_bt.pricing.costs import CostSettings
 from namo_bt.config import EstimatorConfig, RobotConfig
 from namo_bt.control import FollowerParams
 from namo_bt.knowledge import Knowledge
-from namo_bt.transport.link import RobotLink, Sensing
+from namo_bt.transport.link import Link, Sensing
 
 CONTROL_DT = 0.1  # [s] the tick period on the robot clock (10 Hz)
 MARKER_BACKLOG = 512  # marker messages kept for the detector (about 100 s at 5 Hz)
@@ -75,7 +75,7 @@ class MissionContext:
         truth: the scenario's true MOs, given to the informed reference only (``RevealTruth``)
     """
 
-    link: RobotLink
+    link: Link
     knowledge: Knowledge
     goal: np.ndarray
     goal_tolerance: float

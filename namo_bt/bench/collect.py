@@ -37,6 +37,7 @@ from namo_bt.config import load_robot_config
 from namo_bt.control import FollowerParams, PurePursuit
 from namo_bt.estimators import bypass
 from namo_bt.transport.link import LinkError, RobotLink
+from namo_bt.transport.namo_wire import namo_link
 from namo_bt.planning.grid import grid_from_map
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.robot_process import start_robot_process
@@ -110,7 +111,7 @@ def collect_drives(seeds: list[int], legs_per_seed: int, spacing: float = 0.25,
     params = FollowerParams.from_robot(robot.base)
     drives: list[Drive] = []
     started = time.monotonic()
-    with start_robot_process(COLLECT_SCENARIO, seeds[0]) as proc, RobotLink(proc.endpoint) as link:
+    with start_robot_process(COLLECT_SCENARIO, seeds[0]) as proc, namo_link(proc.endpoint) as link:
         if not link.wait_ready(30.0, step=CONTROL_DT):
             raise RuntimeError(f"robot process not ready:\n{proc.log_tail()}")
         for seed in seeds:

@@ -138,7 +138,10 @@ def callback_estimate(link, received: dict) -> dict:
     from namo_bt.transport import protocol as P
     import numpy as np
 
-    key = link.grant.sensing_key
+    from namo_bt.transport.namo_wire import NamoWire
+
+    assert isinstance(link.wire, NamoWire) and link.wire.grant is not None  # the namo wire's signatures
+    key = link.wire.grant.sensing_key
     pose = P.encode_pose(P.Pose(1.0, 1, 1.0, 2.0, 0.3, [[0.001, 0, 0], [0, 0.001, 0], [0, 0, 0.0001]]))
     scan = P.encode_scan(P.Scan(1.0, 1, -3.14159, 0.01745, 0.05, 10.0, np.full(360, 3.0, np.float32)))
     markers = P.encode_markers(P.Markers(1.0, 1, [P.Detection(3, 2.0, 0.1, [[0.001, 0], [0, 0.0003]])]))

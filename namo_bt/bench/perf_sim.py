@@ -69,7 +69,7 @@ def measure(seconds: float = 60.0, scenario: str = "warehouse-ABC", seed: int = 
                     if time.monotonic() > deadline:
                         raise
                     time.sleep(0.1)
-            from namo_bt.transport.link import claim  # the lease that lets this client drive the robot
+            from namo_bt.transport.namo_wire import claim  # the lease that lets this client drive the robot
             grant, _token = claim(s, holder="namo-bench perf")
             key = grant.command_key
             n = int(round(seconds / dt))

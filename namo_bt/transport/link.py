@@ -1,21 +1,22 @@
-"""The executive's Zenoh client of one robot process (``namo-sim`` or a real robot driver).
+"""The executive's link to one robot, over either wire: one :class:`RobotLink` over a :class:`Wire`.
 
-It opens one Zenoh session in client mode, connected to the given endpoint (the robot process
-or a Zenoh router; a router brokers between clients, not between peers), keeps the
-latest pose, scan and marker detections with their stamps, publishes ``cmd/vel``, runs action
-goals (send, poll status, cancel), steps the lockstep clock and watches the robot's liveliness
-token. Zenoh callbacks run on Zenoh's threads: every cache write holds one lock, and
-:meth:`RobotLink.snapshot` hands the tree one consistent copy per tick.
+The link owns what does not depend on the wire, once: the sensing cache (latest pose, scan,
+marker detections, clock, goal statuses), its streams (repeats and gaps by ``seq``), the drop
+counters, the robot's liveliness, the commands (``cmd_vel``, load, unload, cancel), the wait
+for replies and the wait for the robot. Zenoh callbacks run on Zenoh's threads: every cache
+write holds one lock, and :meth:`RobotLink.snapshot` hands the tree one consistent copy per
+tick.
 
-Command authority (``docs/operations.md``): the link claims the robot when it opens
-(:func:`claim`), signs every command with the lease's key, and believes only messages signed by
-the robot process it claimed. A message on a robot key that does not verify comes from another
-publisher: it is dropped, counted ``foreign``, and :attr:`Sensing.conflict` names the key (the
-mission fails on it, "conflicting sensing"). The robot's ``diagnostics`` say who holds it; when
-that is no longer this link, or the robot refused its commands, :attr:`Sensing.refused` says
-why (the mission fails on it too).
+A wire is what differs: its keys, payloads, identity checks and liveliness.
 
-Malformed, non-finite, oversized, stale or duplicate messages are dropped and counted in
+- :class:`~namo_bt.transport.namo_wire.NamoWire` (``--wire namo``, :func:`~namo_bt.transport.namo_wire.namo_link`):
+  this project's keys, the claim and lease, signatures both ways, ``diagnostics``, and the
+  lockstep clock (``sim/step``, ``sim/reset``);
+- :class:`~namo_bt.transport.ros2_wire.Ros2Wire` (``--wire ros2``, :func:`~namo_bt.transport.ros2_wire.ros2_link`):
+  rmw_zenoh's topics and services in CDR, its graph tokens, the GID checks; no lockstep.
+
+The wire feeds the link through its ``on_*`` methods, inside :meth:`RobotLink.counting`:
+malformed, non-finite, oversized, stale or duplicate messages are dropped and counted in
 :attr:`RobotLink.dropped` (by key and reason), and so are the messages that never came (gaps in
 ``seq``: ``lost``); a callback never raises.
 """
@@ -24,23 +25,17 @@ from __future__ import annotations
 
 import collections
 import contextlib
-import json
 import logging
-import os
-import secrets
-import socket
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Protocol
 
 import zenoh
 
 from namo_bt.transport import protocol as P
 
-log = logging.getLogger("namo_bt.transport.link")
-
-ZENOH_OPEN_TIMEOUT_MS = 10_000  # Zenoh's default transport/unicast/open_timeout
+log = logging.getLogger("namo_bt.link")
 
 
 class LinkError(RuntimeError):
@@ -58,89 +53,6 @@ class AuthorityError(LinkError):
     def __init__(self, message: str, holder: str | None = None):
         super().__init__(message)
         self.holder = holder
-
-
-def direct(callback: Callable[[Any], None], drop: Callable[[], None] | None = None) -> Any:
-    """``callback`` as a Zenoh handler run on Zenoh's receiving thread itself, not handed to a
-    Python thread of its own (zenoh-python's default, ``indirect=True``): that hand-off was
-    most of a ``sim/step`` round trip (1.6 ms against 0.3 ms, measured here). Only for short
-    callbacks of rare messages (a query's reply): the callback waits for the GIL on Zenoh's
-    receiving thread, which receives nothing else meanwhile. Falls back to the plain callback
-    where zenoh-python has no such option (it is marked unstable)."""
-    try:
-        return zenoh.handlers.Callback(callback, drop, indirect=False)
-    except TypeError:
-        return zenoh.handlers.Callback(callback, drop)
-
-
-def executive_name() -> str:
-    """How this executive names itself to the robot and to other operators."""
-    return f"namo-mission pid {os.getpid()} on {socket.gethostname()}"
-
-
-def _token_not_seen_yet(answer: dict) -> bool:
-    """A refusal because the robot has not (yet) seen the claimant's liveliness token."""
-    return answer.get("holder") is None and "no liveliness token" in str(answer.get("error", ""))
-
-
-def claim(session: zenoh.Session, robot: str = P.DEFAULT_ROBOT, holder: str | None = None,
-          take_over: bool = False, timeout: float = 5.0) -> tuple[P.Grant, Any]:
-    """Claim the robot: declare the liveliness token ``authority/holder/<token>`` that keeps the
-    lease alive, then query ``authority/claim``. Returns the grant and the token (undeclare it,
-    or close the session, to give the robot up).
-
-    Every robot process on the key answers (``QueryTarget.ALL``, no consolidation): more than
-    one answer means a second process pretends to be the robot, and nothing is claimed. A query
-    right after connecting may find no route yet: it is repeated until ``timeout`` [s].
-
-    Raises :class:`AuthorityError` when another executive holds the robot, :class:`LinkError`
-    when nobody answers or two processes do.
-    """
-    token_id = secrets.token_hex(8)
-    token = session.liveliness().declare_token(f"{P.key(P.HOLDER_TOKEN, robot)}/{token_id}")
-    payload = P.encode_claim(holder or executive_name(), token_id, take_over)
-    deadline = time.monotonic() + timeout
-    try:
-        while True:
-            left = max(0.1, deadline - time.monotonic())
-            replies = list(session.get(P.key(P.AUTHORITY_CLAIM, robot), payload=payload,
-                                       target=zenoh.QueryTarget.ALL,
-                                       consolidation=zenoh.ConsolidationMode.NONE,
-                                       timeout=min(left, 2.0)))
-            answers = []
-            for reply in replies:
-                if reply.ok is None:
-                    continue
-                try:
-                    answers.append(P.decode_json(reply.ok.payload.to_bytes()))
-                except P.DecodeError:
-                    continue
-            if len(answers) > 1:
-                raise LinkError(f"{len(answers)} processes answer {P.AUTHORITY_CLAIM}: another session "
-                                "pretends to be the robot; nothing claimed")
-            if answers:
-                answer = answers[0]
-                if answer.get("ok") is not True and _token_not_seen_yet(answer) and time.monotonic() < deadline:
-                    # through a router the robot may hear of our token after our query: ask again
-                    time.sleep(0.1)
-                    continue
-                if answer.get("ok") is not True:
-                    holder_name = answer.get("holder")
-                    raise AuthorityError(str(answer.get("error", "claim refused")),
-                                         holder_name if isinstance(holder_name, str) else None)
-                try:
-                    return P.decode_grant(answer), token
-                except P.DecodeError as exc:
-                    raise LinkError(f"{P.AUTHORITY_CLAIM}: bad reply: {exc.reason}") from None
-            if time.monotonic() >= deadline:
-                raise LinkError(f"{P.AUTHORITY_CLAIM}: no reply (is the robot process there?)")
-            time.sleep(0.1)
-    except BaseException:
-        try:
-            token.undeclare()
-        except zenoh.ZError:  # the session is closing
-            pass
-        raise
 
 
 @dataclass(frozen=True)
@@ -165,13 +77,13 @@ class Sensing:
     """One consistent view of the robot, taken once per tick.
 
     Args:
-        clock: robot clock [s] (latest ``sim/clock`` or sensing stamp)
-        pose: latest ``state/pose`` (None before the first)
-        scan: latest ``sensors/scan``
+        clock: robot clock [s] (latest clock message or sensing stamp)
+        pose: latest pose (None before the first)
+        scan: latest scan
         markers: every marker message received since the previous snapshot, oldest first
         alive: the robot's liveliness token is present
         statuses: latest action status per goal id
-        conflict: a robot key on which messages came that the claimed robot did not sign
+        conflict: a robot key on which messages came that the robot did not send
             (another publisher: "" while there is none)
         refused: why the robot no longer obeys this link ("" while it does): taken over,
             the lease lapsed, or commands refused
@@ -187,7 +99,121 @@ class Sensing:
     refused: str = ""
 
 
-class _Stream:
+class Link(Protocol):
+    """What the tree's leaves use of a link (a fake in a unit test needs only this)."""
+
+    def cmd_vel(self, v: float, w: float) -> None: ...
+
+    def stop(self) -> None: ...
+
+    def load(self, marker_id: int) -> GoalHandle: ...
+
+    def unload(self, x: float, y: float, theta: float | None = None) -> GoalHandle: ...
+
+    def cancel(self, handle: GoalHandle) -> None: ...
+
+    def goal_status(self, handle: GoalHandle) -> dict | None: ...
+
+    def clock(self) -> float: ...
+
+    def snapshot(self) -> Sensing: ...
+
+
+class SteppedLink(Link, Protocol):
+    """What the mission's tick loop uses beside the leaves' part: the robot's liveliness and
+    its lockstep clock."""
+
+    @property
+    def alive(self) -> bool: ...
+
+    def wait_alive(self, timeout: float) -> bool: ...
+
+    def step(self, dt: float) -> float: ...
+
+
+class Lockstep(Protocol):
+    """A wire's lockstep clock: one query a step, one a reset (the namo wire's ``sim/*``)."""
+
+    def step_query(self, dt: float, cmd_seq: int | None) -> dict: ...
+
+    def reset_query(self, scenario: str, seed: int) -> dict: ...
+
+
+class Wire(Protocol):
+    """One wire's side of the link: its keys, payloads and identity checks.
+
+    ``open`` declares the wire's subscriptions, which feed the link's ``on_*`` methods, waits
+    for the robot (:meth:`RobotLink.wait_alive`) and claims it where the wire has claims.
+    """
+
+    name: str  # "namo" or "ros2"
+    robot: str  # the namo robot id (ground truth and mission events stay on its namo keys)
+    session: zenoh.Session
+    streams: tuple[str, str, str]  # the names of the pose, scan and markers streams (for counts)
+    lockstep: Lockstep | None  # None: this wire has no lockstep clock
+
+    def open(self, link: RobotLink, claim_timeout: float) -> None: ...
+
+    def put_cmd_vel(self, seq: int, v: float, w: float) -> None: ...
+
+    def load_request(self, marker_id: int) -> bytes: ...
+
+    def unload_request(self, x: float, y: float, theta: float | None) -> bytes: ...
+
+    def call_goal(self, action: str, request: bytes) -> dict: ...
+
+    def call_cancel(self, action: str, goal_id: str) -> None: ...
+
+    def close(self, timeout: float | None) -> None: ...
+
+
+def direct(callback: Callable[[Any], None], drop: Callable[[], None] | None = None) -> Any:
+    """``callback`` as a Zenoh handler run on Zenoh's receiving thread itself, not handed to a
+    Python thread of its own (zenoh-python's default, ``indirect=True``): that hand-off was
+    most of a ``sim/step`` round trip (1.6 ms against 0.3 ms, measured here). Only for short
+    callbacks of rare messages (a query's reply): the callback waits for the GIL on Zenoh's
+    receiving thread, which receives nothing else meanwhile. Falls back to the plain callback
+    where zenoh-python has no such option (it is marked unstable)."""
+    try:
+        return zenoh.handlers.Callback(callback, drop, indirect=False)
+    except TypeError:
+        return zenoh.handlers.Callback(callback, drop)
+
+
+def open_session(connect: str, lease_ms: int | None, open_timeout_ms: int, zenoh_file: str | None) -> zenoh.Session:
+    """A Zenoh client session to ``connect``, either wire's (``LinkError`` when it cannot be
+    opened, ``ValueError`` for a bad ``zenoh_file``: bad input)."""
+    cfg = P.zenoh_config(listen=[], connect=[connect], mode="client", lease_ms=lease_ms)
+    cfg.setdefault("transport", {}).setdefault("unicast", {})["open_timeout"] = int(open_timeout_ms)
+    config = P.zenoh_session_config(cfg, zenoh_file)
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError as exc:  # nobody at the endpoint, a refused handshake, a bad endpoint
+        raise LinkError(f"cannot open Zenoh session to {connect}: {P.zenoh_error(exc)}") from None
+
+
+def close_session(session: zenoh.Session, timeout: float) -> None:
+    """Close ``session`` on a thread of its own, waiting at most ``timeout`` [s].
+
+    Closing a session to a hung robot waits for the reconnection handshake in flight (up to
+    the open timeout). The thread is not a daemon: a Zenoh call still running while the
+    interpreter finalises aborts the process ("FATAL: exception not rethrown", exit -6); at exit
+    Python waits for it instead, at most the open timeout."""
+
+    def close() -> None:
+        try:
+            session.close()
+        except zenoh.ZError as exc:  # "close operation timed out": the peer never answered
+            log.warning("closing the Zenoh session: %s", exc)
+
+    closer = threading.Thread(target=close, name="zenoh-close")
+    closer.start()
+    closer.join(timeout)
+    if closer.is_alive():
+        log.warning("the Zenoh session is still closing (robot hung?); exit waits for it")
+
+
+class Stream:
     """Drops repeated or reordered messages by ``seq`` (and ``stamp`` going backwards), and
     counts the seqs skipped (``lost``); one that comes later after all is taken off ``lost``
     (and counted ``reordered``: it is dropped, its news is old)."""
@@ -207,6 +233,7 @@ class _Stream:
             self.seq, self.started = next_seq - 1, True
 
     def accept(self, seq: int, stamp: float) -> str | None:
+        """None when the message is news; else why it is dropped."""
         if seq <= self.seq:
             if seq in self.missing:
                 self.missing.remove(seq)
@@ -222,9 +249,10 @@ class _Stream:
         return None
 
 
-class _Replies:
-    """The replies of one query, handed from Zenoh's callback thread to the waiting one: the
-    payloads of the ok replies in arrival order, then :attr:`END` once the query is finished."""
+class Replies:
+    """The replies of one query, handed from Zenoh's callback thread to the waiting one: each ok
+    reply as ``(payload, attachment)`` bytes in arrival order, then :attr:`END` once the query
+    is finished."""
 
     NONE = object()  # nothing arrived within the wait
     END = object()  # the query is over: no more replies
@@ -234,12 +262,13 @@ class _Replies:
         self._cv = threading.Condition()
 
     def reply(self, reply: Any) -> None:
-        """Zenoh's reply callback: keep an ok reply's payload and wake the waiter."""
-        if reply.ok is None:  # an error reply: as before, skipped
+        """Zenoh's reply callback: keep an ok reply's payload and attachment, wake the waiter."""
+        if reply.ok is None:  # an error reply: skipped
             return
-        data = reply.ok.payload.to_bytes()
+        att = reply.ok.attachment
+        item = (reply.ok.payload.to_bytes(), None if att is None else att.to_bytes())
         with self._cv:
-            self._items.append(data)
+            self._items.append(item)
             self._cv.notify()
 
     def done(self) -> None:
@@ -249,62 +278,66 @@ class _Replies:
             self._cv.notify()
 
     def next(self, timeout: float) -> Any:
-        """The next payload (bytes), :attr:`END`, or :attr:`NONE` after ``timeout`` [s]."""
+        """The next ``(payload, attachment)``, :attr:`END`, or :attr:`NONE` after ``timeout`` [s]."""
         with self._cv:
             if not self._items:
                 self._cv.wait(timeout)
             return self._items.popleft() if self._items else self.NONE
 
 
+def await_reply(what: str, send: Callable[[Any], None], accept: Callable[[bytes, bytes | None], Any],
+                timeout: float, lost: Callable[[], bool], missing: str = "no reply (robot gone or hung?)") -> Any:
+    """One request-reply, either wire's: ``send(handler)`` starts the query; each ok reply goes
+    to ``accept(payload, attachment)``, which returns the answer, or None to wait for another.
+    Gives up (:class:`LinkError`) at ``timeout`` [s], once the query ended without an answer
+    (``missing`` says so), or as soon as ``lost()`` (a hung robot loses its token at its lease).
+
+    The replies come to a callback that wakes this thread (no polling: a lockstep mission makes
+    one of these a tick, and a poll's sleep was most of the wire's time)."""
+    deadline = time.monotonic() + timeout
+    waiter = Replies()
+    try:
+        send(direct(waiter.reply, waiter.done))
+    except zenoh.ZError as exc:  # the session is closed
+        raise LinkError(f"{what}: query failed: {exc}") from None
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            break
+        item = waiter.next(min(left, 0.05))
+        if item is Replies.NONE:  # nothing yet
+            if lost():
+                raise LinkError(f"{what}: the robot's liveliness token is gone")
+            continue
+        if item is Replies.END:  # every reply has been received
+            break
+        answer = accept(*item)
+        if answer is not None:
+            return answer
+    raise LinkError(f"{what}: {missing}")
+
+
 class RobotLink:
-    """Zenoh client of the robot process.
+    """The executive's client of one robot, over ``wire`` (see the module docstring).
+
+    Build it with :func:`~namo_bt.transport.namo_wire.namo_link` or
+    :func:`~namo_bt.transport.ros2_wire.ros2_link`.
 
     Args:
-        connect: endpoint of the robot process or a Zenoh router (``tcp/127.0.0.1:7447``)
-        robot: robot id, the key prefix is ``namo/<robot>``
-        lease_ms: Zenoh lease; a hung peer is noticed after it [ms]
-        query_timeout: how long a goal, cancel, reset or step query may take [s]
-        zenoh_file: a Zenoh JSON5 file under the generated configuration (TLS, credentials;
-            see ``configs/zenoh/``)
-        take_over: claim the robot even when another live executive holds it (an operator's
-            deliberate act: ``namo-mission --take-over``)
-        claim_timeout: how long to wait for the robot's liveliness token and the claim's reply
-            [s, wall clock]
-        open_timeout_ms: how long the Zenoh opening handshake with the robot may take [ms];
-            default the lease (a robot that cannot answer a handshake within a lease would be
-            declared gone anyway), Zenoh's 10 s without one. It also bounds :meth:`close` after
-            a hung robot: once its lease expired the client reconnects, the stopped process's
-            kernel still accepts the TCP connection, and closing the session waits for that
-            handshake to time out.
+        wire: the wire, its session open, not yet declared
+        query_timeout: how long a goal, cancel, reset or step may take [s]
+        claim_timeout: how long to wait for the robot's liveliness token (and the claim's reply,
+            where the wire has claims) [s, wall clock]
+        close_timeout: how long :meth:`close` waits for the session to close [s] (see
+            :func:`close_session`)
     """
 
-    def __init__(self, connect: str, robot: str = P.DEFAULT_ROBOT, lease_ms: int | None = 1000,
-                 query_timeout: float = 5.0, zenoh_file: str | None = None,
-                 open_timeout_ms: int | None = None, take_over: bool = False,
-                 claim_timeout: float = 30.0):
-        self.robot = robot
+    def __init__(self, wire: Wire, query_timeout: float = 5.0, claim_timeout: float = 30.0,
+                 close_timeout: float = 1.5):
+        self.wire = wire
+        self.robot = wire.robot
         self.query_timeout = query_timeout
-        self._init_cache()
-        self._open_session(connect, lease_ms, open_timeout_ms, zenoh_file)
-        self._declare(take_over, claim_timeout)
-
-    def _open_session(self, connect: str, lease_ms: int | None, open_timeout_ms: int | None,
-                      zenoh_file: str | None) -> None:
-        """A Zenoh client session to ``connect`` (``LinkError`` when it cannot be opened,
-        ``ValueError`` for a bad ``zenoh_file``: bad input)."""
-        if open_timeout_ms is None:
-            open_timeout_ms = lease_ms if lease_ms is not None else ZENOH_OPEN_TIMEOUT_MS
-        self.open_timeout = open_timeout_ms / 1000.0
-        cfg = P.zenoh_config(listen=[], connect=[connect], mode="client", lease_ms=lease_ms)
-        cfg.setdefault("transport", {}).setdefault("unicast", {})["open_timeout"] = int(open_timeout_ms)
-        config = P.zenoh_session_config(cfg, zenoh_file)
-        try:
-            self.session = zenoh.open(config)
-        except zenoh.ZError as exc:  # nobody at the endpoint, a refused handshake, a bad endpoint
-            raise LinkError(f"cannot open Zenoh session to {connect}: {P.zenoh_error(exc)}") from None
-
-    def _init_cache(self) -> None:
-        """The caches, streams and counters, before any callback can run."""
+        self.close_timeout = close_timeout
         self._lock = threading.Lock()
         self._clock_cv = threading.Condition(self._lock)
         self._pose: P.Pose | None = None
@@ -312,103 +345,37 @@ class RobotLink:
         self._markers: collections.deque = collections.deque(maxlen=256)
         self._statuses: dict[str, dict] = {}
         self._clock = 0.0
-        self._lockstep = False
+        self._stepping = False
         self._alive = False
         self._lost = False
-        self._streams: collections.defaultdict[str, _Stream] = collections.defaultdict(_Stream)
+        self._streams: collections.defaultdict[str, Stream] = collections.defaultdict(Stream)
         self.dropped: collections.Counter[tuple[str, str]] = collections.Counter()
         self.received: collections.Counter[str] = collections.Counter()
         self._cmd_seq = 0
         self._conflict = ""
         self._refused = ""
-        self._closing = False  # our own token is going: the lapse that follows is ours
-        self._announce_seq = 0  # diagnostics from this seq on name this link's lease
-        self._published: dict[str, int] = {}  # the robot's next seq per sensing key, as last heard
-
-    def _declare(self, take_over: bool, claim_timeout: float) -> None:
-        """The namo wire: watch the robot's token, claim it, subscribe, declare our token."""
-        robot = self.robot
-
-        def k(name: str) -> str:
-            return P.key(name, robot)
-
-        self._alive_sub = self.session.liveliness().declare_subscriber(
-            k(P.ALIVE), self._on_liveliness, history=True)
-        self._holder_token = None
+        self._published: dict[str, int] = {}  # the robot's next seq per sensing stream, as it said
         try:
-            self.grant = self._claim(take_over, claim_timeout)
+            wire.open(self, claim_timeout)
         except BaseException:
-            self._close_session()
+            wire.close(self.close_timeout)
             raise
-        # subscribed after the claim: the sensing key it brings verifies every message
-        # zenoh-python's default threads here, not direct(): a sample is only dropped by its
-        # sender when this process cannot keep up, and a direct callback waits for the GIL on
-        # Zenoh's receiving thread (a burst, or a realtime robot publishing while the tree
-        # deliberates, would back up to the sender)
-        self._subs = [
-            self.session.declare_subscriber(k(P.POSE), self._guard(P.POSE, self._on_pose)),
-            self.session.declare_subscriber(k(P.SCAN), self._guard(P.SCAN, self._on_scan)),
-            self.session.declare_subscriber(k(P.MARKERS), self._guard(P.MARKERS, self._on_markers)),
-            self.session.declare_subscriber(k(P.SIM_CLOCK), self._guard(P.SIM_CLOCK, self._on_clock)),
-            self.session.declare_subscriber(k(P.DIAGNOSTICS), self._guard(P.DIAGNOSTICS, self._on_diagnostics)),
-        ]
-        for action in P.ACTIONS:
-            self._subs.append(self.session.declare_subscriber(
-                P.action_key(action, "status", robot), self._guard("status", self._on_status)))
-        # DROP: a command the transport cannot take now is stale by the next tick anyway, and
-        # a hung robot must not block the executive (the robot's watchdog stops it)
-        self._cmd_pub = self.session.declare_publisher(
-            k(P.CMD_VEL), congestion_control=zenoh.CongestionControl.DROP)
-        self._token = self.session.liveliness().declare_token(k(P.EXECUTIVE_ALIVE))
-
-    def _claim(self, take_over: bool, timeout: float) -> P.Grant:
-        """Wait (bounded) for the robot's token, then claim it; keeps the holder token."""
-        deadline = time.monotonic() + timeout
-        while not self.alive and time.monotonic() < deadline:
-            time.sleep(0.02)
-        if not self.alive:
-            raise LinkError(f"no robot {self.robot} (no liveliness token after {timeout:.0f} s)")
-        grant, self._holder_token = claim(self.session, self.robot, take_over=take_over,
-                                          timeout=max(1.0, min(self.query_timeout, deadline - time.monotonic())))
-        self._announce_seq = grant.announce_seq
-        for name, next_seq in grant.published.items():
-            self._streams[name].expect(next_seq)
-        if grant.previous:
-            log.warning("took the robot over from %s", grant.previous)
-        log.info("lease %s of robot %s", grant.lease, self.robot)
-        return grant
 
     @property
-    def lease(self) -> str:
-        """This link's lease id (named in its commands)."""
-        return self.grant.lease
+    def session(self) -> zenoh.Session:
+        """The wire's Zenoh session (ground truth and mission events are declared on it)."""
+        return self.wire.session
 
-    def _signed(self, payload: bytes) -> bytes:
-        """The attachment of a command: its signature under the lease's key."""
-        return P.sign(self.grant.command_key, payload)
-
-    # ------------------------------------------------------------------ callbacks
-
-    def _guard(self, name: str, handler: Callable[[bytes], None]):
-        key = self.grant.sensing_key
-
-        def callback(sample: zenoh.Sample) -> None:
-            with self._counting(name):
-                data = sample.payload.to_bytes()
-                mac = sample.attachment
-                if not P.verify(key, data, None if mac is None else mac.to_bytes()):
-                    self._foreign(name)
-                    return
-                handler(data)
-                self.received[name] += 1
-        return callback
+    # ------------------------------------------------------- what the wire feeds
 
     @contextlib.contextmanager
-    def _counting(self, name: str) -> Iterator[None]:
+    def counting(self, name: str) -> Iterator[None]:
         """Around a sample callback's body: a malformed sample is dropped and counted by its
-        kind, anything else unexpected counted as ``error`` and logged; nothing raises into Zenoh."""
+        kind, anything else unexpected counted as ``error`` and logged; nothing raises into
+        Zenoh; a sample that went through is counted ``received``."""
         try:
             yield
+            self.received[name] += 1
         except P.DecodeError as exc:
             self.dropped[(name, exc.kind)] += 1
             log.debug("dropped %s: %s", name, exc.reason)
@@ -416,78 +383,54 @@ class RobotLink:
             self.dropped[(name, "error")] += 1
             log.warning("dropped %s: unexpected %s: %s", name, type(exc).__name__, exc, exc_info=True)
 
-    def _foreign(self, name: str) -> None:
-        """A message on ``name`` that the claimed robot did not sign: another publisher."""
+    def on_foreign(self, name: str) -> None:
+        """A message on ``name`` that the robot did not send: another publisher (the first such
+        key goes into :attr:`Sensing.conflict`). Raises :class:`P.DecodeError` to drop it."""
         with self._lock:
-            self.dropped[(name, "foreign")] += 1
             first = not self._conflict
             if first:
                 self._conflict = name
         if first:
-            log.warning("a message on %s not signed by the claimed robot: another publisher", name)
+            log.warning("a message on %s not sent by the robot: another publisher", name)
+        raise P.DecodeError(f"{name}: not sent by the robot", "foreign")
 
     def _admit(self, name: str, seq: int, stamp: float) -> None:
         """Called with the lock held: drop repeats, then wake a waiting :meth:`step`."""
-        stream = self._streams[name]
-        reason = stream.accept(seq, stamp)
+        reason = self._streams[name].accept(seq, stamp)
         if reason is not None:
             raise P.DecodeError(f"{name} seq {seq}: {reason}", reason)
         self._clock_cv.notify_all()
 
-    def _on_diagnostics(self, data: bytes) -> None:
-        """The robot's ``authority`` block: does it still take this link's commands?"""
-        diag = P.decode_json(data)
-        seq, auth = diag.get("seq"), diag.get("authority")
-        if not isinstance(seq, int) or not isinstance(auth, dict):
-            raise P.DecodeError("diagnostics without seq or authority")
-        published = P.decode_published(diag.get("published"))
+    def on_pose(self, name: str, pose: P.Pose) -> None:
+        """A pose on the stream ``name``: the newest, and the clock when it is later."""
         with self._lock:
-            if seq < self._announce_seq or self._closing:
-                return  # from before the grant (or a reset), or after we let go: says nothing
-            self._published = published
-            if self._refused:
-                return
-            if auth.get("lease") != self.grant.lease:
-                holder = auth.get("holder")
-                self._refused = (f"the robot was taken over by {holder}" if holder
-                                 else "the lease lapsed (the robot no longer counts this executive alive)")
-            elif isinstance(auth.get("stale"), int) and auth["stale"] > 0:
-                self._refused = f"{auth['stale']} commands refused as stale"
-        if self._refused:
-            log.warning("the robot no longer obeys: %s", self._refused)
-
-    def _on_pose(self, data: bytes) -> None:
-        pose = P.decode_pose(data)
-        with self._lock:
-            self._admit(P.POSE, pose.seq, pose.stamp)
+            self._admit(name, pose.seq, pose.stamp)
             self._pose = pose
             self._clock = max(self._clock, pose.stamp)
 
-    def _on_scan(self, data: bytes) -> None:
-        scan = P.decode_scan(data)
+    def on_scan(self, name: str, scan: P.Scan) -> None:
+        """A scan on the stream ``name``: the newest."""
         with self._lock:
-            self._admit(P.SCAN, scan.seq, scan.stamp)
+            self._admit(name, scan.seq, scan.stamp)
             self._scan = scan
 
-    def _on_markers(self, data: bytes) -> None:
-        markers = P.decode_markers(data)
+    def on_markers(self, name: str, markers: P.Markers) -> None:
+        """Marker detections on the stream ``name``: kept until the next snapshot."""
         with self._lock:
-            self._admit(P.MARKERS, markers.seq, markers.stamp)
+            self._admit(name, markers.seq, markers.stamp)
             self._markers.append(markers)
 
-    def _on_clock(self, data: bytes) -> None:
-        stamp = P.decode_json(data).get("stamp")
-        if isinstance(stamp, bool) or not isinstance(stamp, (int, float)) or stamp != stamp:
-            raise P.DecodeError(f"clock stamp {stamp!r}")
+    def on_clock(self, stamp: float) -> None:
+        """The robot's clock message [s]. While stepping, the step replies drive the clock: a
+        clock message still in flight from before a reset must not carry the old run's time
+        into the new one."""
         with self._clock_cv:
-            # In lockstep the step replies drive the clock: a sim/clock message still in flight
-            # from before a reset must not carry the old run's time into the new one.
-            if not self._lockstep:
+            if not self._stepping:
                 self._clock = max(self._clock, float(stamp))
             self._clock_cv.notify_all()
 
-    def _on_status(self, data: bytes) -> None:
-        status = P.decode_status(data)
+    def on_status(self, status: dict) -> None:
+        """An action status (from its topic, or a step reply)."""
         with self._lock:
             self._keep_status(status)
 
@@ -500,15 +443,34 @@ class RobotLink:
             return
         self._statuses[status["goal_id"]] = status
 
-    def _on_liveliness(self, sample: zenoh.Sample) -> None:
+    def on_alive(self, present: bool) -> None:
+        """The robot's liveliness: its token came, or went. Sticky: a robot that went and comes
+        back is a new process whose world and clock this executive cannot trust, so a lost
+        robot stays lost for this link."""
         with self._lock:
-            if sample.kind == zenoh.SampleKind.PUT and not self._lost:
+            if present and not self._lost:
                 self._alive = True
-            elif sample.kind != zenoh.SampleKind.PUT:
-                # sticky: a robot process that comes back is a new process whose world and clock
-                # this executive cannot trust, so a lost robot stays lost for this link
+            elif not present:
                 self._alive, self._lost = False, True
             self._clock_cv.notify_all()
+
+    def on_published(self, published: dict[str, int]) -> None:
+        """The robot's next seq per sensing stream, as it says (the tail of ``lost``)."""
+        with self._lock:
+            self._published = published
+
+    def on_refused(self, reason: str) -> None:
+        """The robot no longer obeys this link (the first reason stays)."""
+        with self._lock:
+            if self._refused:
+                return
+            self._refused = reason
+        log.warning("the robot no longer obeys: %s", reason)
+
+    def expect(self, name: str, next_seq: int) -> None:
+        """The robot's next message on the stream ``name`` will have ``next_seq``."""
+        with self._lock:
+            self._streams[name].expect(next_seq)
 
     # --------------------------------------------------------------------- reading
 
@@ -524,6 +486,12 @@ class RobotLink:
         with self._lock:
             return self._lost
 
+    @property
+    def refused(self) -> str:
+        """Why the robot no longer obeys this link ("" while it does)."""
+        with self._lock:
+            return self._refused
+
     def snapshot(self) -> Sensing:
         """A consistent copy of the cache; marker messages are handed out once."""
         with self._lock:
@@ -535,12 +503,12 @@ class RobotLink:
     def drop_report(self) -> dict[str, int]:
         """Every message dropped or never received, as ``{"<key>:<reason>": count}`` (the
         report's ``dropped_messages``): the decoders' and the streams' reasons, ``foreign``
-        for what the claimed robot did not sign, and ``lost`` for the seqs that never came:
-        the gaps, and those the robot's latest ``diagnostics`` say it published after the last
-        one received (counted from the claim, or from a reset)."""
+        for what the robot did not send, and ``lost`` for the seqs that never came: the gaps,
+        and those the robot says it published after the last one received (counted from the
+        claim, or from a reset)."""
         with self._lock:
             out = {f"{name}:{reason}": n for (name, reason), n in self.dropped.items()}
-            for name in (P.POSE, P.SCAN, P.MARKERS):
+            for name in self.wire.streams:
                 stream = self._streams.get(name)
                 if stream is None:
                     continue
@@ -553,6 +521,17 @@ class RobotLink:
         """The robot clock [s] as last heard."""
         with self._lock:
             return self._clock
+
+    def wait_alive(self, timeout: float) -> bool:
+        """Wait (wall clock, bounded by ``timeout`` [s]) for the robot's liveliness token."""
+        deadline = time.monotonic() + timeout
+        with self._clock_cv:
+            while not self._alive and not self._lost:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._clock_cv.wait(min(left, 0.05))
+            return self._alive
 
     def wait_ready(self, timeout: float = 10.0, step: float | None = None) -> bool:
         """Wait (wall clock, bounded) until the robot is alive and a pose arrived.
@@ -579,67 +558,24 @@ class RobotLink:
 
         Raises :class:`LinkError` once the session is closed."""
         self._cmd_seq += 1
-        payload = P.encode_cmd_vel(P.CmdVel(self._cmd_seq, float(v), float(w), self.grant.lease))
-        try:
-            self._cmd_pub.put(payload, attachment=self._signed(payload))
-        except zenoh.ZError as exc:  # the session is closed
-            raise LinkError(f"cmd/vel: {exc}") from None
+        self.wire.put_cmd_vel(self._cmd_seq, float(v), float(w))
 
     def stop(self) -> None:
         """Command zero velocity (:class:`LinkError` once the session is closed)."""
         self.cmd_vel(0.0, 0.0)
 
-    def _query(self, key_expr: str, payload: bytes) -> dict:
-        """One request-reply; gives up at ``query_timeout`` or as soon as the robot's liveliness
-        token goes (a hung robot loses it at its Zenoh lease), whichever comes first.
-
-        The replies come to a callback that wakes this thread (no polling: a lockstep mission
-        makes one of these a tick, and a poll's sleep was most of the wire's time)."""
-        deadline = time.monotonic() + self.query_timeout
-        waiter = _Replies()
-        try:
-            self.session.get(key_expr, payload=payload, attachment=self._signed(payload),
-                             timeout=self.query_timeout,
-                             handler=direct(waiter.reply, waiter.done))
-        except zenoh.ZError as exc:  # the session is closed
-            raise LinkError(f"{key_expr}: query failed: {exc}") from None
-        while True:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                break
-            item = waiter.next(min(left, 0.05))
-            if item is _Replies.NONE:  # nothing yet
-                if self.lost:
-                    raise LinkError(f"{key_expr}: the robot's liveliness token is gone")
-                continue
-            if item is _Replies.END:  # every reply has been received
-                break
-            try:
-                answer = P.decode_json(item)
-            except P.DecodeError as exc:
-                self.dropped[(key_expr, exc.kind)] += 1
-                continue
-            if answer.get("ok") is False:
-                holder = answer.get("holder")
-                if isinstance(holder, str):  # another executive holds the robot now
-                    raise AuthorityError(f"{key_expr}: {answer.get('error', 'refused')}", holder)
-                raise LinkError(f"{key_expr}: {answer.get('error', 'refused')}")
-            return answer
-        raise LinkError(f"{key_expr}: no reply (robot gone or hung?)")
-
-    def send_goal(self, action: str, payload: bytes) -> GoalHandle:
+    def _goal(self, action: str, request: bytes) -> GoalHandle:
         """Start an action; the robot answers at once whether it accepted the goal."""
-        answer = self._query(P.action_key(action, "goal", self.robot), payload)
-        reply = P.decode_goal_reply(P.encode_json(answer))
+        reply = self.wire.call_goal(action, request)
         return GoalHandle(action, reply["goal_id"], reply["accepted"], reply["reason"])
 
     def load(self, marker_id: int) -> GoalHandle:
         """Start a load attempt on the MO carrying ``marker_id``."""
-        return self.send_goal("load", P.encode_load_goal(marker_id, self.grant.lease))
+        return self._goal("load", self.wire.load_request(marker_id))
 
     def unload(self, x: float, y: float, theta: float | None = None) -> GoalHandle:
         """Start putting the carried MO down at (x, y) [m] in the map frame."""
-        return self.send_goal("unload", P.encode_unload_goal(x, y, theta, self.grant.lease))
+        return self._goal("unload", self.wire.unload_request(x, y, theta))
 
     def goal_status(self, handle: GoalHandle) -> dict | None:
         """Latest status of ``handle`` (``{state, reason, stamp}``) or None before the first."""
@@ -652,23 +588,35 @@ class RobotLink:
         """Cancel a running goal (no error when it already finished)."""
         if handle.goal_id is None:
             return
-        payload = json.dumps({"goal_id": handle.goal_id}).encode()
         try:
-            self._query(P.action_key(handle.action, "cancel", self.robot), payload)
+            self.wire.call_cancel(handle.action, handle.goal_id)
         except LinkError as exc:
             log.warning("cancel of %s failed: %s", handle.goal_id, exc)
+
+    # -------------------------------------------------------------------- lockstep
+
+    @property
+    def can_step(self) -> bool:
+        """Whether this link's wire has a lockstep clock (:meth:`step`, :meth:`reset`)."""
+        return self.wire.lockstep is not None
+
+    def _lockstep(self) -> Lockstep:
+        if self.wire.lockstep is None:
+            raise LinkError(f"the {self.wire.name} wire has no lockstep clock (sim/step is the namo wire's)")
+        return self.wire.lockstep
 
     def step(self, dt: float) -> float:
         """Advance a lockstep robot by ``dt`` [s]; return once its sensing for that step arrived.
 
         The request carries the seq of the last ``cmd/vel`` sent, so the robot applies that
         command before stepping (a put may arrive after a later query). The reply names the last
-        seq the robot published on each sensing key during the step (``last``); waiting for
+        seq the robot published on each sensing stream during the step (``last``); waiting for
         those makes the next snapshot hold exactly that step's sensing, whatever order Zenoh's
         callback threads run in, so seeded runs repeat.
         """
-        self._lockstep = True
-        answer = self._query(P.key(P.SIM_STEP, self.robot), P.encode_step(dt, self._cmd_seq or None))
+        lockstep = self._lockstep()
+        self._stepping = True
+        answer = lockstep.step_query(dt, self._cmd_seq or None)
         stamp = answer.get("stamp")
         if isinstance(stamp, bool) or not isinstance(stamp, (int, float)):
             raise LinkError(f"sim/step reply without stamp: {answer}")
@@ -700,65 +648,39 @@ class RobotLink:
     def _step_complete(self, stamp: float, last: dict | None) -> bool:
         if last is not None:
             return all(self._streams[name].seq >= seq for name, seq in last.items()
-                       if name in (P.POSE, P.SCAN, P.MARKERS) and isinstance(seq, int) and seq >= 0)
+                       if name in self.wire.streams and isinstance(seq, int) and seq >= 0)
         return self._clock >= stamp
 
     def reset(self, scenario: str, seed: int) -> dict:
         """Load another scenario or seed in the robot process; returns its mission description."""
+        lockstep = self._lockstep()
         with self._lock:  # before the query: the robot publishes its new state before replying
             self._pose, self._scan = None, None
             self._markers.clear()
             self._statuses.clear()
             self._streams.clear()
             self._clock = 0.0
-            self._announce_seq = 0  # the robot's counters restart: its next diagnostics name us
             self._published = {}
-            for name in (P.POSE, P.SCAN, P.MARKERS):
+            for name in self.wire.streams:
                 self._streams[name].expect(0)  # every seq restarts at 0 and is published from there
-        answer = self._query(P.key(P.SIM_RESET, self.robot), P.encode_reset(scenario, seed))
+        answer = lockstep.reset_query(scenario, seed)
         with self._lock:
             self._clock = float(answer.get("stamp", 0.0))
         return answer
 
     def close(self, timeout: float | None = None) -> None:
-        """Stop the robot, withdraw the executive's token and close the session; never raises
-        for a robot that is gone, and closing twice is harmless.
-
-        Closing a session to a hung robot waits for the reconnection handshake in flight (up to
-        ``open_timeout_ms``), so the close runs on its own thread and is given ``timeout`` [s]
-        (default: the open timeout and half a second) before the executive goes on. The thread
-        is not a daemon: a Zenoh call still running while the interpreter finalises aborts the
-        process ("FATAL: exception not rethrown", exit -6); at exit Python waits for it instead,
-        at most the open timeout."""
+        """Stop the robot, let the wire withdraw its tokens and close the session (given
+        ``timeout`` [s], default :attr:`close_timeout`); never raises for a robot that is
+        gone, and closing twice is harmless."""
         try:
             self.stop()
         except LinkError as exc:  # closed twice: nothing left to stop
             log.debug("stop on close: %s", exc)
         finally:
-            with self._lock:
-                self._closing = True
-            for token in (self._token, self._holder_token):
-                if token is None:
-                    continue
-                try:
-                    token.undeclare()  # the holder token going ends the lease at once
-                except zenoh.ZError as exc:  # the session is closed already
-                    log.debug("executive token: %s", exc)
-            closer = threading.Thread(target=self._close_session, name="zenoh-close")
-            closer.start()
-            closer.join(self.open_timeout + 0.5 if timeout is None else timeout)
-            if closer.is_alive():
-                log.warning("the Zenoh session is still closing (robot hung?); exit waits for it")
-
-    def _close_session(self) -> None:
-        try:
-            self.session.close()
-        except zenoh.ZError as exc:  # "close operation timed out": the peer never answered
-            log.warning("closing the Zenoh session: %s", exc)
+            self.wire.close(self.close_timeout if timeout is None else timeout)
 
     def __enter__(self) -> "RobotLink":
         return self
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
-

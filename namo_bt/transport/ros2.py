@@ -34,7 +34,7 @@ import numpy as np
 from namo_bt.transport import protocol as P
 
 ROS2_EXTRA = "the ros2 wire needs rosbags: pip install 'namo-bt[ros2]'"
-INTERFACES = Path(__file__).resolve().parent / "interfaces"
+INTERFACES = Path(__file__).resolve().parents[1] / "interfaces"  # namo_bt/interfaces
 PACKAGE = "namo_interfaces"
 
 # ROS 2 types of each stream

@@ -33,7 +33,8 @@ from waits import wait_until
 
 from namo_bt.transport import protocol as P
 from namo_bt import world as W
-from namo_bt.transport.link import AuthorityError, RobotLink, claim, executive_name
+from namo_bt.transport.link import AuthorityError
+from namo_bt.transport.namo_wire import claim, executive_name, namo_link
 from namo_bt.mission import EXIT_FAILED, EXIT_ROBOT_LOST, MissionOptions, run_mission
 from namo_bt.robot_process import start_robot_process
 
@@ -187,7 +188,7 @@ def _mission_cmd(robot, out: Path, *extra: str) -> list[str]:
 
 
 def test_a_second_executive_is_refused_with_exit_3_naming_the_holder(tmp_path):
-    with start_robot_process("warehouse-AB", seed=2) as robot, RobotLink(robot.endpoint) as holder:
+    with start_robot_process("warehouse-AB", seed=2) as robot, namo_link(robot.endpoint) as holder:
         t0 = time.monotonic()
         r = subprocess.run(_mission_cmd(robot, tmp_path / "second"), capture_output=True, text=True,
                            timeout=RUN_TIMEOUT_S)
@@ -233,10 +234,10 @@ def test_take_over_takes_the_robot_and_the_old_executive_fails_with_that_reason(
 def test_a_lockstep_robot_taken_over_refuses_the_old_holder():
     """Link level, lockstep: after a take-over the old holder's commands and steps are refused
     and it knows why; the new holder drives."""
-    with start_robot_process("warehouse-AB", seed=2) as robot, RobotLink(robot.endpoint) as old:
+    with start_robot_process("warehouse-AB", seed=2) as robot, namo_link(robot.endpoint) as old:
         assert old.wait_ready(20.0, step=0.1)
-        with RobotLink(robot.endpoint, take_over=True) as new:
-            assert new.grant.previous == executive_name()
+        with namo_link(robot.endpoint, take_over=True) as new:
+            assert new.wire.grant.previous == executive_name()
             with pytest.raises(AuthorityError, match="sim/step refused: the robot is held by"):
                 old.step(0.1)
             wait_until(lambda: old.snapshot().refused, 10.0, message="the old holder learnt of the take-over")
@@ -255,8 +256,8 @@ def test_a_dead_holders_lease_lapses_within_its_zenoh_lease(sig):
     """The holder is another process, killed or frozen: its lease lapses when its liveliness
     token goes (at once for a kill, at the 1 s Zenoh lease for a hang): the robot says so in
     ``diagnostics`` unasked, and a second claim succeeds without --take-over."""
-    code = ("import sys, time; from namo_bt.transport.link import RobotLink\n"
-            "link = RobotLink(sys.argv[1]); print('claimed', flush=True); time.sleep(300)")
+    code = ("import sys, time; from namo_bt.transport.namo_wire import namo_link\n"
+            "link = namo_link(sys.argv[1]); print('claimed', flush=True); time.sleep(300)")
     with start_robot_process("room", seed=1) as robot:
         holder = subprocess.Popen([sys.executable, "-c", code, robot.endpoint], stdout=subprocess.PIPE,
                                   text=True)
@@ -323,7 +324,7 @@ def test_a_burst_of_high_seqs_does_not_lock_the_real_stream_out():
     """Fake poses and a fake ring scan with seqs far ahead: the link flags the second
     publisher and keeps taking the robot's own messages, step after step."""
     with start_robot_process("warehouse-AB", seed=2, extra_args=["--mode", "router"]) as robot, \
-            RobotLink(robot.endpoint) as link:
+            namo_link(robot.endpoint) as link:
         assert link.wait_ready(20.0, step=0.1)
         stranger = _peer(robot.endpoint)
         try:

@@ -14,7 +14,7 @@ import zenoh
 from waits import wait_until
 
 from namo_bt.transport import protocol as P
-from namo_bt.transport.link import RobotLink
+from namo_bt.transport.namo_wire import namo_link
 from namo_bt.robot_process import start_robot_process
 
 N_PUTS, N_GETS = 8500, 1500
@@ -82,7 +82,7 @@ def _truth_pose(session, link) -> tuple[float, float, float]:
 @pytest.mark.timeout(420)  # a bound, not a speed target: on a loaded machine 10 000 payloads took over 120 s
 def test_ten_thousand_hostile_payloads_change_nothing(robot):
     rng = np.random.default_rng(2026)
-    with RobotLink(robot.endpoint) as link:
+    with namo_link(robot.endpoint) as link:
         assert link.wait_ready(20.0, step=0.1)
         cfg = P.zenoh_config(listen=[], connect=[robot.endpoint], mode="client")
         intruder = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))

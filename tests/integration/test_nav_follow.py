@@ -10,7 +10,7 @@ from namo_bt.bench.collect import COLLECT_SCENARIO, CONTROL_DT, drive_path, read
 from namo_bt.bench.regression import DATA_DIR
 from namo_bt.config import load_robot_config
 from namo_bt.control import FollowerParams
-from namo_bt.transport.link import RobotLink
+from namo_bt.transport.namo_wire import namo_link
 from namo_bt.mission import TruthRecorder, load_bypass_model
 from namo_bt.planning.grid import grid_from_map
 from namo_bt.planning.paths import GridPlanner
@@ -26,7 +26,7 @@ def test_twenty_seeded_warehouse_drives_arrive_with_zero_contacts():
     params = FollowerParams.from_robot(robot.base)
     rng = np.random.default_rng(2026)
     results = []
-    with start_robot_process(COLLECT_SCENARIO, seed=7) as proc, RobotLink(proc.endpoint) as link:
+    with start_robot_process(COLLECT_SCENARIO, seed=7) as proc, namo_link(proc.endpoint) as link:
         truth = TruthRecorder(link.session, link.robot)
         assert link.wait_ready(20.0, step=CONTROL_DT), proc.log_tail()
         for _ in range(20):

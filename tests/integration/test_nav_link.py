@@ -12,7 +12,8 @@ import zenoh
 from waits import wait_until
 
 from namo_bt.transport import protocol as P
-from namo_bt.transport.link import LinkError, RobotLink
+from namo_bt.transport.link import LinkError
+from namo_bt.transport.namo_wire import namo_link
 from namo_bt.robot_process import start_robot_process
 
 
@@ -25,7 +26,7 @@ def robot():
 
 @pytest.fixture()
 def link(robot):
-    with RobotLink(robot.endpoint) as link:
+    with namo_link(robot.endpoint) as link:
         assert link.wait_ready(20.0, step=0.1), robot.log_tail()
         link.reset("warehouse-AB", 3)
         link.step(0.1)
@@ -102,7 +103,7 @@ def test_malformed_and_replayed_messages_are_dropped_and_counted(link, intruder)
                            "cov": [[0] * 3] * 3}).encode(),
                P.encode_pose(P.Pose(before.stamp, before.seq, 99.0, 99.0, 0.0,
                                     [[0.0] * 3 for _ in range(3)]))]  # a replay of the last seq
-    sk = link.grant.sensing_key
+    sk = link.wire.grant.sensing_key
     for payload in garbage:
         intruder.put(key, payload, attachment=P.sign(sk, payload))
     intruder.put(P.key(P.SCAN), b"NSCN short", attachment=P.sign(sk, b"NSCN short"))
@@ -133,5 +134,5 @@ def test_a_refused_goal_comes_back_with_its_reason(link):
 def test_a_dead_endpoint_is_an_error_not_a_hang():
     t0 = time.monotonic()
     with pytest.raises(LinkError, match="cannot open"):
-        RobotLink("tcp/127.0.0.1:9")
+        namo_link("tcp/127.0.0.1:9")
     assert time.monotonic() - t0 < 5.0

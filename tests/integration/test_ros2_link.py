@@ -17,7 +17,7 @@ from namo_bt.transport import protocol as P
 from namo_bt.transport import ros2 as R
 from namo_bt.mission import MissionOptions, run_mission
 from namo_bt.robot_process import free_port
-from namo_bt.transport.ros2_link import Ros2Link
+from namo_bt.transport.ros2_wire import ros2_link
 from peers import msg_definitions, wait_ready
 
 
@@ -39,7 +39,7 @@ def test_a_ros2_peer_sees_the_executive_its_topics_and_its_cmd_vel(tmp_path):
                                   "--listen", f"tcp/127.0.0.1:{free_port()}", "--connect", router_ep],
                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         wait_ready(robot, "namo-sim ready")
-        link = Ros2Link(router_ep)
+        link = ros2_link(router_ep)
         assert link.wait_ready(10.0), "no amcl_pose from namo-sim --wire ros2 through the router"
 
         sdk = ZenohSession.get_instance("127.0.0.1", port)
@@ -142,7 +142,7 @@ def test_malformed_unattached_and_foreign_samples_are_dropped_and_counted():
     robot = FakeRobot()
     link = None
     try:
-        link = Ros2Link(robot.endpoint, claim_timeout=10.0)
+        link = ros2_link(robot.endpoint, claim_timeout=10.0)
         assert link.alive
         good = R.encode_pose(P.Pose(1.0, 0, 2.0, 3.0, 0.5))
         seq = 0

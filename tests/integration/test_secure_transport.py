@@ -17,7 +17,8 @@ import zenoh
 from waits import wait_until
 
 from namo_bt.transport import protocol as P
-from namo_bt.transport.link import LinkError, RobotLink
+from namo_bt.transport.link import LinkError
+from namo_bt.transport.namo_wire import namo_link
 from namo_bt.resources import config_path
 from namo_bt.robot_process import free_port
 
@@ -64,12 +65,12 @@ def test_a_session_without_credentials_cannot_connect(secure_robot):
     with pytest.raises(zenoh.ZError, match="Unable to connect"):
         _client(certs, endpoint, "wrongpass")
     with pytest.raises(LinkError, match="cannot open Zenoh session"):
-        RobotLink(endpoint)  # plain client: no TLS at all
+        namo_link(endpoint)  # plain client: no TLS at all
 
 
 def test_an_observer_can_watch_but_not_move_the_robot(secure_robot):
     certs, endpoint = secure_robot
-    with RobotLink(endpoint, zenoh_file=str(certs / "executive.json5")) as link:
+    with namo_link(endpoint, zenoh_file=str(certs / "executive.json5")) as link:
         assert link.wait_ready(20.0, step=0.1)
         observer = _client(certs, endpoint, "observer")
         try:

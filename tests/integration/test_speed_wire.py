@@ -1,6 +1,7 @@
 """The faster lockstep wire (issue 25), behaviour by behaviour, without a robot process.
 
-- :meth:`namo_bt.transport.link.RobotLink._query` waits on a callback's replies (no polling): the first ok
+- :meth:`namo_bt.transport.namo_wire.NamoWire.query` (:func:`namo_bt.transport.link.await_reply`)
+  waits on a callback's replies (no polling): the first ok
   reply is the answer, however late it comes within the timeout; an error reply is refused;
   a query that ends without a reply, or whose robot's token goes, is a :class:`LinkError`.
 - :class:`sim.server.Server` answers a query from its main loop: the queryable's callback
@@ -11,6 +12,7 @@
 
 from __future__ import annotations
 
+import collections
 import json
 import queue
 import threading
@@ -20,12 +22,14 @@ from types import SimpleNamespace
 import pytest
 
 from namo_bt.transport import protocol as P
-from namo_bt.transport.link import AuthorityError, LinkError, RobotLink, _Replies
+from namo_bt.transport.link import AuthorityError, LinkError, Replies
+from namo_bt.transport.namo_wire import NamoWire
 
 
 class FakeReply:
     def __init__(self, payload: bytes | None):
-        self.ok = None if payload is None else SimpleNamespace(payload=SimpleNamespace(to_bytes=lambda: payload))
+        self.ok = None if payload is None else SimpleNamespace(payload=SimpleNamespace(to_bytes=lambda: payload),
+                                                               attachment=None)
 
 
 class FakeSession:
@@ -48,14 +52,20 @@ class FakeSession:
         threading.Thread(target=deliver, daemon=True).start()
 
 
-def fake_link(session, query_timeout: float = 2.0) -> RobotLink:
-    link = RobotLink.__new__(RobotLink)
-    link._init_cache()
-    link.robot = P.DEFAULT_ROBOT
-    link.query_timeout = query_timeout
-    link.session = session
-    link.grant = SimpleNamespace(command_key=b"k" * 32, lease="lease")
-    return link
+class StubLink:
+    """The link's part a query reads: whether the robot is lost, and the drop counters."""
+
+    def __init__(self):
+        self.lost = False
+        self.dropped = collections.Counter()
+
+
+def fake_link(session, query_timeout: float = 2.0) -> NamoWire:
+    """A namo wire on ``session``, its claim stood in for (the query's wait is what is tested)."""
+    wire = NamoWire(session, P.DEFAULT_ROBOT, query_timeout)
+    wire.grant = P.Grant("lease", b"k" * 32, b"s" * 32, 0.0)
+    wire._link = StubLink()  # type: ignore[assignment]
+    return wire
 
 
 def test_the_first_ok_reply_is_the_answer_even_when_it_comes_late():
@@ -63,7 +73,7 @@ def test_the_first_ok_reply_is_the_answer_even_when_it_comes_late():
                           delay=0.12)
     link = fake_link(session)
     t0 = time.monotonic()
-    assert link._query("namo/robot0/sim/step", b"{}")["stamp"] == 1.5
+    assert link.query("namo/robot0/sim/step", b"{}")["stamp"] == 1.5
     # later than one wait slice (0.05 s), long before the timeout: woken by the reply
     assert 0.2 <= time.monotonic() - t0 < 1.5
     assert session.gets == [("namo/robot0/sim/step", b"{}")]
@@ -73,7 +83,7 @@ def test_a_query_that_ends_without_a_reply_is_an_error_at_once():
     link = fake_link(FakeSession([]), query_timeout=5.0)
     t0 = time.monotonic()
     with pytest.raises(LinkError, match="no reply"):
-        link._query("namo/robot0/sim/step", b"{}")
+        link.query("namo/robot0/sim/step", b"{}")
     assert time.monotonic() - t0 < 2.0  # the end of the query, not the timeout
 
 
@@ -81,39 +91,39 @@ def test_a_query_with_no_reply_gives_up_at_the_timeout():
     link = fake_link(FakeSession([], end=False), query_timeout=0.3)
     t0 = time.monotonic()
     with pytest.raises(LinkError, match="no reply"):
-        link._query("namo/robot0/sim/step", b"{}")
+        link.query("namo/robot0/sim/step", b"{}")
     assert 0.25 <= time.monotonic() - t0 < 2.0
 
 
 def test_refusals_and_malformed_replies():
     link = fake_link(FakeSession([P.error_reply("sim/step refused: held", holder="someone else")]))
     with pytest.raises(AuthorityError, match="refused"):
-        link._query("namo/robot0/sim/step", b"{}")
+        link.query("namo/robot0/sim/step", b"{}")
     link = fake_link(FakeSession([P.error_reply("bad step")]))
     with pytest.raises(LinkError, match="bad step"):
-        link._query("namo/robot0/sim/step", b"{}")
+        link.query("namo/robot0/sim/step", b"{}")
     link = fake_link(FakeSession([b"not json", b'{"ok": true, "stamp": 2}']))
-    assert link._query("k", b"")["stamp"] == 2
-    assert sum(link.dropped.values()) == 1
+    assert link.query("k", b"")["stamp"] == 2
+    assert sum(link.link.dropped.values()) == 1
 
 
 def test_a_robot_that_goes_while_the_query_waits_ends_it():
     link = fake_link(FakeSession([], end=False), query_timeout=5.0)
-    threading.Timer(0.1, lambda: setattr(link, "_lost", True)).start()
+    threading.Timer(0.1, lambda: setattr(link.link, "lost", True)).start()
     t0 = time.monotonic()
     with pytest.raises(LinkError, match="liveliness token is gone"):
-        link._query("k", b"")
+        link.query("k", b"")
     assert time.monotonic() - t0 < 2.0
 
 
 def test_replies_hand_over_in_order_then_end():
-    r = _Replies()
-    assert r.next(0.01) is _Replies.NONE
+    r = Replies()
+    assert r.next(0.01) is Replies.NONE
     r.reply(FakeReply(b"a"))
     r.reply(FakeReply(None))  # an error reply is skipped
     r.reply(FakeReply(b"b"))
     r.done()
-    assert [r.next(0.01), r.next(0.01), r.next(0.01)] == [b"a", b"b", _Replies.END]
+    assert [r.next(0.01), r.next(0.01), r.next(0.01)] == [(b"a", None), (b"b", None), Replies.END]
 
 
 # ------------------------------------------------------------------ the robot process's side

@@ -61,9 +61,9 @@ def test_events_on_the_wire_match_the_run_directory(tmp_path):
 def _advance_robot_clock(endpoint: str, seconds: float) -> float:
     """Let a lockstep robot run ``seconds`` before the mission, as one attached with --connect
     may have; returns its clock."""
-    from namo_bt.transport.link import RobotLink
+    from namo_bt.transport.namo_wire import namo_link
 
-    link = RobotLink(endpoint)
+    link = namo_link(endpoint)
     try:
         stamp = 0.0
         for _ in range(round(seconds / 0.1)):

@@ -46,6 +46,9 @@ class ClockRobot:
     def clock(self) -> float:
         return self.t
 
+    def wait_alive(self, timeout: float) -> bool:
+        return self.is_alive
+
     def stop(self) -> None:
         self.stops += 1
 
@@ -82,7 +85,7 @@ def _loop(tmp_path, robot, t_end: float, fail: bool = False, time_limit: float =
     pub = Publisher()
     report = ReportBuilder()
     with SnapshotLog(tmp_path / "snapshots.txt", pub) as snaps:
-        loop = TickLoop(bt, ctx, snaps, report, lockstep=True, rtf=1.0, time_limit=time_limit)
+        loop = TickLoop(bt, ctx, robot, snaps, report, lockstep=True, rtf=1.0, time_limit=time_limit)
         started = []
         loop.run(on_start=lambda: started.append(ctx.clock))
     return loop, started, pub, report
