@@ -41,6 +41,7 @@ from namo_bt.observe.console import Console
 from namo_bt.observe.dumps import write_tree_dot
 from namo_bt.observe.groot2 import Groot2Server, StatusTrack, UidTree
 from namo_bt.knowledge import Knowledge
+from namo_bt.perception import Perception
 from namo_bt.transport.link import AuthorityError, LinkError, RobotLink, Sensing, SteppedLink
 from namo_bt.transport.namo_wire import namo_link
 from namo_bt.planning.grid import load_map
@@ -377,7 +378,8 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
     # the statuses after every tick, on the robot clock: tree.btlog, tree.html, Groot2
     track = StatusTrack(uids, lambda: ctx.clock)
     bt.add_post_tick_handler(track)
-    loop = TickLoop(bt, ctx, link, snapshots, builder, lockstep=opts.clock == "lockstep",
+    loop = TickLoop(bt, ctx, link, Perception(knowledge, robot_cfg.sensing.max_pose_age, events),
+                    snapshots, builder, lockstep=opts.clock == "lockstep",
                     rtf=opts.rtf, time_limit=mission.time_limit, console=console, groot=groot)
     wall0 = time.perf_counter()
     with BtLogWriter(out / "tree.btlog", uids.xml) as btlog:
@@ -420,6 +422,7 @@ class TickLoop:
         bt: the tree
         ctx: the mission context (the leaves' resources; its link senses for them)
         link: the robot link the loop steps and watches (the context's own)
+        perception: keeps the context's world model current from each tick's sensing
         snapshots: where changed trees are recorded
         report: the report builder (poses for the distance)
         lockstep: step a lockstep robot one tick at a time (else sleep a tick of wall time)
@@ -431,11 +434,12 @@ class TickLoop:
 
     PROGRESS_EVERY = 50  # ticks between progress lines
 
-    def __init__(self, bt, ctx: MissionContext, link: SteppedLink, snapshots: SnapshotLog, report: ReportBuilder, *,
-                 lockstep: bool, rtf: float, time_limit: float, console: Console | None = None,
+    def __init__(self, bt, ctx: MissionContext, link: SteppedLink, perception: Perception,
+                 snapshots: SnapshotLog, report: ReportBuilder, *, lockstep: bool, rtf: float, time_limit: float, console: Console | None = None,
                  groot: Groot2Server | None = None):
         self.bt, self.ctx, self.snapshots, self.report = bt, ctx, snapshots, report
         self.link = link
+        self.perception = perception
         self.groot = groot
         self.lockstep, self.rtf, self.time_limit, self.console = lockstep, rtf, time_limit, console
         self.success, self.reason = False, ""
@@ -539,6 +543,8 @@ class TickLoop:
                     if self.start_clock is None:
                         self.start_clock = sensing.clock
                         on_start()
+                    with self.ctx.deliberate():  # perception outside the tree, before it ticks
+                        self.perception.update(sensing)
                     self.tick(sensing)
                     self.reason = self.outcome()
                 if self.groot is not None:

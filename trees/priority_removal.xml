@@ -3,8 +3,7 @@
   <!-- Priority removal: every blocking MO is removed (at most M load attempts, then bypassed), with no cost model. -->
   <BehaviorTree ID="PriorityRemoval">
     <Sequence name="mission">
-      <WaitForRobot name="wait_for_robot" timeout="30.0" />
-      <PlanPath name="plan_to_goal" path="{path}" />
+      <PlanPath name="plan_to_goal" path="{path}" static_only="true" />
       <RetryUntilSuccessful name="until_goal_reached" num_attempts="{max_decisions}">
         <Sequence name="leg">
           <Fallback name="navigate_or_handle_blockage">
@@ -30,7 +29,10 @@
                   </RetryUntilSuccessful>
                   <PlanPath name="replan" path="{path}" />
                 </Sequence>
-                <PlanPath name="bypass" path="{path}" bypass="{blocking_mo}" />
+                <Sequence name="take_bypass">
+                  <MarkBypassed name="mark_bypassed" mo="{blocking_mo}" />
+                  <PlanPath name="bypass" path="{path}" bypass="{blocking_mo}" />
+                </Sequence>
               </Fallback>
             </Sequence>
           </Fallback>
@@ -79,8 +81,12 @@
       <input_port name="timeout" type="float" default="30.0">node parameter</input_port>
       <input_port name="target" type="int">MO to load</input_port>
     </Action>
+    <Action ID="MarkBypassed">
+      <input_port name="mo" type="int" default="-1">marker id of the MO being bypassed (-1: none)</input_port>
+    </Action>
     <Action ID="PlanPath">
       <input_port name="bypass" type="int" default="-1">MO being bypassed (-1: none)</input_port>
+      <input_port name="static_only" type="bool" default="False">plan on the static map alone (the first plan)</input_port>
       <output_port name="path" type="object">planning.paths.Path in the map frame</output_port>
     </Action>
     <Action ID="PlanRemoval">
@@ -93,9 +99,6 @@
       <input_port name="timeout" type="float" default="30.0">node parameter</input_port>
       <input_port name="stock" type="StockPose">planning.stock.StockPose where the MO goes</input_port>
       <input_port name="target" type="int">MO being carried</input_port>
-    </Action>
-    <Action ID="WaitForRobot">
-      <input_port name="timeout" type="float" default="10.0">node parameter</input_port>
     </Action>
   </TreeNodesModel>
 </root>

@@ -12,11 +12,10 @@ publishing while other leaves run).
 
 from __future__ import annotations
 
-import collections
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -27,7 +26,6 @@ from namo_bt.knowledge import Knowledge
 from namo_bt.transport.link import Link, Sensing
 
 CONTROL_DT = 0.1  # [s] the tick period on the robot clock (10 Hz)
-MARKER_BACKLOG = 512  # marker messages kept for the detector (about 100 s at 5 Hz)
 
 
 @dataclass
@@ -87,26 +85,16 @@ class MissionContext:
     dt: float = CONTROL_DT
     truth: Sequence[Any] | None = None
     sensing: Sensing | None = None
-    _markers: collections.deque = field(default_factory=lambda: collections.deque(maxlen=MARKER_BACKLOG))
     _deliberation: Stopwatch = field(default_factory=Stopwatch)
 
     def __post_init__(self) -> None:
         self.follower = FollowerParams.from_robot(self.robot.base)
 
     def refresh(self) -> Sensing:
-        """Take this tick's sensing snapshot; keep its marker messages for the detector."""
+        """Take this tick's sensing snapshot (the tick loop's perception fuses it into the world
+        model before the tree ticks)."""
         self.sensing = self.link.snapshot()
-        pose = self.sensing.pose
-        if pose is not None:
-            for markers in self.sensing.markers:
-                self._markers.append((pose, markers))
         return self.sensing
-
-    def take_markers(self) -> Iterator[tuple[Any, Any]]:
-        """The marker messages received since the last call, oldest first, each with the pose
-        estimate of the tick it arrived in."""
-        while self._markers:
-            yield self._markers.popleft()
 
     @property
     def clock(self) -> float:

@@ -13,15 +13,15 @@ from namo_bt.behaviours.estimate_options import EstimateOptions
 from namo_bt.behaviours.follow_path import FollowPath
 from namo_bt.behaviours.is_removal import IsRemoval
 from namo_bt.behaviours.load_mo import LoadMO
+from namo_bt.behaviours.mark_bypassed import MarkBypassed
 from namo_bt.behaviours.plan_path import PlanPath
 from namo_bt.behaviours.plan_removal import PlanRemoval
 from namo_bt.behaviours.reveal_truth import RevealTruth
 from namo_bt.behaviours.unload_mo import UnloadMO
-from namo_bt.behaviours.wait_for_robot import WaitForRobot
 
 LEAVES = {cls.__name__: cls for cls in (
-    WaitForRobot, PlanPath, FollowPath, DetectMOs, EstimateOptions, Decide, IsRemoval,
-    PlanRemoval, ApproachMO, LoadMO, CarryToStock, UnloadMO, AtGoal, RevealTruth)}
+    PlanPath, FollowPath, DetectMOs, EstimateOptions, Decide, IsRemoval, PlanRemoval, ApproachMO,
+    LoadMO, CarryToStock, UnloadMO, MarkBypassed, AtGoal, RevealTruth)}
 
 
 def mission_leaves(context) -> dict:

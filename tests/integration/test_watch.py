@@ -32,7 +32,7 @@ def test_namo_watch_prints_the_live_tree_of_a_connected_mission(tmp_path):
              if not line.startswith("[t=")]  # the snapshot, without the events' lines
     assert lines[0].startswith("--- t=")
     assert lines[1] == "* mission"
-    assert any(line.strip().startswith("✓ wait_for_robot") for line in lines)
+    assert any(line.strip().startswith("✓ plan_to_goal") for line in lines)
     assert any("follow_path" in line and "m to go" in line for line in lines)
     # parents before children: each node is indented one level under its parent
     depths = [(len(line) - len(line.lstrip())) // 4 for line in lines[1:]]

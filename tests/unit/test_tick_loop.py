@@ -16,6 +16,7 @@ from namo_bt.transport import protocol as P
 from namo_bt.behaviours.context import MissionContext
 from namo_bt.transport.link import LinkError, Sensing
 from namo_bt.mission import TickLoop
+from namo_bt.perception import Perception
 from namo_bt.observe.recording import ReportBuilder, SnapshotLog
 
 
@@ -85,7 +86,7 @@ def _loop(tmp_path, robot, t_end: float, fail: bool = False, time_limit: float =
     pub = Publisher()
     report = ReportBuilder()
     with SnapshotLog(tmp_path / "snapshots.txt", pub) as snaps:
-        loop = TickLoop(bt, ctx, robot, snaps, report, lockstep=True, rtf=1.0, time_limit=time_limit)
+        loop = TickLoop(bt, ctx, robot, Perception(k, 0.5, lambda kind, **f: None), snaps, report, lockstep=True, rtf=1.0, time_limit=time_limit)
         started = []
         loop.run(on_start=lambda: started.append(ctx.clock))
     return loop, started, pub, report

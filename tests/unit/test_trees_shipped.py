@@ -45,8 +45,9 @@ def test_namounc_retries_the_load_m_times_then_bypasses():
     assert retry is not None and retry.get("num_attempts") == "{max_attempts}"
     assert [c.tag for c in retry.find("Sequence")] == ["ApproachMO", "LoadMO"]
     choice = root.find(".//Fallback[@name='remove_or_bypass']")
-    assert [c.tag for c in choice] == ["Sequence", "PlanPath"], "bypass after the removal fails"
-    assert choice[1].get("bypass") == "{blocking_mo}"
+    assert [c.get("name") for c in choice] == ["remove", "take_bypass"], "bypass after the removal fails"
+    assert [c.tag for c in choice[1]] == ["MarkBypassed", "PlanPath"]
+    assert choice[1][0].get("mo") == choice[1][1].get("bypass") == "{blocking_mo}"
     navigate = root.find(".//Parallel[@name='navigate']")
     assert [c.tag for c in navigate] == ["FollowPath", "DetectMOs"]
 
