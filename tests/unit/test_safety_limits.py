@@ -29,6 +29,7 @@ START, GOAL = (1.0, 2.5, 0.0), (9.0, 2.5)  # the empty corridor
 R_START, R_GOAL, R_MO = (1.0, 0.7, 0.0), (9.0, 0.7), (3.6, 0.7)  # tests/test_removal_leaves.py's
 REMOVING = ["informed", "namounc", "namounc_expected", "priority_removal", "random_choice"]
 UNLOAD_ATTEMPTS = 3  # the shipped trees' unload_attempts
+TURN_KEEP = 0.05  # [m] a loaded turn keeps this off what the lidar sees, where one way round does
 
 
 def _removal_world():
@@ -144,21 +145,23 @@ def _footprint_clearance(trail, post, robot_radius: float, offset: float, half: 
     return float(np.minimum(disc, square).min() - post[2])
 
 
-def test_a_loaded_turn_goes_the_way_round_that_keeps_the_mo_off_what_the_lidar_sees(tmp_path):
+@pytest.mark.parametrize("post_at", [0.375, 0.42])
+def test_a_loaded_turn_goes_the_way_round_that_keeps_the_mo_off_what_the_lidar_sees(tmp_path, post_at):
     k, plan = _removal_world()
     k.tracks[1].state = "carried"
     heading = _facing(plan.approach, R_MO)  # as loaded; the carry leg starts with a left turn of 140 deg
-    # a post behind on the right, 7.5 cm off the base: the short way (left) swings the MO's
-    # rear corner through it, the long way (right) keeps clear of it
+    # a thin post behind on the right, ``post_at`` [m] from the robot's centre: the short way
+    # (left) swings the MO's rear corner into it (0.375 m) or within 2 cm of it (0.42 m), the
+    # long way (right) keeps the 5 cm the executive keeps (carry_to_stock.TURN_CLEARANCE)
     bearing = heading - math.radians(110.0)
-    post = (plan.approach[0] + 0.375 * math.cos(bearing), plan.approach[1] + 0.375 * math.sin(bearing), 0.02)
+    post = (plan.approach[0] + post_at * math.cos(bearing), plan.approach[1] + post_at * math.sin(bearing), 0.02)
     robot = FakeRobot((*plan.approach, heading), obstacles=[post])
     ctx, events = mission_context(k, robot, R_GOAL)
     root = build(tmp_path, ctx, shipped("namounc", "carry"), {"/removal_plan": plan})
     assert run(root, ctx, robot, 30.0) == Status.SUCCESS
     clearance = _footprint_clearance(robot.trail, post, k.robot_radius, k.robot.base.carry_offset,
                                      0.5 * k.estimators.mo_size.mu)
-    assert clearance > 0.0, f"the carried MO came {-clearance:.3f} m into the post"
+    assert clearance >= TURN_KEEP, f"the carried MO came within {clearance:.3f} m of the post"
     turns = [f for kind, f in events if kind == "turn"]
     assert len(turns) == 1 and turns[0]["turn"] < -math.pi  # the long way round, clockwise
     first = next(w for _, v, w in robot.commands if w != 0.0)
