@@ -16,7 +16,7 @@ base:
                              # training paths were planned with it too (namo-bench collect)
   carry_offset: -0.08        # [m] a carried MO sits on the lift above the base, its centre this far along x
   reverse_speed: 0.2         # [m/s] backing out with a loaded MO
-  stuck_time: 15.0           # [s] robot time without 5 cm of progress before a drive gives up
+  stuck_time: 15.0           # [s] robot time without 5 cm (or 0.05 rad turning in place) of progress before a drive gives up
   speed_scale_sigma: 0.06    # std of the per-drive ratio of true to commanded speed (0: exact drive)
   yaw_rate_bias_sigma: 0.02  # [rad/s] std of the per-drive yaw-rate bias while moving
   slip_per_kg: 0.004         # [1/kg] speed lost per kg carried (a 40 kg MO: 16% slower)

@@ -157,7 +157,7 @@ class BaseConfig:
     reverse_speed: float = spec(0.2, lo=0.0, hi=5.0, lo_open=True, unit="m/s",
                                 doc="speed of backing out with a loaded MO")
     stuck_time: float = spec(15.0, lo=0.1, hi=600.0, unit="s",
-                             doc="robot time without 5 cm of progress before a drive gives up")
+                             doc="robot time without 5 cm (or 0.05 rad turning in place) of progress before a drive gives up")
     speed_scale_sigma: float = spec(0.06, lo=0.0, hi=0.5,
                                     doc="std of the per-drive ratio of true to commanded speed")
     yaw_rate_bias_sigma: float = spec(0.02, lo=0.0, hi=1.0, unit="rad/s",

@@ -3,7 +3,8 @@
 - :class:`MissionLeaf`: a py_trees behaviour with ports whose :class:`MissionContext` is
   injected by the node registry.
 - :class:`DriveLeaf`: follows a path with :class:`namo_bt.control.PurePursuit`, sends
-  ``cmd/vel`` each tick, fails when no progress is made for ``stuck_time`` of robot time, and
+  ``cmd/vel`` each tick, fails when no progress is made for ``stuck_time`` of robot time (along
+  the path, or in the turn in place at its end), and
   stops the robot when it ends or is interrupted. It never drives on stale sensing: while the
   pose or scan is older than ``robot.yaml`` ``sensing.max_pose_age`` / ``max_scan_age`` the
   robot stands and waits (the mission loop fails the mission at ``sensing.lost_after``).
@@ -73,6 +74,7 @@ class DriveLeaf(MissionLeaf):
 
     FACE_TOLERANCE = 0.05  # [rad]
     PROGRESS_STEP = 0.05  # [m] progress that resets the stuck timer
+    FACE_PROGRESS = 0.05  # [rad] of the turn in place to face the target that resets it
 
     def start_drive(self, waypoints: np.ndarray, choose_turn: Callable[[float], float] | None = None) -> None:
         """Begin following ``waypoints`` (N, 2) [m]; ``choose_turn`` picks the way round of each
@@ -83,6 +85,7 @@ class DriveLeaf(MissionLeaf):
         self._arrived = False
         self._best = -1.0
         self._best_at = self.ctx.clock
+        self._face_best = math.inf  # [rad] least turn left to face the target so far
         self._waiting_since: float | None = None
 
     def start_facing(self) -> None:
@@ -91,6 +94,7 @@ class DriveLeaf(MissionLeaf):
         self._facing, self._face_way = False, 0.0
         self._arrived = True
         self._best, self._best_at = -1.0, self.ctx.clock
+        self._face_best = math.inf
         self._waiting_since = None
 
     def stale_sensing(self) -> bool:
@@ -128,9 +132,9 @@ class DriveLeaf(MissionLeaf):
     def drive_then_face(self, target_xy, *, stuck: str, driving: str, turning: str, done: str) -> Status:
         """One tick of following the path, then of turning in place to ``target_xy``.
 
-        FAILURE when stuck, RUNNING while driving or turning (or standing while the sensing is
-        stale), SUCCESS once facing the target; ``feedback_message`` is the matching text
-        (``driving`` may use ``{remaining}`` [m])."""
+        FAILURE when stuck (driving or turning), RUNNING while driving or turning (or standing
+        while the sensing is stale), SUCCESS once facing the target; ``feedback_message`` is the
+        matching text (``driving`` may use ``{remaining}`` [m])."""
         if self.stale_sensing():
             return Status.RUNNING
         if not self._arrived:
@@ -142,14 +146,19 @@ class DriveLeaf(MissionLeaf):
                 self.feedback_message = driving.format(remaining=cmd.remaining)
                 return Status.RUNNING
             self._arrived = True
-        if self.face(target_xy):
+        facing = self.face(target_xy)
+        if facing is None:
+            self.feedback_message = stuck
+            return Status.FAILURE
+        if facing:
             self.feedback_message = done
             return Status.SUCCESS
         self.feedback_message = turning
         return Status.RUNNING
 
-    def face(self, target_xy) -> bool:
-        """Turn in place towards ``target_xy``; True once facing it within tolerance."""
+    def face(self, target_xy) -> bool | None:
+        """Turn in place towards ``target_xy``; True once facing it within tolerance, None
+        (the robot stopped) when the turn gained less than ``FACE_PROGRESS`` for ``stuck_time``."""
         x, y, th = self.ctx.pose_tuple()
         err = wrap_angle(math.atan2(target_xy[1] - y, target_xy[0] - x) - th)
         if abs(err) <= self.FACE_TOLERANCE:
@@ -161,6 +170,11 @@ class DriveLeaf(MissionLeaf):
         self._facing = True
         err = turn_remaining(err, self._face_way)
         base = self.ctx.robot.base
+        if abs(err) < self._face_best - self.FACE_PROGRESS:
+            self._face_best, self._best_at = abs(err), self.ctx.clock
+        elif self.ctx.clock - self._best_at > base.stuck_time:
+            self.ctx.link.stop()
+            return None
         # proportional turn, slow enough to stop within one tick at the angular acceleration
         w = math.copysign(min(base.max_angular_speed, 1.5 * abs(err),
                               math.sqrt(2 * base.max_angular_accel * abs(err))), err)

@@ -50,7 +50,8 @@ class CarryToStock(DriveLeaf, register=False):
     where the robot is, with a ``replan`` event naming the reason, only when the world changed
     since the plan was priced: the robot is off the back-out point (a failed load moved it), the
     carry leg meets an obstacle, or the stock region is no longer free. Writes the stock pose
-    for the unload. Fails when no stock region is left.
+    for the unload. Fails when no stock region is left, and when stuck: backing out, driving or
+    turning without progress for ``base.stuck_time``.
 
     Args:
         name: node name
@@ -74,6 +75,7 @@ class CarryToStock(DriveLeaf, register=False):
         self.carry_grid = carry_grid(k, self.plan.marker_id)
         self.touching = k.static.inflate(k.robot_radius + BACKOUT_WALL_GAP)  # the robot's centre here touches
         self._waiting_since, self._best_at = None, self.ctx.clock  # the stale-sensing wait
+        self._backed = 0.0  # [m] the farthest backed out so far (the stuck timer's progress)
         self.begin_leg()
 
     def _why_replan(self, here: np.ndarray) -> str:
@@ -189,6 +191,12 @@ class CarryToStock(DriveLeaf, register=False):
             further = min(BACKOUT_MAX, self.backout_distance + AT_BACKOUT_TOLERANCE)
             behind_fits = bool(self.touching.is_free(behind[None, :])[0])
             if behind_fits and (moved < self.backout_distance or (moved < further and not clear)):
+                if moved > self._backed + self.PROGRESS_STEP:
+                    self._backed, self._best_at = moved, self.ctx.clock
+                elif self.ctx.clock - self._best_at > self.ctx.robot.base.stuck_time:
+                    self.ctx.link.stop()
+                    self.feedback_message = f"stuck backing out with MO {mid}"
+                    return self.end_leg("backout", Status.FAILURE, self.plan)
                 self.ctx.link.cmd_vel(-self.ctx.robot.base.reverse_speed, 0.0)
                 self.feedback_message = f"backing out with MO {mid}: {moved:.2f} m"
                 return Status.RUNNING

@@ -81,7 +81,8 @@ def test_the_robot_driving_on_stops_short_of_an_obstacle_only_the_lidar_sees(tmp
 
 def _drive(kind: str, tmp_path, **robot_args):
     """A drive leaf of the removal world with its robot: following the approach leg, the
-    approach, or the carry backing out 0.5 m with the MO on the lift."""
+    approach, a retried approach (at the stand, facing away: it only turns), or the carry
+    backing out 0.5 m with the MO on the lift."""
     import dataclasses
 
     k, plan = _removal_world()
@@ -91,6 +92,10 @@ def _drive(kind: str, tmp_path, **robot_args):
         root = build(tmp_path, ctx, '<FollowPath name="follow" path="{path}"/>', {"/path": plan.to_mo})
     elif kind == "ApproachMO":
         robot = FakeRobot(R_START, **robot_args)
+        ctx, events = mission_context(k, robot, R_GOAL)
+        root = build(tmp_path, ctx, '<ApproachMO name="approach" plan="{removal_plan}"/>', {"/removal_plan": plan})
+    elif kind == "ApproachMO-retry":
+        robot = FakeRobot((*plan.approach, _facing_mo(plan) + 2.5), **robot_args)
         ctx, events = mission_context(k, robot, R_GOAL)
         root = build(tmp_path, ctx, '<ApproachMO name="approach" plan="{removal_plan}"/>', {"/removal_plan": plan})
     else:
@@ -196,12 +201,19 @@ def test_the_mission_ends_as_sensing_lost_once_the_pose_or_scan_is_older_than_lo
 # ------------------------------------------------------------------------ the stuck timer
 
 
-def test_a_drive_that_makes_no_progress_for_stuck_time_stops_and_fails(tmp_path):
-    root, ctx, robot, _ = _drive("FollowPath", tmp_path, stalled=True)
+@pytest.mark.parametrize("kind, why", [
+    ("FollowPath", "stuck: no progress"),
+    ("ApproachMO", "stuck on the way to the MO"),
+    ("ApproachMO-retry", "stuck on the way to the MO"),  # the turn in place to face the MO
+    ("CarryToStock", "stuck backing out with MO 1"),
+])
+def test_a_drive_that_makes_no_progress_for_stuck_time_stops_and_fails(tmp_path, kind, why):
+    root, ctx, robot, _ = _drive(kind, tmp_path, stalled=True)
     stuck_time = ctx.robot.base.stuck_time
     assert run(root, ctx, robot, stuck_time - 0.5) == Status.RUNNING  # not before
+    assert moving(robot), "it tried"
     assert run(root, ctx, robot, stuck_time + 5.0) == Status.FAILURE
-    assert root.feedback_message == "stuck: no progress"
+    assert root.feedback_message == why
     assert stuck_time < robot.t <= stuck_time + 0.2 + 1e-9
     assert robot.stops and robot.stops[-1] == robot.t
     assert moving(robot, after=robot.t - 1e-6) == []
