@@ -76,6 +76,9 @@ class FakeRobot:
     def clock(self) -> float:
         return self.t
 
+    def wait_alive(self, timeout: float) -> bool:  # the transport Link's wait for the robot (main's)
+        return self.alive
+
     def step(self, dt: float) -> float:
         if not self.stalled:
             mid = self.th + 0.5 * self.w * dt
