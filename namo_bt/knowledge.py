@@ -212,8 +212,10 @@ class Knowledge:
         skip = set(exclude)
         return [t for t in self.tracks.values() if t.state != CARRIED and t.marker_id not in skip]
 
-    def planning_grid(self, exclude: Iterable[int] = (), extra_radius: float = 0.0) -> OccupancyGrid:
-        """Static map inflated by the robot radius with the known MOs' dilated belief regions.
+    def planning_grid(self, exclude: Iterable[int] = (), extra_radius: float = 0.0,
+                      lidar: bool = True) -> OccupancyGrid:
+        """Static map inflated by the robot radius with the known MOs' dilated belief regions
+        and (with ``lidar``) the lidar's obstacle layer.
 
         ``extra_radius`` [m] grows the robot (a carried MO enlarges the footprint).
         """
@@ -223,7 +225,7 @@ class Knowledge:
         margin = self.mo_radius + self.clearance + extra_radius
         occupied = base.occupied.copy()
         boxes = []
-        if self.unknown.any():
+        if lidar and self.unknown.any():
             grown = self._grown_unknown(self.clearance + extra_radius)
             occupied |= grown
             box = occupied_box(grown)

@@ -50,7 +50,8 @@ class CarryToStock(DriveLeaf, register=False):
     where the robot is, with a ``replan`` event naming the reason, only when the world changed
     since the plan was priced: the robot is off the back-out point (a failed load moved it), the
     carry leg meets an obstacle, or the stock region is no longer free. Writes the stock pose
-    for the unload. Fails when no stock region is left.
+    for the unload. Fails when no stock region is left, and when stuck: backing out, driving or
+    turning without progress for ``base.stuck_time``.
 
     Args:
         name: node name
@@ -72,8 +73,13 @@ class CarryToStock(DriveLeaf, register=False):
         self.phase = "backout"
         self.replanned = ""
         self.carry_grid = carry_grid(k, self.plan.marker_id)
+        # what the back-out clears the MO of: the map and the MOs it was loaded among; what only
+        # the lidar sees is for the loaded turn to keep off (the turn check and the nudge read
+        # the scan itself), and reversing on would only take the robot nearer to it
+        self.loaded_among = carry_grid(k, self.plan.marker_id, lidar=False)
         self.touching = k.static.inflate(k.robot_radius + BACKOUT_WALL_GAP)  # the robot's centre here touches
         self._waiting_since, self._best_at = None, self.ctx.clock  # the stale-sensing wait
+        self._backed = 0.0  # [m] the farthest backed out so far (the stuck timer's progress)
         self.begin_leg()
 
     def _why_replan(self, here: np.ndarray) -> str:
@@ -183,12 +189,21 @@ class CarryToStock(DriveLeaf, register=False):
             here = np.array([x, y])
             behind = here - BACKOUT_LOOK * np.array([np.cos(th), np.sin(th)])
             moved = float(np.hypot(*(here - self.origin)))
-            clear = bool(self.carry_grid.is_free(here[None, :])[0])
+            clear = bool(self.loaded_among.is_free(here[None, :])[0])
             # beyond the plan only as far as the carry leg still starts from here (a back-out
             # parallel to a wall never clears: reversing on would take the robot into a corner)
             further = min(BACKOUT_MAX, self.backout_distance + AT_BACKOUT_TOLERANCE)
-            behind_fits = bool(self.touching.is_free(behind[None, :])[0])
+            # nothing behind: neither the map nor what the lidar sees there (the world model is
+            # kept current while the carry runs)
+            behind_fits = (bool(self.touching.is_free(behind[None, :])[0])
+                           and not self.ctx.knowledge.unknown_on(behind[None, :]))
             if behind_fits and (moved < self.backout_distance or (moved < further and not clear)):
+                if moved > self._backed + self.PROGRESS_STEP:
+                    self._backed, self._best_at = moved, self.ctx.clock
+                elif self.ctx.clock - self._best_at > self.ctx.robot.base.stuck_time:
+                    self.ctx.link.stop()
+                    self.feedback_message = f"stuck backing out with MO {mid}"
+                    return self.end_leg("backout", Status.FAILURE, self.plan)
                 self.ctx.link.cmd_vel(-self.ctx.robot.base.reverse_speed, 0.0)
                 self.feedback_message = f"backing out with MO {mid}: {moved:.2f} m"
                 return Status.RUNNING

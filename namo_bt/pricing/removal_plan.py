@@ -123,9 +123,10 @@ def carried_radius(k: Knowledge) -> float:
     return max(k.robot_radius, abs(k.robot.base.carry_offset) + k.mo_radius) + CARRY_MARGIN
 
 
-def carry_grid(k: Knowledge, marker_id: int):
-    """The planning grid for the loaded footprint, without the carried MO."""
-    return k.planning_grid(exclude=[marker_id], extra_radius=carried_radius(k) - k.robot_radius)
+def carry_grid(k: Knowledge, marker_id: int, lidar: bool = True):
+    """The planning grid for the loaded footprint, without the carried MO (and, without
+    ``lidar``, without the lidar's obstacle layer)."""
+    return k.planning_grid(exclude=[marker_id], extra_radius=carried_radius(k) - k.robot_radius, lidar=lidar)
 
 
 def approach_grid(k: Knowledge, track: MoTrack):
