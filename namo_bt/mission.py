@@ -40,6 +40,7 @@ from namo_bt.config import ConfigError, load_estimator_config, load_robot_config
 from namo_bt.observe.console import Console
 from namo_bt.observe.dumps import write_tree_dot
 from namo_bt.observe.groot2 import Groot2Server, StatusTrack, UidTree
+from namo_bt.failures import EXIT_FAILED, EXIT_ROBOT_LOST, Failure  # noqa: F401  (namo_bt.mission.EXIT_*)
 from namo_bt.knowledge import Knowledge
 from namo_bt.perception import Perception
 from namo_bt.transport.link import AuthorityError, LinkError, RobotLink, Sensing, SteppedLink
@@ -68,7 +69,7 @@ STRATEGIES: dict[str, tuple[str, bool, bool]] = {
     "informed": ("informed", True, False),
 }
 TOKEN_TIMEOUT = 30.0  # [s, wall clock] for the robot's liveliness token and first pose
-EXIT_SUCCESS, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_ROBOT_LOST = 0, 1, 2, 3
+EXIT_SUCCESS, EXIT_BAD_INPUT = 0, 2  # a failed mission exits by its code: failures.EXIT_FAILED, EXIT_ROBOT_LOST
 INTERRUPTED = "interrupted"  # the reason of a mission that Ctrl-C or SIGTERM ended
 
 
@@ -256,8 +257,7 @@ def run_mission(opts: MissionOptions) -> MissionResult:
                 log.info("closing the robot link: %s", exc)
         if proc is not None:
             proc.stop()
-    code = EXIT_SUCCESS if report["success"] else (
-        EXIT_ROBOT_LOST if report["reason"].startswith(("robot lost", "commands refused")) else EXIT_FAILED)
+    code = EXIT_SUCCESS if report["success"] else Failure(report["failure"] or Failure.TREE_FAILED).exit_code
     return MissionResult(report, code, out)
 
 
@@ -320,7 +320,7 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
         report = run.report
         if store is not None:
             report["belief_store"] = summary
-        events("mission_end", success=report["success"], reason=report["reason"],
+        events("mission_end", success=report["success"], reason=report["reason"], failure=report["failure"],
                mission_time=report["mission_time"])
     (out / "report.json").write_text(json.dumps(jsonable(report), indent=2) + "\n")
     from namo_bt.observe.plots import plot_trajectory
@@ -395,7 +395,9 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
         log.info("no truth/pose of the mission's end (%.2f s) within 1 s: the report's truth is older", ctx.clock)
     report = {
         "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
-        "success": loop.success, "reason": loop.reason, "mission_time": round(loop.mission_time, 3),
+        "success": loop.success, "reason": loop.reason,
+        "failure": None if loop.failure is None else loop.failure.value,
+        "mission_time": round(loop.mission_time, 3),
         "deliberation_time": round(ctx.deliberation_time, 4),
         "distance": round(builder.distance, 3),
         "true_distance": None if truth.true_distance is None else round(truth.true_distance, 3),
@@ -443,6 +445,7 @@ class TickLoop:
         self.groot = groot
         self.lockstep, self.rtf, self.time_limit, self.console = lockstep, rtf, time_limit, console
         self.success, self.reason = False, ""
+        self.failure: Failure | None = None  # the code of the reason (None: the goal was reached)
         self.interrupted: int | None = None  # the signal that ended the mission
         self.start_clock: float | None = None
         self.first_clock: float | None = None  # robot clock at the first tick, pose or not
@@ -454,6 +457,11 @@ class TickLoop:
         """Robot time since the first pose [s]."""
         return self.ctx.clock - self.start_clock if self.start_clock is not None else 0.0
 
+    def _end(self, code: Failure, reason: str) -> str:
+        """``reason``, the mission's end, with its code kept in :attr:`failure`."""
+        self.failure = code
+        return reason
+
     def advance(self) -> str:
         """Let one tick of robot time pass; a reason when the robot is lost, else ""."""
         try:
@@ -462,11 +470,11 @@ class TickLoop:
             else:
                 time.sleep(self.ctx.dt / max(self.rtf, 1e-3))
         except AuthorityError as exc:  # a lockstep robot taken over refuses this executive's steps
-            return f"commands refused ({exc})"
+            return self._end(Failure.TAKEN_OVER, f"commands refused ({exc})")
         except LinkError as exc:
             # no answer from the robot: it died or hangs (a hung one also loses its token
             # at the Zenoh lease); either way the mission cannot go on
-            return f"robot lost ({exc})"
+            return self._end(Failure.ROBOT_LOST, f"robot lost ({exc})")
         return ""
 
     def tick(self, sensing: Sensing) -> None:
@@ -486,9 +494,10 @@ class TickLoop:
         """Why the mission cannot go on with this robot ("" while it can): a second publisher
         on a robot key, or the robot no longer taking this executive's commands."""
         if sensing.conflict:
-            return f"conflicting sensing ({sensing.conflict}: messages the claimed robot did not sign)"
+            return self._end(Failure.CONFLICTING_SENSING,
+                             f"conflicting sensing ({sensing.conflict}: messages the claimed robot did not sign)")
         if sensing.refused:
-            return f"commands refused ({sensing.refused})"
+            return self._end(Failure.TAKEN_OVER, f"commands refused ({sensing.refused})")
         return ""
 
     def sensing_lost(self, sensing: Sensing) -> str:
@@ -499,8 +508,8 @@ class TickLoop:
         for name, msg in ((P.POSE, sensing.pose), (P.SCAN, sensing.scan)):
             age = sensing.clock - (msg.stamp if msg is not None else self.first_clock)
             if age > limit:
-                return (f"sensing lost (no {name} for {age:.1f} s, limit {limit:.1f} s; "
-                        "the robot is alive)")
+                return self._end(Failure.SENSING_LOST, f"sensing lost (no {name} for {age:.1f} s, "
+                                 f"limit {limit:.1f} s; the robot is alive)")
         return ""
 
     def outcome(self) -> str:
@@ -510,9 +519,9 @@ class TickLoop:
             self.success = True
             return "goal reached"
         if status == Status.FAILURE:
-            return _failure_reason(self.bt.root)
+            return self._end(*_failure_reason(self.bt.root))
         if self.mission_time >= self.time_limit:
-            return "time limit"
+            return self._end(Failure.TIME_LIMIT, "time limit")
         return ""
 
     def run(self, on_start: Callable[[], None]) -> None:
@@ -530,7 +539,7 @@ class TickLoop:
                 if self.first_clock is None:
                     self.first_clock = sensing.clock
                 if not sensing.alive:
-                    self.reason = "robot lost"
+                    self.reason = self._end(Failure.ROBOT_LOST, "robot lost")
                 elif self.authority(sensing):
                     self.reason = self.authority(sensing)
                 elif self.sensing_lost(sensing):
@@ -538,7 +547,7 @@ class TickLoop:
                     self.reason = self.sensing_lost(sensing)
                 elif sensing.pose is None:
                     if time.perf_counter() > deadline:
-                        self.reason = "robot lost"
+                        self.reason = self._end(Failure.ROBOT_LOST, "robot lost")
                 else:
                     if self.start_clock is None:
                         self.start_clock = sensing.clock
@@ -551,7 +560,7 @@ class TickLoop:
                     self.groot.poll()  # never blocks: answers what is waiting, with this tick's statuses
         except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: the run directory is still written
             self.interrupted = getattr(exc, "signum", signal.SIGINT)
-            self.reason = INTERRUPTED
+            self.reason = self._end(Failure.INTERRUPTED, INTERRUPTED)
         finally:
             self.bt.interrupt()
             try:
@@ -560,9 +569,11 @@ class TickLoop:
                 log.info("stopping the robot: %s", exc)
 
 
-def _failure_reason(root) -> str:
-    """The feedback of the deepest failed leaf, as the reason of a failed mission."""
+def _failure_reason(root) -> tuple[Failure, str]:
+    """The code and the feedback of the deepest failed leaf, as those of a failed mission
+    (:attr:`Failure.TREE_FAILED` for a leaf that said no code)."""
     failed = [n for n in root.iterate() if n.status == Status.FAILURE and not n.children]
     if failed:
-        return f"{failed[-1].name}: {failed[-1].feedback_message}"
-    return "tree failed"
+        leaf = failed[-1]
+        return getattr(leaf, "failure", None) or Failure.TREE_FAILED, f"{leaf.name}: {leaf.feedback_message}"
+    return Failure.TREE_FAILED, "tree failed"

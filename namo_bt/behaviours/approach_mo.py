@@ -11,6 +11,7 @@ import numpy as np
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import DriveLeaf
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.pricing.removal_plan import RemovalPlan, approach_grid, leg_is_clear
@@ -72,8 +73,8 @@ class ApproachMO(DriveLeaf, register=False):
         """Drive, then face the MO."""
         mid = self.plan.marker_id
         if self.no_path:
-            self.feedback_message = f"no path to MO {mid}"
-            return self.end_leg("approach", Status.FAILURE, self.plan, replanned=self.replanned)
+            self.end_leg("approach", Status.FAILURE, self.plan, replanned=self.replanned)
+            return self.fail(Failure.NO_WAY, f"no path to MO {mid}")
         status = self.drive_then_face(self.track.mean, stuck="stuck on the way to the MO",
                                       driving=f"{{remaining:.1f}} m to MO {mid}",
                                       turning=f"turning to MO {mid}", done=f"in front of MO {mid}")

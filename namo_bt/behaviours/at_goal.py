@@ -11,6 +11,7 @@ import math
 
 from py_trees.common import Status
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import MissionLeaf
 
 
@@ -33,5 +34,4 @@ class AtGoal(MissionLeaf, register=False):
         if d <= self.ctx.goal_tolerance:
             self.feedback_message = f"at the goal ({d:.2f} m)"
             return Status.SUCCESS
-        self.feedback_message = f"{d:.2f} m from the goal"
-        return Status.FAILURE
+        return self.fail(Failure.NOT_AT_GOAL, f"{d:.2f} m from the goal")

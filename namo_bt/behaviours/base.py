@@ -25,6 +25,7 @@ from py_trees.ports import PortInformation, PortsMixin
 
 from namo_bt.transport import protocol as P
 from namo_bt.behaviours.context import MissionContext
+from namo_bt.failures import Failure
 from namo_bt.control import FollowCommand, PurePursuit, turn_remaining, wrap_angle
 from namo_bt.transport.link import GoalHandle, LinkError
 
@@ -40,6 +41,22 @@ class MissionLeaf(PortsMixin, py_trees.behaviour.Behaviour, register=False):
     def __init__(self, name: str, context: MissionContext, behaviour_class_name: str | None = None):
         super().__init__(name=name, behaviour_class_name=behaviour_class_name)
         self.ctx = context
+        self._failure: tuple[Failure, str] | None = None
+
+    def fail(self, code: Failure, message: str) -> Status:
+        """FAILURE, saying why: ``message`` as the feedback, ``code`` as :attr:`failure` and on
+        the blackboard's ``/failure`` (``{code, node, message}``)."""
+        self.feedback_message = message
+        self._failure = (code, message)
+        py_trees.blackboard.Blackboard.set("/failure", {"code": code.value, "node": self.name, "message": message})
+        return Status.FAILURE
+
+    @property
+    def failure(self) -> Failure | None:
+        """The code of this leaf's latest failure, while its feedback is that failure's."""
+        if self._failure is None or self._failure[1] != self.feedback_message:
+            return None
+        return self._failure[0]
 
     def emit(self, kind: str, **fields) -> None:
         """Record a mission event from this node."""
@@ -140,16 +157,14 @@ class DriveLeaf(MissionLeaf):
         if not self._arrived:
             cmd = self.drive()
             if cmd is None:
-                self.feedback_message = stuck
-                return Status.FAILURE
+                return self.fail(Failure.STUCK, stuck)
             if not cmd.arrived:
                 self.feedback_message = driving.format(remaining=cmd.remaining)
                 return Status.RUNNING
             self._arrived = True
         facing = self.face(target_xy)
         if facing is None:
-            self.feedback_message = stuck
-            return Status.FAILURE
+            return self.fail(Failure.STUCK, stuck)
         if facing:
             self.feedback_message = done
             return Status.SUCCESS
@@ -200,6 +215,7 @@ class ActionLeaf(MissionLeaf):
     """
 
     ACTION = ""
+    FAILED = Failure.TREE_FAILED  # the code of a goal that failed or timed out (each action's own)
 
     def __init__(self, name: str, context: MissionContext, timeout: float = 30.0,
                  behaviour_class_name: str | None = None):
@@ -230,21 +246,26 @@ class ActionLeaf(MissionLeaf):
     def update(self) -> Status:
         """Poll the goal's status."""
         if self.handle is None or self.refused:
-            self.feedback_message = f"{self.ACTION} refused: {self.refused}"
-            return self.finished(False, self.refused)
+            self.finished(False, self.refused)
+            return self.fail(Failure.GOAL_REFUSED, f"{self.ACTION} refused: {self.refused}")
         status = self.ctx.link.goal_status(self.handle)
         state = status["state"] if status else "pending"
         if state in ("pending", "running"):
             if self.ctx.clock >= self.deadline:
                 self.ctx.link.cancel(self.handle)
-                self.feedback_message = f"{self.ACTION} timed out after {self.timeout:.0f} s"
-                return self.finished(False, TIMEOUT)
+                self.finished(False, TIMEOUT)
+                return self.fail(self.FAILED, f"{self.ACTION} timed out after {self.timeout:.0f} s")
             self.feedback_message = f"{self.ACTION} {state}"
             return Status.RUNNING
         assert status is not None  # a final state was read from it
         ok = state == "succeeded"
-        self.feedback_message = f"{self.ACTION} {state}: {status.get('reason', '')}".rstrip(": ")
-        return self.finished(ok, status.get("reason", state))
+        message = f"{self.ACTION} {state}: {status.get('reason', '')}".rstrip(": ")
+        done = self.finished(ok, status.get("reason", state))
+        return self.fail(self.FAILED, message) if done == Status.FAILURE else self._said(message, done)
+
+    def _said(self, message: str, status: Status) -> Status:
+        self.feedback_message = message
+        return status
 
     def finished(self, ok: bool, reason: str) -> Status:
         """Hook when the goal ended (subclasses record the outcome); returns the status."""

@@ -13,6 +13,7 @@ import numpy as np
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import DriveLeaf
 from namo_bt.control import wrap_angle
 from namo_bt.planning.paths import GridPlanner
@@ -202,8 +203,8 @@ class CarryToStock(DriveLeaf, register=False):
                     self._backed, self._best_at = moved, self.ctx.clock
                 elif self.ctx.clock - self._best_at > self.ctx.robot.base.stuck_time:
                     self.ctx.link.stop()
-                    self.feedback_message = f"stuck backing out with MO {mid}"
-                    return self.end_leg("backout", Status.FAILURE, self.plan)
+                    self.end_leg("backout", Status.FAILURE, self.plan)
+                    return self.fail(Failure.STUCK, f"stuck backing out with MO {mid}")
                 self.ctx.link.cmd_vel(-self.ctx.robot.base.reverse_speed, 0.0)
                 self.feedback_message = f"backing out with MO {mid}: {moved:.2f} m"
                 return Status.RUNNING
@@ -211,8 +212,8 @@ class CarryToStock(DriveLeaf, register=False):
             self.end_leg("backout", Status.SUCCESS, self.plan)
             self.begin_leg()
             if not self._take_stock():
-                self.feedback_message = f"no stock region for MO {mid}"
-                return self.end_leg("carry", Status.FAILURE, self.plan, self.replanned)
+                self.end_leg("carry", Status.FAILURE, self.plan, self.replanned)
+                return self.fail(Failure.NOT_REMOVABLE, f"no stock region for MO {mid}")
             self.phase = "carry"
             self.nudge = self._nudge_distance()
             if self.nudge > 0.0:

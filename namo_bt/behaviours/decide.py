@@ -13,6 +13,7 @@ from __future__ import annotations
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import MissionLeaf
 from namo_bt.pricing.costs import BYPASS, removal_option
 from namo_bt.estimators import decision
@@ -72,16 +73,14 @@ class Decide(MissionLeaf, register=False):
         """Decide once and record it."""
         options = self.get_input("options")
         if self.strategy in ("laplace", "expected") and not options:
-            self.feedback_message = "no options to decide between"
-            return Status.FAILURE
+            return self.fail(Failure.NO_WAY, "no options to decide between")
         blocking = self.get_input("blocking_mo")
         with self.ctx.deliberate():
             if self.strategy == "expected":
                 utilities = {n: float(u) for n, u in self.get_input("utilities").items() if n in options}
                 missing = sorted(set(options) - set(utilities))
                 if missing:
-                    self.feedback_message = f"no expected time for {missing}"
-                    return Status.FAILURE
+                    return self.fail(Failure.BAD_INPUT, f"no expected time for {missing}")
             else:
                 utilities = {n: decision.laplace_utility(iv) for n, iv in options.items()}
             if self.strategy == "expected":
@@ -98,8 +97,7 @@ class Decide(MissionLeaf, register=False):
         self.decisions += 1
         if forced is not None:
             if forced not in options:
-                self.feedback_message = f"forced option {forced} is not an option here: {sorted(options)}"
-                return Status.FAILURE
+                return self.fail(Failure.BAD_INPUT, f"forced option {forced} is not an option here: {sorted(options)}")
             choice = forced
         self._set_output("choice", choice)
         record = {"stamp": self.ctx.clock, "mo": blocking,

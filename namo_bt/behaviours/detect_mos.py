@@ -12,6 +12,7 @@ import numpy as np
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import MissionLeaf
 
 
@@ -74,14 +75,12 @@ class DetectMOs(MissionLeaf, register=False):
         n = len(k.tracks)
         if unknown:
             self.ctx.link.stop()
-            self.feedback_message = "the lidar sees an obstacle off the map on the path ahead"
             self.emit("blockage", mo=-1, stamp=self.ctx.clock, unknown=True)
-            return Status.FAILURE
+            return self.fail(Failure.BLOCKED, "the lidar sees an obstacle off the map on the path ahead")
         if blocking is None:
             self.feedback_message = f"path clear ({n} MOs known)"
             return Status.RUNNING
         self._set_output("blocking_mo", blocking)
         self.ctx.link.stop()
-        self.feedback_message = f"MO {blocking} blocks the path ahead"
         self.emit("blockage", mo=blocking, stamp=self.ctx.clock)
-        return Status.FAILURE
+        return self.fail(Failure.BLOCKED, f"MO {blocking} blocks the path ahead")

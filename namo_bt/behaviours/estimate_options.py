@@ -11,6 +11,7 @@ from __future__ import annotations
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import MissionLeaf
 from namo_bt.pricing.options import estimate_options
 
@@ -60,6 +61,5 @@ class EstimateOptions(MissionLeaf, register=False):
         self.feedback_message = "; ".join(
             f"{n} [{e.cost.lo:.1f}, {e.cost.hi:.1f}] s" for n, e in estimates.items())
         if not finite:
-            self.feedback_message = "no way: every option costs inf"
-            return Status.FAILURE
+            return self.fail(Failure.NO_WAY, "no way: every option costs inf")
         return Status.SUCCESS

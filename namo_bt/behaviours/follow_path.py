@@ -10,6 +10,7 @@ from __future__ import annotations
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import DriveLeaf
 
 
@@ -35,8 +36,7 @@ class FollowPath(DriveLeaf, register=False):
             return Status.RUNNING
         cmd = self.drive()
         if cmd is None:
-            self.feedback_message = "stuck: no progress"
-            return Status.FAILURE
+            return self.fail(Failure.STUCK, "stuck: no progress")
         if cmd.arrived:
             self.feedback_message = "reached the end of the path"
             return Status.SUCCESS

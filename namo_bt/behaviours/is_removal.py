@@ -10,6 +10,7 @@ from __future__ import annotations
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import MissionLeaf
 from namo_bt.pricing.costs import option_target
 
@@ -32,8 +33,7 @@ class IsRemoval(MissionLeaf, register=False):
         choice = self.get_input("choice")
         target = option_target(choice)
         if target is None or target not in self.ctx.knowledge.tracks:
-            self.feedback_message = f"choice is {choice}"
-            return Status.FAILURE
+            return self.fail(Failure.NOT_CHOSEN, f"choice is {choice}")
         self._set_output("target", target)
         self.feedback_message = f"remove MO {target}"
         return Status.SUCCESS

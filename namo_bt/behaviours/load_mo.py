@@ -10,6 +10,7 @@ from __future__ import annotations
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import TIMEOUT, ActionLeaf
 from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.knowledge import CARRIED
@@ -31,6 +32,7 @@ class LoadMO(ActionLeaf, register=False):
     """
 
     ACTION = "load"
+    FAILED = Failure.LOAD_FAILED
     INPUT_PORTS = {"target": PortInformation(int, required=True, description="MO to load")}
     OUTPUT_PORTS: dict[str, PortInformation] = {}
 

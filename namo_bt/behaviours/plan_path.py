@@ -11,6 +11,7 @@ from __future__ import annotations
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import MissionLeaf
 from namo_bt.knowledge import CARRIED
 from namo_bt.planning.paths import GridPlanner
@@ -57,9 +58,8 @@ class PlanPath(MissionLeaf, register=False):
             routes = routes_to(planner, self.ctx.goal, base=k.static_routes_to(self.ctx.goal))
             path = routes.path_from(self.ctx.pose_tuple()[:2]) if routes is not None else None
         if path is None:
-            self.feedback_message = "no path to the goal around the known MOs"
             self.emit("plan", ok=False, bypass=bypassed)
-            return Status.FAILURE
+            return self.fail(Failure.NO_WAY, "no path to the goal around the known MOs")
         self._set_output("path", path)
         self.feedback_message = (f"path of {path.length:.1f} m, {len(path.waypoints)} waypoints"
                                  + (" on the static map" if static_only else ""))

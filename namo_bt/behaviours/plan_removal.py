@@ -12,6 +12,7 @@ import numpy as np
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import MissionLeaf
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.routes import routes_to
@@ -49,8 +50,7 @@ class PlanRemoval(MissionLeaf, register=False):
             self.emit("replan", mo=target, leg="all", reason="no priced plan for this MO",
                       ok=plan is not None and plan.feasible)
         if plan is None or not plan.feasible:
-            self.feedback_message = f"MO {target} cannot be removed (no path or no stock region)"
-            return Status.FAILURE
+            return self.fail(Failure.NOT_REMOVABLE, f"MO {target} cannot be removed (no path or no stock region)")
         self._set_output("plan", plan)
         self.feedback_message = (f"remove MO {target}: stand ({plan.approach[0]:.2f}, "
                                  f"{plan.approach[1]:.2f}), stock ({plan.stock.x:.2f}, {plan.stock.y:.2f})")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from py_trees.common import Status
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import MissionLeaf
 from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.knowledge import MoTrack
@@ -40,8 +41,7 @@ class RevealTruth(MissionLeaf, register=False):
         """Reveal once."""
         truth = self.ctx.truth
         if truth is None:
-            self.feedback_message = "no ground truth given to this mission (informed only)"
-            return Status.FAILURE
+            return self.fail(Failure.BAD_INPUT, "no ground truth given to this mission (informed only)")
         k = self.ctx.knowledge
         for mo in truth:
             p = min(max(mo.success_rate, 1e-3), 1 - 1e-3)

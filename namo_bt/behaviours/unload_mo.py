@@ -11,6 +11,7 @@ import numpy as np
 from py_trees.common import Status
 from py_trees.ports import PortInformation
 
+from namo_bt.failures import Failure
 from namo_bt.behaviours.base import ActionLeaf
 from namo_bt.knowledge import REMOVED
 from namo_bt.planning.stock import StockPose
@@ -31,6 +32,7 @@ class UnloadMO(ActionLeaf, register=False):
     """
 
     ACTION = "unload"
+    FAILED = Failure.UNLOAD_FAILED
     INPUT_PORTS = {"target": PortInformation(int, required=True, description="MO being carried"),
                    "stock": PortInformation(StockPose, required=True,
                                             description="planning.stock.StockPose where the MO goes")}

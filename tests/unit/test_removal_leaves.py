@@ -132,7 +132,7 @@ def test_carry_backs_out_the_planned_distance_not_further(tmp_path):
     assert ctx.link.commands and ctx.link.commands[-1][0] < 0  # reversing
     # the loaded footprint nowhere free (as beside a wall it backs out along): reversing goes
     # on past the plan's point only by AT_BACKOUT_TOLERANCE, so the priced carry leg holds
-    leaf.carry_grid = leaf.carry_grid.with_occupied(np.ones_like(leaf.carry_grid.occupied))
+    leaf.loaded_among = leaf.loaded_among.with_occupied(np.ones_like(leaf.loaded_among.occupied))
     place(ctx, (*(plan.approach + 0.6 * away), heading), 1.0)
     leaf.tick_once()
     assert ctx.link.commands[-1][0] < 0  # 0.6 m: within the tolerance, still reversing
