@@ -23,6 +23,8 @@ from typing import Callable
 
 import numpy as np
 
+from namo_bt.geometry import wrap_angle
+
 
 @dataclass(frozen=True)
 class FollowerParams:
@@ -81,14 +83,6 @@ class FollowCommand:
     progress: float
     remaining: float
     arrived: bool
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle to (-π, π] [rad]."""
-    w = math.fmod(a + math.pi, 2.0 * math.pi)
-    if w <= 0.0:
-        w += 2.0 * math.pi
-    return w - math.pi
 
 
 def turn_remaining(alpha: float, way: float) -> float:

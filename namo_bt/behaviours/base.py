@@ -24,7 +24,8 @@ from py_trees.ports import PortInformation, PortsMixin
 
 from namo_bt.transport import protocol as P
 from namo_bt.behaviours.context import MissionContext
-from namo_bt.control import FollowCommand, PurePursuit, turn_remaining, wrap_angle
+from namo_bt.control import FollowCommand, PurePursuit, turn_remaining
+from namo_bt.geometry import wrap_angle
 from namo_bt.transport.link import GoalHandle, LinkError
 
 

@@ -26,6 +26,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.optimize import least_squares
 
+from namo_bt.geometry import wrap_angle
 from namo_bt.estimators.interval import N_SIGMA, Interval, check_real, duration_interval
 
 if TYPE_CHECKING:  # sklearn is imported when a model is fitted or loaded, not with the module
@@ -33,7 +34,6 @@ if TYPE_CHECKING:  # sklearn is imported when a model is fitted or loaded, not w
 
 __all__ = [
     "FEATURES",
-    "wrap_angle",
     "trajectory_features",
     "poses_from_points",
     "sample_segments",
@@ -46,13 +46,6 @@ __all__ = [
 FEATURES = ("F_l", "F_s", "F_v")
 _FORMAT = "namo-bt/bypass-time-model"
 _VERSION = 1
-
-
-def wrap_angle(angle):
-    """Wrap angles [rad] to ``(-π, π]`` (vectorised)."""
-    a = np.asarray(angle, dtype=float)
-    w = np.mod(a + math.pi, 2.0 * math.pi) - math.pi  # [-π, π)
-    return np.where(w == -math.pi, math.pi, w)
 
 
 def _poses(poses) -> np.ndarray:

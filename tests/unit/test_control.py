@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from namo_bt.control import FollowerParams, PurePursuit, wrap_angle
+from namo_bt.control import FollowerParams, PurePursuit
+from namo_bt.geometry import wrap_angle
 
 PARAMS = FollowerParams()
 DT = 0.05

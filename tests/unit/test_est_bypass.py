@@ -32,9 +32,6 @@ def test_features_wrap_heading_differences():
     _, f_s, f_v = bypass.trajectory_features(poses)
     assert f_s == pytest.approx(2 * math.pi - 6.0)
     assert f_v == 0.0
-    assert bypass.wrap_angle(-math.pi) == pytest.approx(math.pi)
-    assert bypass.wrap_angle(math.pi) == pytest.approx(math.pi)
-    assert bypass.wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
 
 
 def test_features_edge_cases_and_errors():

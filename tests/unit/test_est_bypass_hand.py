@@ -42,14 +42,6 @@ def test_left_and_right_turns_count_alike():
     assert f_v == pytest.approx(0.01)
 
 
-def test_wrap_angle_hand_values():
-    assert float(bypass.wrap_angle(0.0)) == 0.0
-    assert float(bypass.wrap_angle(2 * math.pi + 0.5)) == pytest.approx(0.5)
-    assert float(bypass.wrap_angle(-2 * math.pi - 0.5)) == pytest.approx(-0.5)
-    assert float(bypass.wrap_angle(-math.pi)) == math.pi  # (-π, π]
-    assert bypass.wrap_angle(np.array([3 * math.pi, -3 * math.pi])) == pytest.approx([math.pi, math.pi])
-
-
 def test_poses_from_points_headings():
     poses = bypass.poses_from_points([[0.0, 0.0], [0.0, 2.0], [-1.0, 2.0]])
     assert poses.shape == (3, 3)
