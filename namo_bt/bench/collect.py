@@ -38,7 +38,6 @@ from namo_bt.control import FollowerParams, PurePursuit
 from namo_bt.estimators import bypass
 from namo_bt.transport.link import LinkError, RobotLink
 from namo_bt.transport.namo_wire import namo_link
-from namo_bt.planning.grid import grid_from_map
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.robot_process import start_robot_process
 
@@ -104,7 +103,7 @@ def collect_drives(seeds: list[int], legs_per_seed: int, spacing: float = 0.25,
                    min_length: float = 0.5, max_length: float = 8.0) -> list[Drive]:
     """Drive ``legs_per_seed`` random legs for each seed with one robot process."""
     robot = load_robot_config()
-    grid = grid_from_map(W.rasterise(W.load_scenario(COLLECT_SCENARIO).world))
+    grid = W.rasterise(W.load_scenario(COLLECT_SCENARIO).world)
     planner = GridPlanner(grid.inflate(robot.base.radius + robot.base.inflation_margin), spacing=spacing)
     rows, cols = np.nonzero(~planner.grid.occupied)
     free_xy = grid.cell_to_world(rows, cols)

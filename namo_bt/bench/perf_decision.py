@@ -21,14 +21,13 @@ from namo_bt.pricing.options import estimate_options
 from namo_bt.config import load_estimator_config, load_robot_config
 from namo_bt.estimators import decision
 from namo_bt.knowledge import Knowledge
-from namo_bt.planning.grid import grid_from_map
 
 
 def blockage_world(scenario: str = "warehouse-ABE", seed: int = 0, seen: tuple[str, ...] = ("A", "B")):
     """(knowledge, pose, goal) as at the first blockage of ``scenario``."""
     robot, est = load_robot_config(), load_estimator_config()
     mission = W.draw_mission(scenario, seed)
-    k = Knowledge(grid_from_map(W.rasterise(mission.world)), robot, est, mission.prior)
+    k = Knowledge(W.rasterise(mission.world), robot, est, mission.prior)
     x, y, th = mission.start
     cov = np.diag([robot.localisation.sigma_xy ** 2] * 2 + [robot.localisation.sigma_theta ** 2])
     pose = P.Pose(0.0, 0, x, y, th, cov.tolist())

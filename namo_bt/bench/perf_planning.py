@@ -21,9 +21,8 @@ def warehouse_planning_grid(resolution: float = 0.05):
     """The warehouse static map at ``resolution`` [m], inflated by the robot radius."""
     from namo_bt import world
     from namo_bt.config import load_robot_config
-    from namo_bt.planning.grid import grid_from_map
 
-    static = grid_from_map(world.rasterise("warehouse", resolution))
+    static = world.rasterise("warehouse", resolution)
     return static.inflate(load_robot_config().base.radius)
 
 

@@ -18,7 +18,8 @@ Conventions (units [m]):
 * Unknown map cells are treated as occupied for planning.
 
 Map files: :func:`load_map` / :func:`save_map` are the one implementation of map_server I/O
-(``namo_bt.world`` writes the run directory's ``map.pgm`` + ``map.yaml`` through them).
+(``namo_bt.world`` rasterises a world into an :class:`OccupancyGrid` and writes the run
+directory's ``map.pgm`` + ``map.yaml`` through them).
 
 Only numpy and OpenCV; every operation is vectorised (no Python loop over cells).
 """
@@ -406,12 +407,3 @@ def save_map(
     path.write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
     return path
 
-
-def grid_from_map(occupancy_map: Any) -> OccupancyGrid:
-    """An :class:`OccupancyGrid` from ``namo_bt.world.OccupancyMap`` (``.grid`` row 0 south,
-    ``.resolution``, ``.origin`` (x, y, yaw)); same conventions, no flip needed."""
-    origin = occupancy_map.origin
-    if len(origin) > 2 and abs(float(origin[2])) > 1e-9:
-        raise ValueError(f"rotated maps (yaw != 0) are not supported, got origin {origin}")
-    return OccupancyGrid(np.asarray(occupancy_map.grid, dtype=bool), occupancy_map.resolution,
-                         (float(origin[0]), float(origin[1])))

@@ -14,13 +14,14 @@ Every name is importable from ``namo_bt.world`` itself.
 Frames: REP-103 ``map`` frame, x east, y north, z up, metres, yaw CCW from x.
 
 numpy, PyYAML and the standard library only (the robot process imports this package); the map
-files are read and written by :mod:`namo_bt.planning.grid` (cv2), imported when needed.
+is a :class:`namo_bt.planning.grid.OccupancyGrid`, and its files are written by
+:mod:`namo_bt.planning.grid` (cv2), both imported when needed.
 """
 
 from __future__ import annotations
 
 from namo_bt.world.model import Area, Bounds, Box, Region, World, list_worlds, load_world, world_path
-from namo_bt.world.occupancy import OccupancyMap, rasterise, read_map, write_world_map
+from namo_bt.world.occupancy import rasterise, write_world_map
 from namo_bt.world.scenario import (
     BetaPrior,
     GoalSpec,
@@ -36,8 +37,8 @@ from namo_bt.world.scenario import (
 )
 
 __all__ = [
-    "Area", "BetaPrior", "Bounds", "Box", "GoalSpec", "Mission", "MoSpec", "MoTruth", "OccupancyMap",
+    "Area", "BetaPrior", "Bounds", "Box", "GoalSpec", "Mission", "MoSpec", "MoTruth",
     "Region", "Scenario", "StartSpec", "World", "draw_mission", "list_scenarios", "list_worlds",
-    "load_scenario", "load_world", "rasterise", "read_map", "scenario_path", "world_path",
+    "load_scenario", "load_world", "rasterise", "scenario_path", "world_path",
     "write_world_map",
 ]

@@ -12,14 +12,13 @@ from namo_bt.config import load_robot_config
 from namo_bt.control import FollowerParams
 from namo_bt.transport.namo_wire import namo_link
 from namo_bt.mission import TruthRecorder, load_bypass_model
-from namo_bt.planning.grid import grid_from_map
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.robot_process import start_robot_process
 
 
 def test_twenty_seeded_warehouse_drives_arrive_with_zero_contacts():
     robot = load_robot_config()
-    grid = grid_from_map(W.rasterise("warehouse"))
+    grid = W.rasterise("warehouse")
     planner = GridPlanner(grid.inflate(robot.base.radius + 0.1))
     rows, cols = np.nonzero(~planner.grid.occupied)
     free_xy = grid.cell_to_world(rows, cols)

@@ -19,7 +19,7 @@ from fixtures_world import knowledge
 from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.knowledge import REMOVED, MoTrack
 from namo_bt.mission import MissionOptions, run_mission
-from namo_bt.planning.grid import OccupancyGrid, grid_from_map
+from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.routes import routes_to
 from namo_bt.planning.stock import find_stock_pose
@@ -37,7 +37,7 @@ MO = (1.9, 3.1)  # the MO on the lift, just in front of the robot as it backed o
 
 
 def _room():
-    static = grid_from_map(rasterise(load_world("room"), 0.05))
+    static = rasterise(load_world("room"), 0.05)
     return knowledge(static, {7: MO})
 
 
@@ -131,7 +131,7 @@ def test_the_way_on_answers_from_the_routes_as_the_search_does():
     it and in dead ends of the warehouse, and it must take the shortcut for some of them."""
     from namo_bt.planning.routes import SharedRoutes
 
-    static = grid_from_map(rasterise(load_world("warehouse"), 0.05))
+    static = rasterise(load_world("warehouse"), 0.05)
     k = knowledge(static, {1: (0.96, 0.36), 2: (2.82, 0.31), 5: (4.65, 4.4)})  # ABE, seed 0
     goal_in = np.array([2.83, 2.46])
     planner = GridPlanner(k.planning_grid(exclude=[1]))

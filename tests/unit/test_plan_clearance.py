@@ -78,11 +78,10 @@ def test_a_grown_grid_has_the_field_of_its_whole_map(seed, n_regions, chained):
 def test_the_planning_grid_has_the_field_of_its_whole_map():
     """Through the world model: MOs' belief regions and the lidar's unexplained returns."""
     from fixtures_world import knowledge
-    from namo_bt.planning.grid import grid_from_map
     from namo_bt.world import load_world, rasterise
     from namo_bt.pricing.removal_plan import approach_grid, carry_grid
 
-    k = knowledge(grid_from_map(rasterise(load_world("warehouse"), 0.05)), {1: (3.0, 2.0), 2: (6.5, 4.1)})
+    k = knowledge(rasterise(load_world("warehouse"), 0.05), {1: (3.0, 2.0), 2: (6.5, 4.1)})
     k.unknown[60:63, 100:104] = True  # something the camera has not seen
     k._grown.clear()
     for grid in (k.planning_grid(), k.planning_grid(exclude=[1]), carry_grid(k, 2), approach_grid(k, k.tracks[1])):

@@ -13,7 +13,6 @@ from namo_bt.planning.grid import (
     OccupancyGrid,
     disc_kernel,
     draw_regions,
-    grid_from_map,
     inflate,
     load_map,
     region_mask,
@@ -80,11 +79,12 @@ def test_load_png_negate_thresholds_and_unknown(tmp_path):
 def test_world_map_files_load_like_rasterise(tmp_path):
     world = pytest.importorskip("namo_bt.world")
     for name in world.list_worlds():
-        omap = world.rasterise(name)
-        _, yaml_path = omap.write(tmp_path / name)
+        grid = world.rasterise(name)
+        _, yaml_path = world.write_world_map(name, tmp_path / name)
         g = load_map(yaml_path)
-        assert np.array_equal(g.occupied, grid_from_map(omap).occupied), name
-        _, png_yaml = omap.write(tmp_path / f"{name}_png", image_format="png")
+        assert np.array_equal(g.occupied, grid.occupied), name
+        assert g.origin == grid.origin and g.resolution == grid.resolution
+        _, png_yaml = world.write_world_map(name, tmp_path / f"{name}_png", image_format="png")
         assert np.array_equal(load_map(png_yaml).occupied, g.occupied)
 
 

@@ -10,7 +10,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from namo_bt.planning.grid import OccupancyGrid, grid_from_map
+from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.clearance import DEFAULT_BAND, clearance_at
 from namo_bt.planning.collision import crossed_cells, polyline_free, segments_free
 from namo_bt.planning.paths import GridPlanner, path_length, plan_path, resample, snap_to_free
@@ -238,7 +238,7 @@ def test_resample_spacing_and_length():
 
 def test_warehouse_corner_to_corner():
     world = pytest.importorskip("namo_bt.world")
-    grid = grid_from_map(world.rasterise("warehouse", 0.05)).inflate(0.3)
+    grid = world.rasterise("warehouse", 0.05).inflate(0.3)
     free = np.argwhere(~grid.occupied)
     s = free[np.argmin(free.sum(axis=1))]
     g = free[np.argmax(free.sum(axis=1))]

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from namo_bt import world as W
-from namo_bt.planning.grid import grid_from_map
 from namo_bt.planning.collision import polyline_free
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.planning.routes import routes_to
@@ -14,7 +13,7 @@ from namo_bt.planning.routes import routes_to
 
 @pytest.fixture(scope="module")
 def planner():
-    grid = grid_from_map(W.rasterise("warehouse")).inflate(0.3)
+    grid = W.rasterise("warehouse").inflate(0.3)
     return GridPlanner(grid)
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from namo_bt.planning.grid import OccupancyGrid, grid_from_map
+from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.paths import GridPlanner, plan_path
 from namo_bt.planning.stock import find_stock_pose, narrowest_chord
 from namo_bt.planning.widths import ray_distances
@@ -82,7 +82,7 @@ def test_unreachable_approach_gives_none():
 def test_warehouse_regions():
     world = pytest.importorskip("namo_bt.world")
     w = world.load_world("warehouse")
-    static = grid_from_map(world.rasterise(w, RES))
+    static = world.rasterise(w, RES)
     grid = static.inflate(ROBOT_R)
     b = w.region("B")
     mo = np.array([b.x, b.y])
@@ -101,7 +101,7 @@ def test_warehouse_regions():
 def test_room_stock_in_the_open_west_part():
     world = pytest.importorskip("namo_bt.world")
     w = world.load_world("room")
-    static = grid_from_map(world.rasterise(w, RES))
+    static = world.rasterise(w, RES)
     grid = static.inflate(ROBOT_R)
     r = w.region("MO")
     mo = np.array([r.x, r.y])

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from namo_bt.planning.grid import OccupancyGrid, grid_from_map
+from namo_bt.planning.grid import OccupancyGrid
 from namo_bt.planning.paths import plan_path
 from namo_bt.planning.widths import passage_widths, ray_distances
 
@@ -80,7 +80,7 @@ def test_corridor_width_and_cap():
 
 def test_warehouse_path_widths_match_brute_force():
     world = pytest.importorskip("namo_bt.world")
-    static = grid_from_map(world.rasterise("warehouse", 0.05))
+    static = world.rasterise("warehouse", 0.05)
     grid = static.inflate(0.3)
     free = np.argwhere(~grid.occupied)
     s, e = free[np.argmin(free.sum(axis=1))], free[np.argmax(free.sum(axis=1))]

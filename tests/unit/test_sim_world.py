@@ -16,8 +16,9 @@ from namo_bt.world import (
     load_scenario,
     load_world,
     rasterise,
-    read_map,
+    write_world_map,
 )
+from namo_bt.planning.grid import load_map
 
 REQUIRED = ["room", "warehouse-ABC", "warehouse-AB", "warehouse-BC", "warehouse-ABE", "warehouse-ABD",
             "warehouse-BCE"]
@@ -96,24 +97,35 @@ def test_map_rasterisation_and_map_server_files(tmp_path):
     om = rasterise("warehouse")
     w = load_world("warehouse")
     assert om.resolution == w.resolution
-    assert om.origin == (w.bounds.x_min, w.bounds.y_min, 0.0)
+    assert om.origin == (w.bounds.x_min, w.bounds.y_min)
     # inside a shelf: occupied; in an aisle: free; row 0 is the south edge
-    assert om.occupied(1.85, 2.0) and not om.occupied(2.775, 2.0)
-    assert om.occupied(4.0, -4.1) and not om.occupied(4.0, -3.0)
-    img, meta = om.write(tmp_path / "warehouse")
+    assert om.is_occupied([[1.85, 2.0]])[0] and not om.is_occupied([[2.775, 2.0]])[0]
+    assert om.is_occupied([[4.0, -4.1]])[0] and not om.is_occupied([[4.0, -3.0]])[0]
+    (row,), (col,) = om.world_to_cell([[w.bounds.x_min + 0.01, w.bounds.y_min + 0.01]])
+    assert (row, col) == (0, 0)  # (rows, cols): row 0 is the south edge, column 0 the west
+    img, meta = write_world_map(w, tmp_path / "warehouse")
     y = yaml.safe_load(meta.read_text())
     assert y["image"] == "warehouse.pgm" and y["resolution"] == 0.05
     assert y["origin"] == [w.bounds.x_min, w.bounds.y_min, 0.0]
     assert y["negate"] == 0 and y["occupied_thresh"] == 0.65 and y["free_thresh"] == 0.196
     raw = img.read_bytes()
     assert raw.startswith(f"P5\n{om.shape[1]} {om.shape[0]}\n255\n".encode())
-    back = read_map(meta)
-    assert np.array_equal(back.grid, om.grid)
+    back = load_map(meta)
+    assert np.array_equal(back.occupied, om.occupied)
     # the image's first row is the north edge (map_server convention)
     pixels = np.frombuffer(raw[-om.shape[0] * om.shape[1]:], np.uint8).reshape(om.shape)
-    assert np.array_equal(pixels[::-1] == 0, om.grid)
-    png, _ = om.write(tmp_path / "warehouse_png", "png")
+    assert np.array_equal(pixels[::-1] == 0, om.occupied)
+    png, _ = write_world_map(w, tmp_path / "warehouse_png", "png")
     assert png.read_bytes().startswith(b"\x89PNG")
+
+
+def _ray_march(grid, x: float, y: float, angle: float, range_max: float) -> float:
+    """Distance along a ray to the first occupied cell of ``grid`` (``inf`` if none within
+    ``range_max``), in steps of a quarter cell."""
+    step = grid.resolution / 4
+    d = np.arange(0.0, range_max + step, step)
+    hit = np.flatnonzero(grid.is_occupied(np.stack([x + d * math.cos(angle), y + d * math.sin(angle)], axis=1)))
+    return float(d[hit[0]]) if len(hit) else math.inf
 
 
 @pytest.mark.parametrize("world", ["room", "warehouse"])
@@ -139,7 +151,7 @@ def test_pybullet_world_agrees_with_the_map(world):
             r = lidar.scan(sim.pb, rng, sim.base.body)
             ang = lidar.angle_min + lidar.angle_increment * np.arange(len(r)) + th
             for i in range(0, len(r), 15):
-                expect = om.ray_march(x, y, float(ang[i]), cfg.lidar.range_max)
+                expect = _ray_march(om, x, y, float(ang[i]), cfg.lidar.range_max)
                 if math.isinf(expect) or math.isinf(r[i]):
                     assert math.isinf(expect) == math.isinf(r[i]) or abs(min(expect, r[i]) - cfg.lidar.range_max) < 0.2
                     continue
