@@ -23,7 +23,7 @@ from typing import Any, Mapping
 import py_trees
 from py_trees.parsers import behaviour_tree_xml
 
-from namo_bt.behaviours.btcpp import BUILTIN_NODES, Sleep, Timeout
+from namo_bt.behaviours.btcpp import BUILTIN_NODES, Sleep, Timeout, btcpp_type
 from namo_bt.config import ConfigError
 from namo_bt.inputs import MAX_XML_DEPTH, MAX_XML_ELEMENTS, read_xml
 from namo_bt.resources import trees_dir
@@ -301,14 +301,6 @@ def resolve_tree_path(name: str | Path) -> Path:
 # ------------------------------------------------------------------------ TreeNodesModel
 
 
-def _kind(cls: Any) -> str:
-    if issubclass(cls, py_trees.decorators.Decorator):
-        return "Decorator"
-    if issubclass(cls, py_trees.composites.Composite):
-        return "Control"
-    return getattr(cls, "BT_KIND", "Action")
-
-
 def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
@@ -318,7 +310,7 @@ def tree_nodes_model(registry: Mapping[str, Any]) -> ET.Element:
     model = ET.Element("TreeNodesModel")
     for tag in sorted(t for t in registry if t not in BUILTIN_NODES):
         cls = _node_class(registry[tag])
-        node = ET.SubElement(model, _kind(cls), ID=tag)
+        node = ET.SubElement(model, btcpp_type(cls), ID=tag)
         for param, info in sorted(_parameters(cls).items()):
             attrs = {"name": param, "type": _type_name(info.annotation)}
             if info.default is not inspect.Parameter.empty:

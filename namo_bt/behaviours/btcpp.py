@@ -24,11 +24,16 @@ XML (BT.CPP v4)              py_trees semantics
 The classes are not registered in py_trees' global registry (``register=False``):
 :func:`namo_bt.trees.node_registry` builds the parser's registry explicitly, injecting the robot
 clock into ``Timeout``.
+
+:data:`NODE_KINDS` is the one node-kind table: each kind of py_trees node, its BT.CPP type (the
+``<TreeNodesModel>`` of :mod:`namo_bt.trees`, Groot2, ``tree.btlog``, ``tree.html``) and how
+``snapshots.txt`` and ``tree.dot`` draw it (:mod:`namo_bt.observe.dumps`).
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from dataclasses import dataclass
+from typing import Any, Callable
 
 import py_trees
 from py_trees.common import ParallelPolicy, Status
@@ -315,3 +320,49 @@ BUILTIN_NODES: dict[str, type] = {
                 RetryUntilSuccessful, Timeout, Sleep, Inverter, ForceSuccess, ForceFailure,
                 AlwaysSuccess, AlwaysFailure)
 }
+
+
+@dataclass(frozen=True)
+class NodeKind:
+    """A kind of tree node: what BT.CPP calls it and how the tree's dumps draw it.
+
+    Attributes:
+        base: the py_trees class of the kind (a node is of the first kind of
+            :data:`NODE_KINDS` whose base its class derives from)
+        btcpp: BT.CPP's node type, ``Control``, ``Decorator`` or, for a leaf, ``Action``
+            unless its class says otherwise (``BT_KIND = "Condition"``; :func:`btcpp_type`)
+        name: the kind in the legends of ``snapshots.txt`` and ``tree.dot``
+        mark: its mark in ``snapshots.txt``
+        shape: its Graphviz shape in ``tree.dot``
+        colour: its Graphviz fill colour in ``tree.dot``
+    """
+
+    base: type
+    btcpp: str
+    name: str
+    mark: str
+    shape: str
+    colour: str
+
+
+#: every kind of node, most specific first: the last one is any leaf
+NODE_KINDS: tuple[NodeKind, ...] = (
+    NodeKind(py_trees.composites.Selector, "Control", "Fallback", "{o}", "octagon", "cyan"),
+    NodeKind(py_trees.composites.Sequence, "Control", "Sequence", "{-}", "box", "orange"),
+    NodeKind(py_trees.composites.Parallel, "Control", "Parallel", "/_/", "parallelogram", "gold"),
+    NodeKind(py_trees.decorators.Decorator, "Decorator", "decorator", "-^-", "ellipse", "ghostwhite"),
+    NodeKind(py_trees.behaviour.Behaviour, "Action", "leaf", "-->", "ellipse", "gray"),
+)
+
+
+def node_kind(node: Any) -> NodeKind:
+    """The kind of a behaviour or of a behaviour class."""
+    cls = node if isinstance(node, type) else type(node)
+    return next(k for k in NODE_KINDS if issubclass(cls, k.base))
+
+
+def btcpp_type(node: Any) -> str:
+    """BT.CPP's type of a behaviour or of a behaviour class: its kind's, or for a leaf its
+    class's ``BT_KIND`` where it has one (``Condition``)."""
+    kind = node_kind(node)
+    return str(getattr(node, "BT_KIND", kind.btcpp)) if kind.btcpp == "Action" else kind.btcpp

@@ -17,18 +17,13 @@ from pathlib import Path
 import py_trees
 from py_trees.common import Status
 
+from namo_bt.behaviours.btcpp import NODE_KINDS, node_kind
+
 #: the mark of each status, in ``snapshots.txt`` and ``namo-watch``
 STATUS_MARKS = {Status.RUNNING: "*", Status.SUCCESS: "✓", Status.FAILURE: "✕", Status.INVALID: "-"}
 STATUS_LEGEND = "status: [*] running, [✓] success, [✕] failure, [-] not ticked"
-#: (node kind, text mark, Graphviz shape, fill colour), most specific first
-NODE_KINDS = (
-    (py_trees.composites.Selector, "{o}", "octagon", "cyan", "Fallback"),
-    (py_trees.composites.Sequence, "{-}", "box", "orange", "Sequence"),
-    (py_trees.composites.Parallel, "/_/", "parallelogram", "gold", "Parallel"),
-    (py_trees.decorators.Decorator, "-^-", "ellipse", "ghostwhite", "decorator"),
-    (py_trees.behaviour.Behaviour, "-->", "ellipse", "gray", "leaf"),
-)
-NODE_LEGEND = "nodes: " + ", ".join(f"{mark} {kind}" for _, mark, _, _, kind in NODE_KINDS)
+#: the marks of the node kinds (:data:`namo_bt.behaviours.btcpp.NODE_KINDS`)
+NODE_LEGEND = "nodes: " + ", ".join(f"{k.mark} {k.name}" for k in NODE_KINDS)
 
 
 def node_labels(root: py_trees.behaviour.Behaviour) -> dict[str, str]:
@@ -51,10 +46,6 @@ def status_mark(status: Status | str) -> str:
     return STATUS_MARKS.get(Status(status), "?")
 
 
-def _kind(node: py_trees.behaviour.Behaviour) -> tuple:
-    return next(k for k in NODE_KINDS if isinstance(node, k[0]))
-
-
 def snapshot_text(root: py_trees.behaviour.Behaviour, labels: dict[str, str]) -> str:
     """The tree with statuses, one node a line, children indented under their parent:
     ``{-} leg [*] -- feedback``."""
@@ -62,7 +53,7 @@ def snapshot_text(root: py_trees.behaviour.Behaviour, labels: dict[str, str]) ->
 
     def visit(node, depth: int) -> None:
         feedback = f" -- {node.feedback_message}" if node.feedback_message else ""
-        lines.append(f"{'    ' * depth}{_kind(node)[1]} {labels[node.name]} "
+        lines.append(f"{'    ' * depth}{node_kind(node).mark} {labels[node.name]} "
                      f"[{status_mark(node.status)}]{feedback}")
         for child in node.children:
             visit(child, depth + 1)
@@ -89,15 +80,15 @@ def tree_dot(root: py_trees.behaviour.Behaviour, tree_name: str) -> str:
     its type, shaped by its kind, with a legend line of the shapes."""
     labels = node_labels(root)
     ids = {n.name: f"n{i}" for i, n in enumerate(root.iterate())}
-    legend = ("shapes: " + ", ".join(f"{colour} {shape} {kind}" for _, _, shape, colour, kind in NODE_KINDS)
+    legend = ("shapes: " + ", ".join(f"{k.colour} {k.shape} {k.name}" for k in NODE_KINDS)
               + "; second line: the node's type")
     lines = [f"digraph {_quote(tree_name)} {{", "ordering=out;",
              f"graph [fontname=helvetica, fontsize=10, labelloc=b, label={_quote(tree_name + ' — ' + legend)}];",
              "node [fontname=helvetica, fontsize=9, style=filled];"]
     for node in root.iterate():
-        _, _, shape, colour, _ = _kind(node)
+        kind = node_kind(node)
         label = f"{labels[node.name]}\n{type(node).__name__}"
-        lines.append(f"{ids[node.name]} [label={_quote(label)}, shape={shape}, fillcolor={colour}];")
+        lines.append(f"{ids[node.name]} [label={_quote(label)}, shape={kind.shape}, fillcolor={kind.colour}];")
         lines.extend(f"{ids[node.name]} -> {ids[c.name]};" for c in node.children)
     lines.append("}")
     return "\n".join(lines) + "\n"

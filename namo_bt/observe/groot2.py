@@ -30,6 +30,8 @@ from typing import Any, Callable
 import py_trees
 from py_trees.common import Status
 
+from namo_bt.behaviours.btcpp import btcpp_type
+
 log = logging.getLogger("namo_bt.observe.groot2")
 
 PROTOCOL = 2
@@ -62,8 +64,8 @@ class UidNode:
         parent: the parent's uid (0 for the root)
         depth: 0 for the root
         ports: the XML attributes other than ``name`` (ports and parameters, as written)
-        kind: BT.CPP's node type: ``Control``, ``Decorator``, ``Action``, ``Condition``,
-            ``SubTree``
+        kind: BT.CPP's node type: ``Control``, ``Decorator``, ``Action``, ``Condition``
+            (:func:`namo_bt.behaviours.btcpp.btcpp_type`), ``SubTree``
         subtree: the index of the subtree instance it belongs to (0: the main tree; a
             ``SubTree`` node belongs to its parent's)
     """
@@ -77,17 +79,6 @@ class UidNode:
     ports: dict[str, str]
     kind: str
     subtree: int = 0
-
-
-def node_kind(tag: str, node: py_trees.behaviour.Behaviour) -> str:
-    """BT.CPP's type of a node: from py_trees' class, a leaf's ``BT_KIND`` (``Condition``)."""
-    if tag == "SubTree":
-        return "SubTree"
-    if isinstance(node, py_trees.composites.Composite):
-        return "Control"
-    if isinstance(node, py_trees.decorators.Decorator):
-        return "Decorator"
-    return str(getattr(node, "BT_KIND", "Action"))
 
 
 class UidTree:
@@ -123,7 +114,7 @@ class UidTree:
             attrs = {k: v for k, v in elem.attrib.items() if k != "name"}
             name = elem.get("name", "")
             self.nodes.append(UidNode(uid, node, elem.tag, name, parent, depth, attrs,
-                                      node_kind(elem.tag, node), subtree))
+                                      "SubTree" if elem.tag == "SubTree" else btcpp_type(node), subtree))
             if elem.tag == "SubTree":
                 sub_path = f"{path}/{name}" if path else name
                 ET.SubElement(parent_out, "SubTree", {"ID": str(elem.get("ID")), "_fullpath": sub_path,
