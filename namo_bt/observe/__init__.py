@@ -3,10 +3,11 @@
 - :mod:`~namo_bt.observe.recording`: the run directory's events, snapshots, truth and report;
 - :mod:`~namo_bt.observe.console`: the console's one line per event;
 - :mod:`~namo_bt.observe.dumps`: the tree as text and Graphviz;
-- :mod:`~namo_bt.observe.groot2`: the live Groot2 server and the tree's node kinds and statuses;
+- :mod:`~namo_bt.observe.groot2`: the live Groot2 server, the tree's uids and its one status tracker;
 - :mod:`~namo_bt.observe.btlog`: ``tree.btlog``, BehaviorTree.CPP's FileLogger2 format;
 - :mod:`~namo_bt.observe.tree_html`: ``tree.html``, the browser replay;
-- :mod:`~namo_bt.observe.plots`: ``trajectory.png`` and the decision plots.
+- :mod:`~namo_bt.observe.plots`: ``trajectory.png`` and the decision plots;
+- :mod:`~namo_bt.observe.plain`: plain JSON of what is recorded (``jsonable``).
 
 Nothing here changes what the robot does: the mission calls in, nothing calls back.
 """

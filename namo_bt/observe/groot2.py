@@ -3,9 +3,11 @@
 - :class:`UidTree`: a ``_uid`` for every node of the running py_trees tree, numbered as
   BT.CPP numbers a tree (depth first from 1, a ``SubTree`` node before its contents), and the
   XML that ``WriteTreeToXML(tree, add_metadata=true)`` would give for it.
-- :class:`StatusTrack`: the tree's post-tick handler; every status change of a node, stamped on
-  the robot clock, for ``tree.btlog`` (:mod:`namo_bt.observe.btlog`), ``tree.html``
-  (:mod:`namo_bt.observe.tree_html`) and the server.
+- :class:`StatusTrack`: the one status tracker of the tree: the tree's post-tick handler, every
+  status change of a node, stamped on the robot clock, for ``tree.btlog``
+  (:mod:`namo_bt.observe.btlog`), ``tree.html`` (:mod:`namo_bt.observe.tree_html`) and the
+  server; ``snapshots.txt`` and ``bt/snapshot`` (:class:`namo_bt.observe.recording.SnapshotLog`)
+  are written after each tick in which it found a change.
 - :class:`Groot2Server`: BT.CPP's ``Groot2Publisher`` protocol (``groot2_protocol.h``) on a
   ZeroMQ REP socket at ``port`` and a PUB socket at ``port + 1``, polled without blocking once
   per tick of the mission (``namo-mission --groot PORT``).
@@ -90,7 +92,9 @@ class UidTree:
 
     Args:
         document: the tree file's ``<root>`` element (as :func:`namo_bt.trees.check_tree_file`
-            returns it)
+            returns it); None: the py_trees tree as it is, its nodes depth first from 1, without
+            SubTree nodes, ports or XML (a tree built without a file, for a
+            :class:`StatusTrack`)
         root: the py_trees tree built from it
         model: the ``<TreeNodesModel>`` to include (None: the file's, if any)
 
@@ -98,12 +102,17 @@ class UidTree:
         ValueError: when the py_trees tree does not have the file's shape
     """
 
-    def __init__(self, document: ET.Element, root: py_trees.behaviour.Behaviour,
+    def __init__(self, document: ET.Element | None, root: py_trees.behaviour.Behaviour,
                  model: ET.Element | None = None):
-        bodies = {t.get("ID"): t for t in document.findall("BehaviorTree")}
-        self.main_id = str(document.get("main_tree_to_execute"))
         self.nodes: list[UidNode] = []
+        self.main_id = "" if document is None else str(document.get("main_tree_to_execute"))
         self.subtrees: dict[str, str] = {self.main_id: ""}  # blackboard name -> subtree path
+        if document is None:
+            self._number(root, 0, 0)
+            self.status_order = list(range(len(self.nodes)))
+            self.xml = ""
+            return
+        bodies = {t.get("ID"): t for t in document.findall("BehaviorTree")}
         out = ET.Element("root", BTCPP_format="4")
 
         pending: list[ET.Element] = []
@@ -149,27 +158,35 @@ class UidTree:
         #: the tree as Groot2's FULLTREE reply and the ``.btlog`` header give it
         self.xml = ET.tostring(out, encoding="unicode")
 
+    def _number(self, node: py_trees.behaviour.Behaviour, parent: int, depth: int) -> None:
+        uid = len(self.nodes) + 1
+        self.nodes.append(UidNode(uid, node, type(node).__name__, node.name, parent, depth, {},
+                                  btcpp_type(node)))
+        for child in node.children:
+            self._number(child, uid, depth + 1)
+
     def statuses(self) -> list[int]:
         """The BT.CPP status of every node now, in uid order."""
         return [FROM_PY_TREES[n.node.status] for n in self.nodes]
 
 
 class StatusTrack:
-    """Every status change of a node, stamped on the robot clock: the tree's post-tick handler
-    (:meth:`__call__`).
+    """The tree's status tracker: every status change of a node, stamped on the robot clock;
+    the tree's post-tick handler (:meth:`__call__`).
 
     The statuses are read from the py_trees tree after each tick, so all changes of a tick get
     that tick's stamp, in uid order; a node that changes and changes back within one tick (no
-    py_trees node does: a status stays until the next tick) would be missed.
+    py_trees node does: a status stays until the next tick) would be missed. Every node starts
+    IDLE (not ticked), so the first sweep after a tick finds a change.
 
     Args:
         uids: the uids of the tree
-        clock: the robot clock [s]
+        clock: the robot clock [s] (stamps of :meth:`__call__`)
         sinks: each called with ``(stamp [s], [(uid, status), ...])`` for every sweep that
             found a change
     """
 
-    def __init__(self, uids: UidTree, clock: Callable[[], float],
+    def __init__(self, uids: UidTree, clock: Callable[[], float] = time.time,
                  sinks: list[Callable[[float, list[tuple[int, int]]], None]] | None = None):
         self.uids = uids
         self.clock = clock
@@ -185,16 +202,22 @@ class StatusTrack:
         stamp = self.clock()
         if self.first_stamp is None:
             self.first_stamp = stamp
+        changes = self.changes()
+        if changes:
+            self.transitions.extend((stamp, uid, status) for uid, status in changes)
+            for sink in self.sinks:
+                sink(stamp, changes)
+
+    def changes(self) -> list[tuple[int, int]]:
+        """``(uid, status)`` of every node whose status changed since the last sweep, in uid
+        order (the sweep, unstamped: :meth:`__call__` stamps and keeps what it finds)."""
         changes = []
         for i, status in enumerate(self.uids.statuses()):
             if status != self.current[i]:
                 changes.append((i + 1, status))
                 self.shown[i] = status if status != IDLE else IDLE_FROM + self.current[i]
                 self.current[i] = status
-        if changes:
-            self.transitions.extend((stamp, uid, status) for uid, status in changes)
-            for sink in self.sinks:
-                sink(stamp, changes)
+        return changes
 
     def status_buffer(self) -> bytes:
         """The STATUS reply body: ``uint16 LE uid, uint8 status`` for every node, subtree by
@@ -206,7 +229,7 @@ def _blackboard_value(value: Any) -> Any:
     """A blackboard value as JSON for Groot2: plain data as it is, anything else (or anything
     longer than :data:`MAX_BLACKBOARD_VALUE` characters of JSON) by its type's name, so that a
     path of thousands of points does not go down the wire each poll."""
-    from namo_bt.observe.recording import jsonable
+    from namo_bt.observe.plain import jsonable
 
     try:
         plain = jsonable(value)

@@ -3,7 +3,7 @@
 - :class:`EventLog`: ``events.jsonl``, the ``mission/events`` publication and terminal lines;
   every event also goes to the :class:`ReportBuilder`.
 - :class:`SnapshotLog`: ``snapshots.txt`` and ``bt/snapshot`` after each tick that changed a
-  status.
+  status (found by a :class:`namo_bt.observe.groot2.StatusTrack`, the one status tracker).
 - :class:`TruthRecorder`: ``truth/mos`` and ``truth/collisions``, for evaluation only.
 - :class:`ReportBuilder`: the report's decisions (with the legs executed after each, their
   predicted intervals and actual robot times), load attempts and distance, from the events and
@@ -22,7 +22,6 @@ import threading
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
 import py_trees
 import zenoh
 from py_trees.common import Status
@@ -30,26 +29,10 @@ from py_trees.common import Status
 from namo_bt.transport import protocol as P
 from namo_bt.observe.console import Console
 from namo_bt.observe.dumps import node_labels, snapshot_text, snapshots_header
+from namo_bt.observe.groot2 import StatusTrack, UidTree
+from namo_bt.observe.plain import jsonable
 
 log = logging.getLogger("namo_bt.observe.recording")
-
-
-def jsonable(x: Any) -> Any:
-    """Plain JSON: arrays to lists, inf as the string "inf" (strict JSON has no infinity)."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else ("inf" if v > 0 else "-inf")
-    if isinstance(x, np.integer):
-        return int(x)
-    if hasattr(x, "to_list"):
-        return jsonable(x.to_list())
-    return x
 
 
 class ReportBuilder:
@@ -232,7 +215,8 @@ def tree_snapshot(root: py_trees.behaviour.Behaviour, labels: dict[str, str] | N
 
 
 class SnapshotLog(_RecordFile):
-    """``snapshots.txt`` and ``bt/snapshot``: the tree after each tick that changed a status.
+    """``snapshots.txt`` and ``bt/snapshot``: the tree after each tick that changed a status,
+    as a :class:`~namo_bt.observe.groot2.StatusTrack` of the tree finds it.
 
     Args:
         path: the snapshots file
@@ -243,7 +227,7 @@ class SnapshotLog(_RecordFile):
     def __init__(self, path: Path, publisher, tree_name: str = "") -> None:
         super().__init__(path)
         self.publisher = publisher
-        self.last: list | None = None
+        self.track: StatusTrack | None = None
         self.running = ""
         self.labels: dict[str, str] = {}
         self.file.write(snapshots_header(tree_name))
@@ -253,12 +237,11 @@ class SnapshotLog(_RecordFile):
         """Write the tree if a status changed since the last tick; True when it did.
         ``stamp`` is the robot clock, ``mission_time`` the time since the mission started [s]
         (the same when None)."""
-        statuses = [(n.name, n.status) for n in root.iterate()]
-        if statuses == self.last:
-            return False
-        self.last = statuses
-        if not self.labels:  # a tree's names do not change while it runs
+        if self.track is None:  # a tree's nodes and names do not change while it runs
+            self.track = StatusTrack(UidTree(None, root))
             self.labels = node_labels(root)
+        if not self.track.changes():
+            return False
         t = stamp if mission_time is None else mission_time
         text = snapshot_text(root, self.labels)
         self.file.write(f"--- tick {tick}  t={t:.2f} s (robot clock {stamp:.2f} s) ---\n{text}\n")

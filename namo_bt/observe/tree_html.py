@@ -52,7 +52,7 @@ def page_data(track: StatusTrack, report: dict, events: list[dict]) -> dict[str,
 def write_tree_html(path: Path, track: StatusTrack, report: dict, events: list[dict]) -> None:
     """Write the page for a mission: its tree's statuses from ``track``, its decisions from
     ``report``, its blockages, loads and end from ``events``."""
-    from namo_bt.observe.recording import jsonable
+    from namo_bt.observe.plain import jsonable
 
     # an unbounded interval's "inf" stays a string: the page draws it to the end of the bar
     data = json.dumps(jsonable(page_data(track, report, events)), allow_nan=False)

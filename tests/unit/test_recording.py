@@ -96,3 +96,38 @@ def test_the_event_log_writes_strict_json_and_feeds_the_report(tmp_path):
     assert json.loads(line)["options"]["bypass"] == [1.0, "inf"]
     assert b.decisions[0]["options"]["bypass"] == [1.0, float("inf")]
     assert log.file.closed
+
+
+def test_snapshots_are_written_on_the_ticks_the_status_tracker_finds_a_change(tmp_path):
+    """SnapshotLog asks a StatusTrack (the one tracker) whether a tick changed a status: the
+    same ticks as comparing every node's status with the tick before."""
+    import py_trees
+    from py_trees.common import Status
+
+    from namo_bt.observe.recording import SnapshotLog
+
+    script = iter([Status.RUNNING] * 3 + [Status.SUCCESS, Status.RUNNING, Status.FAILURE, Status.FAILURE])
+
+    class Scripted(py_trees.behaviour.Behaviour):
+        def update(self) -> Status:
+            return next(script)
+
+    root = py_trees.composites.Sequence("mission", memory=False, children=[Scripted("leaf")])
+
+    class Publisher:
+        sent: list[bytes] = []
+
+        def put(self, payload: bytes) -> None:
+            self.sent.append(payload)
+
+    written, expected, last = [], [], None
+    with SnapshotLog(tmp_path / "snapshots.txt", Publisher(), "T") as log:
+        for tick in range(1, 8):
+            root.tick_once()
+            statuses = [n.status for n in root.iterate()]
+            expected.append(statuses != last)
+            last = statuses
+            written.append(log.record(root, tick, 0.1 * tick))
+    assert written == expected == [True, False, False, True, True, True, False]
+    assert (tmp_path / "snapshots.txt").read_text().count("--- tick") == 4 == len(Publisher.sent)
+    assert log.running == ""  # the leaf failed: nothing runs
