@@ -6,12 +6,14 @@ Fields without a value are left out, positions are rounded, robot-clock stamps a
 A decision identical to the one before (same MO, same options, same choice), with only the
 blockage that caused it in between, is counted instead of printed; the count and the reason
 (``no way to the goal: waiting for one, 59 times``) follow once something else happens.
+:func:`repeats` and :class:`DecisionRun` are the one collapse of repeated decisions: the
+console's and ``trajectory.png``'s (:mod:`namo_bt.observe.plots`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 #: events shown with their fields; the others (plans, estimates, legs) are in events.jsonl
@@ -72,20 +74,55 @@ def _no_way(e: dict) -> bool:
     return bool(costs) and all(math.isinf(c) for c in costs)
 
 
-@dataclass
-class _Repeat:
-    """A run of identical decisions: the first was printed, the others are counted."""
+def repeats(previous: dict, decision: dict) -> bool:
+    """``decision`` repeats ``previous``: it says the same (:func:`describe_decision`), the same
+    MO, options, intervals, utilities and choice. Decisions are events or the report's records."""
+    return describe_decision(decision) == describe_decision(previous)
 
-    key: str
-    mo: Any
-    choice: str
-    first: float
-    last: float
-    count: int = 1
-    no_way: bool = False  # a plan failed after one of them, or every option was infinite
-    held: list[tuple[float, str]] = field(default_factory=list)  # lines since the last one
+
+@dataclass
+class DecisionRun:
+    """Decisions in a row, each repeating the one before (:func:`repeats`): said, or drawn, once
+    with the count and why they were taken again (:meth:`reason`).
+
+    Args:
+        index: the first decision's number in the mission, from 0
+        decisions: the run's decisions, in order (events or the report's records)
+        no_way: a plan failed after one of them, or every option of one was infinite
+        place: where the first was taken (x, y) [m], for a picture (None: not needed)
+    """
+
+    index: int
+    decisions: list[dict]
+    no_way: bool = False
+    place: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        self.no_way = self.no_way or any(_no_way(d) for d in self.decisions)
+
+    @property
+    def count(self) -> int:
+        return len(self.decisions)
+
+    @property
+    def mo(self) -> Any:
+        return self.decisions[0].get("mo")
+
+    @property
+    def choice(self) -> str:
+        return str(self.decisions[0].get("choice"))
+
+    def takes(self, decision: dict) -> bool:
+        """``decision`` repeats the run's last one."""
+        return repeats(self.decisions[-1], decision)
+
+    def add(self, decision: dict) -> None:
+        """One more decision of the run (it :meth:`takes` it)."""
+        self.decisions.append(decision)
+        self.no_way = self.no_way or _no_way(decision)
 
     def reason(self) -> str:
+        """Why the decision was taken again and again (:func:`repeated_reason`)."""
         return repeated_reason(self.no_way, self.mo)
 
 
@@ -100,7 +137,8 @@ class Console:
         self.write = write
         self.origin: float | None = None  # robot clock at the mission start [s]
         self._waiting: list[dict] = []  # events before the origin is known (a watcher joining late)
-        self._repeat: _Repeat | None = None
+        self._repeat: DecisionRun | None = None  # the last decision said, and its repeats
+        self._held: list[tuple[float, str]] = []  # lines since the run's last repeat
         self._running = ("", -math.inf)  # the last running leaf said, and when
 
     def start(self, origin: float) -> None:
@@ -132,7 +170,7 @@ class Console:
             self._decision(t, e, text)
         elif repeat is not None and kind == "blockage" and e.get("mo") == repeat.mo:
             if repeat.count > 1:
-                repeat.held.append((t, text))  # the cause of the next repeat, most likely
+                self._held.append((t, text))  # the cause of the next repeat, most likely
             else:
                 self._line(t, text)
         else:
@@ -143,15 +181,13 @@ class Console:
 
     def _decision(self, t: float, e: dict, text: str) -> None:
         repeat = self._repeat
-        if repeat is not None and repeat.key == text:
-            repeat.count += 1
-            repeat.last = t
-            repeat.no_way |= _no_way(e)
-            repeat.held.clear()
+        if repeat is not None and repeat.takes(e):
+            repeat.add(e)
+            self._held.clear()
             return
         self.flush()
         self._line(t, text)
-        self._repeat = _Repeat(text, e.get("mo"), str(e.get("choice")), t, t, no_way=_no_way(e))
+        self._repeat = DecisionRun(0, [e])
 
     def running(self, stamp: float, leaf: str) -> None:
         """Say the running leaf at robot time ``stamp`` [s]: when it changed, or after
@@ -167,11 +203,13 @@ class Console:
     def flush(self) -> None:
         """End a run of identical decisions: say how many and why, then the lines held."""
         repeat, self._repeat = self._repeat, None
+        held, self._held = self._held, []
         if repeat is None:
             return
         if repeat.count > 1:
-            self._line(repeat.last, f"decision at MO {repeat.mo} -> {repeat.choice} repeated "
+            first, last = float(repeat.decisions[0]["t"]), float(repeat.decisions[-1]["t"])
+            self._line(last, f"decision at MO {repeat.mo} -> {repeat.choice} repeated "
                        f"({repeat.reason()}, {repeat.count} times since "
-                       f"t={repeat.first - (self.origin or 0.0):.2f} s)")
-        for t, text in repeat.held:
+                       f"t={first - (self.origin or 0.0):.2f} s)")
+        for t, text in held:
             self._line(t, text)

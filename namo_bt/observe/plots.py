@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from namo_bt.observe.console import repeated_reason
+from namo_bt.observe.console import DecisionRun
 from namo_bt.estimators import observation
 
 #: belief-region colour by track state
@@ -354,44 +354,37 @@ def _draw_contacts(ax, trajectory, contacts, t0: float, legend: _Legend, labels:
         legend.line("contact with a wall or an MO (truth)", ls="", marker="x", color="r", mew=2, ms=9)
 
 
-@dataclass
-class _DecisionGroup:
-    """Decisions in a row at one place on one MO with one choice: one box."""
-
-    first: int  # decision number, from 0
-    decisions: list = field(default_factory=list)
-    xy: tuple = (0.0, 0.0)
-
-
-def _group_decisions(trajectory, decisions) -> list[_DecisionGroup]:
-    groups: list[_DecisionGroup] = []
+def _group_decisions(trajectory, decisions, events=()) -> list[DecisionRun]:
+    """The decisions' boxes: runs of repeated decisions (the console's collapse,
+    :class:`~namo_bt.observe.console.DecisionRun`), each split where the robot had moved
+    :data:`SAME_PLACE` or more from where its first was taken (``place``); a run had no way to
+    the goal when one of its options was infinite everywhere or a plan failed (``events``)
+    between its first and its last decision."""
+    groups: list[DecisionRun] = []
     for i, d in enumerate(decisions):
         xy = _position_at(trajectory, d["stamp"])
         if xy is None:
             continue
         last = groups[-1] if groups else None
-        if (last is not None and last.first + len(last.decisions) == i
-                and (last.decisions[-1]["mo"], last.decisions[-1]["choice"]) == (d["mo"], d["choice"])
-                and math.dist(last.xy, xy) < SAME_PLACE):
-            last.decisions.append(d)
+        if (last is not None and last.place is not None and last.index + last.count == i
+                and last.takes(d) and math.dist(last.place, xy) < SAME_PLACE):
+            last.add(d)
         else:
-            groups.append(_DecisionGroup(i, [d], xy))
+            groups.append(DecisionRun(i, [d], place=xy))
+    failed = [e["t"] for e in events if e["event"] == "plan" and not e.get("ok")]
+    for g in groups:
+        lo, hi = g.decisions[0]["stamp"], g.decisions[-1]["stamp"]
+        g.no_way = g.no_way or any(lo <= t <= hi for t in failed)
     return groups
 
 
-def _no_way(group: _DecisionGroup, events) -> bool:
-    """A plan failed between the group's first decision and the one after its last."""
-    lo, hi = group.decisions[0]["stamp"], group.decisions[-1]["stamp"]
-    return any(e["event"] == "plan" and not e.get("ok") and lo <= e["t"] <= hi for e in events)
-
-
-def _decision_text(group: _DecisionGroup, events, t0: float) -> str:
-    d, n = group.decisions[0], len(group.decisions)
+def _decision_text(group: DecisionRun, t0: float) -> str:
+    d, n = group.decisions[0], group.count
     if n == 1:
-        head = f"D{group.first + 1} t={d['stamp'] - t0:.0f} s, MO {d['mo']}"
+        head = f"D{group.index + 1} t={d['stamp'] - t0:.0f} s, MO {d['mo']}"
     else:
         last = group.decisions[-1]
-        head = (f"D{group.first + 1}–D{group.first + n} ×{n}, t={d['stamp'] - t0:.0f}–"
+        head = (f"D{group.index + 1}–D{group.index + n} ×{n}, t={d['stamp'] - t0:.0f}–"
                 f"{last['stamp'] - t0:.0f} s, MO {d['mo']}")
     lines = [head]
     for name, (lo, hi) in d["options"].items():
@@ -400,7 +393,7 @@ def _decision_text(group: _DecisionGroup, events, t0: float) -> str:
     if not d["options"]:
         lines.append(f"→{d['choice']} (no intervals: {d.get('strategy') or '?'} strategy)")
     if n > 1:
-        lines.append(repeated_reason(_no_way(group, events), d["mo"]))
+        lines.append(group.reason())
     return "\n".join(lines)
 
 
@@ -408,14 +401,14 @@ def _draw_decisions(ax, trajectory, decisions, events, t0: float, legend: _Legen
                     labels: _Labels) -> None:
     """A diamond where each decision was taken, and a box with its options' intervals and the
     choice (→), one box for a run of identical decisions at one place."""
-    groups = _group_decisions(trajectory, decisions)
-    for g in groups:
-        ax.plot(*g.xy, "kD", ms=7, zorder=7)
-        labels.avoid(g.xy)
-    for g in groups:
-        labels.place(_decision_text(g, events, t0), g.xy, fontsize=7, family="monospace", zorder=9,
+    boxes = [(g, g.place) for g in _group_decisions(trajectory, decisions, events) if g.place is not None]
+    for _, xy in boxes:
+        ax.plot(*xy, "kD", ms=7, zorder=7)
+        labels.avoid(xy)
+    for g, xy in boxes:
+        labels.place(_decision_text(g, t0), xy, fontsize=7, family="monospace", zorder=9,
                      bbox=dict(boxstyle="round", fc="white", alpha=0.9))
-    if groups:
+    if boxes:
         legend.line("decision (box: options' cost intervals [s],\n→ the choice; ×n: n in a row here)", ls="",
                     marker="D", color="k", ms=7)
 

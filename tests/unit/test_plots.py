@@ -21,13 +21,35 @@ TRAJECTORY = [(0.1 * i, 1.0 + 0.001 * (i % 7), 1.0) for i in range(3000)]  # a r
 def test_a_run_of_identical_decisions_at_one_place_is_one_box_with_the_count_and_reason():
     decisions = [_decision(1.2 + 5.1 * i) for i in range(59)] + [_decision(299.0, choice="remove:7")]
     events = [{"t": d["stamp"], "event": "plan", "ok": False} for d in decisions]
-    groups = plots._group_decisions(TRAJECTORY, decisions)
+    groups = plots._group_decisions(TRAJECTORY, decisions, events)
     assert [len(g.decisions) for g in groups] == [59, 1]
-    text = plots._decision_text(groups[0], events, 0.0)
+    text = plots._decision_text(groups[0], 0.0)
     assert text.splitlines() == ["D1–D59 ×59, t=1–297 s, MO 7",
                                  "→bypass (no intervals: bypass strategy)",
                                  "no way to the goal: waiting for one"]
-    assert plots._decision_text(groups[1], events, 0.0).startswith("D60 t=299 s, MO 7")
+    assert plots._decision_text(groups[1], 0.0).startswith("D60 t=299 s, MO 7")
+
+
+def test_the_picture_collapses_the_runs_the_console_collapses():
+    """One collapse (console.DecisionRun): the same MO and choice with other intervals is another
+    decision, in the console and in the picture; a repeat is one box only where it was taken."""
+    from namo_bt.observe.console import Console
+
+    def decision(t, lo):
+        return dict(_decision(t), t=t, event="decision", options={"bypass": [lo, lo + 10.0]},
+                    utilities={"bypass": lo})
+
+    decisions = [decision(1.0, 30.0), decision(6.0, 30.0), decision(11.0, 31.0)]
+    lines: list[str] = []
+    console = Console(lines.append)
+    console.start(0.0)
+    for d in decisions:
+        console.event(d)
+    console.flush()
+    assert sum("decision at MO 7:" in line for line in lines) == 2 and "2 times" in lines[1]
+    assert [g.count for g in plots._group_decisions(TRAJECTORY, decisions)] == [2, 1]
+    moved = [(t, x + (3.0 if t > 3.0 else 0.0), y) for t, x, y in TRAJECTORY]
+    assert [g.count for g in plots._group_decisions(moved, decisions)] == [1, 1, 1]
 
 
 def _picture_inputs():
