@@ -9,6 +9,7 @@ import threading
 from pathlib import Path
 
 from namo_bt.transport import protocol as P
+from namo_bt.transport.arguments import add_clock_arguments, add_wire_arguments
 from namo_bt.belief_store import default_state_dir
 from namo_bt.config import ConfigError
 
@@ -32,8 +33,7 @@ def mission_parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/<time>-<scenario>-<strategy>)")
     ap.add_argument("--connect", default=None, metavar="ENDPOINT",
                     help="attach to a running robot process or Zenoh router instead of starting one")
-    ap.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep")
-    ap.add_argument("--rtf", type=float, default=1.0, help="real-time factor of the realtime clock")
+    add_clock_arguments(ap)
     ap.add_argument("--gui", action="store_true", help="show PyBullet's window (needs a display)")
     ap.add_argument("--zenoh-config", default=None, metavar="FILE",
                     help="Zenoh JSON5 file of the executive's session (TLS, credentials), "
@@ -53,11 +53,7 @@ def mission_parser() -> argparse.ArgumentParser:
                          "ZeroMQ REP on PORT, PUB on PORT+1 (Groot2's default is 1667)")
     ap.add_argument("--groot-address", default="127.0.0.1", metavar="ADDR",
                     help="interface the Groot2 ports bind (default %(default)s; 0.0.0.0 for all)")
-    ap.add_argument("--wire", choices=["namo", "ros2"], default="namo",
-                    help="namo: this project's keys (docs/protocol.md); ros2: rmw_zenoh's, to "
-                         "drive a ROS 2 robot (needs --clock realtime; docs/operations.md)")
-    ap.add_argument("--domain-id", type=int, default=0, help="ROS_DOMAIN_ID of the ros2 wire")
-    ap.add_argument("--namespace", default="", help="the robot's ROS namespace on the ros2 wire")
+    add_wire_arguments(ap)
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     return ap
 

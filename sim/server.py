@@ -24,6 +24,7 @@ from typing import Any, Callable
 import zenoh
 
 from namo_bt.transport import protocol as P
+from namo_bt.transport.arguments import add_clock_arguments, add_wire_arguments
 from namo_bt.config import ConfigError, load_robot_config
 from sim.authority import Authority
 from sim.faults import FaultInjector, parse_faults
@@ -428,8 +429,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="namo-sim", description="namo-bt PyBullet robot process over Zenoh")
     ap.add_argument("--scenario", default="room", help="scenario name (configs/scenarios) or YAML file")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--clock", choices=["lockstep", "realtime"], default="lockstep")
-    ap.add_argument("--rtf", type=float, default=1.0, help="real-time factor of the realtime clock")
+    add_clock_arguments(ap)
     ap.add_argument("--listen", default=P.DEFAULT_LISTEN, help="Zenoh endpoint to listen on")
     ap.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to connect to (repeatable)")
     ap.add_argument("--mode", choices=["peer", "router"], default="peer")
@@ -441,11 +441,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                     help="Zenoh JSON5 file (TLS, credentials, access control), e.g. configs/zenoh/secure.json5")
     ap.add_argument("--faults", default=None, metavar="SPEC",
                     help="fault injection for tests: drop=P,dup=P,reorder=P,mute-actions (sim/faults.py)")
-    ap.add_argument("--wire", choices=["namo", "ros2"], default="namo",
-                    help="namo: this project's keys (docs/protocol.md); ros2: rmw_zenoh's "
-                         "(a ROS 2 robot's topics and services; realtime clock only)")
-    ap.add_argument("--domain-id", type=int, default=0, help="ROS_DOMAIN_ID of the ros2 wire")
-    ap.add_argument("--namespace", default="", help="ROS namespace of the ros2 wire's names")
+    add_wire_arguments(ap)
     a = ap.parse_args(argv)
     if a.wire == "ros2" and a.clock != "realtime":
         ap.error("--wire ros2 needs --clock realtime (lockstep stepping is the namo wire's)")

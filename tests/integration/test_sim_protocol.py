@@ -153,6 +153,6 @@ def test_the_robot_process_imports_no_executive_module():
             "print(' '.join(sorted(m for m in sys.modules if m.startswith(('namo_bt', 'py_trees', 'skimage')))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     loaded = set(out.stdout.split())
-    shared = {"namo_bt", "namo_bt.transport", "namo_bt.transport.protocol", "namo_bt.config", "namo_bt.inputs", "namo_bt.resources", "namo_bt.world",
+    shared = {"namo_bt", "namo_bt.transport", "namo_bt.transport.protocol", "namo_bt.transport.arguments", "namo_bt.config", "namo_bt.inputs", "namo_bt.resources", "namo_bt.world",
               "namo_bt.world.model", "namo_bt.world.scenario", "namo_bt.world.occupancy"}
     assert loaded <= shared, loaded - shared
