@@ -70,6 +70,8 @@ STRATEGIES: dict[str, tuple[str, bool, bool]] = {
 }
 TOKEN_TIMEOUT = 30.0  # [s, wall clock] for the robot's liveliness token and first pose
 EXIT_SUCCESS, EXIT_BAD_INPUT = 0, 2  # a failed mission exits by its code: failures.EXIT_FAILED, EXIT_ROBOT_LOST
+COMMAND_RATE = 20.0  # [Hz robot clock] a realtime robot's command, sent whatever the tree does
+COMMAND_HOLD = 0.3  # [s robot clock] a command the tree has not set again for this long is sent as zero
 INTERRUPTED = "interrupted"  # the reason of a mission that Ctrl-C or SIGTERM ended
 
 
@@ -117,6 +119,9 @@ class MissionOptions:
             realtime clock only, :mod:`namo_bt.transport.ros2_wire`)
         domain_id: ROS_DOMAIN_ID of the ros2 wire
         namespace: the robot's ROS namespace on the ros2 wire
+        command_rate: on a realtime robot, the rate the base's latest command is sent at,
+            whatever the tree is doing [Hz, robot clock]; 0: sent by the tree as it ticks
+            (a lockstep robot always gets one a step)
     """
 
     scenario: str = "warehouse-ABE"
@@ -126,6 +131,7 @@ class MissionOptions:
     connect: str | None = None
     clock: str = "lockstep"
     rtf: float = 1.0
+    command_rate: float = COMMAND_RATE
     gui: bool = False
     tree: str | None = None
     quiet: bool = False
@@ -378,6 +384,8 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
     # the statuses after every tick, on the robot clock: tree.btlog, tree.html, Groot2
     track = StatusTrack(uids, lambda: ctx.clock)
     bt.add_post_tick_handler(track)
+    if opts.clock == "realtime" and opts.command_rate > 0:
+        link.start_controller(1.0 / (opts.command_rate * opts.rtf), COMMAND_HOLD / opts.rtf)
     loop = TickLoop(bt, ctx, link, Perception(knowledge, robot_cfg.sensing.max_pose_age, events),
                     snapshots, builder, lockstep=opts.clock == "lockstep",
                     rtf=opts.rtf, time_limit=mission.time_limit, console=console, groot=groot)

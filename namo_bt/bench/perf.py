@@ -221,14 +221,24 @@ def perf_mission(trials: int | None = None, seed: int = 0, out: str | Path | Non
     return run_mission_set(where, missions)
 
 
+def perf_control(trials: int | None = None, seed: int = 0) -> dict:
+    """The command-rate section (issue 26): ``{"control": {"controller": {...}, "tree": {...}}}``,
+    the gaps between a realtime robot's ``cmd/vel`` messages with the executive's controller and
+    without it, over a room mission and inside its decisions (:mod:`namo_bt.bench.perf_control`)."""
+    from namo_bt.bench.perf_control import control_intervals
+
+    return control_intervals(trials=trials, seed=seed)
+
+
 SECTIONS: dict[str, Callable[..., dict]] = {"estimators": perf_estimators, "planner": perf_planner,
                                             "decision": perf_decision, "sim": perf_sim,
-                                            "faults": perf_faults, "mission": perf_mission}
+                                            "faults": perf_faults, "mission": perf_mission,
+                                            "control": perf_control}
 #: sections that keep files of their own under ``out`` (their functions take ``out``)
 WRITES_FILES = {"mission"}
 #: what ``namo-bench perf`` runs without ``--sections``: the mission set (minutes of missions)
 #: only when asked for
-DEFAULT_SECTIONS = [name for name in SECTIONS if name != "mission"]
+DEFAULT_SECTIONS = [name for name in SECTIONS if name not in ("mission", "control")]
 
 
 def machine_info() -> dict:

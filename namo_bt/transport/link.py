@@ -26,6 +26,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import logging
+import math
 import threading
 import time
 from dataclasses import dataclass, field
@@ -317,6 +318,54 @@ def await_reply(what: str, send: Callable[[Any], None], accept: Callable[[bytes,
     raise LinkError(f"{what}: {missing}")
 
 
+class Controller:
+    """Sends the base's latest command at a fixed rate, whatever the tree is doing (realtime).
+
+    The tree sets the command (:meth:`set`) when it ticks; this thread puts it every ``period``
+    [s wall], so a decision that keeps the tree busy delays no command. Its own deadline: a
+    command not set again within ``hold`` [s wall] is replaced by zero (a stalled tree must not
+    keep the robot driving on its last command; the robot's watchdog still stops it when
+    nothing comes at all).
+
+    Args:
+        put: publishes one command ``(v [m/s], w [rad/s])``
+        period: time between two commands [s, wall clock]
+        hold: how long a command set is sent before it is taken as stale [s, wall clock]
+    """
+
+    def __init__(self, put: Callable[[float, float], None], period: float, hold: float):
+        self._put, self.period, self.hold = put, float(period), float(hold)
+        self._lock = threading.Lock()
+        self._cmd, self._set_at = (0.0, 0.0), -math.inf
+        self.sent = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="cmd-vel", daemon=True)
+        self._thread.start()
+
+    def set(self, v: float, w: float) -> None:
+        """The command to send from now on."""
+        with self._lock:
+            self._cmd, self._set_at = (v, w), time.monotonic()
+
+    def _run(self) -> None:
+        next_at = time.monotonic()
+        while not self._stop.is_set():
+            with self._lock:
+                v, w = self._cmd if time.monotonic() - self._set_at <= self.hold else (0.0, 0.0)
+            try:
+                self._put(v, w)
+            except LinkError:  # the session is closed: nothing more to send
+                return
+            self.sent += 1
+            next_at = max(next_at + self.period, time.monotonic())  # no burst after a stall
+            self._stop.wait(next_at - time.monotonic())
+
+    def close(self) -> None:
+        """Stop sending (bounded wait for the thread)."""
+        self._stop.set()
+        self._thread.join(max(1.0, 2 * self.period))
+
+
 class RobotLink:
     """The executive's client of one robot, over ``wire`` (see the module docstring).
 
@@ -352,6 +401,8 @@ class RobotLink:
         self.dropped: collections.Counter[tuple[str, str]] = collections.Counter()
         self.received: collections.Counter[str] = collections.Counter()
         self._cmd_seq = 0
+        self._cmd_lock = threading.Lock()  # the tree's thread and the controller's both send
+        self._controller: Controller | None = None
         self._conflict = ""
         self._refused = ""
         self._published: dict[str, int] = {}  # the robot's next seq per sensing stream, as it said
@@ -553,16 +604,34 @@ class RobotLink:
 
     # -------------------------------------------------------------------- commands
 
+    def start_controller(self, period: float, hold: float) -> None:
+        """From now on :meth:`cmd_vel` sets the command a :class:`Controller` sends every
+        ``period`` [s wall] (realtime robots; a lockstep robot gets one command a step, sent
+        by the tree itself)."""
+        if self._controller is None:
+            self._controller = Controller(self._put, period, hold)
+
     def cmd_vel(self, v: float, w: float) -> None:
-        """Publish a velocity command: v [m/s] forward, w [rad/s] counter-clockwise.
+        """Command a velocity: v [m/s] forward, w [rad/s] counter-clockwise; published now, or
+        by the controller at its rate once one runs.
 
         Raises :class:`LinkError` once the session is closed."""
-        self._cmd_seq += 1
-        self.wire.put_cmd_vel(self._cmd_seq, float(v), float(w))
+        if self._controller is not None:
+            self._controller.set(float(v), float(w))
+            return
+        self._put(float(v), float(w))
+
+    def _put(self, v: float, w: float) -> None:
+        with self._cmd_lock:
+            self._cmd_seq += 1
+            self.wire.put_cmd_vel(self._cmd_seq, v, w)
 
     def stop(self) -> None:
-        """Command zero velocity (:class:`LinkError` once the session is closed)."""
-        self.cmd_vel(0.0, 0.0)
+        """Command zero velocity, published at once also with a controller (:class:`LinkError`
+        once the session is closed)."""
+        if self._controller is not None:
+            self._controller.set(0.0, 0.0)
+        self._put(0.0, 0.0)
 
     def _goal(self, action: str, request: bytes) -> GoalHandle:
         """Start an action; the robot answers at once whether it accepted the goal."""
@@ -672,6 +741,8 @@ class RobotLink:
         """Stop the robot, let the wire withdraw its tokens and close the session (given
         ``timeout`` [s], default :attr:`close_timeout`); never raises for a robot that is
         gone, and closing twice is harmless."""
+        if self._controller is not None:
+            self._controller.close()
         try:
             self.stop()
         except LinkError as exc:  # closed twice: nothing left to stop
