@@ -399,7 +399,9 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
                                          strategy=opts.strategy, seed=opts.seed,
                                          start=list(mission.start), goal=list(mission.goal),
                                          tree=str(tree_path)))
-    if not truth.wait_for(ctx.clock):
+    # a lost robot publishes no more truth: the report is not held up for it (the kill of a
+    # realtime robot between its pose and its truth of one stamp cost a whole wait)
+    if loop.failure is not Failure.ROBOT_LOST and not truth.wait_for(ctx.clock):
         log.info("no truth/pose of the mission's end (%.2f s) within 1 s: the report's truth is older", ctx.clock)
     report = {
         "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
