@@ -4,8 +4,11 @@ Parts: :mod:`sim.physics` (the PyBullet client, 100 Hz), :mod:`sim.world_builder
 the world file), :mod:`sim.base` (the differential drive, contacts), :mod:`sim.sensing` with
 :mod:`sim.sensors` (localisation, lidar, camera + ArUco), :mod:`sim.actions` (load / unload).
 
-No transport here: outputs go to an ``emit(name, payload_bytes)`` callback (``name`` is a key
-relative to ``namo/<robot>``). :mod:`sim.server` wires it to Zenoh and owns the clock.
+No transport here: outputs go to an ``emit(name, message)`` callback (``name`` is a key
+relative to ``namo/<robot>``; the message a :class:`~namo_bt.transport.protocol.Pose`,
+``Scan``, ``Markers``, or a dict: an action status, the clock, the truth, the diagnostics). Each
+wire of :mod:`sim.server` encodes it its own way (:func:`~namo_bt.transport.protocol.encode_publication`
+on the namo wire, CDR on the ROS 2 one) and owns the clock.
 
 The robot clock is ``tick * DT`` (stamps are exact multiples of 10 ms). Rates: state/pose and
 truth/pose 20 Hz (localisation.rate), lidar 10 Hz, camera 5 Hz, truth/mos and sim/clock 10 Hz,
@@ -16,7 +19,7 @@ them (314 N > 200 N); removing one needs ``load``.
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -55,11 +58,11 @@ class Simulator:
     Args:
         robot_cfg: robot.yaml
         gui: open PyBullet's window
-        emit: ``emit(key, payload)`` for every publication (key relative to ``namo/<robot>``)
+        emit: ``emit(key, message)`` for every publication (key relative to ``namo/<robot>``)
     """
 
     def __init__(self, robot_cfg: RobotConfig, gui: bool = False,
-                 emit: Callable[[str, bytes], None] | None = None):
+                 emit: Callable[[str, Any], None] | None = None):
         self.cfg = robot_cfg
         self.gui = gui
         self.pb = physics.connect(gui)
@@ -145,9 +148,9 @@ class Simulator:
         return P.encode_goal_reply(*self.actions.cancel(action, req["goal_id"]))
 
     def _report_status(self, g: Goal) -> None:
-        payload = P.encode_status(g.goal_id, g.state, g.reason, self.stamp)
-        self.step_statuses.append(P.decode_status(payload))
-        self.emit(f"actions/{g.action}/status", payload)
+        status = P.decode_status(P.encode_status(g.goal_id, g.state, g.reason, self.stamp))  # as a client reads it
+        self.step_statuses.append(status)
+        self.emit(f"actions/{g.action}/status", status)
 
     # ------------------------------------------------------------------- step
 
@@ -184,7 +187,7 @@ class Simulator:
             self._pub_markers()
         if force or t % per["truth"] == 0:
             self._pub_truth_world()
-            self.emit(P.SIM_CLOCK, P.encode_json({"stamp": self.stamp}))
+            self.emit(P.SIM_CLOCK, {"stamp": self.stamp})
         elif self.base.collisions_changed:
             self._pub_collisions()
         if force or t % per["diagnostics"] == 0:
@@ -199,13 +202,13 @@ class Simulator:
 
     def _pub_pose(self) -> None:
         ex, ey, eth, cov = self.sensing.pose_estimate(self.base, self.stamp)
-        self.emit(P.POSE, P.encode_pose(P.Pose(self.stamp, self._next("pose"), ex, ey, eth, cov)))
+        self.emit(P.POSE, P.Pose(self.stamp, self._next("pose"), ex, ey, eth, cov))
 
     def _pub_scan(self) -> None:
         r = self.sensing.scan(self.pb, self.base)
         lidar, lc = self.sensing.lidar, self.cfg.lidar
-        self.emit(P.SCAN, P.encode_scan(P.Scan(self.stamp, self._next("scan"), lidar.angle_min,
-                                               lidar.angle_increment, lc.range_min, lc.range_max, r)))
+        self.emit(P.SCAN, P.Scan(self.stamp, self._next("scan"), lidar.angle_min, lidar.angle_increment,
+                                 lc.range_min, lc.range_max, r))
 
     def visible_detections(self) -> list[P.Detection]:
         """The camera's ArUco detections now (range [m], bearing [rad] from base_link, cov)."""
@@ -213,24 +216,24 @@ class Simulator:
 
     def _pub_markers(self) -> None:
         dets = self.visible_detections()
-        self.emit(P.MARKERS, P.encode_markers(P.Markers(self.stamp, self._next("markers"), dets)))
+        self.emit(P.MARKERS, P.Markers(self.stamp, self._next("markers"), dets))
 
     def _pub_truth_pose(self, with_score: bool = False) -> None:
         x, y, th = self.base.pose()
         # the localiser's score costs a percentile over the mission: once a second only
         score = {"localisation": self.sensing.localiser.score()} if with_score else {}
         v, w = self.base.velocity()
-        self.emit(P.TRUTH_POSE, P.encode_json({
+        self.emit(P.TRUTH_POSE, {
             "stamp": self.stamp, "seq": self._next("truth"), "x": x, "y": y, "theta": th,
             "v": v, "w": w, "distance": self.base.distance, "carrying": self.actions.carried,
-            **score}))
+            **score})
 
     def _pub_collisions(self) -> None:
         b = self.base
         b.collisions_changed = False
-        self.emit(P.TRUTH_COLLISIONS, P.encode_json({
+        self.emit(P.TRUTH_COLLISIONS, {
             "stamp": self.stamp, "seq": self._next("collisions"), **b.collisions,
-            "in_contact": sorted({k[1] for k in b.contacts_now})}))
+            "in_contact": sorted({k[1] for k in b.contacts_now})})
 
     def _pub_truth_world(self) -> None:
         mos = []
@@ -239,18 +242,18 @@ class Simulator:
             mos.append({"marker_id": mid, "region": mo.truth.region, "x": mx, "y": my, "z": mz,
                         "yaw": myaw, "size": mo.size, "success_rate": mo.truth.success_rate,
                         "carried": mid == self.actions.carried})
-        self.emit(P.TRUTH_MOS, P.encode_json({"stamp": self.stamp, "seq": self._next("mos"), "mos": mos}))
+        self.emit(P.TRUTH_MOS, {"stamp": self.stamp, "seq": self._next("mos"), "mos": mos})
         self._pub_collisions()
 
     def publish_diagnostics(self) -> None:
         """Publish ``diagnostics``: input counters, camera work, watchdog, load draws."""
         cam = self.sensing.camera
-        self.emit(P.DIAGNOSTICS, P.encode_json({
+        self.emit(P.DIAGNOSTICS, {
             "stamp": self.stamp, "seq": self._next("diagnostics"), **self.counters.as_dict(),
             "camera": {"frames": cam.frames, "skipped": cam.skipped, "reused": cam.reused, "pixels": cam.pixels},
             "last_cmd_age": self.base.last_cmd_age(self.stamp),
             "watchdog": self.base.watchdog(self.stamp),
-            "loads": self.actions.outcomes.draws, **self.diagnostics_extra()}))
+            "loads": self.actions.outcomes.draws, **self.diagnostics_extra()})
 
     def mission_reply(self) -> dict:
         """The ``sim/reset`` / ``sim/mission`` reply: the current mission and stamp."""

@@ -1,5 +1,6 @@
-"""``namo-sim``: one robot process, on the namo wire (:class:`sim.server.Server`) or on
-rmw_zenoh's (:class:`sim.ros2_server.Ros2Server`), chosen by ``--wire``.
+"""``namo-sim``: one robot process (:class:`sim.server.Server`), on the namo wire
+(:class:`sim.namo_wire.NamoWire`) or on rmw_zenoh's (:class:`sim.ros2_wire.Ros2Wire`), chosen by
+``--wire``.
 
 Exit codes: 0 after a clean stop (SIGINT / SIGTERM), 2 on bad input (a config, scenario or fault
 spec, an endpoint that cannot be opened).
@@ -7,15 +8,18 @@ spec, an endpoint that cannot be opened).
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import signal
 import sys
+from typing import Callable
 
 from namo_bt.config import ConfigError
 from sim.faults import FaultSpecError
-from sim.ros2_server import Ros2Server
-from sim.server import PROFILE_ENV, Server, parse_args
+from sim.namo_wire import NamoWire
+from sim.ros2_wire import Ros2Wire
+from sim.server import PROFILE_ENV, Server, Wire, parse_args
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -28,7 +32,13 @@ def main(argv: list[str] | None = None) -> int:
             args.gui = False
     server: Server | None = None
     try:
-        server = Ros2Server(args) if args.wire == "ros2" else Server(args)
+        wire: Callable[[Server], Wire] = NamoWire
+        if args.wire == "ros2":
+            from namo_bt.transport import ros2 as R
+
+            R.typestore()  # RuntimeError without rosbags: said before PyBullet loads
+            wire = functools.partial(Ros2Wire, domain=args.domain_id, namespace=args.namespace)
+        server = Server(args, wire)
     except (ConfigError, FaultSpecError) as exc:
         print(f"namo-sim: error: {exc}", file=sys.stderr)
         return 2

@@ -1,9 +1,11 @@
-"""The robot process served over Zenoh on the namo wire (``namo-sim``, started by :mod:`sim.main`).
+"""The robot process served over Zenoh (``namo-sim``, started by :mod:`sim.main`): one server,
+on the namo wire (:class:`sim.namo_wire.NamoWire`) or the ROS 2 wire (:class:`sim.ros2_wire.Ros2Wire`).
 
 The main thread owns PyBullet. Zenoh callbacks (their own threads) only put requests on one
 FIFO queue, in arrival order, a query with its request; the main loop replies to each query
 once it has handled it (any exception becomes an ``{ok: false, error}`` reply, never a silent
-empty answer).
+empty answer). The simulator emits message objects; the wire encodes each one and names the
+publisher it goes to; the server delivers it (through the fault injector of the tests).
 
 Clocks: ``lockstep`` advances only on ``sim/step {dt}``; ``realtime --rtf X`` advances the
 robot clock at X times the wall clock (``sim/step`` is then refused).
@@ -19,22 +21,19 @@ import queue
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Protocol
 
 import zenoh
 
 from namo_bt.transport import protocol as P
 from namo_bt.transport.arguments import add_clock_arguments, add_wire_arguments
-from namo_bt.config import ConfigError, load_robot_config
-from sim.authority import Authority
+from namo_bt.config import load_robot_config
 from sim.faults import FaultInjector, parse_faults
 from sim.physics import DT
 
 TRACE = bool(os.environ.get("NAMO_SIM_TRACE"))
 PROFILE_ENV = "NAMO_SIM_PROFILE"  # a file: the serving loop runs under cProfile, its stats go there
-QUERY_TIMEOUT = 120.0  # [s wall] a ros2 service call waits at most this long for the main loop
 CMD_WAIT = 1.0  # [s wall] a step with cmd_seq waits at most this long for that cmd/vel
-TOKEN_QUERY_TIMEOUT = 1.0  # [s wall] asking Zenoh whether a holder's liveliness token is there
 SENSING_SEQ = {P.POSE: "pose", P.SCAN: "scan", P.MARKERS: "markers"}  # key -> Simulator.seqs name
 
 
@@ -56,7 +55,7 @@ class Request:
     query: Any = None  # the Zenoh query the main loop answers with ``reply`` (None: no query here)
 
 
-def _direct(callback: Callable[[Any], None]) -> Any:
+def direct(callback: Callable[[Any], None]) -> Any:
     """``callback`` run on Zenoh's receiving thread (not handed to a Python thread of its own,
     zenoh-python's default): every callback here only puts a request on the queue. Falls back
     to the plain callback where zenoh-python lacks the (unstable) option."""
@@ -66,26 +65,44 @@ def _direct(callback: Callable[[Any], None]) -> Any:
         return callback
 
 
-def _payload(sample_or_query: Any) -> bytes | None:
+def payload_of(sample_or_query: Any) -> bytes | None:
+    """A Zenoh sample's or query's payload (None: none)."""
     p = getattr(sample_or_query, "payload", None)
     if p is None:
         return None
     return bytes(p.to_bytes())
 
 
-def _attachment(sample_or_query: Any) -> bytes | None:
+def attachment_of(sample_or_query: Any) -> bytes | None:
+    """A Zenoh sample's or query's attachment (None: none)."""
     a = getattr(sample_or_query, "attachment", None)
     return None if a is None else bytes(a.to_bytes())
 
 
+class Wire(Protocol):
+    """One wire's side of the robot process (:mod:`sim.namo_wire`, :mod:`sim.ros2_wire`)."""
+
+    handlers: dict[str, Callable[[Request], None]]  # request kind -> its handler on the main loop
+
+    def diagnostics(self) -> dict: ...
+
+    def declare(self) -> None: ...
+
+    def publication(self, name: str, msg: Any) -> tuple[bytes, Callable[[bytes], None]] | None: ...
+
+    def close(self) -> None: ...
+
+
 class Server:
-    """``namo-sim``: one :class:`sim.engine.Simulator` served on one Zenoh session.
+    """``namo-sim``: one :class:`sim.engine.Simulator` served on one Zenoh session, over a wire.
 
     Args:
         args: the parsed command line (:func:`parse_args`)
+        wire: builds the wire on this server (``NamoWire`` or ``Ros2Wire``); it declares its
+            subscribers, queryables and tokens once the session is open
     """
 
-    def __init__(self, args: argparse.Namespace):
+    def __init__(self, args: argparse.Namespace, wire: Callable[[Server], Wire]):
         from sim.engine import Simulator  # PyBullet loads here, after the arguments were checked
 
         self.args = args
@@ -94,69 +111,43 @@ class Server:
         self.deferred: list[Request] = []
         self.stop = threading.Event()
         self.lockstep = args.clock == "lockstep"
-        self.handlers: dict[str, Callable[[Request], None]] = {
-            "cmd": self._on_cmd_request, "step": self._on_step, "reset": self._on_reset,
-            "mission": self._on_mission, "goal": self._on_goal, "cancel": self._on_cancel,
-            "claim": self._on_claim, "holder_gone": self._on_holder_gone,
-        }
-        self.authority = Authority(self._token_alive, self._on_authority_change)
         spec = parse_faults(args.faults)  # FaultSpecError -> exit 2
         self.delivery = FaultInjector(spec, args.seed)
-        self.pubs: dict[str, Any] = {}
         self.session: Any = None
         # During a lockstep step: the publications nobody waits for before the step's reply
         # (every key but the sensing the reply's ``last`` names), put right after the reply,
         # so the executive ticks while they go out. Each is byte for byte what was emitted.
         self.held: list[tuple[str, bytes, int, Callable[[bytes], None]]] | None = None
+        self.wire = wire(self)
+        self.handlers: dict[str, Callable[[Request], None]] = dict(self.wire.handlers)
         self.sim = Simulator(load_robot_config(args.robot_config), gui=args.gui, emit=self._emit)
         self.sim.hung_manipulator = spec["mute_actions"]
-        self.sim.diagnostics_extra = lambda: {"authority": self.authority.as_dict(),
-                                              "published": self._published()}
+        self.sim.diagnostics_extra = self.wire.diagnostics
         self.sim.reset(args.scenario, args.seed)  # ConfigError -> exit 2 before any Zenoh
         self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
         cfg = P.zenoh_config(listen=[args.listen], connect=args.connect or None, mode=args.mode,
                              lease_ms=args.lease_ms)
         self.session = zenoh.open(P.zenoh_session_config(cfg, args.zenoh_config))
-        self._declare()
+        self.wire.declare()
 
-    def _declare(self) -> None:
-        """The namo wire's subscribers, queryables and the robot's liveliness token."""
-        s = self.session
-        k = lambda name: P.key(name, self.robot)  # noqa: E731
-        self.subs = [s.declare_subscriber(k(P.CMD_VEL), _direct(self._on_cmd)),
-                     s.liveliness().declare_subscriber(k(P.HOLDER_TOKEN) + "/*", _direct(self._on_holder_token))]
-        self.queryables = [
-            s.declare_queryable(k(P.AUTHORITY_CLAIM), _direct(self._query_cb("claim", None))),
-            s.declare_queryable(k(P.SIM_STEP), _direct(self._query_cb("step", None))),
-            s.declare_queryable(k(P.SIM_RESET), _direct(self._query_cb("reset", None))),
-            s.declare_queryable(k(P.SIM_MISSION), _direct(self._query_cb("mission", None))),
-        ]
-        for action in P.ACTIONS:
-            self.queryables.append(s.declare_queryable(P.action_key(action, "goal", self.robot),
-                                                       _direct(self._query_cb("goal", action))))
-            self.queryables.append(s.declare_queryable(P.action_key(action, "cancel", self.robot),
-                                                       _direct(self._query_cb("cancel", action))))
-        self.token = s.liveliness().declare_token(k(P.ALIVE))
+    def published(self) -> dict[str, int]:
+        """Per sensing key, the seq its next message will have: a client counts what it never
+        received (``diagnostics.published``, the claim's reply)."""
+        return {key: self.sim.seqs[name] for key, name in SENSING_SEQ.items()}
 
     # ------------------------------------------------------------ zenoh side
 
-    def _emit(self, name: str, data: bytes) -> None:
-        """The simulator's output: through the delivery (faults) to the key's publisher."""
+    def _emit(self, name: str, msg: Any) -> None:
+        """The simulator's output: encoded by the wire, through the delivery (faults) to its
+        publisher."""
         if self.session is None:  # during the first reset, before the session exists
             return
-        pub = self.pubs.get(name)
-        if pub is None:
-            # action status and diagnostics must not be dropped under load; sensing may be
-            cc = (zenoh.CongestionControl.BLOCK if name.startswith("actions/") or name == P.DIAGNOSTICS
-                  else zenoh.CongestionControl.DROP)
-            pub = self.pubs[name] = self.session.declare_publisher(P.key(name, self.robot), congestion_control=cc)
+        out = self.wire.publication(name, msg)
+        if out is None:
+            return
+        data, put = out
         seq_name = SENSING_SEQ.get(name)
         seq = self.sim.seqs[seq_name] - 1 if seq_name else -1
-        key = self.authority.sensing_key
-
-        def put(d: bytes) -> None:
-            # signed: an executive believes only what this process published (sim/authority.py)
-            pub.put(d, attachment=P.sign(key, d))
         if self.held is not None and seq_name is None:
             self.held.append((name, data, seq, put))  # after the step's reply: nobody waits for it
             return
@@ -168,30 +159,13 @@ class Server:
         for name, data, seq, put in held or ():
             self.delivery.send(name, data, seq, put)
 
-    def _on_cmd(self, sample: Any) -> None:
-        # an unbounded queue: never raises
-        self.q.put(Request("cmd", None, _payload(sample), _attachment(sample)))
-
-    def _on_holder_token(self, sample: Any) -> None:
-        if sample.kind != zenoh.SampleKind.PUT:
-            self.q.put(Request("holder_gone", str(sample.key_expr).rsplit("/", 1)[-1], None))
-
-    def _token_alive(self, token: str) -> bool:
-        """Whether the liveliness token ``authority/holder/<token>`` is there (bounded query)."""
-        key = P.key(P.HOLDER_TOKEN, self.robot) + "/" + token
-        try:
-            return any(r.ok is not None for r in self.session.liveliness().get(key, timeout=TOKEN_QUERY_TIMEOUT))
-        except zenoh.ZError as exc:
-            log.warning("liveliness query %s failed: %s", key, exc)
-            return False
-
-    def _query_cb(self, kind: str, arg: Any) -> Callable[[Any], None]:
+    def query_cb(self, kind: str, arg: Any) -> Callable[[Any], None]:
         """The callback of a queryable: the query goes on the queue with its request, and the
         main loop replies to it as soon as it has handled it (:meth:`_answer`). The callback
         thread does not wait for the main loop and hand the reply back: that hand-off cost a
         thread switch on every ``sim/step``."""
         def cb(query: Any) -> None:
-            self.q.put(Request(kind, arg, _payload(query), _attachment(query), query=query))
+            self.q.put(Request(kind, arg, payload_of(query), attachment_of(query), query=query))
         return cb
 
     @staticmethod
@@ -227,127 +201,7 @@ class Server:
             self._release_held()
             req.done.set()
 
-    def _on_cmd_request(self, req: Request) -> None:
-        payload = req.payload if req.payload is not None else b""
-        counts = self.sim.counters.cmd_vel
-        refused = self.authority.check(payload, req.mac)
-        if refused:
-            counts[refused] += 1
-            return
-        stale = counts["stale"]
-        self.sim.on_cmd_vel(payload)
-        if counts["stale"] > stale and self.authority.current is not None:
-            self.authority.current.stale += 1
-
-    def _holder(self) -> str | None:
-        cur = self.authority.current
-        return cur.holder if cur is not None else None
-
-    def _refusal(self, reason: str) -> str:
-        """The words of a refused command's reply."""
-        cur = self.authority.current
-        holder = f"the robot is held by {cur.holder}" if cur else "nobody holds the robot"
-        return f"{reason.replace('_', ' ')}: {holder}; claim it on {P.AUTHORITY_CLAIM}"
-
-    def _on_claim(self, req: Request) -> None:
-        req.reply = self.authority.claim(req.payload or b"", self.sim.stamp, self._published())
-
-    def _published(self) -> dict[str, int]:
-        """Per sensing key, the seq its next message will have: a client counts what it never
-        received (``diagnostics.published``, the claim's reply)."""
-        return {key: self.sim.seqs[name] for key, name in SENSING_SEQ.items()}
-
-    def _on_holder_gone(self, req: Request) -> None:
-        self.authority.token_gone(req.arg)
-
-    def _on_authority_change(self, what: str) -> int:
-        """A lease was granted, taken over or lapsed: the robot stops (the new holder starts
-        from rest, with fresh seqs), a running goal is canceled (it was the old holder's), and
-        ``diagnostics`` tells every executive at once."""
-        sim = self.sim
-        sim.base.new_lease()
-        running = sim.actions.server.current
-        if running is not None:
-            sim.actions.cancel(running.action, None)
-        sim.publish_diagnostics()
-        return sim.seqs["diagnostics"] - 1
-
-    def _on_step(self, req: Request) -> None:
-        """``sim/step {dt[, cmd_seq]}`` -> ``{ok, stamp, last, statuses}`` (lockstep only)."""
-        sim = self.sim
-        if not self.lockstep:
-            req.reply = P.error_reply("sim/step refused: the clock is realtime")
-            return
-        held = self.authority.held_by_other(req.payload or b"", req.mac)
-        if held:
-            sim.counters.queries["foreign"] += 1
-            req.reply = P.error_reply(f"sim/step refused: {held}", holder=self._holder())
-            return
-        try:
-            dt, cmd_seq = P.decode_step_request(req.payload or b"")
-        except P.DecodeError as exc:
-            sim.counters.queries["malformed"] += 1
-            req.reply = P.error_reply(f"bad step: {exc.reason}")
-            return
-        if cmd_seq is not None and sim.cmd_seq_seen < cmd_seq:
-            self._await_cmd(cmd_seq)
-        sim.step_statuses.clear()
-        self.delivery.take_step_sent()
-        self.held = []  # released by _handle once the reply is sent
-        stamp = sim.step(dt)
-        # the last seq sent during this step on each sensing key: a client waits for these, so
-        # its next read holds exactly this step's sensing whatever order its callbacks ran in;
-        # the action statuses of this step ride on the reply too: Zenoh may deliver the status
-        # put after the reply, and a lockstep run must see it this step
-        req.reply = P.encode_json({"ok": True, "stamp": stamp, "last": self.delivery.take_step_sent(),
-                                   "statuses": list(sim.step_statuses)})
-
-    def _on_reset(self, req: Request) -> None:
-        """``sim/reset {scenario, seed}`` -> the new mission; a bad file leaves the old one."""
-        held = self.authority.held_by_other(req.payload or b"", req.mac)
-        if held:
-            self.sim.counters.queries["foreign"] += 1
-            req.reply = P.error_reply(f"sim/reset refused: {held}", holder=self._holder())
-            return
-        try:
-            r = P.decode_reset(req.payload or b"")
-        except P.DecodeError as exc:
-            self.sim.counters.queries["malformed"] += 1
-            req.reply = P.error_reply(f"bad reset: {exc.reason}")
-            return
-        self.delivery.seed(r["seed"])
-        try:
-            self.sim.reset(r["scenario"], r["seed"])
-        except ConfigError as exc:
-            # files are read and checked before the world is touched: the running scenario
-            # continues unchanged
-            req.reply = P.error_reply(str(exc))
-            return
-        self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
-        req.reply = P.encode_json(self.sim.mission_reply())
-
-    def _on_mission(self, req: Request) -> None:
-        """``sim/mission`` -> the current mission."""
-        req.reply = P.encode_json(self.sim.mission_reply())
-
-    def _on_goal(self, req: Request) -> None:
-        payload = req.payload if req.payload is not None else b""
-        refused = self.authority.check(payload, req.mac)
-        if refused:
-            self.sim.counters.goals[refused] += 1
-            req.reply = P.encode_goal_reply(False, None, self._refusal(refused))
-            return
-        req.reply = self.sim.goal(req.arg, payload)
-
-    def _on_cancel(self, req: Request) -> None:
-        refused = self.authority.check(req.payload or b"", req.mac)
-        if refused:
-            self.sim.counters.goals[refused] += 1
-            req.reply = P.encode_goal_reply(False, None, self._refusal(refused))
-            return
-        req.reply = self.sim.cancel(req.arg, req.payload)
-
-    def _await_cmd(self, cmd_seq: int) -> None:
+    def await_cmd(self, cmd_seq: int) -> None:
         """Apply cmd/vel messages still in flight up to ``cmd_seq`` (bounded wait); other
         requests that arrive meanwhile are handled after the step, in their order."""
         deadline = time.monotonic() + CMD_WAIT
@@ -407,16 +261,13 @@ class Server:
                 time.sleep(min(wait, 0.05))
 
     def close(self) -> None:
-        """Answer the queries still waiting, withdraw every declaration, close the session."""
+        """Answer the queries still waiting, let the wire withdraw its declarations, close the
+        session."""
         for req in self.deferred + list(self.q.queue):
             req.reply = P.error_reply("shutting down")
             self._answer(req)
             req.done.set()
-        for obj in [self.token, *self.subs, *self.queryables, *self.pubs.values()]:
-            try:
-                obj.undeclare()
-            except zenoh.ZError as exc:
-                log.warning("undeclare at shutdown: %s", exc)
+        self.wire.close()
         try:
             self.session.close()
         except zenoh.ZError as exc:

@@ -55,8 +55,8 @@ EXEC_PARTS = [
 SIM_PARTS = [
     ("serving loop (Server.run)", "sim/server.py", "run"),
     ("  idle: waiting for a request", "queue.py", "get"),
-    ("  sim/step", "sim/server.py", "_on_step"),
-    ("    wait for the step's cmd/vel", "sim/server.py", "_await_cmd"),
+    ("  sim/step", "sim/namo_wire.py", "_on_step"),
+    ("    wait for the step's cmd/vel", "sim/server.py", "await_cmd"),
     ("    physics tick (Simulator.advance)", "sim/engine.py", "advance"),
     ("      drive (Base.drive)", "sim/base.py", "drive"),
     ("      contacts (Base.after_tick)", "sim/base.py", "after_tick"),
@@ -71,11 +71,11 @@ SIM_PARTS = [
     ("        truth/pose", "sim/engine.py", "_pub_truth_pose"),
     ("        truth/mos + collisions", "sim/engine.py", "_pub_truth_world"),
     ("        diagnostics", "sim/engine.py", "publish_diagnostics"),
-    ("        emit: sign + put (all keys)", "sim/server.py", "_emit"),
+    ("        emit: encode, sign + put (all keys)", "sim/server.py", "_emit"),
     ("          put (Zenoh)", "~", "<method 'put' of 'builtins.Publisher' objects>"),
     ("  puts held until after a step's reply", "sim/server.py", "_release_held"),
-    ("  sim/reset", "sim/server.py", "_on_reset"),
-    ("  cmd/vel", "sim/server.py", "_on_cmd_request"),
+    ("  sim/reset", "sim/namo_wire.py", "_on_reset"),
+    ("  cmd/vel", "sim/namo_wire.py", "_on_cmd_request"),
 ]
 
 

@@ -655,3 +655,19 @@ def error_reply(reason: str, **extra: Any) -> bytes:
 def encode_iterable_floats(values: Iterable[float]) -> list[float]:
     """Plain float list (helper for JSON encoding of numpy arrays)."""
     return [float(v) for v in values]
+
+
+def encode_publication(name: str, msg: Any) -> bytes:
+    """The namo wire's payload of one of the robot's publications: ``name`` relative to
+    ``namo/<robot>``, ``msg`` as :class:`sim.engine.Simulator` emits it (a :class:`Pose`,
+    :class:`Scan` or :class:`Markers`; a status dict on ``actions/<name>/status``; a dict to go
+    as JSON on every other key)."""
+    if name == POSE:
+        return encode_pose(msg)
+    if name == SCAN:
+        return encode_scan(msg)
+    if name == MARKERS:
+        return encode_markers(msg)
+    if name.startswith("actions/") and name.endswith("/status"):
+        return encode_status(msg["goal_id"], msg["state"], msg["reason"], msg["stamp"])
+    return encode_json(msg)

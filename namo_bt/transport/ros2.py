@@ -10,7 +10,7 @@ graph tools (``ros2 node list``, ``ros2 topic list``) read.
 
 This module holds those conventions and the codecs between the ROS 2 messages and the namo
 wire's dataclasses (:mod:`namo_bt.transport.protocol`), for both the executive (:mod:`namo_bt.transport.ros2_link`)
-and the robot process (:mod:`sim.ros2_server`). Messages are serialised with ``rosbags`` (the
+and the robot process (:mod:`sim.ros2_wire`). Messages are serialised with ``rosbags`` (the
 ``ros2`` extra: pure Python, no ROS install); the standard types come from its Jazzy type store,
 the project's own (markers, load, unload, goal status) from the ``.msg`` / ``.srv`` files of
 ``namo_bt/interfaces/namo_interfaces`` (``docs/protocol.md``). No zenoh import here.

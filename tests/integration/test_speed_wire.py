@@ -19,6 +19,7 @@ import threading
 import time
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from namo_bt.transport import protocol as P
@@ -167,7 +168,7 @@ def test_a_query_callback_returns_at_once_and_the_main_loop_replies():
     server = fake_server()
     q = FakeQuery()
     t0 = time.monotonic()
-    server._query_cb("step", None)(q)  # Zenoh's thread: nobody handles the queue yet
+    server.query_cb("step", None)(q)  # Zenoh's thread: nobody handles the queue yet
     assert time.monotonic() - t0 < 0.5
     assert q.sent == [] and not q.dropped
     req = server.q.get_nowait()
@@ -182,7 +183,7 @@ def test_a_query_callback_returns_at_once_and_the_main_loop_replies():
 def test_a_failing_handler_still_answers_its_query():
     server = fake_server()
     q = FakeQuery()
-    server._query_cb("boom", None)(q)
+    server.query_cb("boom", None)(q)
     server._handle(server.q.get_nowait())
     assert json.loads(q.sent[0])["ok"] is False and "broken" in json.loads(q.sent[0])["error"]
     assert q.dropped
@@ -193,10 +194,10 @@ def test_queries_still_queued_at_shutdown_are_answered():
 
     server = fake_server()
     waiting, deferred = FakeQuery(), FakeQuery()
-    server._query_cb("step", None)(waiting)
-    server._query_cb("step", None)(deferred)
+    server.query_cb("step", None)(waiting)
+    server.query_cb("step", None)(deferred)
     server.deferred.append(server.q.get_nowait())
-    server.token, server.subs, server.queryables, server.pubs = SimpleNamespace(undeclare=lambda: None), [], [], {}
+    server.wire = SimpleNamespace(close=lambda: None)
     server.session = SimpleNamespace(close=lambda: None)
     server.sim.close = lambda: None
     Server.close(server)
@@ -210,15 +211,18 @@ def test_a_step_puts_its_sensing_before_the_reply_and_the_rest_right_after():
     before; ground truth, clock, diagnostics and statuses right after it, each once, in the
     order emitted, byte for byte; outside a step nothing is held back."""
     from sim.faults import FaultInjector, parse_faults
+    from sim.namo_wire import NamoWire
     from sim.server import Server
 
     log: list[tuple[str, bytes]] = []
     server = fake_server()
     server.robot = P.DEFAULT_ROBOT
-    server.pubs = {}
     server.delivery = FaultInjector(parse_faults(None), 0)
-    server.authority = SimpleNamespace(sensing_key=b"s" * 32, held_by_other=lambda payload, mac: "")
     server.lockstep = True
+    wire = NamoWire.__new__(NamoWire)
+    wire.server, wire.robot, wire.pubs = server, P.DEFAULT_ROBOT, {}
+    wire.authority = SimpleNamespace(sensing_key=b"s" * 32, held_by_other=lambda payload, mac: "")
+    server.wire = wire
 
     def publisher(key, congestion_control=None):
         name = key.split(f"{P.DEFAULT_ROBOT}/", 1)[1]
@@ -226,34 +230,37 @@ def test_a_step_puts_its_sensing_before_the_reply_and_the_rest_right_after():
     server.session = SimpleNamespace(declare_publisher=publisher)
     seqs = {"pose": 0, "scan": 0, "markers": 0}
 
-    def emit(name, data):
+    def emit(name, msg):
         if name in (P.POSE, P.SCAN):
             seqs["pose" if name == P.POSE else "scan"] += 1
-        Server._emit(server, name, data)
+        Server._emit(server, name, msg)
 
-    def step(dt):
-        emit(P.POSE, b"pose-1")
-        emit(P.TRUTH_POSE, b"truth-1")
-        emit(P.SIM_CLOCK, b"clock")
-        emit(P.SCAN, b"scan")
-        emit(P.POSE, b"pose-2")
-        emit(P.TRUTH_POSE, b"truth-2")
+    def pose(seq):
+        return P.Pose(0.1, seq, 1.0, 2.0, 0.0, [[1e-4, 0, 0], [0, 1e-4, 0], [0, 0, 1e-4]])
+
+    def step(dt):  # the messages as the simulator emits them: the wire encodes each as it comes
+        emit(P.POSE, pose(0))
+        emit(P.TRUTH_POSE, {"m": "truth-1"})
+        emit(P.SIM_CLOCK, {"m": "clock"})
+        emit(P.SCAN, P.Scan(0.1, 0, -3.14, 0.0175, 0.05, 10.0, np.full(360, 3.0, np.float32)))
+        emit(P.POSE, pose(1))
+        emit(P.TRUTH_POSE, {"m": "truth-2"})
         return 0.1
     server.sim = SimpleNamespace(stamp=0.0, seqs=seqs, cmd_seq_seen=0, step_statuses=[], step=step,
                                  counters=SimpleNamespace(queries={"errors": 0, "malformed": 0, "foreign": 0}))
-    server.handlers = {"step": lambda req: Server._on_step(server, req)}
+    server.handlers = {"step": lambda req: NamoWire._on_step(wire, req)}
     q = FakeQuery(P.encode_step(0.1))
     q.reply = lambda key, payload: log.append(("REPLY", payload))
-    server._query_cb("step", None)(q)
+    server.query_cb("step", None)(q)
     server._handle(server.q.get_nowait())
     names = [name for name, _ in log]
     assert names == [P.POSE, P.SCAN, P.POSE, "REPLY", P.TRUTH_POSE, P.SIM_CLOCK, P.TRUTH_POSE]
-    assert [d for name, d in log if name == P.TRUTH_POSE] == [b"truth-1", b"truth-2"]
+    assert [json.loads(d)["m"] for name, d in log if name == P.TRUTH_POSE] == ["truth-1", "truth-2"]
     assert json.loads(log[3][1])["last"] == {P.POSE: 1, P.SCAN: 0}
     assert server.held is None
     log.clear()
-    emit(P.TRUTH_POSE, b"truth-3")  # outside a step: at once
-    assert log == [(P.TRUTH_POSE, b"truth-3")]
+    emit(P.TRUTH_POSE, {"m": "truth-3"})  # outside a step: at once
+    assert log == [(P.TRUTH_POSE, P.encode_json({"m": "truth-3"}))]
 
 
 def test_the_bypass_model_is_loaded_once_per_file_version(monkeypatch):

@@ -3,8 +3,8 @@
 One executive commands the robot at a time: its commands carry its lease and an HMAC under the
 lease's secret key (``sim/authority.py``). A command without that signature (a stranger on the
 network, a copied lease, a replayed signature) must never move the robot or start an action.
-The authority is tested as it is; the server's handlers are the real ones on a server built
-without Zenoh or PyBullet (``Server.__new__``), with a stand-in simulator that records what
+The authority is tested as it is; the namo wire's handlers are the real ones on a server built
+without Zenoh or PyBullet (``Server.__new__``, ``NamoWire.__new__``), with a stand-in simulator that records what
 reaches it. The end-to-end floods over Zenoh are in ``tests/test_authority.py``.
 """
 
@@ -16,6 +16,7 @@ from types import SimpleNamespace
 
 from namo_bt.transport import protocol as P
 from sim.authority import Authority
+from sim.namo_wire import NamoWire
 from sim.server import Request, Server
 
 
@@ -49,7 +50,7 @@ def test_with_nobody_holding_the_robot_every_command_is_refused():
     assert authority.check(_cmd(2, None), None) == "no_lease"
 
 
-def _server() -> tuple[Server, SimpleNamespace, P.Grant]:
+def _server() -> tuple[NamoWire, SimpleNamespace, P.Grant]:
     """The real server's handlers on a held authority and a simulator that records."""
     authority, grant = _held()
     sim = SimpleNamespace(cmds=[], goals_started=[], stamp=0.0,
@@ -59,8 +60,10 @@ def _server() -> tuple[Server, SimpleNamespace, P.Grant]:
     sim.on_cmd_vel = sim.cmds.append
     sim.goal = lambda action, payload: sim.goals_started.append(action) or P.encode_goal_reply(True, "g1")
     server = Server.__new__(Server)
-    server.authority, server.sim, server.lockstep = authority, sim, True
-    return server, sim, grant
+    server.sim, server.lockstep = sim, True
+    wire = NamoWire.__new__(NamoWire)  # the namo wire's real handlers, on no Zenoh session
+    wire.server, wire.authority = server, authority
+    return wire, sim, grant
 
 
 def test_an_unsigned_cmd_vel_never_reaches_the_base():

@@ -1,4 +1,5 @@
-"""``namo-sim --wire ros2``: the same robot, served as a ROS 2 robot on rmw_zenoh's wire.
+"""The ROS 2 wire of the robot process (``namo-sim --wire ros2``): the same robot, served as a
+ROS 2 robot on rmw_zenoh's wire.
 
 A ROS 2 node ``namo_sim`` (its liveliness tokens under ``@ros2_lv/``) publishes ``scan``
 (sensor_msgs/LaserScan), ``amcl_pose`` (geometry_msgs/PoseWithCovarianceStamped), ``markers``
@@ -15,120 +16,134 @@ and goal is taken, the latest command wins (the base's watchdog still stops the 
 commands stop).
 """
 
+
 from __future__ import annotations
 
 import logging
 import time
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import zenoh
 
 from namo_bt.transport import protocol as P
 from namo_bt.transport import ros2 as R
-from sim.server import QUERY_TIMEOUT, SENSING_SEQ, Request, Server, _attachment, _payload
+from sim.namo_wire import NamoWire
+from sim.server import Request, payload_of, attachment_of
+
+if TYPE_CHECKING:
+    from sim.server import Server
 
 log = logging.getLogger("namo-sim")
 
+QUERY_TIMEOUT = 120.0  # [s wall] a ros2 service call waits at most this long for the main loop
+SENSING_SEQ = {P.POSE: "pose", P.SCAN: "scan", P.MARKERS: "markers"}  # key -> Simulator.seqs name
 
-class Ros2Server(Server):
-    """``namo-sim --wire ros2``: :class:`sim.server.Server` with rmw_zenoh's keys and payloads.
+
+class Ros2Wire:
+    """The ROS 2 wire's side of a :class:`sim.server.Server`; what stays on the namo keys (the
+    truth, ``diagnostics``, ``sim/mission``) goes through a :class:`~sim.namo_wire.NamoWire` of
+    its own that serves only the mission.
 
     Args:
-        args: the parsed command line (:func:`sim.server.parse_args`)
+        server: the server it serves
+        domain: ROS_DOMAIN_ID
+        namespace: the robot's ROS namespace
     """
 
-    def __init__(self, args):
-        self.domain, self.namespace = args.domain_id, R.check_namespace(args.namespace)
-        R.typestore()  # RuntimeError without rosbags: said before PyBullet loads
-        self._ros2_cmd_seq = 0
-        super().__init__(args)
-        self.handlers.update({"ros2_cmd": self._on_ros2_cmd, "ros2_goal": self._on_ros2_goal,
-                              "ros2_cancel": self._on_ros2_cancel})
-
-    def _declare(self) -> None:
-        s = self.session
-        self.zid = str(s.info.zid())
+    def __init__(self, server: Server, domain: int, namespace: str):
+        self.server = server
+        self.domain, self.namespace = domain, R.check_namespace(namespace)
+        self.namo = NamoWire(server, serves=("mission",), alive=False)
+        self._cmd_seq = 0
         self._entities = 0
-        self.tokens = [s.liveliness().declare_token(
-            R.node_token(self.domain, self.zid, 0, R.NODE_ROBOT, self.namespace))]
-        # namo stream name -> (ROS 2 name, type, encoder of the namo payload, QoS)
-        self.routes: dict[str, tuple[str, str, Callable[[bytes], bytes], str]] = {
-            P.POSE: (R.POSE, R.POSE_TYPE, lambda d: R.encode_pose(P.decode_pose(d)), R.QOS_DEFAULT),
-            P.SCAN: (R.SCAN, R.SCAN_TYPE, lambda d: R.encode_scan(P.decode_scan(d)), R.QOS_SENSOR),
-            P.MARKERS: (R.MARKERS, R.MARKERS_TYPE, lambda d: R.encode_markers(P.decode_markers(d)),
-                        R.QOS_DEFAULT),
-            P.SIM_CLOCK: (R.CLOCK, R.CLOCK_TYPE, lambda d: R.encode_clock(float(P.decode_json(d)["stamp"])),
-                          R.QOS_DEFAULT),
+        self.tokens: list[Any] = []
+        self.decls: list[Any] = []
+        # namo stream name -> (ROS 2 name, type, CDR encoder of the message, QoS)
+        self.routes: dict[str, tuple[str, str, Callable[[Any], bytes], str]] = {
+            P.POSE: (R.POSE, R.POSE_TYPE, R.encode_pose, R.QOS_DEFAULT),
+            P.SCAN: (R.SCAN, R.SCAN_TYPE, R.encode_scan, R.QOS_SENSOR),
+            P.MARKERS: (R.MARKERS, R.MARKERS_TYPE, R.encode_markers, R.QOS_DEFAULT),
+            P.SIM_CLOCK: (R.CLOCK, R.CLOCK_TYPE, lambda m: R.encode_clock(float(m["stamp"])), R.QOS_DEFAULT),
         }
         for action in P.ACTIONS:
-            self.routes[f"actions/{action}/status"] = (
-                R.status_topic(action), R.STATUS_TYPE, lambda d: R.encode_status(P.decode_status(d)),
-                R.QOS_DEFAULT)
-        self.ros2_pubs: dict[str, tuple[Any, bytes, list[int]]] = {}
+            self.routes[f"actions/{action}/status"] = (R.status_topic(action), R.STATUS_TYPE, R.encode_status,
+                                                       R.QOS_DEFAULT)
+        self.pubs: dict[str, tuple[Any, bytes, list[int]]] = {}
+        self.handlers: dict[str, Callable[[Request], None]] = {
+            **self.namo.handlers, "ros2_cmd": self._on_ros2_cmd, "ros2_goal": self._on_ros2_goal,
+            "ros2_cancel": self._on_ros2_cancel}
+
+    def diagnostics(self) -> dict:
+        """The namo wire's blocks of ``diagnostics`` (its authority is nobody's here)."""
+        return self.namo.diagnostics()
+
+    def declare(self) -> None:
+        """The node and its entities' liveliness tokens, the topics and the services."""
+        s = self.server.session
+        self.zid = str(s.info.zid())
+        self.tokens.append(s.liveliness().declare_token(
+            R.node_token(self.domain, self.zid, 0, R.NODE_ROBOT, self.namespace)))
         for name, (topic, typ, _, qos) in self.routes.items():
             token = self._entity("MP", topic, typ, qos)
             cc = zenoh.CongestionControl.BLOCK if name.startswith("actions/") else zenoh.CongestionControl.DROP
             pub = s.declare_publisher(R.topic_key(self.domain, topic, typ, self.namespace), congestion_control=cc)
-            self.ros2_pubs[name] = (pub, R.gid(token), [0])
+            self.pubs[name] = (pub, R.gid(token), [0])
         self._entity("MS", R.CMD_VEL, R.TWIST_TYPE, R.QOS_DEFAULT)
-        self.subs = [s.declare_subscriber(R.topic_key(self.domain, R.CMD_VEL, R.TWIST_TYPE, self.namespace),
-                                          self._on_ros2_twist)]
-        self.queryables = [s.declare_queryable(P.key(P.SIM_MISSION, self.robot), self._query_cb("mission", None))]
+        self.decls.append(s.declare_subscriber(R.topic_key(self.domain, R.CMD_VEL, R.TWIST_TYPE, self.namespace),
+                                               self._on_ros2_twist))
+        self.namo.declare()
         for action in P.ACTIONS:
             for service, typ, kind in ((R.goal_service(action), R.GOAL_SRVS[action], "ros2_goal"),
                                        (R.cancel_service(action), R.CANCEL_SRV, "ros2_cancel")):
                 self._entity("SS", service, typ, R.QOS_DEFAULT)
-                self.queryables.append(s.declare_queryable(
+                self.decls.append(s.declare_queryable(
                     R.topic_key(self.domain, service, typ, self.namespace), self._service_cb(kind, action),
                     complete=True))
-        self.token = self.tokens[0]
 
     def _entity(self, kind: str, name: str, typ: str, qos: str) -> str:
         """Declare one entity's liveliness token; returns its key (its GID is hashed from it)."""
         self._entities += 1
         token = R.entity_token(self.domain, self.zid, 0, self._entities, kind, R.NODE_ROBOT, name, typ,
                                self.namespace, qos)
-        self.tokens.append(self.session.liveliness().declare_token(token))
+        self.tokens.append(self.server.session.liveliness().declare_token(token))
         return token
 
     # ------------------------------------------------------------ zenoh side
 
-    def _emit(self, name: str, data: bytes) -> None:
-        """Sensing, clock and goal statuses in CDR on their ROS 2 topics; the rest (ground truth,
-        diagnostics) on the namo keys."""
-        route = self.routes.get(name) if self.session is not None else None
+    def publication(self, name: str, msg: Any) -> tuple[bytes, Callable[[bytes], None]] | None:
+        """Sensing, clock and goal statuses in CDR on their ROS 2 topics; the rest (ground
+        truth, diagnostics) on the namo keys."""
+        route = self.routes.get(name)
         if route is None:
-            super()._emit(name, data)
-            return
-        pub, gid, count = self.ros2_pubs[name]
+            return self.namo.publication(name, msg)
+        pub, gid, count = self.pubs[name]
         try:
-            cdr = route[2](data)
-        except P.DecodeError as exc:  # the simulator's own payload: a bug, said, never raised
-            log.error("cannot put %s in CDR: %s", name, exc.reason)
-            return
+            cdr = route[2](msg)
+        except (P.DecodeError, ValueError, KeyError) as exc:  # the simulator's own message: a bug, said
+            log.error("cannot put %s in CDR: %s", name, exc)
+            return None
         seq_name = SENSING_SEQ.get(name)
-        seq = self.sim.seqs[seq_name] - 1 if seq_name else -1
+        seq = self.server.sim.seqs[seq_name] - 1 if seq_name else -1
 
         def put(d: bytes) -> None:
             # rmw_zenoh numbers a publisher's samples from 1; a duplicate keeps its number
             count[0] = seq + 1 if seq >= 0 else count[0] + 1
             pub.put(d, attachment=R.Attachment(count[0], time.time_ns(), gid).to_bytes())
-
-        self.delivery.send(name, cdr, seq, put)
+        return cdr, put
 
     def _on_ros2_twist(self, sample: Any) -> None:
-        self.q.put(Request("ros2_cmd", None, _payload(sample), _attachment(sample)))
+        self.server.q.put(Request("ros2_cmd", None, payload_of(sample), attachment_of(sample)))
 
     def _service_cb(self, kind: str, action: str) -> Callable[[Any], None]:
         def cb(query: Any) -> None:
-            req = Request(kind, action, _payload(query), _attachment(query))
+            req = Request(kind, action, payload_of(query), attachment_of(query))
             try:
                 att = R.decode_attachment(req.mac)
             except P.DecodeError as exc:  # rmw_zenoh's clients always attach: not one of them
-                self.sim.counters.queries["malformed"] += 1
+                self.server.sim.counters.queries["malformed"] += 1
                 log.warning("%s request dropped: %s", kind, exc.reason)
                 return
-            self.q.put(req)
+            self.server.q.put(req)
             if not req.done.wait(QUERY_TIMEOUT):
                 log.warning("%s: the simulator did not answer", kind)
                 return
@@ -144,26 +159,26 @@ class Ros2Server(Server):
 
     def _on_ros2_cmd(self, req: Request) -> None:
         """A Twist: the base takes it as the newest command (ROS 2 has no leases)."""
-        counts = self.sim.counters.cmd_vel
+        counts = self.server.sim.counters.cmd_vel
         try:
             R.decode_attachment(req.mac)
             v, w = R.decode_twist(req.payload or b"")
         except P.DecodeError as exc:
             counts[exc.kind] += 1
             return
-        self._ros2_cmd_seq += 1
-        self.sim.on_cmd_vel(P.encode_cmd_vel(P.CmdVel(self._ros2_cmd_seq, v, w)))
+        self._cmd_seq += 1
+        self.server.sim.on_cmd_vel(P.encode_cmd_vel(P.CmdVel(self._cmd_seq, v, w)))
 
     def _on_ros2_goal(self, req: Request) -> None:
         action = req.arg
         try:
             goal = R.goal_request_to_namo(action, req.payload or b"")
-            reply = P.decode_goal_reply(self.sim.goal(action, goal))
+            reply = P.decode_goal_reply(self.server.sim.goal(action, goal))
         except P.DecodeError as exc:
-            self.sim.counters.queries["malformed"] += 1
+            self.server.sim.counters.queries["malformed"] += 1
             reply = {"accepted": False, "goal_id": None, "reason": f"bad request: {exc.reason}"}
         except Exception as exc:  # answered in CDR: a ROS 2 client cannot read the namo error reply
-            self.sim.counters.queries["errors"] += 1
+            self.server.sim.counters.queries["errors"] += 1
             log.error("%s request failed", action, exc_info=True)
             reply = {"accepted": False, "goal_id": None, "reason": f"internal error: {exc}"}
         req.reply = R.encode_goal_response(action, reply)
@@ -171,25 +186,22 @@ class Ros2Server(Server):
     def _on_ros2_cancel(self, req: Request) -> None:
         try:
             cancel = R.cancel_request_to_namo(req.payload or b"")
-            reply = P.decode_goal_reply(self.sim.cancel(req.arg, cancel))
+            reply = P.decode_goal_reply(self.server.sim.cancel(req.arg, cancel))
         except P.DecodeError as exc:
-            self.sim.counters.queries["malformed"] += 1
+            self.server.sim.counters.queries["malformed"] += 1
             reply = {"accepted": False, "reason": f"bad request: {exc.reason}"}
         except Exception as exc:  # answered in CDR, as a goal is
-            self.sim.counters.queries["errors"] += 1
+            self.server.sim.counters.queries["errors"] += 1
             log.error("%s cancel failed", req.arg, exc_info=True)
             reply = {"accepted": False, "reason": f"internal error: {exc}"}
         req.reply = R.encode_cancel_response(reply)
 
     def close(self) -> None:
-        for pub, _, _ in getattr(self, "ros2_pubs", {}).values():
+        """Withdraw the topics, services, entities and node, then the namo part."""
+        for obj in [*(p for p, _, _ in self.pubs.values()), *self.decls, *reversed(self.tokens)]:
             try:
-                pub.undeclare()
+                obj.undeclare()
             except zenoh.ZError as exc:
                 log.warning("undeclare at shutdown: %s", exc)
-        for token in getattr(self, "tokens", [])[1:]:
-            try:
-                token.undeclare()
-            except zenoh.ZError as exc:
-                log.warning("undeclare at shutdown: %s", exc)
-        super().close()
+        self.pubs, self.decls, self.tokens = {}, [], []
+        self.namo.close()
