@@ -24,7 +24,12 @@
                       <LoadMO name="load" target="{target_mo}" />
                     </Sequence>
                   </RetryUntilSuccessful>
-                  <CarryToStock name="carry" plan="{removal_plan}" stock="{stock}" />
+                  <Sequence name="carry">
+                    <BackOut name="backout" plan="{removal_plan}" />
+                    <TakeStock name="take_stock" plan="{removal_plan}" stock="{stock}" carry_plan="{carry_plan}" leg_started="{carry_started}" replanned="{carry_replanned}" />
+                    <NudgeForTurn name="nudge" plan="{carry_plan}" />
+                    <CarryToStand name="to_stand" plan="{carry_plan}" leg_started="{carry_started}" replanned="{carry_replanned}" />
+                  </Sequence>
                   <RetryUntilSuccessful name="unload_attempts" num_attempts="3">
                     <UnloadMO name="unload" target="{target_mo}" stock="{stock}" />
                   </RetryUntilSuccessful>
@@ -47,9 +52,13 @@
       <input_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan to follow</input_port>
     </Action>
     <Condition ID="AtGoal" />
-    <Action ID="CarryToStock">
-      <input_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan to follow</input_port>
-      <output_port name="stock" type="StockPose">planning.stock.StockPose where the MO goes</output_port>
+    <Action ID="BackOut">
+      <input_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan being carried out</input_port>
+    </Action>
+    <Action ID="CarryToStand">
+      <input_port name="leg_started" type="float">robot time the carry leg started [s]</input_port>
+      <input_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan whose carry leg to drive</input_port>
+      <input_port name="replanned" type="str" default="">why the carry leg was replanned ('' when it was not)</input_port>
     </Action>
     <Action ID="Decide">
       <input_port name="strategy" type="str" default="laplace">node parameter</input_port>
@@ -85,6 +94,9 @@
     <Action ID="MarkBypassed">
       <input_port name="mo" type="int" default="-1">marker id of the MO being bypassed (-1: none)</input_port>
     </Action>
+    <Action ID="NudgeForTurn">
+      <input_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan whose carry leg is next</input_port>
+    </Action>
     <Action ID="PlanPath">
       <input_port name="bypass" type="int" default="-1">MO being bypassed (-1: none)</input_port>
       <input_port name="static_only" type="bool" default="False">plan on the static map alone (the first plan)</input_port>
@@ -96,6 +108,13 @@
       <output_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan to execute</output_port>
     </Action>
     <Action ID="RevealTruth" />
+    <Action ID="TakeStock">
+      <input_port name="plan" type="RemovalPlan">removal_plan.RemovalPlan being carried out</input_port>
+      <output_port name="carry_plan" type="RemovalPlan">removal_plan.RemovalPlan whose carry leg to drive (replanned or not)</output_port>
+      <output_port name="leg_started" type="float">robot time the carry leg started [s]</output_port>
+      <output_port name="replanned" type="str">why the carry leg was replanned ('' when it was not)</output_port>
+      <output_port name="stock" type="StockPose">planning.stock.StockPose where the MO goes</output_port>
+    </Action>
     <Action ID="UnloadMO">
       <input_port name="timeout" type="float" default="30.0">node parameter</input_port>
       <input_port name="stock" type="StockPose">planning.stock.StockPose where the MO goes</input_port>

@@ -6,7 +6,8 @@ import functools
 
 from namo_bt.behaviours.approach_mo import ApproachMO
 from namo_bt.behaviours.at_goal import AtGoal
-from namo_bt.behaviours.carry_to_stock import CarryToStock
+from namo_bt.behaviours.back_out import BackOut
+from namo_bt.behaviours.carry_to_stand import CarryToStand
 from namo_bt.behaviours.decide import Decide
 from namo_bt.behaviours.detect_mos import DetectMOs
 from namo_bt.behaviours.estimate_options import EstimateOptions
@@ -14,14 +15,16 @@ from namo_bt.behaviours.follow_path import FollowPath
 from namo_bt.behaviours.is_removal import IsRemoval
 from namo_bt.behaviours.load_mo import LoadMO
 from namo_bt.behaviours.mark_bypassed import MarkBypassed
+from namo_bt.behaviours.nudge_for_turn import NudgeForTurn
 from namo_bt.behaviours.plan_path import PlanPath
 from namo_bt.behaviours.plan_removal import PlanRemoval
 from namo_bt.behaviours.reveal_truth import RevealTruth
+from namo_bt.behaviours.take_stock import TakeStock
 from namo_bt.behaviours.unload_mo import UnloadMO
 
 LEAVES = {cls.__name__: cls for cls in (
     PlanPath, FollowPath, DetectMOs, EstimateOptions, Decide, IsRemoval, PlanRemoval, ApproachMO,
-    LoadMO, CarryToStock, UnloadMO, MarkBypassed, AtGoal, RevealTruth)}
+    LoadMO, BackOut, TakeStock, NudgeForTurn, CarryToStand, UnloadMO, MarkBypassed, AtGoal, RevealTruth)}
 
 
 def mission_leaves(context) -> dict:

@@ -17,6 +17,7 @@ from py_trees.common import Status
 from py_trees.parsers import behaviour_tree_xml
 
 from fixtures_world import context, corridor_grid, knowledge, place, settings
+from safety_fakes import shipped
 from namo_bt import trees
 from namo_bt.pricing.costs import removal_option
 from namo_bt.pricing.options import estimate_options
@@ -105,12 +106,12 @@ def test_approach_from_elsewhere_replans_from_where_the_robot_is(tmp_path):
 
 
 def _carry(tmp_path, k, plan, pose):
+    """The shipped tree's carry (back out, take the stock, nudge, carry to the stand), ticked once."""
     ctx, events = context(k, pose, GOAL)
-    leaf = _leaf(tmp_path, ctx, '<CarryToStock name="carry" plan="{removal_plan}" stock="{stock}"/>',
-                 {"/removal_plan": plan})
+    carry = _leaf(tmp_path, ctx, shipped("namounc", "carry"), {"/removal_plan": plan})
     k.tracks[1].state = "carried"
-    leaf.tick_once()
-    return ctx, events, leaf
+    carry.tick_once()
+    return ctx, events, carry
 
 
 def test_carry_takes_the_priced_stock_region_and_leg(tmp_path):
@@ -118,7 +119,7 @@ def test_carry_takes_the_priced_stock_region_and_leg(tmp_path):
     ctx, events, leaf = _carry(tmp_path, k, plan, (*plan.backout, 0.0))
     assert _replans(events) == []
     assert py_trees.blackboard.Blackboard.get("/stock") is plan.stock
-    assert leaf.plan.carry is plan.carry
+    assert py_trees.blackboard.Blackboard.get("/carry_plan").carry is plan.carry
     legs = [f["leg"] for kind, f in events if kind == "leg"]
     assert legs == ["backout"]
 
@@ -132,7 +133,8 @@ def test_carry_backs_out_the_planned_distance_not_further(tmp_path):
     assert ctx.link.commands and ctx.link.commands[-1][0] < 0  # reversing
     # the loaded footprint nowhere free (as beside a wall it backs out along): reversing goes
     # on past the plan's point only by AT_BACKOUT_TOLERANCE, so the priced carry leg holds
-    leaf.loaded_among = leaf.loaded_among.with_occupied(np.ones_like(leaf.loaded_among.occupied))
+    backout = leaf.children[0]
+    backout.loaded_among = backout.loaded_among.with_occupied(np.ones_like(backout.loaded_among.occupied))
     place(ctx, (*(plan.approach + 0.6 * away), heading), 1.0)
     leaf.tick_once()
     assert ctx.link.commands[-1][0] < 0  # 0.6 m: within the tolerance, still reversing

@@ -82,8 +82,8 @@ def test_the_robot_driving_on_stops_short_of_an_obstacle_only_the_lidar_sees(tmp
 
 def _drive(kind: str, tmp_path, **robot_args):
     """A drive leaf of the removal world with its robot: following the approach leg, the
-    approach, a retried approach (at the stand, facing away: it only turns), or the carry
-    backing out 0.5 m with the MO on the lift."""
+    approach, a retried approach (at the stand, facing away: it only turns), or the shipped
+    tree's carry backing out 0.5 m with the MO on the lift (its BackOut leaf is the tip)."""
     import dataclasses
 
     k, plan = _removal_world()
@@ -105,12 +105,11 @@ def _drive(kind: str, tmp_path, **robot_args):
         k.tracks[1].state = "carried"
         robot = FakeRobot((*plan.approach, _facing_mo(plan)), **robot_args)
         ctx, events = mission_context(k, robot, R_GOAL)
-        root = build(tmp_path, ctx, '<CarryToStock name="carry" plan="{removal_plan}" stock="{stock}"/>',
-                     {"/removal_plan": plan})
+        root = build(tmp_path, ctx, shipped("namounc", "carry"), {"/removal_plan": plan})
     return root, ctx, robot, events
 
 
-DRIVES = ["FollowPath", "ApproachMO", "CarryToStock"]
+DRIVES = ["FollowPath", "ApproachMO", "BackOut"]
 
 
 @pytest.mark.parametrize("kind", DRIVES)
@@ -121,7 +120,7 @@ def test_a_drive_never_commands_motion_once_the_pose_is_older_than_max_pose_age(
     assert moving(robot), "it drove while the pose was fresh"
     assert moving(robot, after=0.5 + limit) == [], "it drove on a stale pose"
     assert robot.stops and robot.stops[0] <= 0.5 + limit + ctx.dt + 1e-9
-    assert "waiting for fresh sensing" in root.feedback_message and P.POSE in root.feedback_message
+    assert "waiting for fresh sensing" in root.tip().feedback_message and P.POSE in root.tip().feedback_message
     assert [kind for kind, _ in events].count("sensing_stale") == 1
 
 
@@ -132,7 +131,7 @@ def test_a_drive_never_commands_motion_once_the_scan_is_older_than_max_scan_age(
     assert run(root, ctx, robot, 3.0) == Status.RUNNING
     assert moving(robot, after=0.5 + limit) == [], "it drove on a stale scan"
     assert robot.stops and robot.stops[0] <= 0.5 + limit + ctx.dt + 1e-9
-    assert P.SCAN in root.feedback_message
+    assert P.SCAN in root.tip().feedback_message
     assert [kind for kind, _ in events].count("sensing_stale") == 1
 
 
@@ -206,7 +205,7 @@ def test_the_mission_ends_as_sensing_lost_once_the_pose_or_scan_is_older_than_lo
     ("FollowPath", "stuck: no progress"),
     ("ApproachMO", "stuck on the way to the MO"),
     ("ApproachMO-retry", "stuck on the way to the MO"),  # the turn in place to face the MO
-    ("CarryToStock", "stuck backing out with MO 1"),
+    ("BackOut", "stuck backing out with MO 1"),
 ])
 def test_a_drive_that_makes_no_progress_for_stuck_time_stops_and_fails(tmp_path, kind, why):
     root, ctx, robot, _ = _drive(kind, tmp_path, stalled=True)
@@ -214,7 +213,7 @@ def test_a_drive_that_makes_no_progress_for_stuck_time_stops_and_fails(tmp_path,
     assert run(root, ctx, robot, stuck_time - 0.5) == Status.RUNNING  # not before
     assert moving(robot), "it tried"
     assert run(root, ctx, robot, stuck_time + 5.0) == Status.FAILURE
-    assert root.feedback_message == why
+    assert root.tip().feedback_message == why
     assert stuck_time < robot.t <= stuck_time + 0.2 + 1e-9
     assert robot.stops and robot.stops[-1] == robot.t
     assert moving(robot, after=robot.t - 1e-6) == []
