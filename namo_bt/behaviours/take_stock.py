@@ -65,20 +65,26 @@ class TakeStock(MissionLeaf, register=False):
         if self.replanned:
             self.emit("replan", mo=mid, leg="carry", reason=self.replanned,
                       ok=plan is not None and plan.carry is not None)
-        if plan is not None:
-            assert plan.stock is not None  # a priced plan is feasible, a replanned one has its stock
-            self.plan = plan
-            self._set_output("stock", plan.stock)
-            self.emit("stock", mo=mid, x=plan.stock.x, y=plan.stock.y, ok=plan.carry is not None)
-        if plan is None or plan.carry is None:
-            self.end_leg("carry", Status.FAILURE, self.plan, self.replanned)
-            return self.fail(Failure.NOT_REMOVABLE, f"no stock region for MO {mid}")
+        if plan is None:
+            return self._none_left()
+        stock = plan.stock
+        assert stock is not None  # a priced plan is feasible, a replanned one has its stock
+        self.plan = plan
+        self._set_output("stock", stock)
+        self.emit("stock", mo=mid, x=stock.x, y=stock.y, ok=plan.carry is not None)
+        if plan.carry is None:
+            return self._none_left()
         self._set_output("carry_plan", plan)
         self._set_output("leg_started", float(self.leg_started))
         self._set_output("replanned", self.replanned)
-        self.feedback_message = (f"stock ({plan.stock.x:.2f}, {plan.stock.y:.2f}) for MO {mid}"
+        self.feedback_message = (f"stock ({stock.x:.2f}, {stock.y:.2f}) for MO {mid}"
                                  + (f", carry leg replanned: {self.replanned}" if self.replanned else ""))
         return Status.SUCCESS
+
+    def _none_left(self) -> Status:
+        """FAILURE: no stock region or no carry leg is left; the ``carry`` leg ends here."""
+        self.end_leg("carry", Status.FAILURE, self.plan, self.replanned)
+        return self.fail(Failure.NOT_REMOVABLE, f"no stock region for MO {self.plan.marker_id}")
 
     def _why_replan(self, here: np.ndarray) -> str:
         """Why the priced stock region or carry leg no longer holds ("" when it holds)."""
