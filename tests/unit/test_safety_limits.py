@@ -18,13 +18,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import py_trees
 import pytest
 from py_trees.common import Status
 
 from fixtures_world import corridor_grid, knowledge, settings
 from namo_bt.pricing.costs import removal_option
 from namo_bt.pricing.options import estimate_options
-from safety_fakes import FakeRobot, build, mission_context, mission_loop, moving, run, shipped
+from safety_fakes import FakeRobot, build, mission_context, mission_loop, moving, run, sense, shipped
 
 START, GOAL = (1.0, 2.5, 0.0), (9.0, 2.5)  # the empty corridor
 R_START, R_GOAL, R_MO = (1.0, 0.7, 0.0), (9.0, 0.7), (3.6, 0.7)  # tests/test_removal_leaves.py's
@@ -153,7 +154,7 @@ def test_a_loaded_turn_goes_the_way_round_that_keeps_the_mo_off_what_the_lidar_s
     heading = _facing(plan.approach, R_MO)  # as loaded; the carry leg starts with a left turn of 140 deg
     # a thin post behind on the right, ``post_at`` [m] from the robot's centre: the short way
     # (left) swings the MO's rear corner into it (0.375 m) or within 2 cm of it (0.42 m), the
-    # long way (right) keeps the 5 cm the executive keeps (carry_to_stock.TURN_CLEARANCE)
+    # long way (right) keeps the 5 cm the executive keeps (behaviours/loaded.py TURN_CLEARANCE)
     bearing = heading - math.radians(110.0)
     post = (plan.approach[0] + post_at * math.cos(bearing), plan.approach[1] + post_at * math.sin(bearing), 0.02)
     robot = FakeRobot((*plan.approach, heading), obstacles=[post])
@@ -167,3 +168,47 @@ def test_a_loaded_turn_goes_the_way_round_that_keeps_the_mo_off_what_the_lidar_s
     assert len(turns) == 1 and turns[0]["turn"] < -math.pi  # the long way round, clockwise
     first = next(w for _, v, w in robot.commands if w != 0.0)
     assert first < 0.0
+
+
+@pytest.mark.parametrize("case", ["backout", "nudge"])
+def test_the_carry_times_its_back_out_and_then_the_rest_of_the_carry_as_one_leg(tmp_path, case):
+    # the shipped carry subtree: BackOut ends the backout leg; TakeStock starts the carry leg
+    # ({carry_started}), which runs through the nudge to facing the drop point (CarryToStand).
+    # "backout": the plan backs out 0.5 m; "nudge": no back-out, and a post behind on either
+    # side, 0.38 m away, so that neither way round the first loaded turn keeps 5 cm at first
+    import dataclasses
+
+    k, plan = _removal_world()
+    k.tracks[1].state = "carried"
+    heading = _facing(plan.approach, R_MO)
+    posts = []
+    if case == "backout":
+        away = (plan.approach - plan.mo) / np.hypot(*(plan.approach - plan.mo))
+        plan = dataclasses.replace(plan, backout=plan.approach + 0.5 * away)
+    else:
+        posts = [(plan.approach[0] + 0.38 * math.cos(heading + a), plan.approach[1] + 0.38 * math.sin(heading + a), 0.02)
+                 for a in (math.radians(-110.0), math.radians(110.0))]
+    robot = FakeRobot((*plan.approach, heading), obstacles=posts)
+    ctx, events = mission_context(k, robot, R_GOAL)
+    root = build(tmp_path, ctx, shipped("namounc", "carry"), {"/removal_plan": plan})
+    assert [c.name.rsplit(".", 1)[-1] for c in root.children] == ["backout", "take_stock", "nudge", "to_stand"]
+    ran = []  # the running leaf at each tick
+    root.tick_once()
+    while root.status == Status.RUNNING and robot.t < 60.0:
+        ran.append(root.tip().name.rsplit(".", 1)[-1])
+        robot.step(ctx.dt)
+        sense(ctx)
+        root.tick_once()
+    assert root.status == Status.SUCCESS
+    assert ran[-1] == "to_stand", ran
+    legs = [f for kind, f in events if kind == "leg"]
+    assert [f["leg"] for f in legs] == ["backout", "carry"] and all(f["ok"] for f in legs)
+    started = py_trees.blackboard.Blackboard.get("/carry_started")
+    assert legs[0]["actual"] == pytest.approx(started, abs=1e-3)
+    assert legs[1]["actual"] == pytest.approx(robot.t - started, abs=1e-3)
+    if case == "backout":
+        assert ran[0] == "backout" and started > 1.0
+    else:
+        nudges = [f for kind, f in events if kind == "nudge"]
+        assert len(nudges) == 1 and nudges[0]["distance"] > 0.0
+        assert ran[0] == "nudge" and ran.count("nudge") >= 3 and started == 0.0  # the nudge is in the carry leg

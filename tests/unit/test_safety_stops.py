@@ -83,7 +83,8 @@ def test_the_robot_driving_on_stops_short_of_an_obstacle_only_the_lidar_sees(tmp
 def _drive(kind: str, tmp_path, **robot_args):
     """A drive leaf of the removal world with its robot: following the approach leg, the
     approach, a retried approach (at the stand, facing away: it only turns), or the shipped
-    tree's carry backing out 0.5 m with the MO on the lift (its BackOut leaf is the tip)."""
+    tree's carry with the MO on the lift: backing out 0.5 m (its BackOut leaf is the tip), or
+    nudging ahead before its first turn, a post behind on either side (NudgeForTurn)."""
     import dataclasses
 
     k, plan = _removal_world()
@@ -99,6 +100,14 @@ def _drive(kind: str, tmp_path, **robot_args):
         robot = FakeRobot((*plan.approach, _facing_mo(plan) + 2.5), **robot_args)
         ctx, events = mission_context(k, robot, R_GOAL)
         root = build(tmp_path, ctx, '<ApproachMO name="approach" plan="{removal_plan}"/>', {"/removal_plan": plan})
+    elif kind == "NudgeForTurn":  # a post behind on either side: the carry nudges ahead first
+        k.tracks[1].state = "carried"
+        heading = _facing_mo(plan)
+        posts = [(plan.approach[0] + 0.38 * math.cos(heading + a), plan.approach[1] + 0.38 * math.sin(heading + a), 0.02)
+                 for a in (math.radians(-110.0), math.radians(110.0))]
+        robot = FakeRobot((*plan.approach, heading), obstacles=posts, **robot_args)
+        ctx, events = mission_context(k, robot, R_GOAL)
+        root = build(tmp_path, ctx, shipped("namounc", "carry"), {"/removal_plan": plan})
     else:
         away = (plan.approach - plan.mo) / np.hypot(*(plan.approach - plan.mo))
         plan = dataclasses.replace(plan, backout=plan.approach + 0.5 * away)
@@ -109,7 +118,7 @@ def _drive(kind: str, tmp_path, **robot_args):
     return root, ctx, robot, events
 
 
-DRIVES = ["FollowPath", "ApproachMO", "BackOut"]
+DRIVES = ["FollowPath", "ApproachMO", "BackOut", "NudgeForTurn"]
 
 
 @pytest.mark.parametrize("kind", DRIVES)
