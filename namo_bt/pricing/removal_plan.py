@@ -4,8 +4,9 @@ A removal is: drive to the loading stand in front of the MO (``approach``), load
 straight back with it until the loaded footprint is free (``backout``), carry it to a stock
 region (``carry``, ending at the unload ``stand``), put it down (``stock``), and go on to the goal
 (``after``). :func:`plan_removal` makes that plan once, at the estimate; EstimateOptions prices
-each leg (:attr:`RemovalPlan.predicted`) and hands the plan through a port to ApproachMO,
-CarryToStock and UnloadMO, which follow it and replan only a leg the world has changed under.
+each leg (:attr:`RemovalPlan.predicted`) and hands the plan through a port to ApproachMO and
+the carry's leaves (BackOut, TakeStock, NudgeForTurn, CarryToStand), which follow it and
+replan only a leg the world has changed under.
 
 Units: metres [m], seconds [s], radians [rad]; the map frame (REP-103).
 """
