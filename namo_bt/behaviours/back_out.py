@@ -53,8 +53,8 @@ class BackOut(DriveLeaf, register=False):
         # the scan itself), and reversing on would only take the robot nearer to it
         self.loaded_among = carry_grid(k, self.plan.marker_id, lidar=False)
         self.touching = k.static.inflate(k.robot_radius + BACKOUT_WALL_GAP)  # the robot's centre here touches
-        self._waiting_since, self._best_at = None, self.ctx.clock  # the stale-sensing wait
-        self._backed = 0.0  # [m] the farthest backed out so far (the stuck timer's progress)
+        self.start_manoeuvre()
+        self.backed = 0.0  # [m] the farthest backed out so far (the stuck timer's progress)
         self.begin_leg()
         self.feedback_message = f"backing out {self.distance:.2f} m with MO {self.plan.marker_id}"
 
@@ -76,9 +76,10 @@ class BackOut(DriveLeaf, register=False):
         behind_fits = (bool(self.touching.is_free(behind[None, :])[0])
                        and not self.ctx.knowledge.unknown_on(behind[None, :]))
         if behind_fits and (moved < self.distance or (moved < further and not clear)):
-            if moved > self._backed + self.PROGRESS_STEP:
-                self._backed, self._best_at = moved, self.ctx.clock
-            elif self.ctx.clock - self._best_at > self.ctx.robot.base.stuck_time:
+            if moved > self.backed + self.PROGRESS_STEP:
+                self.backed = moved
+                self.progressed()
+            elif self.stuck():
                 self.ctx.link.stop()
                 self.end_leg("backout", Status.FAILURE, self.plan)
                 return self.fail(Failure.STUCK, f"stuck backing out with MO {mid}")

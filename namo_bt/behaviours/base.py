@@ -115,6 +115,21 @@ class DriveLeaf(MissionLeaf):
         self._face_best = math.inf
         self._waiting_since = None
 
+    def start_manoeuvre(self) -> None:
+        """Begin a drive of the leaf's own that follows no path (a straight back-out or nudge):
+        the stuck timer and the stale-sensing wait start now."""
+        self._best_at = self.ctx.clock
+        self._waiting_since = None
+
+    def progressed(self) -> None:
+        """The drive made progress: the stuck timer starts again."""
+        self._best_at = self.ctx.clock
+
+    def stuck(self) -> bool:
+        """True once the drive made no progress for ``base.stuck_time`` (a wait for fresh
+        sensing does not count)."""
+        return self.ctx.clock - self._best_at > self.ctx.robot.base.stuck_time
+
     def stale_sensing(self) -> bool:
         """True when this tick's pose or scan is too old to drive on: the robot is stopped,
         ``feedback_message`` says what is old, and the stuck timer does not run meanwhile.

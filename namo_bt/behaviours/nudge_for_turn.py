@@ -52,7 +52,7 @@ class NudgeForTurn(DriveLeaf, register=False):
     def initialise(self) -> None:
         """Measure how far to drive ahead before the carry leg's first turn."""
         self.plan = self.get_input("plan")
-        self._waiting_since, self._best_at = None, self.ctx.clock  # the stale-sensing wait
+        self.start_manoeuvre()  # for the stale-sensing wait
         self.start = np.array(self.ctx.pose_tuple()[:2])
         self.distance = self._distance()
         self.until = self.ctx.clock + self.distance / self.ctx.robot.base.reverse_speed + NUDGE_SLACK
