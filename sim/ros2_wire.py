@@ -28,7 +28,7 @@ import zenoh
 from namo_bt.transport import protocol as P
 from namo_bt.transport import ros2 as R
 from sim.namo_wire import NamoWire
-from sim.server import Request, payload_of, attachment_of
+from sim.server import SENSING_SEQ, Request, attachment_of, payload_of
 
 if TYPE_CHECKING:
     from sim.server import Server
@@ -36,7 +36,6 @@ if TYPE_CHECKING:
 log = logging.getLogger("namo-sim")
 
 QUERY_TIMEOUT = 120.0  # [s wall] a ros2 service call waits at most this long for the main loop
-SENSING_SEQ = {P.POSE: "pose", P.SCAN: "scan", P.MARKERS: "markers"}  # key -> Simulator.seqs name
 
 
 class Ros2Wire:
