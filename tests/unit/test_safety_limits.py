@@ -166,6 +166,13 @@ def test_a_loaded_turn_goes_the_way_round_that_keeps_the_mo_off_what_the_lidar_s
     assert clearance >= TURN_KEEP, f"the carried MO came within {clearance:.3f} m of the post"
     turns = [f for kind, f in events if kind == "turn"]
     assert len(turns) == 1 and turns[0]["turn"] < -math.pi  # the long way round, clockwise
+    [turn] = turns
+    assert turn["node"].rsplit(".", 1)[-1] == "to_stand" and turn["mo"] == 1
+    assert turn["short_clearance"] < TURN_KEEP <= turn["long_clearance"]
+    for key in ("turn", "short_clearance", "long_clearance"):  # to the millimetre (milliradian)
+        assert turn[key] == round(turn[key], 3)
+    carry = [f for kind, f in events if kind == "leg" and f["leg"] == "carry"]
+    assert len(carry) == 1 and carry[0]["ok"] is True and carry[0]["mo"] == 1 and carry[0]["replanned"] == ""
     first = next(w for _, v, w in robot.commands if w != 0.0)
     assert first < 0.0
 
