@@ -19,7 +19,7 @@ import py_trees
 from py_trees.common import Status
 from py_trees.parsers import behaviour_tree_xml
 
-from fixtures_world import settings
+from fixtures_world import corridor_grid, knowledge, settings
 from namo_bt.transport import protocol as P
 from namo_bt import trees
 from namo_bt.behaviours.context import MissionContext
@@ -27,6 +27,8 @@ from namo_bt.behaviours.registry import mission_leaves
 from namo_bt.transport.link import GoalHandle, Sensing
 from namo_bt.mission import TickLoop
 from namo_bt.perception import Perception
+from namo_bt.pricing.costs import removal_option
+from namo_bt.pricing.options import estimate_options
 from namo_bt.observe.recording import ReportBuilder, SnapshotLog
 from namo_bt.resources import trees_dir
 
@@ -143,6 +145,18 @@ class FakeRobot:
             hit = (disc >= 0.0) & (t > 0.0)
             r = np.where(hit, np.minimum(r, t), r)
         return r
+
+
+#: the removal world of the leaf tests: a corridor 10 x 5 m with a block (3-7 m, 1.4-3.6 m), the
+#: robot west of MO 1 in the passage south of the block, the goal east of it
+REMOVAL_START, REMOVAL_GOAL, REMOVAL_MO = (1.0, 0.7, 0.0), (9.0, 0.7), (3.6, 0.7)
+
+
+def removal_world():
+    """The removal world's model and MO 1's priced removal plan from the start."""
+    k = knowledge(corridor_grid(10.0, 5.0, wall=(3.0, 7.0, 1.4, 3.6)), {1: REMOVAL_MO})
+    plan = estimate_options(k, REMOVAL_START, REMOVAL_GOAL, 1, settings(k))[removal_option(1)].removal
+    return k, plan
 
 
 def mission_context(k, robot: FakeRobot, goal=(9.0, 2.5), tolerance: float = 0.3):

@@ -15,19 +15,15 @@ import math
 import numpy as np
 from py_trees.common import Status
 
-from fixtures_world import corridor_grid, knowledge, settings
 from namo_bt.failures import Failure
 from namo_bt.knowledge import CARRIED
-from namo_bt.pricing.costs import removal_option
-from namo_bt.pricing.options import estimate_options
-from safety_fakes import FakeRobot, build, mission_context, moving, run
+from safety_fakes import removal_world, REMOVAL_GOAL, REMOVAL_MO, REMOVAL_START, FakeRobot, build, mission_context, moving, run
 
-START, GOAL, MO = (1.0, 0.7, 0.0), (9.0, 0.7), (3.6, 0.7)
+START, GOAL, MO = REMOVAL_START, REMOVAL_GOAL, REMOVAL_MO
 
 
 def _back_out(tmp_path, pose=None, **robot_args):
-    k = knowledge(corridor_grid(10.0, 5.0, wall=(3.0, 7.0, 1.4, 3.6)), {1: MO})
-    plan = estimate_options(k, START, GOAL, 1, settings(k))[removal_option(1)].removal
+    k, plan = removal_world()
     away = (plan.approach - plan.mo) / np.hypot(*(plan.approach - plan.mo))
     plan = dataclasses.replace(plan, backout=plan.approach + 0.5 * away)
     k.tracks[1].state = CARRIED

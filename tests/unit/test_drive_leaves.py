@@ -18,7 +18,7 @@ from py_trees.common import Status
 from fixtures_world import corridor_grid, knowledge
 from namo_bt.behaviours.base import NO_PORTS, DriveLeaf
 from namo_bt.transport import protocol as P
-from safety_fakes import FakeRobot, mission_context, moving, sense
+from safety_fakes import FakeRobot, mission_context, moving, run, sense
 
 
 class DriveAndFace(DriveLeaf):
@@ -77,15 +77,6 @@ def _leaf(robot, waypoints, target, way=None):
     return leaf, ctx, events
 
 
-def _run(leaf, ctx, robot, seconds: float) -> Status:
-    leaf.tick_once()
-    while leaf.status == Status.RUNNING and robot.t < seconds - 1e-9:
-        robot.step(ctx.dt)
-        sense(ctx)
-        leaf.tick_once()
-    return leaf.status
-
-
 # ------------------------------------------------------------------------ facing
 
 
@@ -117,7 +108,7 @@ def test_a_turn_in_place_slows_down_as_it_closes_on_the_heading():
 def test_facing_within_the_tolerance_stops_and_succeeds():
     robot = FakeRobot((6.0, 2.5, 0.04))  # 0.04 rad off: within the 0.05 rad tolerance
     leaf, ctx, _ = _leaf(robot, [(6.0, 2.5), (6.0, 2.5)], (8.0, 2.5))
-    assert _run(leaf, ctx, robot, 1.0) == Status.SUCCESS
+    assert run(leaf, ctx, robot, 1.0) == Status.SUCCESS
     assert leaf.feedback_message == "facing"
     assert moving(robot) == [] and robot.stops
 
@@ -126,7 +117,7 @@ def test_a_chosen_way_round_is_kept_for_the_whole_turn():
     # a quarter turn to the left, asked to go clockwise (the long way, 3/2 pi)
     robot = FakeRobot((6.0, 2.5, 0.0))
     leaf, ctx, _ = _leaf(robot, [(6.0, 2.5), (6.0, 2.5)], (6.0, 4.0), way=lambda err: -1.0)
-    assert _run(leaf, ctx, robot, 20.0) == Status.SUCCESS
+    assert run(leaf, ctx, robot, 20.0) == Status.SUCCESS
     turns = [w for _, v, w in moving(robot)]
     assert turns and all(w < 0.0 for w in turns)
     swept = sum(-w * ctx.dt for w in turns)
@@ -136,7 +127,7 @@ def test_a_chosen_way_round_is_kept_for_the_whole_turn():
 def test_a_way_round_that_agrees_with_the_shorter_one_is_the_shorter_one():
     robot = FakeRobot((6.0, 2.5, 0.0))
     leaf, ctx, _ = _leaf(robot, [(6.0, 2.5), (6.0, 2.5)], (6.0, 4.0), way=lambda err: +1.0)
-    assert _run(leaf, ctx, robot, 20.0) == Status.SUCCESS
+    assert run(leaf, ctx, robot, 20.0) == Status.SUCCESS
     turns = [w for _, v, w in moving(robot)]
     assert all(w > 0.0 for w in turns)
     assert sum(w * ctx.dt for w in turns) == pytest.approx(0.5 * math.pi, abs=0.15)
@@ -165,7 +156,7 @@ def test_a_drive_says_how_far_it_has_to_go_then_turns_then_faces():
 def test_once_arrived_the_leaf_only_turns_and_never_drives_the_path_again():
     robot = FakeRobot((1.0, 2.5, 0.0))
     leaf, ctx, _ = _leaf(robot, [(1.0, 2.5), (3.0, 2.5)], (1.0, 2.5))  # face back where it came from
-    assert _run(leaf, ctx, robot, 40.0) == Status.SUCCESS
+    assert run(leaf, ctx, robot, 40.0) == Status.SUCCESS
     turning = [i for i, (_, v, w) in enumerate(robot.commands) if v == 0.0 and w != 0.0]
     assert turning
     assert all(v == 0.0 for _, v, _ in robot.commands[turning[0]:])
@@ -180,7 +171,7 @@ def test_a_stale_pose_or_scan_stops_the_robot_naming_which_and_how_old(what, top
     leaf, ctx, events = _leaf(robot, [(1.0, 2.5), (8.0, 2.5)], (8.0, 2.5))
     limits = ctx.robot.sensing
     limit = limits.max_pose_age if what == "pose" else limits.max_scan_age
-    assert _run(leaf, ctx, robot, 0.5 + limit + 0.3) == Status.RUNNING
+    assert run(leaf, ctx, robot, 0.5 + limit + 0.3) == Status.RUNNING
     age = robot.t - 0.4  # the last one published at 0.4 s
     assert leaf.feedback_message == f"stopped: waiting for fresh sensing ({topic} {age:.2f} s old > {limit:.2f} s)"
     [stale] = [f for kind, f in events if kind == "sensing_stale"]
@@ -196,7 +187,7 @@ def test_a_stale_pose_or_scan_stops_the_robot_naming_which_and_how_old(what, top
 def test_with_both_stale_the_pose_is_named():
     robot = FakeRobot((1.0, 2.5, 0.0), pose_until=0.2, scan_until=0.2)
     leaf, ctx, events = _leaf(robot, [(1.0, 2.5), (8.0, 2.5)], (8.0, 2.5))
-    assert _run(leaf, ctx, robot, 1.5) == Status.RUNNING
+    assert run(leaf, ctx, robot, 1.5) == Status.RUNNING
     assert f"({P.POSE} 1.30 s old > {ctx.robot.sensing.max_pose_age:.2f} s)" in leaf.feedback_message
     [stale] = [f for kind, f in events if kind == "sensing_stale"]
     assert stale["pose_age"] == stale["scan_age"] == 0.3  # both stopped at 0.2 s
@@ -205,7 +196,7 @@ def test_with_both_stale_the_pose_is_named():
 def test_the_event_gives_the_ages_to_the_millisecond():
     robot = FakeRobot((1.0, 2.5, 0.0), pose_until=0.2)
     leaf, ctx, events = _leaf(robot, [(1.0, 2.5), (8.0, 2.5)], (8.0, 2.5))
-    _run(leaf, ctx, robot, 1.0)
+    run(leaf, ctx, robot, 1.0)
     [stale] = [f for kind, f in events if kind == "sensing_stale"]
     assert stale["pose_age"] == 0.3 and stale["scan_age"] == 0.0  # the first tick past 0.25 s
 
@@ -217,6 +208,6 @@ def test_the_stuck_timer_skips_a_wait_for_sensing_in_a_drive_that_started_late()
     robot._publish()
     leaf, ctx, _ = _leaf(robot, [(1.0, 2.5), (8.0, 2.5)], (8.0, 2.5))
     stuck_time = ctx.robot.base.stuck_time
-    assert _run(leaf, ctx, robot, 60.0) == Status.FAILURE
+    assert run(leaf, ctx, robot, 60.0) == Status.FAILURE
     waited = 20.0 - (12.0 - 0.1 + ctx.robot.sensing.max_pose_age)  # from the first stale tick
     assert robot.t == pytest.approx(10.0 + stuck_time + waited, abs=0.25)

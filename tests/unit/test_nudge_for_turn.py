@@ -15,20 +15,16 @@ import math
 import pytest
 from py_trees.common import Status
 
-from fixtures_world import corridor_grid, knowledge, settings
 from namo_bt.behaviours.loaded import NUDGE_MAX, TURN_CLEARANCE
 from namo_bt.behaviours.nudge_for_turn import NUDGE_SLACK, NUDGE_STEP
 from namo_bt.knowledge import CARRIED
-from namo_bt.pricing.costs import removal_option
-from namo_bt.pricing.options import estimate_options
-from safety_fakes import FakeRobot, build, mission_context, moving, run
+from safety_fakes import removal_world, REMOVAL_GOAL, REMOVAL_MO, REMOVAL_START, FakeRobot, build, mission_context, moving, run
 
-START, GOAL, MO = (1.0, 0.7, 0.0), (9.0, 0.7), (3.6, 0.7)
+START, GOAL, MO = REMOVAL_START, REMOVAL_GOAL, REMOVAL_MO
 
 
 def _nudge(tmp_path, posts: bool = True, **robot_args):
-    k = knowledge(corridor_grid(10.0, 5.0, wall=(3.0, 7.0, 1.4, 3.6)), {1: MO})
-    plan = estimate_options(k, START, GOAL, 1, settings(k))[removal_option(1)].removal
+    k, plan = removal_world()
     k.tracks[1].state = CARRIED
     heading = math.atan2(plan.mo[1] - plan.approach[1], plan.mo[0] - plan.approach[0])
     around = [(plan.approach[0] + 0.38 * math.cos(heading + a), plan.approach[1] + 0.38 * math.sin(heading + a), 0.02)

@@ -14,22 +14,15 @@ import time
 
 from py_trees.common import Status
 
-from fixtures_world import context, corridor_grid, knowledge, place, settings
+from fixtures_world import context, place
 from namo_bt.behaviours.context import Stopwatch
 from namo_bt.failures import Failure
-from namo_bt.pricing.costs import removal_option
-from namo_bt.pricing.options import estimate_options
 from namo_bt.transport.link import Sensing
-from safety_fakes import FakeRobot, build, mission_context, run
+from safety_fakes import REMOVAL_GOAL, REMOVAL_MO, REMOVAL_START, removal_world, FakeRobot, build, mission_context, run
 
-START, GOAL, MO = (1.0, 0.7, 0.0), (9.0, 0.7), (3.6, 0.7)
+START, GOAL, MO = REMOVAL_START, REMOVAL_GOAL, REMOVAL_MO
 PLAN_XML = '<PlanRemoval name="plan" target="{target_mo}" plans="{removal_plans}" plan="{removal_plan}"/>'
 
-
-def _world():
-    k = knowledge(corridor_grid(10.0, 5.0, wall=(3.0, 7.0, 1.4, 3.6)), {1: MO})
-    plan = estimate_options(k, START, GOAL, 1, settings(k))[removal_option(1)].removal
-    return k, plan
 
 
 def _of(events, kind):
@@ -40,7 +33,7 @@ def _of(events, kind):
 
 
 def test_plan_removal_says_where_the_robot_will_stand_and_put_the_mo(tmp_path):
-    k, plan = _world()
+    k, plan = removal_world()
     ctx, _ = context(k, START, GOAL)
     leaf = build(tmp_path, ctx, PLAN_XML, {"/target_mo": 1, "/removal_plans": {1: plan}})
     leaf.tick_once()
@@ -49,7 +42,7 @@ def test_plan_removal_says_where_the_robot_will_stand_and_put_the_mo(tmp_path):
 
 
 def test_plan_removal_without_a_priced_plan_makes_one_and_says_so(tmp_path):
-    k, _ = _world()
+    k, _ = removal_world()
     ctx, events = context(k, START, GOAL)
     leaf = build(tmp_path, ctx, PLAN_XML, {"/target_mo": 1, "/removal_plans": {}})
     leaf.tick_once()
@@ -59,7 +52,7 @@ def test_plan_removal_without_a_priced_plan_makes_one_and_says_so(tmp_path):
 
 
 def test_plan_removal_of_an_mo_that_cannot_be_removed_fails_as_not_removable(tmp_path):
-    k, plan = _world()
+    k, plan = removal_world()
     infeasible = dataclasses.replace(plan, stock=None)
     assert not infeasible.feasible
     ctx, events = context(k, START, GOAL)
@@ -72,7 +65,7 @@ def test_plan_removal_of_an_mo_that_cannot_be_removed_fails_as_not_removable(tmp
 
 
 def test_plan_removal_that_finds_no_way_records_it_as_not_ok(tmp_path):
-    k, _ = _world()
+    k, _ = removal_world()
     k.unknown[:] = True  # the lidar sees obstacles everywhere: no stand, no stock region
     ctx, events = context(k, START, GOAL)
     leaf = build(tmp_path, ctx, PLAN_XML, {"/target_mo": 1, "/removal_plans": {}})
@@ -85,7 +78,7 @@ def test_plan_removal_that_finds_no_way_records_it_as_not_ok(tmp_path):
 
 
 def test_at_goal_succeeds_within_the_tolerance_saying_how_far(tmp_path):
-    k, _ = _world()
+    k, _ = removal_world()
     ctx, _ = context(k, (8.8, 0.7, 0.0), GOAL)  # 0.2 m off; the fixture's tolerance is 0.3 m
     leaf = build(tmp_path, ctx, '<AtGoal name="at_goal"/>')
     leaf.tick_once()
@@ -93,7 +86,7 @@ def test_at_goal_succeeds_within_the_tolerance_saying_how_far(tmp_path):
 
 
 def test_at_goal_exactly_at_the_tolerance_is_there(tmp_path):
-    k, _ = _world()
+    k, _ = removal_world()
     ctx, _ = context(k, (GOAL[0] - 0.25, GOAL[1], 0.0), GOAL)
     ctx.goal_tolerance = 0.25
     leaf = build(tmp_path, ctx, '<AtGoal name="at_goal"/>')
@@ -102,7 +95,7 @@ def test_at_goal_exactly_at_the_tolerance_is_there(tmp_path):
 
 
 def test_at_goal_fails_beyond_the_tolerance_saying_how_far(tmp_path):
-    k, _ = _world()
+    k, _ = removal_world()
     ctx, _ = context(k, (8.0, 0.7, 0.0), GOAL)
     leaf = build(tmp_path, ctx, '<AtGoal name="at_goal"/>')
     leaf.tick_once()
@@ -114,7 +107,7 @@ def test_at_goal_fails_beyond_the_tolerance_saying_how_far(tmp_path):
 
 
 def test_follow_path_says_how_far_is_left_and_when_it_is_at_the_end(tmp_path):
-    k, plan = _world()
+    k, plan = removal_world()
     robot = FakeRobot(START)
     ctx, _ = mission_context(k, robot, GOAL)
     leaf = build(tmp_path, ctx, '<FollowPath name="follow" path="{path}"/>', {"/path": plan.to_mo})
@@ -143,7 +136,7 @@ def test_a_lap_not_yet_over_has_taken_no_time():
 
 
 def test_the_sensing_ages_are_inf_for_what_never_came(tmp_path):
-    k, _ = _world()
+    k, _ = removal_world()
     ctx, _ = context(k, START, GOAL)
     place(ctx, START, 3.0)
     pose, scan = ctx.sensing.pose, ctx.sensing.scan

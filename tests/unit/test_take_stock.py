@@ -17,24 +17,17 @@ import py_trees
 import pytest
 from py_trees.common import Status
 
-from fixtures_world import context, corridor_grid, knowledge, place, settings
+from fixtures_world import context, place
 from namo_bt.estimators.removal import SuccessBelief
 from namo_bt.failures import Failure
 from namo_bt.knowledge import CARRIED, MoTrack
-from namo_bt.pricing.costs import removal_option
-from namo_bt.pricing.options import estimate_options
 from namo_bt.pricing.removal_plan import CARRY_SNAP, carry_grid
 from namo_bt.planning.paths import GridPlanner
-from safety_fakes import build, shipped
+from safety_fakes import REMOVAL_GOAL, REMOVAL_MO, REMOVAL_START, removal_world, build, shipped
 
-START, GOAL, MO = (1.0, 0.7, 0.0), (9.0, 0.7), (3.6, 0.7)
+START, GOAL, MO = REMOVAL_START, REMOVAL_GOAL, REMOVAL_MO
 CLOCK = 12.5  # [s] robot time the leaf runs at
 
-
-def _world():
-    k = knowledge(corridor_grid(10.0, 5.0, wall=(3.0, 7.0, 1.4, 3.6)), {1: MO})
-    plan = estimate_options(k, START, GOAL, 1, settings(k))[removal_option(1)].removal
-    return k, plan
 
 
 def _take(tmp_path, k, plan, xy):
@@ -55,7 +48,7 @@ def _of(events, kind):
 
 
 def test_an_unchanged_world_keeps_the_priced_stock_and_carry_leg(tmp_path):
-    k, plan = _world()
+    k, plan = removal_world()
     leaf, ctx, events = _take(tmp_path, k, plan, plan.backout)
     assert leaf.status == Status.SUCCESS
     assert _get("/stock") is plan.stock and _get("/carry_plan") is plan
@@ -68,7 +61,7 @@ def test_an_unchanged_world_keeps_the_priced_stock_and_carry_leg(tmp_path):
 
 
 def test_off_the_back_out_point_the_carry_leg_is_replanned_from_here_to_the_same_stock(tmp_path):
-    k, plan = _world()
+    k, plan = removal_world()
     here = plan.backout + np.array([-0.4, 0.0])
     leaf, _, events = _take(tmp_path, k, plan, here)
     why = "the robot is off the plan's back-out point"
@@ -84,7 +77,7 @@ def test_off_the_back_out_point_the_carry_leg_is_replanned_from_here_to_the_same
 
 
 def test_an_occupied_stock_region_is_replaced_by_a_free_one(tmp_path):
-    k, plan = _world()
+    k, plan = removal_world()
     k.tracks[2] = MoTrack(2, plan.stock.xy + [-0.5, 0.2], np.eye(2) * 4e-4, SuccessBelief(7.0, 3.0))
     leaf, _, events = _take(tmp_path, k, plan, plan.backout)
     why = "the stock region is occupied"
@@ -99,7 +92,7 @@ def test_an_occupied_stock_region_is_replaced_by_a_free_one(tmp_path):
 
 
 def test_an_obstacle_on_the_carry_leg_replans_it(tmp_path):
-    k, plan = _world()
+    k, plan = removal_world()
     # the fixture's carry leg is too short to be checked (its ends are not): a longer one, from
     # a back-out point 2 m further west
     backout = np.array([0.7, 0.8])
@@ -122,7 +115,7 @@ def test_an_obstacle_on_the_carry_leg_replans_it(tmp_path):
 
 
 def test_a_plan_without_a_stock_region_gets_one_searched_from_here(tmp_path):
-    k, plan = _world()
+    k, plan = removal_world()
     bare = dataclasses.replace(plan, stock=None, carry=None)
     leaf, _, events = _take(tmp_path, k, bare, plan.backout)
     assert leaf.status == Status.SUCCESS
@@ -131,7 +124,7 @@ def test_a_plan_without_a_stock_region_gets_one_searched_from_here(tmp_path):
 
 
 def test_with_no_stock_region_left_the_removal_fails_and_the_carry_leg_ends(tmp_path):
-    k, plan = _world()
+    k, plan = removal_world()
     bare = dataclasses.replace(plan, stock=None, carry=None)
     k.unknown[:] = True  # the lidar sees obstacles everywhere: nowhere to put an MO down
     leaf, _, events = _take(tmp_path, k, bare, plan.backout)
@@ -148,7 +141,7 @@ def test_with_no_stock_region_left_the_removal_fails_and_the_carry_leg_ends(tmp_
 
 @pytest.mark.parametrize("offset", [0.0, 0.02])
 def test_within_the_back_out_tolerance_the_plan_holds(tmp_path, offset):
-    k, plan = _world()
+    k, plan = removal_world()
     leaf, _, events = _take(tmp_path, k, plan, plan.backout + np.array([offset, 0.0]))
     assert _of(events, "replan") == []
     assert _get("/carry_plan") is plan
