@@ -117,7 +117,7 @@ def sim_command() -> list[str]:
     script = Path(sys.executable).with_name("namo-sim")
     if script.exists():
         return [str(script)]
-    return [sys.executable, "-m", "sim.main"]
+    return [sys.executable, "-m", "namo_sim.main"]
 
 
 def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", rtf: float | None = None,

@@ -35,9 +35,9 @@ from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
 from namo_bt.world import World
 
-from sim.base import JOINT_FORCE, Base, wrap
-from sim.physics import BulletClient
-from sim.world_builder import Scene
+from .base import JOINT_FORCE, Base, wrap
+from .physics import BulletClient
+from .world_builder import Scene
 
 LOAD_STREAM = 13
 CARRY_GAP = 0.03  # [m] between the top of the base and a carried MO (before lifting)

@@ -24,9 +24,9 @@ import numpy as np
 from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
 
-from sim.assets_gen import robot_urdf
-from sim.physics import DT, ROBOT_GROUP, ROBOT_MASK, BulletClient
-from sim.world_builder import Scene
+from .assets_gen import robot_urdf
+from .physics import DT, ROBOT_GROUP, ROBOT_MASK, BulletClient
+from .world_builder import Scene
 
 WATCHDOG = 0.5  # [s robot clock] the base stops when no cmd/vel came for this long
 WINDUP_XY = 0.05  # [m] max lead of the drive target over the actual pose

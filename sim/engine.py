@@ -27,11 +27,11 @@ from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
 from namo_bt.world import Mission, Scenario, World, draw_mission, load_scenario, load_world
 
-from sim import physics, world_builder
-from sim.actions import Goal, Manipulator
-from sim.base import DRIVE_STREAM, Base
-from sim.physics import DT, PHYSICS_HZ
-from sim.sensing import Sensing
+from . import physics, world_builder
+from .actions import Goal, Manipulator
+from .base import DRIVE_STREAM, Base
+from .physics import DT, PHYSICS_HZ
+from .sensing import Sensing
 
 SEQ_NAMES = ("pose", "scan", "markers", "truth", "mos", "collisions", "diagnostics")
 

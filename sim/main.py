@@ -16,10 +16,10 @@ import sys
 from typing import Callable
 
 from namo_bt.config import ConfigError
-from sim.faults import FaultSpecError
-from sim.namo_wire import NamoWire
-from sim.ros2_wire import Ros2Wire
-from sim.server import PROFILE_ENV, Server, Wire, parse_args
+from .faults import FaultSpecError
+from .namo_wire import NamoWire
+from .ros2_wire import Ros2Wire
+from .server import PROFILE_ENV, Server, Wire, parse_args
 
 
 def main(argv: list[str] | None = None) -> int:

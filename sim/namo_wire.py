@@ -18,11 +18,11 @@ import zenoh
 
 from namo_bt.config import ConfigError
 from namo_bt.transport import protocol as P
-from sim.authority import Authority
-from sim.server import Request, direct, payload_of, attachment_of
+from .authority import Authority
+from .server import Request, direct, payload_of, attachment_of
 
 if TYPE_CHECKING:
-    from sim.server import Server
+    from .server import Server
 
 log = logging.getLogger("namo-sim")
 

@@ -27,11 +27,11 @@ import zenoh
 
 from namo_bt.transport import protocol as P
 from namo_bt.transport import ros2 as R
-from sim.namo_wire import NamoWire
-from sim.server import SENSING_SEQ, Request, attachment_of, payload_of
+from .namo_wire import NamoWire
+from .server import SENSING_SEQ, Request, attachment_of, payload_of
 
 if TYPE_CHECKING:
-    from sim.server import Server
+    from .server import Server
 
 log = logging.getLogger("namo-sim")
 

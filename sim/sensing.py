@@ -15,11 +15,11 @@ import numpy as np
 from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
 
-from sim.assets_gen import MARKER_FRACTION
-from sim.base import Base
-from sim.physics import BulletClient
-from sim.sensors import Camera, Lidar, Localiser
-from sim.world_builder import Scene
+from .assets_gen import MARKER_FRACTION
+from .base import Base
+from .physics import BulletClient
+from .sensors import Camera, Lidar, Localiser
+from .world_builder import Scene
 
 LOC_STREAM, LIDAR_STREAM, CAMERA_STREAM = 10, 11, 12
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from namo_bt.config import RobotConfig
 
-from sim.assets_gen import ARUCO_DICT, MARKER_FRACTION
+from .assets_gen import ARUCO_DICT, MARKER_FRACTION
 
 CAMERA_X = 0.31  # [m] camera ahead of the base centre (base_link x)
 CAMERA_PITCH = 0.25  # [rad] optical axis tilted down (sees a 0.45 m MO face whole from 1 m)

@@ -28,8 +28,8 @@ import zenoh
 from namo_bt.transport import protocol as P
 from namo_bt.transport.arguments import add_clock_arguments, add_wire_arguments
 from namo_bt.config import load_robot_config
-from sim.faults import FaultInjector, parse_faults
-from sim.physics import DT
+from .faults import FaultInjector, parse_faults
+from .physics import DT
 
 TRACE = bool(os.environ.get("NAMO_SIM_TRACE"))
 PROFILE_ENV = "NAMO_SIM_PROFILE"  # a file: the serving loop runs under cProfile, its stats go there
@@ -103,7 +103,7 @@ class Server:
     """
 
     def __init__(self, args: argparse.Namespace, wire: Callable[[Server], Wire]):
-        from sim.engine import Simulator  # PyBullet loads here, after the arguments were checked
+        from .engine import Simulator  # PyBullet loads here, after the arguments were checked
 
         self.args = args
         self.robot = args.robot

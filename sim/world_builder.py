@@ -14,8 +14,8 @@ from typing import Any
 
 from namo_bt.world import Mission, MoTruth, World
 
-from sim.assets_gen import MO_OBJ, marker_texture
-from sim.physics import GRAVITY, MO_GROUP
+from .assets_gen import MO_OBJ, marker_texture
+from .physics import GRAVITY, MO_GROUP
 
 COLOURS = {"wall": [0.75, 0.75, 0.72, 1], "shelf": [0.9, 0.75, 0.15, 1], "furniture": [0.55, 0.4, 0.25, 1]}
 MO_FRICTION = 0.8

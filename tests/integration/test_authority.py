@@ -28,7 +28,7 @@ from typing import Callable
 
 import pytest
 import zenoh
-from sim.authority import Authority
+from namo_sim.authority import Authority
 from waits import wait_until
 
 from namo_bt.transport import protocol as P

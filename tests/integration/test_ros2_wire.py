@@ -288,7 +288,7 @@ def test_non_finite_fields_are_dropped_as_nonfinite():
 def test_the_ros2_wire_refuses_lockstep_and_bad_names_as_bad_input(tmp_path, capsys):
     from namo_bt.config import ConfigError
     from namo_bt.mission import MissionOptions, run_mission
-    from sim.server import parse_args
+    from namo_sim.server import parse_args
 
     for argv, said in ((["--wire", "ros2"], "--clock realtime"),
                        (["--wire", "ros2", "--clock", "realtime", "--domain-id", "300"], "domain id"),

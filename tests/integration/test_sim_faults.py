@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 from simclient import SimClient
-from sim.faults import FaultInjector, FaultSpecError, parse_faults
+from namo_sim.faults import FaultInjector, FaultSpecError, parse_faults
 
 from namo_bt.transport import protocol as P
 from namo_bt.mission import MissionOptions, run_mission

@@ -12,7 +12,7 @@ import pytest
 from scipy import stats
 
 from namo_bt.transport import protocol as P
-from sim.actions import ActionServer, LoadOutcomes
+from namo_sim.actions import ActionServer, LoadOutcomes
 
 
 def test_keys():

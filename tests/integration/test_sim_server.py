@@ -21,7 +21,7 @@ from waits import wait_until
 from namo_bt.transport import protocol as P
 from namo_bt.config import config_path, load_robot_config
 from namo_bt.robot_process import RobotProcessError, sim_command, start_robot_process
-from sim.actions import LoadOutcomes
+from namo_sim.actions import LoadOutcomes
 
 pytestmark = pytest.mark.timeout(120)
 

@@ -4,7 +4,7 @@
   waits on a callback's replies (no polling): the first ok
   reply is the answer, however late it comes within the timeout; an error reply is refused;
   a query that ends without a reply, or whose robot's token goes, is a :class:`LinkError`.
-- :class:`sim.server.Server` answers a query from its main loop: the queryable's callback
+- :class:`namo_sim.server.Server` answers a query from its main loop: the queryable's callback
   returns at once (it no longer waits for the main loop on Zenoh's thread), and the reply is
   sent, and the query finalised, when the main loop has handled the request, also for a
   request deferred behind a step and for the requests still queued at shutdown.
@@ -147,7 +147,7 @@ class FakeQuery:
 
 
 def fake_server():
-    from sim.server import Server
+    from namo_sim.server import Server
 
     server = Server.__new__(Server)
     server.q = queue.Queue()
@@ -190,7 +190,7 @@ def test_a_failing_handler_still_answers_its_query():
 
 
 def test_queries_still_queued_at_shutdown_are_answered():
-    from sim.server import Server
+    from namo_sim.server import Server
 
     server = fake_server()
     waiting, deferred = FakeQuery(), FakeQuery()
@@ -210,9 +210,9 @@ def test_a_step_puts_its_sensing_before_the_reply_and_the_rest_right_after():
     """The step's sensing (the keys its reply's ``last`` names) goes out before the reply, as
     before; ground truth, clock, diagnostics and statuses right after it, each once, in the
     order emitted, byte for byte; outside a step nothing is held back."""
-    from sim.faults import FaultInjector, parse_faults
-    from sim.namo_wire import NamoWire
-    from sim.server import Server
+    from namo_sim.faults import FaultInjector, parse_faults
+    from namo_sim.namo_wire import NamoWire
+    from namo_sim.server import Server
 
     log: list[tuple[str, bytes]] = []
     server = fake_server()

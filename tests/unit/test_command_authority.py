@@ -15,9 +15,9 @@ import secrets
 from types import SimpleNamespace
 
 from namo_bt.transport import protocol as P
-from sim.authority import Authority
-from sim.namo_wire import NamoWire
-from sim.server import Request, Server
+from namo_sim.authority import Authority
+from namo_sim.namo_wire import NamoWire
+from namo_sim.server import Request, Server
 
 
 def _held() -> tuple[Authority, P.Grant]:

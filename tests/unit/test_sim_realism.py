@@ -16,7 +16,7 @@ import pytest
 from namo_bt.transport import protocol as P
 from namo_bt.config import config_path, load_robot_config
 from namo_bt.world import load_scenario
-from sim.sensors import Localiser
+from namo_sim.sensors import Localiser
 
 CHI2_2_95 = 5.991  # 95% quantile of chi-square with 2 degrees of freedom
 
@@ -98,7 +98,7 @@ def test_the_published_covariance_is_honest_about_the_drift():
 
 def _drive(cfg, seed: int, ticks: int = 40, v: float = 0.3) -> float:
     """Distance [m] the true base covers in ``ticks`` physics ticks of a constant command."""
-    from sim.engine import Simulator
+    from namo_sim.engine import Simulator
 
     sim = Simulator(cfg)
     try:
@@ -125,7 +125,7 @@ def test_the_exact_drive_covers_the_same_way_every_time_and_the_imperfect_one_do
 
 
 def test_a_carried_mo_slows_the_robot_by_its_mass():
-    from sim.engine import Simulator
+    from namo_sim.engine import Simulator
 
     cfg = _ideal()
     sim = Simulator(replace(cfg, base=replace(cfg.base, slip_per_kg=0.004)))

@@ -131,7 +131,7 @@ def _ray_march(grid, x: float, y: float, angle: float, range_max: float) -> floa
 @pytest.mark.parametrize("world", ["room", "warehouse"])
 def test_pybullet_world_agrees_with_the_map(world):
     """Lidar ranges in PyBullet (MOs removed) vs a ray march on the generated map."""
-    from sim.engine import Simulator
+    from namo_sim.engine import Simulator
 
     cfg = load_robot_config()
     om = rasterise(world)
@@ -168,7 +168,7 @@ def test_pybullet_world_agrees_with_the_map(world):
 def test_rays_pass_through_the_robot_and_hit_an_mo_behind_it():
     """The robot is invisible to ray tests (its mask lacks the rays' group, sim.physics), so a
     ray through it reaches the MO beyond it: the MO is still seen."""
-    from sim.engine import Simulator
+    from namo_sim.engine import Simulator
 
     sim = Simulator(load_robot_config())
     try:
