@@ -53,6 +53,13 @@ def mission_parser() -> argparse.ArgumentParser:
                          "ZeroMQ REP on PORT, PUB on PORT+1 (Groot2's default is 1667)")
     ap.add_argument("--groot-address", default="127.0.0.1", metavar="ADDR",
                     help="interface the Groot2 ports bind (default %(default)s; 0.0.0.0 for all)")
+    ap.add_argument("--no-record", action="store_true",
+                    help="write no mission.mcap (the rosbag2 bag of the mission) into the run directory")
+    ap.add_argument("--foxglove", type=int, default=None, metavar="PORT",
+                    help="serve the bag's topics live to Foxglove (Foxglove WebSocket protocol) on "
+                         "PORT (Foxglove's default is 8765)")
+    ap.add_argument("--foxglove-address", default="127.0.0.1", metavar="ADDR",
+                    help="interface the Foxglove server binds (default %(default)s; 0.0.0.0 for all)")
     add_wire_arguments(ap)
     ap.add_argument("--quiet", action="store_true", help="no progress lines")
     return ap
@@ -83,7 +90,9 @@ def main(argv: list[str] | None = None) -> int:
                           state=None if args.fresh else args.state, zenoh_config=args.zenoh_config,
                           take_over=args.take_over, groot=args.groot,
                           groot_address=args.groot_address, wire=args.wire,
-                          domain_id=args.domain_id, namespace=args.namespace)
+                          domain_id=args.domain_id, namespace=args.namespace,
+                          record=not args.no_record, foxglove=args.foxglove,
+                          foxglove_address=args.foxglove_address)
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, _interrupt)
     try:

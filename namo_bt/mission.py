@@ -5,8 +5,10 @@
 so a seeded run repeats exactly), and writes the run directory of design section 8:
 ``report.json``, ``events.jsonl``, ``tree.dot`` (and ``tree.svg`` with Graphviz),
 ``snapshots.txt``, ``trajectory.png``, ``tree.btlog`` (Groot2's replay, :mod:`namo_bt.observe.btlog`),
-``tree.html`` (:mod:`namo_bt.observe.tree_html`) and the prior map it planned on. With ``groot`` set,
-Groot2 watches the tree live (:mod:`namo_bt.observe.groot2`).
+``tree.html`` (:mod:`namo_bt.observe.tree_html`), ``mission.mcap`` (a rosbag2 bag,
+:mod:`namo_bt.observe.bag`; not with ``record`` off) and the prior map it planned on. With
+``groot`` set, Groot2 watches the tree live (:mod:`namo_bt.observe.groot2`); with ``foxglove``
+set, Foxglove watches the bag's channels live (:mod:`namo_bt.observe.foxglove_live`).
 
 The run is three parts: :func:`run_mission` (inputs, robot process, link), :class:`TickLoop`
 (stepping the robot clock, sensing, ticking) and :mod:`namo_bt.observe.recording` (events, snapshots,
@@ -35,6 +37,7 @@ from namo_bt import world as W
 from namo_bt.behaviours.context import MissionContext
 from namo_bt.pricing.costs import CostSettings
 from namo_bt.behaviours.registry import mission_leaves
+from namo_bt.observe.bag import BAG_FILE, MissionRecorder
 from namo_bt.observe.btlog import BtLogWriter
 from namo_bt.config import ConfigError, load_estimator_config, load_robot_config
 from namo_bt.observe.console import Console
@@ -122,6 +125,10 @@ class MissionOptions:
         command_rate: on a realtime robot, the rate the base's latest command is sent at,
             whatever the tree is doing [Hz, robot clock]; 0: sent by the tree as it ticks
             (a lockstep robot always gets one a step)
+        record: write ``mission.mcap`` into the run directory (``--no-record``: off)
+        foxglove: serve the bag's channels live over the Foxglove WebSocket protocol on this
+            port (0: any free one); None: no server
+        foxglove_address: the interface the Foxglove server binds
     """
 
     scenario: str = "warehouse-ABE"
@@ -147,6 +154,9 @@ class MissionOptions:
     wire: str = "namo"
     domain_id: int = 0
     namespace: str = ""
+    record: bool = True
+    foxglove: int | None = None
+    foxglove_address: str = "127.0.0.1"
 
 
 @dataclass
@@ -222,6 +232,18 @@ def run_mission(opts: MissionOptions) -> MissionResult:
             groot = Groot2Server(opts.groot, opts.groot_address)
         except OSError as exc:
             raise ConfigError("--groot", "", opts.groot, str(exc)) from None
+    live = None
+    if opts.foxglove is not None:  # the same: a port in use is bad input, found before the robot starts
+        from namo_bt.observe.foxglove_live import LiveServer
+        try:
+            live = LiveServer(opts.foxglove, opts.foxglove_address)
+        except (OSError, RuntimeError) as exc:
+            if groot is not None:
+                groot.close()
+            raise ConfigError("--foxglove", "", opts.foxglove, str(exc)) from None
+        if not opts.quiet:
+            print(f"namo-mission: Foxglove live on ws://{live.host}:{live.port} "
+                  "(Foxglove: Open connection, Foxglove WebSocket)", flush=True)
     costs = CostSettings(model, est_cfg.max_attempts, est_cfg.confidence, mission.time_limit,
                          action_unc, blockage_unc,
                          criterion="expected" if tree_name == "namounc_expected" else "laplace")
@@ -252,10 +274,12 @@ def run_mission(opts: MissionOptions) -> MissionResult:
             link.wait_alive(TOKEN_TIMEOUT)  # the robot's token before the first request
             link.reset(str(scenario.source or opts.scenario), opts.seed)
         report = _run_tree(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out,
-                           groot)
+                           groot, live)
     finally:
         if groot is not None:
             groot.close()
+        if live is not None:  # the recorder stopped it; not when the mission never ran
+            live.close()
         if link is not None:
             try:
                 link.close()
@@ -305,10 +329,26 @@ class _Run:
 
 def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static, robot_cfg,
               est_cfg, costs: CostSettings, tree_path: Path, out: Path,
-              groot: Groot2Server | None = None) -> dict:
+              groot: Groot2Server | None = None, live=None) -> dict:
     """Build the context and the tree, tick it to the end, write the run directory. An
     interrupted mission has its run directory written too, then :class:`Interrupted` is
-    raised again."""
+    raised again. The bag (and the live server) are closed on every path."""
+    recorder = None
+    if opts.record or live is not None:
+        recorder = MissionRecorder(out / BAG_FILE if opts.record else None, live,
+                                   warn=lambda line: print(line, file=sys.stderr, flush=True))
+    try:
+        return _record_run(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out,
+                           groot, recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
+
+
+def _record_run(link: RobotLink, opts: MissionOptions, mission: W.Mission, static, robot_cfg,
+                est_cfg, costs: CostSettings, tree_path: Path, out: Path,
+                groot: Groot2Server | None, recorder: MissionRecorder | None) -> dict:
+    """:func:`_run_tree` with its recorder (None: nothing recorded)."""
     console = None if opts.quiet else Console(lambda line: print(line, flush=True))
     builder = ReportBuilder()
     truth = TruthRecorder(link.session, link.robot)
@@ -316,10 +356,12 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
     snap_pub = link.session.declare_publisher(P.key(P.BT_SNAPSHOT, link.robot))
     with EventLog(out / "events.jsonl", builder, events_pub, console) as events, \
             SnapshotLog(out / "snapshots.txt", snap_pub, trees.main_tree_id(tree_path)) as snapshots:
+        if recorder is not None:
+            events.listeners.append(recorder.event)
         store = _open_store(opts.state, events)
         try:
             run = _tick_tree(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out,
-                             builder, truth, events, snapshots, store, console, groot)
+                             builder, truth, events, snapshots, store, console, groot, recorder)
         finally:
             # every attempt of the mission is in the database or in the run directory
             summary = store.close(out / UNSAVED_FILE) if store is not None else None
@@ -364,7 +406,7 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
                est_cfg, costs: CostSettings, tree_path: Path, out: Path, builder: ReportBuilder,
                truth: TruthRecorder, events: EventLog, snapshots: SnapshotLog,
                store: BeliefStore | None, console: Console | None,
-               groot: Groot2Server | None = None) -> _Run:
+               groot: Groot2Server | None = None, recorder: MissionRecorder | None = None) -> _Run:
     """Build the context and the tree, tick it until the mission ends, and make the report."""
     knowledge = Knowledge(static, robot_cfg, est_cfg, mission.prior, store=store)
     ctx = MissionContext(link, knowledge, np.array(mission.goal), mission.goal_tolerance,
@@ -384,11 +426,15 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
     # the statuses after every tick, on the robot clock: tree.btlog, tree.html, Groot2
     track = StatusTrack(uids, lambda: ctx.clock)
     bt.add_post_tick_handler(track)
+    if recorder is not None:  # the map, MOs and explored area, the nodes' names, the truth
+        recorder.attach(knowledge, [n.name or n.node.name for n in uids.nodes], truth)
+        track.sinks.append(recorder.status)
     if opts.clock == "realtime" and opts.command_rate > 0:
         link.start_controller(1.0 / (opts.command_rate * opts.rtf), COMMAND_HOLD / opts.rtf)
     loop = TickLoop(bt, ctx, link, Perception(knowledge, robot_cfg.sensing.max_pose_age, events),
                     snapshots, builder, lockstep=opts.clock == "lockstep",
-                    rtf=opts.rtf, time_limit=mission.time_limit, console=console, groot=groot)
+                    rtf=opts.rtf, time_limit=mission.time_limit, console=console, groot=groot,
+                    recorder=recorder)
     wall0 = time.perf_counter()
     with BtLogWriter(out / "tree.btlog", uids.xml) as btlog:
         track.sinks.append(btlog)
@@ -416,6 +462,7 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
         "load_attempts": builder.load_attempts, "decisions": builder.decisions,
         "contacts": builder.contacts(truth.onsets),
         "goal": list(mission.goal), "start": list(mission.start),
+        "final_pose": loop.final_pose,
         "mos": {str(k): t.to_dict(ctx.estimators.confidence) for k, t in knowledge.tracks.items()},
         "true_mos_at_start": truth.first_mos,
         "dropped_messages": link.drop_report(),
@@ -442,14 +489,16 @@ class TickLoop:
         time_limit: robot-clock mission time limit [s]
         console: where the running leaf is said (None: quiet)
         groot: the Groot2 server, polled once a tick without blocking (None: none)
+        recorder: given what each tick saw and commanded (None: nothing recorded)
     """
 
     PROGRESS_EVERY = 50  # ticks between progress lines
 
     def __init__(self, bt, ctx: MissionContext, link: SteppedLink, perception: Perception,
                  snapshots: SnapshotLog, report: ReportBuilder, *, lockstep: bool, rtf: float, time_limit: float, console: Console | None = None,
-                 groot: Groot2Server | None = None):
+                 groot: Groot2Server | None = None, recorder: MissionRecorder | None = None):
         self.bt, self.ctx, self.snapshots, self.report = bt, ctx, snapshots, report
+        self.recorder = recorder
         self.link = link
         self.perception = perception
         self.groot = groot
@@ -461,6 +510,8 @@ class TickLoop:
         self.first_clock: float | None = None  # robot clock at the first tick, pose or not
         self.trajectory: list[tuple[float, float, float]] = []
         self.ticks = 0
+        #: the pose estimate the last tick ticked on: ``{stamp [s], x [m], y [m], theta [rad]}``
+        self.final_pose: dict | None = None
 
     @property
     def mission_time(self) -> float:
@@ -494,6 +545,10 @@ class TickLoop:
         self.report.pose(sensing.pose.x, sensing.pose.y)
         self.bt.tick()
         self.ticks += 1
+        p = sensing.pose
+        self.final_pose = {"stamp": p.stamp, "x": p.x, "y": p.y, "theta": p.theta}
+        if self.recorder is not None:  # only copies and queues: the writer thread encodes
+            self.recorder.tick(sensing.clock, p, sensing.scan, getattr(self.link, "command", None))
         if self.snapshots.record(self.bt.root, self.ticks, sensing.clock, self.mission_time):
             self.report.phase(sensing.clock, self.snapshots.running.rsplit(".", 1)[-1])
         if self.console is not None and self.ticks % self.PROGRESS_EVERY == 0:

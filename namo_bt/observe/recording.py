@@ -177,6 +177,8 @@ class EventLog(_RecordFile):
         self.console = console
         self.clock: Callable[[], float] = lambda: 0.0
         self.publish_errors = 0
+        #: also given every event as written (plain JSON data), e.g. the bag's recorder
+        self.listeners: list[Callable[[dict], None]] = []
 
     def __call__(self, kind: str, **fields: Any) -> None:
         raw = {"t": round(self.clock(), 3), "event": kind, **fields}
@@ -185,6 +187,8 @@ class EventLog(_RecordFile):
         self.file.write(line + "\n")
         self.file.flush()
         self.report.event(raw)
+        for listener in self.listeners:
+            listener(event)
         if self.publisher is not None:
             try:
                 self.publisher.put(line.encode())
@@ -266,6 +270,8 @@ class TruthRecorder:
         self.dropped = 0
         self.true_distance: float | None = None  # [m] driven, as the robot process integrates it
         self.pose_stamp = float("-inf")  # [s] robot clock of the latest truth/pose
+        #: the latest true pose ``(stamp [s], x [m], y [m], theta [rad])`` in the map frame, or None
+        self.latest_pose: tuple[float, float, float, float] | None = None
         self._news = threading.Condition(self.lock)
         self.localisation: dict | None = None  # the localiser's score against the truth (sim/sensors)
         self._subs = [
@@ -293,6 +299,9 @@ class TruthRecorder:
             if isinstance(score, dict):
                 self.localisation = score
             self.pose_stamp = max(self.pose_stamp, float(o["stamp"]))
+            t, x, y, th = (o.get(k) for k in ("stamp", "x", "y", "theta"))
+            if all(isinstance(v, (int, float)) and math.isfinite(v) for v in (t, x, y, th)):
+                self.latest_pose = (float(t), float(x), float(y), float(th))  # type: ignore[arg-type]
             self._news.notify_all()
 
     def wait_for(self, stamp: float, timeout: float = 1.0) -> bool:

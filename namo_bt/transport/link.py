@@ -402,6 +402,8 @@ class RobotLink:
         self.received: collections.Counter[str] = collections.Counter()
         self._cmd_seq = 0
         self._cmd_lock = threading.Lock()  # the tree's thread and the controller's both send
+        #: the velocity last commanded, ``(v [m/s], w [rad/s])`` (None before the first): recorded
+        self.command: tuple[float, float] | None = None
         self._controller: Controller | None = None
         self._conflict = ""
         self._refused = ""
@@ -616,6 +618,7 @@ class RobotLink:
         by the controller at its rate once one runs.
 
         Raises :class:`LinkError` once the session is closed."""
+        self.command = (float(v), float(w))
         if self._controller is not None:
             self._controller.set(float(v), float(w))
             return
@@ -629,6 +632,7 @@ class RobotLink:
     def stop(self) -> None:
         """Command zero velocity, published at once also with a controller (:class:`LinkError`
         once the session is closed)."""
+        self.command = (0.0, 0.0)
         if self._controller is not None:
             self._controller.set(0.0, 0.0)
         self._put(0.0, 0.0)

@@ -1,0 +1,340 @@
+"""``mission.mcap``: the mission as a rosbag2 bag (MCAP storage), and the same messages live.
+
+The tick loop hands the recorder what it saw (:meth:`MissionRecorder.tick`), the event log its
+events (:meth:`MissionRecorder.event`: plans, decisions, stock poses) and the status tracker
+the tree's status changes (:meth:`MissionRecorder.status`). Each call only copies what it needs
+and puts it on a queue; one writer thread turns it into ROS 2 messages
+(:mod:`namo_bt.observe.rosmsg`) and writes them into the bag (:mod:`namo_bt.observe.mcap_bag`)
+and to a live Foxglove server (:mod:`namo_bt.observe.foxglove_live`). So:
+
+- recording only observes: it takes no random draw, sends nothing to the robot and does not
+  wait for anything in the tick loop (a lockstep mission is the same with and without it);
+- it never harms the mission: a bag that cannot be opened or written is a warning and the
+  mission goes on unrecorded (a queue that overflows drops messages, counted and said once);
+- the writer thread is the only one that touches the file and it is never interrupted (Python
+  delivers Ctrl-C and SIGTERM to the main thread), so the bag is finished, readable, after
+  Ctrl-C and after a lost robot; a recorder nobody closed is closed when the interpreter exits.
+
+Topics, on the robot clock (:data:`namo_bt.observe.rosmsg.TOPICS`): ``/tf`` (``odom ->
+base_link`` of the pose estimate every tick, ``map -> base_link_truth`` of the robot process's
+truth: evaluation only), ``/tf_static`` (``map -> odom`` identity, ``base_link -> laser``),
+``/map`` (the prior map, once, latched), ``/explored`` (the camera's explored area, each second
+it grew), ``/scan`` and ``/pose`` (each new one), ``/cmd_vel`` (the command of each tick),
+``/plan`` (each planned path), ``/mos`` (each MO's belief, keep-out region and SR belief, stock
+poses: each second and at each change of an MO's state), ``/decisions`` (each decision) and
+``/bt/status`` (each tick that changed a node's status), JSON in ``std_msgs/String``.
+"""
+
+from __future__ import annotations
+
+import atexit
+import logging
+import math
+import queue
+import threading
+from pathlib import Path
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from namo_bt.observe import rosmsg as R
+
+log = logging.getLogger("namo_bt.observe.bag")
+
+BAG_FILE = "mission.mcap"
+QUEUE_ITEMS = 4000  # items waiting for the writer thread; past it new ones are dropped (counted)
+CLOSE_TIMEOUT = 30.0  # [s wall] to let the writer thread finish the bag at the end
+MOS_PERIOD = 1.0  # [s robot clock] /mos at least this often while MOs are known
+EXPLORED_PERIOD = 1.0  # [s robot clock] /explored at most this often (when it grew)
+BELIEF_POINTS = 48  # points of an outline
+STATUS_NAMES = {0: "IDLE", 1: "RUNNING", 2: "SUCCESS", 3: "FAILURE", 4: "SKIPPED"}
+_STOP = ("stop",)
+
+
+class LiveSink(Protocol):
+    """Where the messages also go live (:class:`namo_bt.observe.foxglove_live.LiveServer`)."""
+
+    def wants(self, topic: str) -> bool: ...
+
+    def write(self, topic: str, log_time_ns: int, data: bytes) -> None: ...
+
+    def latch(self, topic: str, log_time_ns: int, data: bytes) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def _ns(stamp: float) -> int:
+    """Robot-clock seconds as integer nanoseconds (MCAP log time)."""
+    return max(int(round(stamp * 1e9)), 0)
+
+
+class MissionRecorder:
+    """Records the mission into ``path`` (None: no bag) and to ``live`` (None: no server).
+
+    Args:
+        path: the bag file (``<run directory>/mission.mcap``), or None
+        live: the live server, or None
+        warn: says a problem to the user (a console warning); called from any thread
+        queue_items: items the writer thread may lag behind by
+    """
+
+    def __init__(self, path: Path | None, live: LiveSink | None = None,
+                 warn: Callable[[str], None] = log.warning, queue_items: int = QUEUE_ITEMS):
+        self.path = path
+        self.live = live
+        self.warn = warn
+        self.dropped = 0
+        self.error: str | None = None
+        self._bag: Any = None
+        self._file: Any = None
+        self._queue: queue.Queue = queue.Queue(maxsize=queue_items)
+        self._closed = False
+        # what the tick loop last handed on (read and written by the tick loop's thread only)
+        self._pose_seq = self._scan_seq = -1
+        self._truth_stamp = -math.inf
+        self._mos_at = self._explored_at = -math.inf
+        self._mos_key: tuple = ()
+        self._explored_n = -1
+        self._knowledge: Any = None
+        self._truth: Any = None
+        self._static_sent = False
+        self._names: list[str] = []
+        self._stock: list[tuple[int, float, float]] = []
+        if path is not None:
+            self._open(path)
+        # a daemon, finished by close() or at the latest when the interpreter exits (atexit
+        # runs before daemon threads are stopped): a recorder never keeps a process alive
+        self._thread = threading.Thread(target=self._run, name="mission-recorder", daemon=True)
+        self._thread.start()
+        atexit.register(self.close)
+
+    # ------------------------------------------------------------------ the mission's side
+
+    def attach(self, knowledge: Any, node_names: list[str], truth: Any = None) -> None:
+        """The world model to read the map, MOs and explored area from, the name of each node
+        by uid (from 1), and where the true pose is read (an object with ``latest_pose``:
+        :class:`~namo_bt.observe.recording.TruthRecorder`; evaluation only)."""
+        self._knowledge = knowledge
+        self._names = list(node_names)
+        self._truth = truth
+
+    def tick(self, stamp: float, pose: Any, scan: Any, command: tuple[float, float] | None) -> None:
+        """What the tick at robot time ``stamp`` [s] saw and did: the pose estimate and scan it
+        ticked on (each recorded when new) and the velocity command it left set ``(v [m/s],
+        w [rad/s])``; with them the latest true pose. The first tick also records the static
+        messages (the prior map, the static frames)."""
+        if self._closed:
+            return
+        k = self._knowledge
+        if k is not None and not self._static_sent:
+            self._static_sent = True
+            static = k.static
+            lidar_z = float(getattr(getattr(k.robot, "lidar", None), "height", 0.0) or 0.0)
+            self._put(("static", stamp, static.occupied.copy(), static.resolution, static.origin, lidar_z))
+        truth = getattr(self._truth, "latest_pose", None)
+        new_pose = pose if pose is not None and pose.seq != self._pose_seq else None
+        new_scan = scan if scan is not None and scan.seq != self._scan_seq else None
+        new_truth = truth if truth is not None and float(truth[0]) > self._truth_stamp else None
+        if new_pose is not None:
+            self._pose_seq = pose.seq
+        if new_scan is not None:
+            self._scan_seq = scan.seq
+        if new_truth is not None:
+            self._truth_stamp = float(new_truth[0])
+        self._put(("tick", stamp, new_pose, new_scan, command, new_truth))
+        if k is None:
+            return
+        key = tuple((mid, t.state) for mid, t in sorted(k.tracks.items()))
+        if (k.tracks or self._stock) and (key != self._mos_key or stamp - self._mos_at >= MOS_PERIOD):
+            self._mos_key, self._mos_at = key, stamp
+            tracks = [(mid, t.state, t.mean.copy(), t.cov.copy(), t.belief.alpha, t.belief.beta)
+                      for mid, t in sorted(k.tracks.items())]
+            self._put(("mos", stamp, tracks, list(self._stock), k.estimators.confidence,
+                       k.mo_radius + k.clearance))
+        if stamp - self._explored_at >= EXPLORED_PERIOD:
+            explored = k.explored.explored
+            n = int(np.count_nonzero(explored))
+            if n != self._explored_n:
+                self._explored_n, self._explored_at = n, stamp
+                self._put(("explored", stamp, k.static.occupied, explored.copy(), k.static.resolution,
+                           k.static.origin))
+
+    def event(self, e: dict) -> None:
+        """A mission event as written to ``events.jsonl`` (plain JSON data): a successful
+        ``plan`` is a ``/plan``, a ``decision`` a ``/decisions``, a ``stock`` pose joins ``/mos``."""
+        kind = e.get("event")
+        if kind == "plan" and e.get("ok") and e.get("vertices"):
+            self._put(("plan", float(e["t"]), e["vertices"]))
+        elif kind == "decision":
+            self._put(("decision", float(e["t"]), {k: v for k, v in e.items() if k != "event"}))
+        elif kind == "stock" and e.get("ok"):
+            self._stock.append((int(e["mo"]), float(e["x"]), float(e["y"])))
+            self._mos_key = ()  # drawn at the next tick
+
+    def status(self, stamp: float, changes: list[tuple[int, int]]) -> None:
+        """A :class:`~namo_bt.observe.groot2.StatusTrack` sink: the nodes whose status changed
+        in the tick at ``stamp`` [s], ``(uid, BT.CPP status)``."""
+        names = self._names
+        self._put(("status", stamp, {"stamp": stamp, "changes": [
+            {"uid": uid, "node": names[uid - 1] if 0 < uid <= len(names) else str(uid),
+             "status": STATUS_NAMES.get(status, str(status))} for uid, status in changes]}))
+
+    def close(self) -> None:
+        """Let the writer thread write what is queued and finish the bag (at most
+        :data:`CLOSE_TIMEOUT` of wall time); then the live server stops."""
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self.close)
+        try:
+            self._queue.put(_STOP, timeout=CLOSE_TIMEOUT)
+        except queue.Full:
+            self._say(f"the recorder's queue stayed full: {self.path} may miss its end")
+        self._thread.join(CLOSE_TIMEOUT)
+        if self._thread.is_alive():
+            self._say(f"the bag writer did not finish within {CLOSE_TIMEOUT:.0f} s: {self.path} "
+                      "is finished by the writer thread before the process exits")
+        if self.dropped:
+            self._say(f"{self.dropped} messages were not recorded: the bag writer fell behind")
+
+    def __enter__(self) -> "MissionRecorder":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ internals
+
+    def _say(self, message: str) -> None:
+        try:
+            self.warn(f"namo-mission: warning: recording: {message}")
+        except Exception:  # noqa: BLE001 - a warning that cannot be said must not end the mission
+            log.warning("recording: %s", message)
+
+    def _open(self, path: Path) -> None:
+        from namo_bt.observe.mcap_bag import BagWriter
+
+        try:
+            self._file = open(path, "wb")
+            self._bag = BagWriter(self._file)
+        except (OSError, ImportError, ValueError) as exc:
+            self._fail(f"cannot open {path} ({exc}); the mission goes on without a bag")
+
+    def _fail(self, message: str) -> None:
+        """The bag is given up (the mission goes on): said once, the file closed."""
+        if self.error is None:
+            self.error = message
+            self._say(message)
+        self._bag = None
+        if self._file is not None:
+            try:
+                self._file.close()
+            except OSError:
+                pass
+            self._file = None
+
+    def _put(self, item: tuple) -> None:
+        try:
+            self._queue.put_nowait(item)
+        except queue.Full:
+            self.dropped += 1
+            if self.dropped == 1:
+                self._say("the bag writer fell behind; messages are dropped until it catches up")
+
+    def _run(self) -> None:
+        """The writer thread: every queued item into messages, into the bag and live."""
+        while True:
+            item = self._queue.get()
+            if item is _STOP:
+                break
+            try:
+                for topic, stamp, data in self._messages(item):
+                    self._write(topic, stamp, data)
+            except Exception as exc:  # noqa: BLE001 - recording never harms the mission
+                log.warning("recording: a %s item not recorded: %s: %s", item[0], type(exc).__name__,
+                            exc, exc_info=True)
+        if self._bag is not None:
+            try:
+                self._bag.finish()
+                self._file.close()
+                self._file = None
+            except OSError as exc:
+                self._fail(f"cannot finish {self.path} ({exc})")
+        if self.live is not None:
+            self.live.close()
+
+    def _write(self, topic: str, stamp: float, data: bytes) -> None:
+        ns = _ns(stamp)
+        if self._bag is not None:
+            try:
+                self._bag.write(topic, ns, data)
+            except OSError as exc:
+                self._fail(f"cannot write {self.path} ({exc}); the mission goes on, the rest unrecorded")
+        if self.live is not None:
+            if topic in ("/map", "/tf_static"):
+                self.live.latch(topic, ns, data)
+            elif self.live.wants(topic):
+                self.live.write(topic, ns, data)
+
+    def _wanted(self, *topics: str) -> bool:
+        """Whether a message on any of ``topics`` goes anywhere (skip encoding otherwise)."""
+        return self._bag is not None or (self.live is not None and any(self.live.wants(t) for t in topics))
+
+    def _messages(self, item: tuple):
+        """The (topic, robot time [s], CDR) of one queued item."""
+        kind, stamp = item[0], item[1]
+        if kind == "tick":
+            _, _, pose, scan, command, truth = item
+            if not self._wanted("/tf", "/pose", "/scan", "/cmd_vel"):
+                return
+            frames = []
+            if pose is not None:
+                frames.append(R.Frame(pose.stamp, R.ODOM, R.BASE, pose.x, pose.y, pose.theta))
+            if truth is not None:
+                frames.append(R.Frame(truth[0], R.MAP, R.TRUTH, truth[1], truth[2], truth[3]))
+            if frames:
+                yield "/tf", stamp, R.tf(frames)
+            if pose is not None:
+                yield "/pose", stamp, R.ros2.encode_pose(pose, R.MAP)
+            if scan is not None:
+                yield "/scan", stamp, R.ros2.encode_scan(scan, R.LASER)
+            if command is not None:
+                yield "/cmd_vel", stamp, R.twist_stamped(stamp, command[0], command[1])
+        elif kind == "static":
+            _, _, occupied, resolution, origin, lidar_z = item
+            yield "/tf_static", stamp, R.tf([R.Frame(stamp, R.MAP, R.ODOM, 0.0, 0.0, 0.0),
+                                             R.Frame(stamp, R.BASE, R.LASER, 0.0, 0.0, 0.0, lidar_z)])
+            yield "/map", stamp, R.occupancy_grid(stamp, R.static_values(occupied), resolution, origin)
+        elif kind == "explored":
+            _, _, occupied, explored, resolution, origin = item
+            if self._wanted("/explored"):
+                yield "/explored", stamp, R.occupancy_grid(stamp, R.explored_values(occupied, explored),
+                                                           resolution, origin)
+        elif kind == "mos":
+            _, _, tracks, stock, confidence, margin = item
+            if self._wanted("/mos"):
+                yield "/mos", stamp, R.mo_markers(stamp, _mo_views(tracks, confidence, margin), stock)
+        elif kind == "plan":
+            if self._wanted("/plan"):
+                yield "/plan", stamp, R.path(stamp, item[2])
+        elif kind == "decision":
+            if self._wanted("/decisions"):
+                yield "/decisions", stamp, R.string(item[2])
+        elif kind == "status":
+            if self._wanted("/bt/status"):
+                yield "/bt/status", stamp, R.string(item[2])
+
+
+def _mo_views(tracks: list, confidence: float, margin: float) -> list[R.MoView]:
+    """The MOs' outlines and SR intervals (in the writer thread: the tick loop only copied)."""
+    from namo_bt.estimators.observation import belief_ellipse
+    from namo_bt.estimators.removal import success_interval
+
+    views = []
+    for mid, state, mean, cov, alpha, beta in tracks:
+        e = belief_ellipse(mean, cov, confidence)
+        sr = success_interval(alpha, beta, confidence)
+        views.append(R.MoView(int(mid), str(state), e.boundary(BELIEF_POINTS), e.boundary(BELIEF_POINTS, margin),
+                              (float(mean[0]), float(mean[1])), float(alpha), float(beta),
+                              (float(sr.lo), float(sr.hi))))
+    return views
