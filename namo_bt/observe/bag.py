@@ -43,6 +43,7 @@ log = logging.getLogger("namo_bt.observe.bag")
 
 BAG_FILE = "mission.mcap"
 QUEUE_ITEMS = 4000  # items waiting for the writer thread; past it new ones are dropped (counted)
+CHUNK_BYTES = 1 << 20  # [B] uncompressed messages per chunk (rosbag2's MCAP default is 768 KiB to 1 MiB)
 CLOSE_TIMEOUT = 30.0  # [s wall] to let the writer thread finish the bag at the end
 MOS_PERIOD = 1.0  # [s robot clock] /mos at least this often while MOs are known
 EXPLORED_PERIOD = 1.0  # [s robot clock] /explored at most this often (when it grew)
@@ -216,7 +217,7 @@ class MissionRecorder:
 
         try:
             self._file = open(path, "wb")
-            self._bag = BagWriter(self._file)
+            self._bag = BagWriter(self._file, chunk_size=CHUNK_BYTES)
         except (OSError, ImportError, ValueError) as exc:
             self._fail(f"cannot open {path} ({exc}); the mission goes on without a bag")
 
@@ -259,7 +260,7 @@ class MissionRecorder:
                 self._file.close()
                 self._file = None
             except OSError as exc:
-                self._fail(f"cannot finish {self.path} ({exc})")
+                self._fail(f"cannot finish {self.path} ({exc}): the bag is incomplete")
         if self.live is not None:
             self.live.close()
 
