@@ -2,7 +2,8 @@
 from its specification (foxglove/ws-protocol, docs/spec.md) for the tests, with the
 ``websockets`` package; it shares no code with ``foxglove-sdk``, the server it tests.
 
-What it does: connect with the subprotocol; take the server's JSON ``serverInfo`` and
+What it does: connect offering the subprotocol (and ``foxglove.sdk.v1``, the name the SDK's
+server now takes for the same protocol); take the server's JSON ``serverInfo`` and
 ``advertise`` messages (channels: id, topic, encoding, schemaName, schema, schemaEncoding);
 send ``subscribe`` with ids it chooses; take binary Message Data (opcode 0x01, uint32 LE
 subscription id, uint64 LE receive timestamp [ns], the payload) and decode each payload with
@@ -16,7 +17,9 @@ import struct
 import time
 from dataclasses import dataclass, field
 
-SUBPROTOCOL = "foxglove.websocket.v1"
+# the spec's name, and the name foxglove-sdk (and foxglove_bridge 3) accept: the same protocol
+# under a new name (foxglove-sdk answers only the second); a client offers both, as Foxglove does
+SUBPROTOCOLS = ("foxglove.websocket.v1", "foxglove.sdk.v1")
 MESSAGE_DATA = 0x01
 _HEAD = struct.Struct("<BIQ")  # opcode, subscription id, timestamp [ns]
 
@@ -25,6 +28,7 @@ _HEAD = struct.Struct("<BIQ")  # opcode, subscription id, timestamp [ns]
 class Received:
     """What the client received: the server's info, its channels by id, the decoded messages."""
 
+    subprotocol: str = ""
     server_info: dict | None = None
     channels: dict[int, dict] = field(default_factory=dict)
     messages: list[tuple[str, int, object]] = field(default_factory=list)  # (topic, stamp [ns], msg)
@@ -43,8 +47,9 @@ def watch(url: str, topics: set[str], until, timeout: float) -> Received:
     subscribed: dict[int, int] = {}  # subscription id -> channel id
     factory = DecoderFactory()
     deadline = time.monotonic() + timeout
-    with connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout) as ws:  # type: ignore[list-item]
-        assert ws.subprotocol == SUBPROTOCOL, ws.subprotocol
+    with connect(url, subprotocols=list(SUBPROTOCOLS), open_timeout=timeout) as ws:  # type: ignore[arg-type]
+        assert ws.subprotocol in SUBPROTOCOLS, ws.subprotocol
+        got.subprotocol = str(ws.subprotocol)
         while time.monotonic() < deadline and not until(got):
             try:
                 frame = ws.recv(timeout=max(0.01, min(0.5, deadline - time.monotonic())))

@@ -1,5 +1,7 @@
 """``namo-mission --foxglove PORT``: the bag's channels live, over the Foxglove WebSocket
-protocol (``foxglove.websocket.v1``), served by the ``foxglove-sdk`` package.
+protocol (``foxglove.websocket.v1``), served by the ``foxglove-sdk`` package. The SDK's server
+takes the protocol under its newer name, subprotocol ``foxglove.sdk.v1`` (the same messages;
+Foxglove and other current clients offer both names).
 
 Every topic of :data:`namo_bt.observe.rosmsg.TOPICS` is advertised as a channel with message
 encoding ``cdr`` and its ``ros2msg`` schema, the same bytes as in ``mission.mcap``, stamped on

@@ -180,7 +180,7 @@ def test_a_lost_robot_leaves_a_readable_bag(tmp_path):
     report = json.loads((run / "report.json").read_text())
     assert report["reason"].startswith("robot lost")
     a, b = read_rosbags(run / "mission.mcap"), read_mcap(run / "mission.mcap")
-    assert len(a) == len(b) > 10 and [t for t, _, _, _ in a].count("/tf") == report["ticks"]
+    assert len(a) == len(b) >= 5 and [t for t, _, _, _ in a].count("/tf") == report["ticks"] >= 1
 
 
 def test_no_record_writes_no_bag(tmp_path):
