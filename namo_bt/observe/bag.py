@@ -21,7 +21,7 @@ truth: evaluation only), ``/tf_static`` (``map -> odom`` identity, ``base_link -
 ``/map`` (the prior map, once, latched), ``/explored`` (the camera's explored area, each second
 it grew), ``/scan`` and ``/pose`` (each new one), ``/cmd_vel`` (the command of each tick),
 ``/plan`` (each planned path), ``/mos`` (each MO's belief, keep-out region and SR belief, stock
-poses: each second and at each change of an MO's state), ``/decisions`` (each decision) and
+poses: at each change of an MO's state, else each second it changed), ``/decisions`` (each decision) and
 ``/bt/status`` (each tick that changed a node's status), JSON in ``std_msgs/String``.
 """
 
@@ -32,6 +32,7 @@ import logging
 import math
 import queue
 import threading
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable, Protocol
 
@@ -47,7 +48,7 @@ CHUNK_BYTES = 1 << 20  # [B] uncompressed messages per chunk (rosbag2's MCAP def
 CLOSE_TIMEOUT = 30.0  # [s wall] to let the writer thread finish the bag at the end
 MOS_PERIOD = 1.0  # [s robot clock] /mos at least this often while MOs are known
 EXPLORED_PERIOD = 1.0  # [s robot clock] /explored at most this often (when it grew)
-BELIEF_POINTS = 48  # points of an outline
+BELIEF_POINTS = 32  # points of an outline (1.3 mm off the true ellipse of a 10 cm semi-axis)
 STATUS_NAMES = {0: "IDLE", 1: "RUNNING", 2: "SUCCESS", 3: "FAILURE", 4: "SKIPPED"}
 _STOP = ("stop",)
 
@@ -95,6 +96,8 @@ class MissionRecorder:
         self._truth_stamp = -math.inf
         self._mos_at = self._explored_at = -math.inf
         self._mos_key: tuple = ()
+        self._mos_last: list = []
+        self._mos_stock = 0
         self._explored_n = -1
         self._knowledge: Any = None
         self._truth: Any = None
@@ -150,8 +153,11 @@ class MissionRecorder:
             self._mos_key, self._mos_at = key, stamp
             tracks = [(mid, t.state, t.mean.copy(), t.cov.copy(), t.belief.alpha, t.belief.beta)
                       for mid, t in sorted(k.tracks.items())]
-            self._put(("mos", stamp, tracks, list(self._stock), k.estimators.confidence,
-                       k.mo_radius + k.clearance))
+            if not _same_tracks(tracks, self._mos_last) or len(self._stock) != self._mos_stock:
+                # markers stay drawn until the next array: an unchanged one need not be sent again
+                self._mos_last, self._mos_stock = tracks, len(self._stock)
+                self._put(("mos", stamp, tracks, list(self._stock), k.estimators.confidence,
+                           k.mo_radius + k.clearance))
         if stamp - self._explored_at >= EXPLORED_PERIOD:
             explored = k.explored.explored
             n = int(np.count_nonzero(explored))
@@ -213,13 +219,23 @@ class MissionRecorder:
             log.warning("recording: %s", message)
 
     def _open(self, path: Path) -> None:
+        """Open the file now (a folder that cannot take it is said at once); the bag's header
+        and schemas are written by the writer thread (:meth:`_start_bag`)."""
+        try:
+            self._file = open(path, "wb")
+        except OSError as exc:
+            self._fail(f"cannot open {path} ({exc}); the mission goes on without a bag")
+
+    def _start_bag(self) -> None:
+        """In the writer thread: the bag's header, schemas and channels. Loading the message
+        definitions (rosbags' type store, about 0.5 s) happens here, beside the mission's
+        start-up rather than in it."""
         from namo_bt.observe.mcap_bag import BagWriter
 
         try:
-            self._file = open(path, "wb")
             self._bag = BagWriter(self._file, chunk_size=CHUNK_BYTES)
-        except (OSError, ImportError, ValueError) as exc:
-            self._fail(f"cannot open {path} ({exc}); the mission goes on without a bag")
+        except (OSError, ImportError, ValueError, RuntimeError) as exc:
+            self._fail(f"cannot write {self.path} ({exc}); the mission goes on without a bag")
 
     def _fail(self, message: str) -> None:
         """The bag is given up (the mission goes on): said once, the file closed."""
@@ -244,6 +260,8 @@ class MissionRecorder:
 
     def _run(self) -> None:
         """The writer thread: every queued item into messages, into the bag and live."""
+        if self._file is not None:
+            self._start_bag()
         while True:
             item = self._queue.get()
             if item is _STOP:
@@ -326,16 +344,29 @@ class MissionRecorder:
                 yield "/bt/status", stamp, R.string(item[2])
 
 
+def _same_tracks(a: list, b: list) -> bool:
+    """Whether two copies of the tracks (id, state, mean, cov, alpha, beta) are equal."""
+    return len(a) == len(b) and all(
+        x[0] == y[0] and x[1] == y[1] and x[4:] == y[4:] and np.array_equal(x[2], y[2])
+        and np.array_equal(x[3], y[3]) for x, y in zip(a, b, strict=True))
+
+
+@lru_cache(maxsize=256)
+def _sr_interval(alpha: float, beta: float, confidence: float) -> tuple[float, float]:
+    from namo_bt.estimators.removal import success_interval
+
+    sr = success_interval(alpha, beta, confidence)
+    return float(sr.lo), float(sr.hi)
+
+
 def _mo_views(tracks: list, confidence: float, margin: float) -> list[R.MoView]:
     """The MOs' outlines and SR intervals (in the writer thread: the tick loop only copied)."""
     from namo_bt.estimators.observation import belief_ellipse
-    from namo_bt.estimators.removal import success_interval
 
     views = []
     for mid, state, mean, cov, alpha, beta in tracks:
         e = belief_ellipse(mean, cov, confidence)
-        sr = success_interval(alpha, beta, confidence)
         views.append(R.MoView(int(mid), str(state), e.boundary(BELIEF_POINTS), e.boundary(BELIEF_POINTS, margin),
                               (float(mean[0]), float(mean[1])), float(alpha), float(beta),
-                              (float(sr.lo), float(sr.hi))))
+                              _sr_interval(float(alpha), float(beta), float(confidence))))
     return views

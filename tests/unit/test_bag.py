@@ -122,7 +122,8 @@ def test_the_mos_carry_belief_keep_out_label_and_stock(tmp_path):
     path = tmp_path / "mission.mcap"
     _mission(MissionRecorder(path))
     arrays = [m for t, _, _, m in read_rosbags(path) if t == "/mos"]
-    assert 5 <= len(arrays) <= TICKS  # each second, and at the stock pose's event
+    # the MO stood still: sent once, then again with the stock pose (markers stay drawn)
+    assert len(arrays) == 2
     markers = arrays[-1].markers
     assert markers[0].action == 3  # DELETEALL first: no stale marker stays drawn
     by_ns = {(m.ns, m.id): m for m in markers[1:]}
