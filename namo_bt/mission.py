@@ -548,7 +548,8 @@ class TickLoop:
         p = sensing.pose
         self.final_pose = {"stamp": p.stamp, "x": p.x, "y": p.y, "theta": p.theta}
         if self.recorder is not None:  # only copies and queues: the writer thread encodes
-            self.recorder.tick(sensing.clock, p, sensing.scan, getattr(self.link, "command", None))
+            self.recorder.tick(sensing.clock, p, sensing.scan, getattr(self.link, "command", None),
+                               self.report.distance)
         if self.snapshots.record(self.bt.root, self.ticks, sensing.clock, self.mission_time):
             self.report.phase(sensing.clock, self.snapshots.running.rsplit(".", 1)[-1])
         if self.console is not None and self.ticks % self.PROGRESS_EVERY == 0:

@@ -19,7 +19,7 @@ STANDARD_TYPES = {
     "/scan": "sensor_msgs/msg/LaserScan", "/pose": "geometry_msgs/msg/PoseWithCovarianceStamped",
     "/cmd_vel": "geometry_msgs/msg/TwistStamped", "/plan": "nav_msgs/msg/Path",
     "/mos": "visualization_msgs/msg/MarkerArray", "/decisions": "std_msgs/msg/String",
-    "/bt/status": "std_msgs/msg/String",
+    "/bt/status": "std_msgs/msg/String", "/distance": "std_msgs/msg/Float64",
 }
 
 

@@ -22,7 +22,9 @@ truth: evaluation only), ``/tf_static`` (``map -> odom`` identity, ``base_link -
 it grew), ``/scan`` and ``/pose`` (each new one), ``/cmd_vel`` (the command of each tick),
 ``/plan`` (each planned path), ``/mos`` (each MO's belief, keep-out region and SR belief, stock
 poses: at each change of an MO's state, else each second it changed), ``/decisions`` (each decision) and
-``/bt/status`` (each tick that changed a node's status), JSON in ``std_msgs/String``.
+``/bt/status`` (each tick that changed a node's status), JSON in ``std_msgs/String``; and
+``/distance`` (``std_msgs/Float64``: the distance driven so far as the report counts it [m],
+each time it grew, for the layout's plot of distance against mission time).
 """
 
 from __future__ import annotations
@@ -102,6 +104,7 @@ class MissionRecorder:
         self._knowledge: Any = None
         self._truth: Any = None
         self._static_sent = False
+        self._distance: float | None = None
         self._names: list[str] = []
         self._stock: list[tuple[int, float, float]] = []
         if path is not None:
@@ -122,10 +125,12 @@ class MissionRecorder:
         self._names = list(node_names)
         self._truth = truth
 
-    def tick(self, stamp: float, pose: Any, scan: Any, command: tuple[float, float] | None) -> None:
+    def tick(self, stamp: float, pose: Any, scan: Any, command: tuple[float, float] | None,
+             distance: float | None = None) -> None:
         """What the tick at robot time ``stamp`` [s] saw and did: the pose estimate and scan it
-        ticked on (each recorded when new) and the velocity command it left set ``(v [m/s],
-        w [rad/s])``; with them the latest true pose. The first tick also records the static
+        ticked on (each recorded when new), the velocity command it left set ``(v [m/s],
+        w [rad/s])`` and the distance driven so far [m] (as the report counts it, recorded when
+        it grew); with them the latest true pose. The first tick also records the static
         messages (the prior map, the static frames)."""
         if self._closed:
             return
@@ -145,7 +150,10 @@ class MissionRecorder:
             self._scan_seq = scan.seq
         if new_truth is not None:
             self._truth_stamp = float(new_truth[0])
-        self._put(("tick", stamp, new_pose, new_scan, command, new_truth))
+        new_distance = distance if distance is not None and distance != self._distance else None
+        if new_distance is not None:
+            self._distance = distance
+        self._put(("tick", stamp, new_pose, new_scan, command, new_truth, new_distance))
         if k is None:
             return
         key = tuple((mid, t.state) for mid, t in sorted(k.tracks.items()))
@@ -303,8 +311,8 @@ class MissionRecorder:
         """The (topic, robot time [s], CDR) of one queued item."""
         kind, stamp = item[0], item[1]
         if kind == "tick":
-            _, _, pose, scan, command, truth = item
-            if not self._wanted("/tf", "/pose", "/scan", "/cmd_vel"):
+            _, _, pose, scan, command, truth, distance = item
+            if not self._wanted("/tf", "/pose", "/scan", "/cmd_vel", "/distance"):
                 return
             frames = []
             if pose is not None:
@@ -319,6 +327,8 @@ class MissionRecorder:
                 yield "/scan", stamp, R.ros2.encode_scan(scan, R.LASER)
             if command is not None:
                 yield "/cmd_vel", stamp, R.twist_stamped(stamp, command[0], command[1])
+            if distance is not None:
+                yield "/distance", stamp, R.float64(distance)
         elif kind == "static":
             _, _, occupied, resolution, origin, lidar_z = item
             yield "/tf_static", stamp, R.tf([R.Frame(stamp, R.MAP, R.ODOM, 0.0, 0.0, 0.0),

@@ -35,6 +35,7 @@ PATH_TYPE = "nav_msgs/msg/Path"
 MARKERS_TYPE = "visualization_msgs/msg/MarkerArray"
 STRING_TYPE = "std_msgs/msg/String"
 TWIST_STAMPED_TYPE = "geometry_msgs/msg/TwistStamped"
+FLOAT_TYPE = "std_msgs/msg/Float64"
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic("/mos", MARKERS_TYPE),
     Topic("/decisions", STRING_TYPE),
     Topic("/bt/status", STRING_TYPE),
+    # the distance driven so far [m], as report.json counts it (the layout's plot)
+    Topic("/distance", FLOAT_TYPE),
 )
 TOPIC_TYPES = {t.name: t.type for t in TOPICS}
 
@@ -158,6 +161,11 @@ def twist_stamped(stamp: float, v: float, w: float, frame_id: str = BASE) -> byt
         TWIST_STAMPED_TYPE, header=_header(stamp, frame_id),
         twist=_m("geometry_msgs/msg/Twist", linear=_m(vec, x=float(v), y=0.0, z=0.0),
                  angular=_m(vec, x=0.0, y=0.0, z=float(w)))))
+
+
+def float64(value: float) -> bytes:
+    """std_msgs/Float64."""
+    return ros2.serialise(FLOAT_TYPE, _m(FLOAT_TYPE, data=float(value)))
 
 
 def string(data: Any) -> bytes:

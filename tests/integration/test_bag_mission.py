@@ -66,6 +66,8 @@ def test_counts_match_the_mission(mission_run):
         assert xy == pytest.approx([c for v in e["vertices"] for c in v])
     assert topics.count("/tf") == topics.count("/cmd_vel") == report["ticks"]  # one a tick
     assert topics.count("/map") == topics.count("/tf_static") == 1
+    distance = [m.data for t, _, _, m in b if t == "/distance"]  # the layout's plot
+    assert distance == sorted(distance) and distance[-1] == pytest.approx(report["distance"], abs=1e-3)
 
 
 def test_stamps_are_monotonic_on_the_robot_clock(mission_run):

@@ -52,7 +52,7 @@ def _mission(recorder: MissionRecorder, ticks: int = TICKS) -> dict:
         truth.latest_pose = (t, 0.02 * i + 0.01, 0.3, 0.05)
         pose = P.Pose(t, i, 0.02 * i, 0.3, 0.05 + 0.001 * i, [[1e-3, 0, 0], [0, 2e-3, 0], [0, 0, 1e-4]])
         scan = P.Scan(t, i, -math.pi, 2 * math.pi / 360, 0.1, 10.0, 3.0 + 0.01 * rng.random(360))
-        recorder.tick(t, pose, scan, (0.3, -0.1))
+        recorder.tick(t, pose, scan, (0.3, -0.1), 0.05 * (i // 5))
         handed["last"] = pose
         if i % 20 == 0:
             recorder.event({"t": t, "event": "plan", "ok": True, "vertices": [[0, 0], [1, 0.5], [2, 0.5]]})
@@ -79,6 +79,7 @@ def test_both_readers_read_every_message_with_the_standard_types(tmp_path):
     assert counts["/plan"] == handed["plans"] and counts["/decisions"] == handed["decisions"]
     assert counts["/tf"] == counts["/pose"] == counts["/scan"] == counts["/cmd_vel"] == TICKS
     assert counts["/map"] == counts["/tf_static"] == 1
+    assert counts["/distance"] == 12  # each time it grew: every fifth tick
     assert 1 <= counts["/explored"] <= TICKS / 10 + 1  # about 1 Hz: the area grew every tick
     # the last /tf of base_link is the last pose handed in; the truth on its own frame
     last = [m for t, _, _, m in b if t == "/tf"][-1]
@@ -232,3 +233,23 @@ def test_no_bag_and_no_server_records_nothing(tmp_path):
     recorder = MissionRecorder(None)
     _mission(recorder, ticks=5)
     assert list(tmp_path.iterdir()) == [] and recorder.error is None
+
+
+def test_the_shipped_foxglove_layout_shows_the_bags_topics():
+    from pathlib import Path
+
+    layout = json.loads((Path(__file__).resolve().parents[2] / "docs" / "foxglove" / "namo.json").read_text())
+    panels = layout["configById"]
+    topics = set(R.TOPIC_TYPES)
+    three_d = next(c for k, c in panels.items() if k.startswith("3D!"))
+    assert {"/map", "/scan", "/pose", "/plan", "/mos"} <= set(three_d["topics"]) <= topics
+    assert three_d["transforms"]["frame"] == "map" and three_d["followTf"] == "base_link"
+    raw = [c["topicPath"] for k, c in panels.items() if k.startswith("RawMessages!")]
+    assert "/decisions.data" in raw
+    plot = next(c for k, c in panels.items() if k.startswith("Plot!"))
+    assert [p["value"] for p in plot["paths"]] == ["/distance.data"] and plot["xAxisVal"] == "timestamp"
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(layout["layout"])) == sorted(panels)  # every panel placed, none missing
