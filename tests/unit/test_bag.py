@@ -253,3 +253,14 @@ def test_the_shipped_foxglove_layout_shows_the_bags_topics():
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
 
     assert sorted(leaves(layout["layout"])) == sorted(panels)  # every panel placed, none missing
+
+
+def test_the_bag_picture_draws_a_bag_read_back(tmp_path):
+    from namo_bt.observe.bag_picture import read_bag, render
+
+    path = tmp_path / "mission.mcap"
+    _mission(MissionRecorder(path))
+    topics = read_bag(path)
+    assert set(topics) == set(STANDARD_TYPES)
+    assert render(path, tmp_path / "bag.png", at=3.0) == 3.0
+    assert (tmp_path / "bag.png").stat().st_size > 20_000
