@@ -2,10 +2,10 @@
 
 The tick loop hands the recorder what it saw (:meth:`MissionRecorder.tick`), the event log its
 events (:meth:`MissionRecorder.event`: plans, decisions, stock poses) and the status tracker
-the tree's status changes (:meth:`MissionRecorder.status`). Each call only copies what it needs
-and puts it on a queue; one writer thread turns it into ROS 2 messages
-(:mod:`namo_bt.observe.rosmsg`) and writes them into the bag (:mod:`namo_bt.observe.mcap_bag`)
-and to a live Foxglove server (:mod:`namo_bt.observe.foxglove_live`). So:
+the tree's status changes (:meth:`MissionRecorder.status`). Each call turns what it needs into
+ROS 2 messages (:mod:`namo_bt.observe.rosmsg`, about 0.3 ms a tick) and puts them on a queue;
+one writer thread writes them into the bag (:mod:`namo_bt.observe.mcap_bag`) and to a live
+Foxglove server (:mod:`namo_bt.observe.foxglove_live`). So:
 
 - recording only observes: it takes no random draw, sends nothing to the robot and does not
   wait for anything in the tick loop (a lockstep mission is the same with and without it);
@@ -259,15 +259,29 @@ class MissionRecorder:
             self._file = None
 
     def _put(self, item: tuple) -> None:
+        """Encode ``item`` now, in the caller's thread, and queue its messages for the writer.
+
+        Encoding here costs the tick about 0.3 ms (CDR of the tick's four messages); done in
+        the writer thread it cost more: that thread then held the interpreter lock when the
+        tick loop's step reply (or Zenoh's callback) needed it, a wait of up to the switch
+        interval (5 ms) each time. The writer thread keeps what may block: the file, zstd."""
         try:
-            self._queue.put_nowait(item)
+            messages = list(self._messages(item))
+        except Exception as exc:  # noqa: BLE001 - recording never harms the mission
+            log.warning("recording: a %s item not recorded: %s: %s", item[0], type(exc).__name__, exc,
+                        exc_info=True)
+            return
+        if not messages:
+            return
+        try:
+            self._queue.put_nowait(messages)
         except queue.Full:
             self.dropped += 1
             if self.dropped == 1:
                 self._say("the bag writer fell behind; messages are dropped until it catches up")
 
     def _run(self) -> None:
-        """The writer thread: every queued item into messages, into the bag and live."""
+        """The writer thread: the queued messages into the bag and to the live server."""
         if self._file is not None:
             self._start_bag()
         while True:
@@ -275,11 +289,10 @@ class MissionRecorder:
             if item is _STOP:
                 break
             try:
-                for topic, stamp, data in self._messages(item):
+                for topic, stamp, data in item:
                     self._write(topic, stamp, data)
             except Exception as exc:  # noqa: BLE001 - recording never harms the mission
-                log.warning("recording: a %s item not recorded: %s: %s", item[0], type(exc).__name__,
-                            exc, exc_info=True)
+                log.warning("recording: messages not recorded: %s: %s", type(exc).__name__, exc, exc_info=True)
         if self._bag is not None:
             try:
                 self._bag.finish()
@@ -305,7 +318,8 @@ class MissionRecorder:
 
     def _wanted(self, *topics: str) -> bool:
         """Whether a message on any of ``topics`` goes anywhere (skip encoding otherwise)."""
-        return self._bag is not None or (self.live is not None and any(self.live.wants(t) for t in topics))
+        bag = self._file is not None or self._bag is not None  # opened, or started by the writer
+        return bag or (self.live is not None and any(self.live.wants(t) for t in topics))
 
     def _messages(self, item: tuple):
         """The (topic, robot time [s], CDR) of one queued item."""

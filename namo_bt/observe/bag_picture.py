@@ -23,17 +23,18 @@ import json
 import math
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from namo_bt.transport import ros2
 
 
-def read_bag(path: Path) -> dict[str, list[tuple[float, object]]]:
+def read_bag(path: Path) -> dict[str, list[tuple[float, Any]]]:
     """Every message of the bag by topic: ``[(log time [s], message)]`` in log-time order."""
     from mcap.reader import make_reader
 
-    out: dict[str, list[tuple[float, object]]] = {}
+    out: dict[str, list[tuple[float, Any]]] = {}
     with open(path, "rb") as f:
         for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
             assert schema is not None
@@ -41,7 +42,7 @@ def read_bag(path: Path) -> dict[str, list[tuple[float, object]]]:
     return out
 
 
-def _last(items: list[tuple[float, object]], at: float):
+def _last(items: list[tuple[float, Any]], at: float) -> Any:
     before = [m for t, m in items if t <= at + 1e-9]
     return before[-1] if before else None
 
@@ -50,11 +51,11 @@ def _yaw(q) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
-def _grid(msg) -> tuple[np.ndarray, list[float]]:
+def _grid(msg) -> tuple[np.ndarray, tuple[float, float, float, float]]:
     info = msg.info
     cells = np.asarray(msg.data, dtype=np.int8).reshape(info.height, info.width)
     x0, y0 = info.origin.position.x, info.origin.position.y
-    return cells, [x0, x0 + info.width * info.resolution, y0, y0 + info.height * info.resolution]
+    return cells, (x0, x0 + info.width * info.resolution, y0, y0 + info.height * info.resolution)
 
 
 def _rgba(c) -> tuple[float, float, float, float]:

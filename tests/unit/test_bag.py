@@ -214,13 +214,13 @@ def test_a_bag_that_cannot_be_written_is_a_warning_and_the_mission_goes_on(tmp_p
 def test_a_writer_that_falls_behind_drops_and_says_so(tmp_path):
     said: list[str] = []
     recorder = MissionRecorder(tmp_path / "mission.mcap", warn=said.append, queue_items=2)
-    gate, messages = threading.Event(), recorder._messages
+    gate, write = threading.Event(), recorder._write
 
-    def slow(item):  # the writer thread stalls (a slow disk) until the gate opens
+    def slow(*message):  # the writer thread stalls (a slow disk) until the gate opens
         gate.wait(10.0)
-        return messages(item)
+        return write(*message)
 
-    recorder._messages = slow  # type: ignore[method-assign]
+    recorder._write = slow  # type: ignore[method-assign]
     for i in range(10):
         recorder.tick(0.1 * i, None, None, (0.0, 0.0))
     gate.set()
