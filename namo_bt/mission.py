@@ -38,6 +38,7 @@ from namo_bt.behaviours.context import MissionContext
 from namo_bt.pricing.costs import CostSettings
 from namo_bt.behaviours.registry import mission_leaves
 from namo_bt.observe.bag import BAG_FILE, MissionRecorder
+from namo_bt.observe.bag import warm_up as warm_up_recording
 from namo_bt.observe.btlog import BtLogWriter
 from namo_bt.config import ConfigError, load_estimator_config, load_robot_config
 from namo_bt.observe.console import Console
@@ -248,6 +249,8 @@ def run_mission(opts: MissionOptions) -> MissionResult:
                          action_unc, blockage_unc,
                          criterion="expected" if tree_name == "namounc_expected" else "laplace")
 
+    if opts.record or live is not None:  # the bag's codec loads while the robot process starts
+        warm_up_recording()
     proc: RobotProcess | None = None
     if opts.connect is None:
         proc = start_robot_process(str(scenario.source or opts.scenario), opts.seed, clock=opts.clock,

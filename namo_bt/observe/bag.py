@@ -67,6 +67,22 @@ class LiveSink(Protocol):
     def close(self) -> None: ...
 
 
+def warm_up() -> threading.Thread:
+    """Prepare the bag's codec (:func:`namo_bt.observe.rosmsg.warm_up`) in a daemon thread,
+    started now; the mission calls it before its robot process starts, which the main thread
+    waits for anyway. A failure here is met again, and said, when the bag is written."""
+
+    def run() -> None:
+        try:
+            R.warm_up()
+        except Exception as exc:  # noqa: BLE001 - only a head start: the recorder says what fails
+            log.info("recording: warm-up failed: %s: %s", type(exc).__name__, exc)
+
+    thread = threading.Thread(target=run, name="mission-recorder-warm-up", daemon=True)
+    thread.start()
+    return thread
+
+
 def _ns(stamp: float) -> int:
     """Robot-clock seconds as integer nanoseconds (MCAP log time)."""
     return max(int(round(stamp * 1e9)), 0)
@@ -206,11 +222,12 @@ class MissionRecorder:
         except queue.Full:
             self._say(f"the recorder's queue stayed full: {self.path} may miss its end")
         self._thread.join(CLOSE_TIMEOUT)
-        if self._thread.is_alive():
+        if self._thread.is_alive():  # a slow disk: waited for once more when the process exits
+            atexit.register(self._thread.join, CLOSE_TIMEOUT)
             self._say(f"the bag writer did not finish within {CLOSE_TIMEOUT:.0f} s: {self.path} "
-                      "is finished by the writer thread before the process exits")
+                      "is finished when the process exits")
         if self.dropped:
-            self._say(f"{self.dropped} messages were not recorded: the bag writer fell behind")
+            self._say(f"{self.dropped} batches of messages were not recorded: the bag writer fell behind")
 
     def __enter__(self) -> "MissionRecorder":
         return self

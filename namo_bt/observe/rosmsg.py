@@ -256,3 +256,23 @@ def mo_markers(stamp: float, mos: Sequence[MoView], stock: Sequence[tuple[int, f
         markers.append(_marker(stamp, "stock_label", i, MARKER_TEXT, pose=_pose(x, y, 0.0, 0.4),
                                scale=(0, 0, 0.15), rgba=(0.17, 0.63, 0.17, 1.0), text=f"stock pose for MO {mo_id}"))
     return ros2.serialise(MARKERS_TYPE, _m(MARKERS_TYPE, markers=markers))
+
+
+def warm_up() -> None:
+    """Load the type store and have rosbags generate the CDR serialiser of every type the bag
+    uses (its first message of a type costs milliseconds, the store about 0.5 s): called in a
+    thread of its own while the robot process starts, so the mission's first ticks do not pay."""
+    from namo_bt.transport import protocol as P
+
+    for t in TOPICS:
+        message_definition(t.type)
+    ring = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    tf([Frame(0.0, MAP, ODOM, 0.0, 0.0, 0.0)])
+    occupancy_grid(0.0, np.zeros((1, 1), dtype=np.int8), 0.05, (0.0, 0.0))
+    path(0.0, [[0.0, 0.0], [1.0, 0.0]])
+    twist_stamped(0.0, 0.0, 0.0)
+    string({})
+    float64(0.0)
+    mo_markers(0.0, [MoView(0, "seen", ring, ring, (0.0, 0.0), 1.0, 1.0, (0.0, 1.0))], [(0, 0.0, 0.0)])
+    ros2.encode_pose(P.Pose(0.0, 0, 0.0, 0.0, 0.0), MAP)
+    ros2.encode_scan(P.Scan(0.0, 0, 0.0, 0.1, 0.1, 1.0, np.ones(3)), LASER)
