@@ -198,3 +198,16 @@ def test_no_record_writes_no_bag(tmp_path):
         mission.kill()
     assert mission.returncode == 130, stderr
     assert (run / "report.json").exists() and not (run / "mission.mcap").exists()
+
+
+def test_a_foxglove_port_in_use_is_bad_input(tmp_path):
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        done = subprocess.run([MISSION, "--scenario", "room", "--seed", "1", "--out", str(tmp_path / "run"),
+                               "--quiet", "--fresh", "--foxglove", str(port)],
+                              capture_output=True, text=True, timeout=EXIT_TIMEOUT_S)
+    assert done.returncode == 2, done.stderr
+    assert "--foxglove" in done.stderr and "in use" in done.stderr and "Traceback" not in done.stderr
+    assert not list((tmp_path / "run").glob("namo-sim-*.log"))  # refused before a robot process started
