@@ -30,6 +30,7 @@ each time it grew, for the layout's plot of distance against mission time).
 from __future__ import annotations
 
 import atexit
+import functools
 import logging
 import math
 import queue
@@ -83,6 +84,22 @@ def warm_up() -> threading.Thread:
     return thread
 
 
+def _never_raises(method):
+    """A recorder method the mission calls: whatever goes wrong in it is said once (and logged)
+    and the mission goes on; Ctrl-C (not an ``Exception``) still reaches the tick loop."""
+
+    @functools.wraps(method)
+    def guarded(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - recording never harms the mission
+            log.warning("recording: %s failed", method.__name__, exc_info=True)
+            if not self._broken:
+                self._broken = True
+                self._say(f"{method.__name__} failed ({type(exc).__name__}: {exc}); the mission goes on")
+    return guarded
+
+
 def _ns(stamp: float) -> int:
     """Robot-clock seconds as integer nanoseconds (MCAP log time)."""
     return max(int(round(stamp * 1e9)), 0)
@@ -109,6 +126,7 @@ class MissionRecorder:
         self._file: Any = None
         self._queue: queue.Queue = queue.Queue(maxsize=queue_items)
         self._closed = False
+        self._broken = False  # a recorder method failed once (said once)
         # what the tick loop last handed on (read and written by the tick loop's thread only)
         self._pose_seq = self._scan_seq = -1
         self._truth_stamp = -math.inf
@@ -133,6 +151,7 @@ class MissionRecorder:
 
     # ------------------------------------------------------------------ the mission's side
 
+    @_never_raises
     def attach(self, knowledge: Any, node_names: list[str], truth: Any = None) -> None:
         """The world model to read the map, MOs and explored area from, the name of each node
         by uid (from 1), and where the true pose is read (an object with ``latest_pose``:
@@ -141,6 +160,7 @@ class MissionRecorder:
         self._names = list(node_names)
         self._truth = truth
 
+    @_never_raises
     def tick(self, stamp: float, pose: Any, scan: Any, command: tuple[float, float] | None,
              distance: float | None = None) -> None:
         """What the tick at robot time ``stamp`` [s] saw and did: the pose estimate and scan it
@@ -190,6 +210,7 @@ class MissionRecorder:
                 self._put(("explored", stamp, k.static.occupied, explored.copy(), k.static.resolution,
                            k.static.origin))
 
+    @_never_raises
     def event(self, e: dict) -> None:
         """A mission event as written to ``events.jsonl`` (plain JSON data): a successful
         ``plan`` is a ``/plan``, a ``decision`` a ``/decisions``, a ``stock`` pose joins ``/mos``."""
@@ -202,6 +223,7 @@ class MissionRecorder:
             self._stock.append((int(e["mo"]), float(e["x"]), float(e["y"])))
             self._mos_key = ()  # drawn at the next tick
 
+    @_never_raises
     def status(self, stamp: float, changes: list[tuple[int, int]]) -> None:
         """A :class:`~namo_bt.observe.groot2.StatusTrack` sink: the nodes whose status changed
         in the tick at ``stamp`` [s], ``(uid, BT.CPP status)``."""

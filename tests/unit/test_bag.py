@@ -264,3 +264,13 @@ def test_the_bag_picture_draws_a_bag_read_back(tmp_path):
     assert set(topics) == set(STANDARD_TYPES)
     assert render(path, tmp_path / "bag.png", at=3.0) == 3.0
     assert (tmp_path / "bag.png").stat().st_size > 20_000
+
+
+def test_a_recorder_that_breaks_is_a_warning_not_a_failed_mission(tmp_path):
+    said: list[str] = []
+    recorder = MissionRecorder(tmp_path / "mission.mcap", warn=said.append)
+    recorder.attach(types.SimpleNamespace(), [], None)  # a world model without a map: a bug
+    for i in range(3):
+        recorder.tick(0.1 * i, None, None, (0.0, 0.0))  # raises inside: said once, nothing raised
+    recorder.close()
+    assert len(said) == 1 and "tick failed" in said[0] and "the mission goes on" in said[0], said
