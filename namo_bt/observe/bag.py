@@ -65,6 +65,8 @@ class LiveSink(Protocol):
 
     def latch(self, topic: str, log_time_ns: int, data: bytes) -> None: ...
 
+    def fresh(self, topic: str) -> bool: ...
+
     def close(self) -> None: ...
 
 
@@ -193,7 +195,10 @@ class MissionRecorder:
         if k is None:
             return
         key = tuple((mid, t.state) for mid, t in sorted(k.tracks.items()))
-        if (k.tracks or self._stock) and (key != self._mos_key or stamp - self._mos_at >= MOS_PERIOD):
+        if self.live is not None and self.live.fresh("/mos"):
+            self._mos_key, self._mos_last = (), []  # a new viewer: the MOs again, changed or not
+        if (k.tracks or self._stock) and (key != self._mos_key or stamp - self._mos_at >= MOS_PERIOD) \
+                and self._wanted("/mos"):
             self._mos_key, self._mos_at = key, stamp
             tracks = [(mid, t.state, t.mean.copy(), t.cov.copy(), t.belief.alpha, t.belief.beta)
                       for mid, t in sorted(k.tracks.items())]
@@ -202,7 +207,7 @@ class MissionRecorder:
                 self._mos_last, self._mos_stock = tracks, len(self._stock)
                 self._put(("mos", stamp, tracks, list(self._stock), k.estimators.confidence,
                            k.mo_radius + k.clearance))
-        if stamp - self._explored_at >= EXPLORED_PERIOD:
+        if stamp - self._explored_at >= EXPLORED_PERIOD and self._wanted("/explored"):
             explored = k.explored.explored
             n = int(np.count_nonzero(explored))
             if n != self._explored_n:

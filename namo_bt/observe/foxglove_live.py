@@ -43,6 +43,7 @@ class LiveServer:
         self._channels = {}
         self._latched: dict[str, tuple[int, bytes]] = {}
         self._resend: set[str] = set()
+        self._fresh: set[str] = set()  # topics a client subscribed to since last asked
         self._lock = threading.Lock()
         for t in TOPICS:
             schema = foxglove.Schema(name=t.type, encoding="ros2msg", data=message_definition(t.type).encode())
@@ -54,8 +55,9 @@ class LiveServer:
             """Marks a latched topic for sending again when a client subscribes to it."""
 
             def on_subscribe(self, client, channel) -> None:
-                if channel.topic in ("/map", "/tf_static"):
-                    with server._lock:
+                with server._lock:
+                    server._fresh.add(channel.topic)
+                    if channel.topic in ("/map", "/tf_static"):
                         server._resend.add(channel.topic)
 
         try:
@@ -71,6 +73,15 @@ class LiveServer:
         """Whether a client is subscribed to ``topic`` now."""
         self._send_latched()
         return self._channels[topic].has_sinks()
+
+    def fresh(self, topic: str) -> bool:
+        """Whether a client subscribed to ``topic`` since the last call (the recorder then
+        sends what it would otherwise skip as unchanged, e.g. the MOs)."""
+        with self._lock:
+            if topic not in self._fresh:
+                return False
+            self._fresh.discard(topic)
+            return True
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         """One CDR message on ``topic`` at ``log_time_ns`` [ns, robot clock]."""
