@@ -342,3 +342,80 @@ def test_an_unload_that_never_reports_times_out_with_the_unload_code(tmp_path):
     assert root.feedback_message == "unload timed out after 5 s"
     assert root.failure == Failure.UNLOAD_FAILED
     assert robot.cancelled == ["unload-1"]
+
+
+# ------------------------------------------------------ learning, cancelling and the records
+
+
+def test_a_load_with_a_belief_store_persists_the_attempt_and_takes_its_counts(tmp_path):
+    from namo_bt.belief_store import BeliefStore
+
+    robot = ScriptedRobot(STAND)
+    root, ctx, k, events = _load(tmp_path, robot)
+    store = BeliefStore(tmp_path / "state")
+    k.store = store
+    # earlier missions left MO 1 at Beta(2, 6): the attempt counts on from there
+    store.record(1, True, k.prior)
+    for _ in range(5):
+        store.record(1, False, k.prior)
+    before = store.belief(1, k.prior)
+    root.tick_once()
+    robot.answer("failed", "slipped")
+    _tick(root, ctx, robot)
+    after = store.belief(1, k.prior)
+    assert after == (before[0], before[1] + 1)  # persisted, against MO 1
+    track = k.tracks[1]
+    assert (track.belief.alpha, track.belief.beta) == after
+    [load] = _of(events, "load")
+    assert (load["alpha"], load["beta"]) == after
+    assert load["stamp"] == ctx.clock and load["mo"] == 1
+    store.close()
+
+
+def test_a_cancelled_load_is_no_attempt(tmp_path):
+    robot = ScriptedRobot(STAND)
+    root, ctx, k, events = _load(tmp_path, robot)
+    alpha, beta = k.tracks[1].belief.alpha, k.tracks[1].belief.beta
+    root.tick_once()
+    robot.answer("canceled", "canceled")
+    assert _tick(root, ctx, robot) == Status.FAILURE
+    assert root.feedback_message == "load canceled: canceled"
+    track = k.tracks[1]
+    assert track.attempts == 0 and (track.belief.alpha, track.belief.beta) == (alpha, beta)
+    [load] = _of(events, "load")
+    assert load["attempted"] is False and load["learned"] is False
+
+
+def test_a_load_records_when_the_mo_was_picked_up(tmp_path):
+    robot = ScriptedRobot(STAND)
+    root, ctx, k, events = _load(tmp_path, robot)
+    root.tick_once()
+    robot.answer("succeeded")
+    _tick(root, ctx, robot)
+    assert k.tracks[1].moved_at == ctx.clock
+    [load] = _of(events, "load")
+    assert (load["alpha"], load["beta"]) == (k.tracks[1].belief.alpha, k.tracks[1].belief.beta)
+
+
+def test_an_unload_close_to_the_stock_pose_still_drops_towards_it(tmp_path):
+    robot = ScriptedRobot((5.0, 4.0, 0.0))  # facing east, the stock pose 0.6 m north
+    root, _, k, _ = _unload(tmp_path, robot, _stock(5.0, 4.6))
+    root.tick_once()
+    [(_, (x, y))] = robot.goals
+    assert (x, y) == pytest.approx((5.0, 4.0 + unload_standoff(k)))
+
+
+def test_an_unload_records_when_and_where_the_mo_was_put_down(tmp_path):
+    robot = ScriptedRobot((5.0, 4.0, 0.0))
+    root, ctx, k, events = _unload(tmp_path, robot, _stock(5.0, 6.0))
+    k.tracks[1].cov_camera = np.eye(2) * 0.01  # its camera part, from before the load
+    root.tick_once()
+    robot.answer("succeeded")
+    _tick(root, ctx, robot)
+    track = k.tracks[1]
+    assert track.moved_at == ctx.clock
+    assert track.cov_camera == pytest.approx(np.eye(2) * 1e-4)  # the drop point is the robot's pose
+    [unload] = _of(events, "unload")
+    assert unload["stamp"] == ctx.clock and unload["reason"] == ""
+    [leg] = _of(events, "leg")
+    assert leg["mo"] == 1 and leg["ok"] is True
