@@ -165,8 +165,12 @@ def test_a_goal_that_never_reports_fails_at_its_deadline_exactly_and_is_cancelle
     track = k.tracks[1]
     assert track.attempts == 1  # an attempt that hung ...
     assert (track.belief.alpha, track.belief.beta) == (alpha, beta)  # ... teaches nothing
+    assert track.state != CARRIED
     [load] = _of(events, "load")
     assert load["reason"] == "timeout" and load["attempted"] is True and load["learned"] is False
+    assert load["success"] is False
+    [leg] = _of(events, "leg")
+    assert leg["ok"] is False and leg["replanned"] == ""
 
 
 def test_the_default_timeout_is_thirty_seconds(tmp_path):

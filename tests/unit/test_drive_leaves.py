@@ -211,3 +211,16 @@ def test_the_stuck_timer_skips_a_wait_for_sensing_in_a_drive_that_started_late()
     assert run(leaf, ctx, robot, 60.0) == Status.FAILURE
     waited = 20.0 - (12.0 - 0.1 + ctx.robot.sensing.max_pose_age)  # from the first stale tick
     assert robot.t == pytest.approx(10.0 + stuck_time + waited, abs=0.25)
+
+
+def test_the_way_round_is_asked_once_for_the_final_turn():
+    asked = []
+
+    def long_way(err):
+        asked.append(err)
+        return -1.0
+
+    robot = FakeRobot((6.0, 2.5, 0.0))
+    leaf, ctx, _ = _leaf(robot, [(6.0, 2.5), (6.0, 2.5)], (6.0, 4.0), way=long_way)
+    assert run(leaf, ctx, robot, 20.0) == Status.SUCCESS
+    assert len(asked) == 1 and asked[0] == pytest.approx(math.pi / 2)
