@@ -23,3 +23,13 @@ expected:                    # strategy namounc_expected only: its legs as this 
   carry: {scale: 0.8256, extra_sd: 0.0}
   after: {scale: 0.9275, extra_sd: 0.0}
   bypass: {scale: 0.997, extra_sd: 0.2601}
+lamb:                        # strategy lamb only (Muguira-Iturralde et al. 2023), values of the authors' code
+                             # (aidan-curtis/movo_manipulation planners/lamb.py, environments/environment.py)
+  xy_resolution: 0.1         # [m] lattice step; the code's GRID_RESOLUTION is 0.2 (0.1 here: this robot's band in a
+                             # 0.9 m corridor is 0.2 m wide, which a 0.2 m lattice can miss)
+  headings: 16               # pi/8, as the code's lattice
+  vision_resolution: 0.2     # [m] visibility cell: the code's voxel (GRID_RESOLUTION)
+  turn_cost: 0.01            # [m/rad] the code's distance(): R = 0.01 per rad of turn
+  start_vision_radius: 1.0   # [m] seen around the start: the code's get_circular_vision(radius=1)
+  collision_slack: 0.05      # [m] ours: lattice points may lie this far inside the planner's 0.1 m margin
+  max_expansions: 150000     # ours: a search gives up after this many expansions (the code has no bound)

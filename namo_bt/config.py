@@ -309,6 +309,28 @@ class ExpectedConfig:
 
 
 @dataclass(frozen=True)
+class LambConfig:
+    """Strategy ``lamb`` only (Muguira-Iturralde et al. 2023; the authors' code
+    ``aidan-curtis/movo_manipulation``, ``planners/lamb.py``, ``environments/environment.py``)."""
+
+    xy_resolution: float = spec(0.1, lo=0.05, hi=0.5, unit="m",
+                                doc="lattice step (the code: GRID_RESOLUTION 0.2; 0.1 here: a 0.9 m corridor "
+                                    "leaves this robot a band of 0.2 m, which a 0.2 m lattice can miss)")
+    headings: int = spec(16, lo=16, hi=16, doc="lattice headings: pi/8 as in the code")
+    vision_resolution: float = spec(0.2, lo=0.05, hi=1.0, unit="m",
+                                    doc="visibility cell (the code's voxel, GRID_RESOLUTION 0.2)")
+    turn_cost: float = spec(0.01, lo=0.0, hi=10.0, unit="m/rad",
+                            doc="cost of turning in place (the code's distance(): R = 0.01 per rad)")
+    start_vision_radius: float = spec(1.0, lo=0.0, hi=10.0, unit="m",
+                                      doc="seen around the start (the code's get_circular_vision radius 1)")
+    collision_slack: float = spec(0.05, lo=0.0, hi=0.2, unit="m",
+                                  doc="lattice points may lie this much inside the planning grid's margin "
+                                      "(ours; the executed path is pushed back off the edges)")
+    max_expansions: int = spec(150000, lo=100, hi=10_000_000,
+                               doc="a search gives up after this many expansions (ours; the code has no bound)")
+
+
+@dataclass(frozen=True)
 class EstimatorConfig:
     """``configs/estimators.yaml``: the NAMOUnc parameters."""
 
@@ -322,6 +344,7 @@ class EstimatorConfig:
     mission: MissionConfig = field(default_factory=MissionConfig)
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     expected: ExpectedConfig = field(default_factory=ExpectedConfig)
+    lamb: LambConfig = field(default_factory=LambConfig)
 
     def validate(self, file: str, prefix: str) -> None:
         if self.confidence >= 1.0:

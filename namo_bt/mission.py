@@ -67,6 +67,8 @@ STRATEGIES: dict[str, tuple[str, bool, bool]] = {
     "random_choice": ("random_choice", True, True),
     # the cost model told the truth (was "oracle"): its tree reveals every MO's true pose and SR
     "informed": ("informed", True, False),
+    # visibility-aware NAMO (Muguira-Iturralde et al. 2023), the paper's fourth baseline: its own tree
+    "lamb": ("lamb", True, True),
 }
 TOKEN_TIMEOUT = 30.0  # [s, wall clock] for the robot's liveliness token and first pose
 EXIT_SUCCESS, EXIT_BAD_INPUT = 0, 2  # a failed mission exits by its code: failures.EXIT_FAILED, EXIT_ROBOT_LOST

@@ -79,6 +79,10 @@
       <output_port name="plans" type="dict">marker id -&gt; removal_plan.RemovalPlan priced</output_port>
       <output_port name="utilities" type="dict">option name -&gt; utility [s]: Laplace midpoint or expected time</output_port>
     </Action>
+    <Action ID="FollowLattice">
+      <input_port name="lookahead" type="float" default="0.25">node parameter</input_port>
+      <input_port name="plan" type="object">lamb_plan.LatticePath to execute</input_port>
+    </Action>
     <Action ID="FollowPath">
       <input_port name="path" type="object">planning.paths.Path to follow</input_port>
     </Action>
@@ -86,6 +90,12 @@
       <input_port name="choice" type="str">the decision</input_port>
       <output_port name="target" type="int" default="-1">marker id of the MO to remove</output_port>
     </Condition>
+    <Action ID="LambPlan">
+      <output_port name="choice" type="str">'goal', 'view' or 'remove:&lt;marker id&gt;'</output_port>
+      <output_port name="lattice_path" type="object">lamb_plan.LatticePath to execute</output_port>
+      <output_port name="path" type="object">planning.paths.Path of the drive (for DetectMOs)</output_port>
+      <output_port name="plans" type="dict" default="{}">marker id -&gt; removal_plan.RemovalPlan of the MO to remove</output_port>
+    </Action>
     <Action ID="LoadMO">
       <input_port name="timeout" type="float" default="30.0">node parameter</input_port>
       <input_port name="target" type="int">MO to load</input_port>
