@@ -15,19 +15,23 @@ from py_trees.ports import PortInformation
 
 from namo_bt.failures import Failure
 from namo_bt.behaviours.base import DriveLeaf
+from namo_bt.geometry import wrap_angle
 
 
 class FollowLattice(DriveLeaf, register=False):
     """Drive the plan's segments (a drive along the lattice path, then a turn in place where
     the plan looks around) and stop as LaMB's execution does: FAIL (the robot stopped) when the
     robot's footprint at the next lattice poses within ``lookahead`` enters a cell the camera
-    has not seen, or when an MO the plan did not know appears. SUCCESS at the plan's end.
+    has not seen (each move checked once the robot heads along it, after the turns in place
+    that look before it), or when an MO the plan did not know appears. SUCCESS at the plan's end.
 
     Args:
         name: node name
         context: the mission context
         lookahead: how far ahead along the plan the footprint must lie in seen cells [m]
     """
+
+    ALIGNED = 0.45  # [rad] the follower turns in place before driving while further off its heading
 
     INPUT_PORTS = {"plan": PortInformation(object, required=True,
                                            description="lamb_plan.LatticePath to execute")}
@@ -56,13 +60,18 @@ class FollowLattice(DriveLeaf, register=False):
     def unseen_ahead(self) -> bool:
         """Whether the footprint at the plan's poses within ``lookahead`` meets an unseen cell."""
         lat, pts, states = self.plan.lattice, self.plan.points, self.plan.states
-        x, y, _ = self.ctx.pose_tuple()
+        x, y, th = self.ctx.pose_tuple()
         window = pts[self.idx:self.idx + 40]
         d = np.hypot(window[:, 0] - x, window[:, 1] - y)
         self.idx += int(np.argmin(d))
         seen = lat.seen_from(self.ctx.knowledge.explored.explored) | self.plan.extra_seen
         for j in range(self.idx + 1, len(states)):
             if math.hypot(pts[j, 0] - x, pts[j, 1] - y) > self.lookahead + lat.res:
+                break
+            if states[j] // 16 == states[j - 1] // 16:
+                continue  # a turn in place: what it sees comes before the move that needs it
+            # a move: checked once the robot heads along it (after the turns before it)
+            if abs(wrap_angle(th - lat.pose(states[j - 1])[2])) > self.ALIGNED:
                 break
             if lat.footprint(states[j]) & ~seen:
                 return True
