@@ -241,7 +241,7 @@ def lamb(lattice_for: Callable[[frozenset[int]], Lattice], pose, goal_xy, seen_o
         max_expansions: per search
     """
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    stats, steps = SearchStats(), []
+    stats, steps = SearchStats(), list[str]()
 
     def done(kind: str, lat: Lattice | None = None, states=None, mo: int = -1,
              marked: set[int] | None = None) -> LambResult:

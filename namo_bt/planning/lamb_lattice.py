@@ -83,10 +83,10 @@ def block_reduce(mask: np.ndarray, step: int, how: str) -> np.ndarray:
     pad[:rows, :cols] = mask
     blocks = pad.reshape(na, step, nb, step)
     if how == "any":
-        return blocks.any(axis=(1, 3))
+        return np.asarray(blocks.any(axis=(1, 3)))
     if how == "all":
-        return blocks.all(axis=(1, 3))
-    return blocks.sum(axis=(1, 3)) * 2 >= step * step
+        return np.asarray(blocks.all(axis=(1, 3)))
+    return np.asarray(blocks.sum(axis=(1, 3)) * 2 >= step * step)
 
 
 class Lattice:
