@@ -54,18 +54,23 @@ def iter_cells(cells: list[Cell], out_dir: str, estimator_config: str | None):
             r = run_mission(MissionOptions(scenario=c.scenario, strategy=c.strategy, seed=c.seed,
                                            out=run_dir, connect=robot.endpoint, reset=True, quiet=True,
                                            estimator_config=estimator_config)).report
-            loc = r.get("localisation") or {}
-            checked, held = beliefs_at_decisions(
-                [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()], r)
-            yield {"experiment": c.experiment, "scenario": c.scenario, "strategy": c.strategy,
-                   "seed": c.seed, "trial": c.trial, "success": int(bool(r["success"])),
-                   "mission_time": r["mission_time"] if r["success"] else TIME_LIMIT,
-                   "deliberation_time": r["deliberation_time"], "decisions": len(r["decisions"]),
-                   "load_attempts": r["load_attempts"], "collisions": r["collisions"], "reason": r["reason"],
-                   "true_distance": r.get("true_distance"), "loc_inside_95": loc.get("inside_95"),
-                   "loc_p95_position_m": loc.get("p95_position_error"),
-                   "loc_p95_heading_rad": loc.get("p95_heading_error"),
-                   "beliefs_checked": checked, "beliefs_held": held,
-                   # contact onsets by what was touched (an MO may be the one being loaded)
-                   "contacts_walls": sum("walls" in t["what"] for t in r.get("contacts", [])),
-                   "contacts_mos": sum("mos" in t["what"] for t in r.get("contacts", []))}
+            yield mission_row(c, r, run_dir)
+
+
+def mission_row(c, r: dict, run_dir: Path) -> dict:
+    """The ``results.csv`` row of cell ``c`` from its mission's report ``r`` and run directory."""
+    loc = r.get("localisation") or {}
+    checked, held = beliefs_at_decisions(
+        [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()], r)
+    return {"experiment": c.experiment, "scenario": c.scenario, "strategy": c.strategy,
+            "seed": c.seed, "trial": c.trial, "success": int(bool(r["success"])),
+            "mission_time": r["mission_time"] if r["success"] else TIME_LIMIT,
+            "deliberation_time": r["deliberation_time"], "decisions": len(r["decisions"]),
+            "load_attempts": r["load_attempts"], "collisions": r["collisions"], "reason": r["reason"],
+            "true_distance": r.get("true_distance"), "loc_inside_95": loc.get("inside_95"),
+            "loc_p95_position_m": loc.get("p95_position_error"),
+            "loc_p95_heading_rad": loc.get("p95_heading_error"),
+            "beliefs_checked": checked, "beliefs_held": held,
+            # contact onsets by what was touched (an MO may be the one being loaded)
+            "contacts_walls": sum("walls" in t["what"] for t in r.get("contacts", [])),
+            "contacts_mos": sum("mos" in t["what"] for t in r.get("contacts", []))}
