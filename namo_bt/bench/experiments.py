@@ -31,7 +31,9 @@ WAREHOUSE = ["warehouse-ABC", "warehouse-AB", "warehouse-BC", "warehouse-ABE", "
 ALL_BLOCKED = ["warehouse-ABDE"]
 ALL_STRATEGIES = ["namounc", "priority_bypass", "priority_removal", "random_choice",
                   "namounc_no_action_unc", "namounc_no_blockage_unc", "informed",
-                  "namounc_expected", "namounc_expected_no_action_unc", "namounc_expected_no_blockage_unc"]
+                  "namounc_expected", "namounc_expected_no_action_unc", "namounc_expected_no_blockage_unc",
+                  # the paper's fourth baseline (Muguira-Iturralde et al. 2023; issue 27)
+                  "lamb"]
 #: the paper's ablations, and the same under the expected time with recourse
 BLOCKAGE_PAIRS = ["namounc", "namounc_no_blockage_unc", "namounc_expected", "namounc_expected_no_blockage_unc"]
 ACTION_PAIRS = ["namounc", "namounc_no_action_unc", "namounc_expected", "namounc_expected_no_action_unc"]

@@ -27,12 +27,12 @@ CONFIGS = ["ABC", "AB", "BC", "ABE", "ABD", "BCE"]
 ALL_BLOCKED = ["ABDE"]
 STRATEGIES = ["namounc", "priority_bypass", "priority_removal", "random_choice",
               "namounc_no_action_unc", "namounc_no_blockage_unc", "informed",
-              "namounc_expected", "namounc_expected_no_action_unc", "namounc_expected_no_blockage_unc"]
+              "namounc_expected", "namounc_expected_no_action_unc", "namounc_expected_no_blockage_unc", "lamb"]
 SHORT = {"namounc": "NAMOUnc", "priority_bypass": "prio. bypass", "priority_removal": "prio. removal",
          "random_choice": "random", "namounc_no_action_unc": "w/o action unc.",
          "namounc_no_blockage_unc": "w/o blockage unc.", "informed": "informed",
          "namounc_expected": "NAMOUnc-E", "namounc_expected_no_action_unc": "E w/o action unc.",
-         "namounc_expected_no_blockage_unc": "E w/o blockage unc.", HINDSIGHT: "hindsight"}
+         "namounc_expected_no_blockage_unc": "E w/o blockage unc.", "lamb": "LaMB", HINDSIGHT: "hindsight"}
 #: the calibration folders (under results/) whose executed options make the hindsight reference
 CALIBRATIONS = ["calibration", "calibration-expected"]
 
