@@ -28,7 +28,7 @@ def mission_parser() -> argparse.ArgumentParser:
                "by another executive, 130 / 143 interrupted (SIGINT / SIGTERM).")
     ap.add_argument("--scenario", default="warehouse-ABE", help="scenario name or YAML file (default: %(default)s)")
     ap.add_argument("--strategy", default="namounc", help="namounc, namounc_no_action_unc, "
-                    "namounc_no_blockage_unc, priority_bypass, priority_removal, random_choice, informed, namounc_expected")
+                    "namounc_no_blockage_unc, priority_bypass, priority_removal, random_choice, informed, namounc_expected, lamb")
     ap.add_argument("--seed", type=int, default=0, help="start/goal draw and every random process")
     ap.add_argument("--out", type=Path, default=None, help="run directory (default runs/<time>-<scenario>-<strategy>)")
     ap.add_argument("--connect", default=None, metavar="ENDPOINT",
