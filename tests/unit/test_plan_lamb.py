@@ -178,3 +178,39 @@ def test_segments_turn_in_place_where_the_plan_looks_around():
     faces = [sg.face for sg in segs]
     assert faces[0] == HEADINGS[2] and faces[1] == HEADINGS[0] and faces[-1] is None
     assert len(segs[0].vertices) == 4 and len(segs[-1].vertices) == 3
+
+
+# ---------------------------------------------------------------------- execution
+
+
+def _follow(tmp_path, extra_seen: int | None):
+    """FollowLattice on a hand-made plan that drives 1 m west from (3, 0.7) with the robot facing
+    east: the cells it enters are behind the camera."""
+    from namo_bt.behaviours.lamb_plan import LatticePath
+    from safety_fakes import run
+
+    k = knowledge(_corridor())
+    ctx, events = mission_context(k, FakeRobot((3.0, 0.7, 0.0)), (2.0, 0.7))
+    lat = _lattice(k.static)
+    s = lat.nearest_free(3.0, 0.7, 0.0)
+    i, j, _ = lat.ijk(s)
+    states = [lat.state(i, j - n, 0) for n in range(11)]
+    plan = LatticePath(lat, states, L.segments(lat, states), (1 << lat.n_cells) - 1 if extra_seen else 0, "goal")
+    root = build(tmp_path, ctx, '<FollowLattice name="follow" plan="{plan}"/>', {"/plan": plan})
+    return run(root, ctx, ctx.link, 60.0), root, ctx, events
+
+
+def test_the_executor_stops_before_a_step_into_unseen_space(tmp_path):
+    status, root, ctx, events = _follow(tmp_path, extra_seen=None)
+    assert status == Status.FAILURE and "unseen" in root.feedback_message
+    assert [f["reason"] for kind, f in events if kind == "lamb_stop"] == ["unseen"]
+    x, _, _ = ctx.pose_tuple()
+    assert x > 2.95  # it did not move into them
+
+
+def test_the_executor_drives_a_plan_through_seen_space_to_its_end(tmp_path):
+    status, root, ctx, events = _follow(tmp_path, extra_seen=1)
+    assert status == Status.SUCCESS, root.feedback_message
+    x, y, _ = ctx.pose_tuple()
+    assert math.hypot(x - 2.0, y - 0.7) < 0.2
+    assert not [f for kind, f in events if kind == "lamb_stop"]
