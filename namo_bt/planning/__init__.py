@@ -10,5 +10,8 @@ Modules (import them directly; this package imports nothing, to stay light):
 - ``widths``: passage widths by perpendicular ray casting;
 - ``explored``: the camera's explored map;
 - ``stock``: stock-region search;
+- ``lamb_lattice``, ``lamb``: strategy ``lamb`` (LaMB, Muguira-Iturralde et al. 2023): the
+  (x, y, θ) lattice with its camera model, and the visibility-constrained, relaxed, tourist and
+  through-the-MOs searches;
 - (the removal plan and T_MO live in ``namo_bt.pricing.removal_plan`` and ``pricing/costs.py``)
 """
