@@ -99,12 +99,34 @@ def rows(run_dirs: list[Path]) -> list[dict]:
     return out
 
 
+def outcomes(run_dirs: list[Path]) -> str:
+    """Mean mission time (failures at 300 s), failures, contacts and deliberation per
+    (scenario, strategy) of any strategy's run directories: the realtime subset's table."""
+    cells: dict[tuple[str, str], list[dict]] = {}
+    for d in sorted(run_dirs):
+        r = json.loads((d / "report.json").read_text())
+        cells.setdefault((r["scenario"], r["strategy"]), []).append(r)
+    lines = ["| scenario | strategy | n | mean mission time [s] | failures | contacts | deliberation per mission (wall) [s] |",
+             "|---|---|---|---|---|---|---|"]
+    for (sc, st), rs in sorted(cells.items()):
+        t = [r["mission_time"] if r["success"] else 300.0 for r in rs]
+        lines.append(f"| {sc} | {st} | {len(rs)} | {np.mean(t):.1f} | {sum(not r['success'] for r in rs)} | "
+                     f"{sum(r['collisions'] for r in rs)} | {np.mean([r['deliberation_time'] for r in rs]):.1f} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m namo_bt.bench.lamb_cost", description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+", type=Path, help="run directories of lamb missions")
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--outcomes", action="store_true",
+                    help="also outcomes.md: every strategy's missions among the run directories")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.outcomes:
+        (args.out / "outcomes.md").write_text(outcomes(args.runs))
+        print(outcomes(args.runs))
+        args.runs = [d for d in args.runs if json.loads((d / "report.json").read_text())["strategy"] == "lamb"]
     summary = summarise(args.runs)
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (args.out / "summary.md").write_text(markdown(summary))
