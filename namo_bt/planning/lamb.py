@@ -324,8 +324,10 @@ class Segment:
 def segments(lat: Lattice, states: list[int]) -> list[Segment]:
     """The lattice path as drives and turns in place: a turn in place between two forward
     moves that turns one way only is a corner of the drive (the follower takes it); one that
-    turns back and forth (a look around), or ends the path, is executed as turns in place to
-    each heading where it reverses, then to its last."""
+    turns back and forth (a look around), starts the path or ends it, is executed as turns in
+    place to each heading where it reverses, then to its last (a turn at the start is where the
+    plan looks before its first move: the follower would otherwise set off curving, and the
+    executor would find the first step unseen)."""
     out: list[Segment] = []
     pts: list[tuple[float, float]] = [lat.pose(states[0])[:2]]
     first = 0
@@ -340,7 +342,7 @@ def segments(lat: Lattice, states: list[int]) -> list[Segment]:
             ks = [lat.ijk(states[t])[2] for t in range(idx, j + 1)]
             diffs = [((b - a + 8) % 16) - 8 for a, b in zip(ks, ks[1:], strict=False)]
             monotone = all(d > 0 for d in diffs) or all(d < 0 for d in diffs)
-            if not monotone or j == n - 1:
+            if not monotone or j == n - 1 or idx == 0:
                 faces = [ks[t] for t in range(1, len(ks) - 1) if diffs[t - 1] * diffs[t] < 0] + [ks[-1]]
                 for fk in faces:
                     out.append(Segment(np.array(pts), float(HEADINGS[fk]), (first, j)))

@@ -214,3 +214,13 @@ def test_the_executor_drives_a_plan_through_seen_space_to_its_end(tmp_path):
     x, y, _ = ctx.pose_tuple()
     assert math.hypot(x - 2.0, y - 0.7) < 0.2
     assert not [f for kind, f in events if kind == "lamb_stop"]
+
+
+def test_a_plan_that_starts_by_turning_turns_in_place_first():
+    lat = _lattice(_corridor())
+    s = lat.nearest_free(1.0, 0.7, 0.0)
+    i, j, _ = lat.ijk(s)
+    states = [lat.state(i, j, 15), lat.state(i, j, 0), lat.state(i, j + 1, 0), lat.state(i, j + 2, 0)]
+    segs = L.segments(lat, states)
+    assert len(segs[0].vertices) == 1 and segs[0].face == HEADINGS[0]  # look first, then go
+    assert segs[-1].face is None and len(segs[-1].vertices) == 3
