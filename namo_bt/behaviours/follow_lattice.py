@@ -21,14 +21,14 @@ from namo_bt.geometry import wrap_angle
 class FollowLattice(DriveLeaf, register=False):
     """Drive the plan's segments (a drive along the lattice path, then a turn in place where
     the plan looks around) and stop as LaMB's execution does: FAIL (the robot stopped) when the
-    robot's footprint at the next lattice poses within ``lookahead`` enters a cell the camera
+    robot's footprint at the plan's next lattice position (within ``lookahead``) enters a cell the camera
     has not seen (each move checked once the robot heads along it, after the turns in place
     that look before it), or when an MO the plan did not know appears. SUCCESS at the plan's end.
 
     Args:
         name: node name
         context: the mission context
-        lookahead: how far ahead along the plan the footprint must lie in seen cells [m]
+        lookahead: the next step is checked once it is this near [m]
     """
 
     ALIGNED = 0.45  # [rad] the follower turns in place before driving while further off its heading
@@ -58,13 +58,16 @@ class FollowLattice(DriveLeaf, register=False):
         self.target = None if seg.face is None else (end[0] + math.cos(seg.face), end[1] + math.sin(seg.face))
 
     def unseen_ahead(self) -> bool:
-        """Whether the footprint at the plan's poses within ``lookahead`` meets an unseen cell."""
+        """Whether the footprint at the plan's next lattice position (LaMB's next step) meets a
+        cell the camera has not seen, once the robot heads along the move to it."""
         lat, pts, states = self.plan.lattice, self.plan.points, self.plan.states
+        k = self.ctx.knowledge
         x, y, th = self.ctx.pose_tuple()
         window = pts[self.idx:self.idx + 40]
         d = np.hypot(window[:, 0] - x, window[:, 1] - y)
         self.idx += int(np.argmin(d))
-        seen = lat.seen_from(self.ctx.knowledge.explored.explored) | self.plan.extra_seen
+        k.look(self.ctx.pose)  # what the camera sees from here, now (perception marks it every 0.1 m)
+        seen = lat.seen_from(k.explored.explored) | self.plan.extra_seen
         for j in range(self.idx + 1, len(states)):
             if math.hypot(pts[j, 0] - x, pts[j, 1] - y) > self.lookahead + lat.res:
                 break
@@ -75,6 +78,7 @@ class FollowLattice(DriveLeaf, register=False):
                 break
             if lat.footprint(states[j]) & ~seen:
                 return True
+            break  # the next step only: the ones after it count on what the robot sees on the way
         return False
 
     def update(self) -> Status:

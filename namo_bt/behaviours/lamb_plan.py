@@ -91,6 +91,9 @@ class LambPlan(MissionLeaf, register=False):
         pose = self.ctx.pose_tuple()
         if self._start is None:
             self._start = (pose[0], pose[1])
+        # what the camera sees from here, marked now (perception marks it every 0.1 m): the
+        # cone of this pose counts as seen, not as optimistic
+        k.look(self.ctx.pose)
         state_key = (round(pose[0], 1), round(pose[1], 1), round(pose[2], 1), len(k.tracks),
                      int(k.explored.explored.sum()), tuple(sorted(t.marker_id for t in k.obstacles())))
         if state_key == self._last_fail:  # nothing changed since the last search found nothing
