@@ -13,7 +13,7 @@
           <Fallback name="remove_if_planned">
             <Sequence name="remove">
               <IsRemoval name="removal_planned" choice="{choice}" target="{target_mo}" />
-              <PlanRemoval name="removal_plan" target="{target_mo}" plan="{removal_plan}" />
+              <PlanRemoval name="removal_plan" target="{target_mo}" plans="{removal_plans}" plan="{removal_plan}" />
               <RetryUntilSuccessful name="load_attempts" num_attempts="{max_attempts}">
                 <Sequence name="approach_and_load">
                   <ApproachMO name="approach" plan="{removal_plan}" />

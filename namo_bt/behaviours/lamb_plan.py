@@ -26,8 +26,9 @@ from namo_bt.planning.routes import routes_to
 from namo_bt.pricing.costs import removal_option
 from namo_bt.pricing.removal_plan import plan_removal
 
-#: [m] the lattice path to an MO's stand ends this near it (ApproachMO drives the rest)
-STAND_TOLERANCE = 0.35
+#: [m] the lattice path to an MO's stand ends this near it, but farther than ApproachMO's 0.3 m
+#: "at the stand" (so that ApproachMO drives the rest of the removal plan's approach)
+STAND_TOLERANCE, STAND_MIN = 0.6, 0.32
 #: [m] extra clearance the executed path is pushed to beyond the lattice's collision grid
 EXEC_BAND = 0.1
 
@@ -188,7 +189,7 @@ class LambPlan(MissionLeaf, register=False):
         impassable = {t.marker_id for t in obstacles if t.state == "bypassed"}
         return L.lamb(lattice_for, pose, self.ctx.goal, seen_of, h_of, known, impassable, first_mo_on,
                       stand_of, goal_tolerance=max(0.1, start_lat.res), max_expansions=cfg.max_expansions,
-                      stand_tolerance=STAND_TOLERANCE)
+                      stand_tolerance=STAND_TOLERANCE, stand_min=STAND_MIN)
 
     def _to_goal(self, lat: Lattice) -> np.ndarray:
         """Geodesic distance [m] to the goal on the static map (a lower bound for every lattice)."""

@@ -157,6 +157,18 @@ def near_goal(lat: Lattice, goal_xy, tolerance: float) -> Callable[[int], bool]:
     return test
 
 
+def near_stand(lat: Lattice, xy, nearest: float, farthest: float) -> Callable[[int], bool]:
+    """Goal test: the lattice point between ``nearest`` and ``farthest`` [m] of ``xy``."""
+    gx, gy = float(xy[0]), float(xy[1])
+
+    def test(s: int) -> bool:
+        i, j, _ = lat.ijk(s)
+        x, y = lat.xy(i, j)
+        return nearest < math.hypot(x - gx, y - gy) <= farthest
+
+    return test
+
+
 def tourist(lat: Lattice, start: int, seen: int, wanted: int, max_expansions: int) -> SearchResult:
     """The nearest pose (constrained path) whose cone sees some of the ``wanted`` cells,
     never driving into them. h(s) = max(0, distance to the nearest wanted cell − range)."""
@@ -222,7 +234,7 @@ def lamb(lattice_for: Callable[[frozenset[int]], Lattice], pose, goal_xy, seen_o
          first_mo_on: Callable[[np.ndarray], int | None],
          stand_of: Callable[[int], tuple[float, float] | None],
          goal_tolerance: float = 0.1, max_expansions: int = 200_000,
-         stand_tolerance: float = 0.35) -> LambResult:
+         stand_tolerance: float = 0.6, stand_min: float = 0.3) -> LambResult:
     """One LaMB decision from ``pose`` (x, y, θ) to ``goal_xy``.
 
     Args:
@@ -237,7 +249,8 @@ def lamb(lattice_for: Callable[[frozenset[int]], Lattice], pose, goal_xy, seen_o
         stand_of: the removal's back-chaining for an MO: the stand to load it from, None when
             it cannot be removed (no stand, placement or transfer)
         goal_tolerance: a lattice point this near the goal [m] ends the path
-        stand_tolerance: a lattice point this near a removal's stand [m] ends the path to it
+        stand_tolerance, stand_min: a lattice point this near a removal's stand, but not nearer
+            than ``stand_min`` [m], ends the path to it (the removal's approach drives the rest)
         max_expansions: per search
     """
     wall0, cpu0 = time.perf_counter(), time.process_time()
@@ -281,7 +294,7 @@ def lamb(lattice_for: Callable[[frozenset[int]], Lattice], pose, goal_xy, seen_o
             break
         stand = stand_of(mo)
         if stand is not None:
-            to_stand = near_goal(lat, stand, stand_tolerance)
+            to_stand = near_stand(lat, stand, stand_min, stand_tolerance)
             h0 = _euclid(lat, stand)
             p = _search(stats, astar(lat, start, seen, to_stand, h0, max_expansions=max_expansions), steps, "to_stand")
             if p.states is not None:
