@@ -26,7 +26,7 @@ expected:                    # strategy namounc_expected only: its legs as this 
 lamb:                        # strategy lamb only (Muguira-Iturralde et al. 2023), values of the authors' code
                              # (aidan-curtis/movo_manipulation planners/lamb.py, environments/environment.py)
   xy_resolution: 0.1         # [m] lattice step; the code's GRID_RESOLUTION is 0.2 (0.1 here: this robot's band in a
-                             # 0.9 m corridor is 0.2 m wide, which a 0.2 m lattice can miss)
+                             # 0.9 m corridor is 0.1-0.2 m wide, which a 0.2 m lattice can miss)
   headings: 16               # pi/8, as the code's lattice
   vision_resolution: 0.2     # [m] visibility cell: the code's voxel (GRID_RESOLUTION)
   turn_cost: 0.01            # [m/rad] the code's distance(): R = 0.01 per rad of turn

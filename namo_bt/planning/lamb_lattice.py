@@ -7,7 +7,7 @@ from earlier poses of the same path. This module is that lattice for this robot:
 
 - **lattice**: points every ``xy_resolution`` [m] on the map (on fine cell centres), 16
   headings; a differential-drive base moves forward along its heading to the lattice point
-  in that direction ((1, 0), (2, 1), (1, 1), (1, 2), ... in lattice steps: headings within 4°
+  in that direction ((1, 0), (2, 1), (1, 1), (1, 2), ... in lattice steps: headings within 4.1°
   of k·π/8) or turns in place by one heading step. A move is free when both ends and the
   segment between are free on the collision grid (the planning grid, robot at a point).
 - **visibility cells**: a coarser grid (``vision_resolution`` [m], the authors' voxels); sets
