@@ -53,3 +53,6 @@ sensing:                     # the executive's limits on the age of what it driv
   max_pose_age: 0.25         # [s] older state/pose: the robot stops and waits (5 poses at 20 Hz)
   max_scan_age: 0.5          # [s] older sensors/scan: the robot stops and waits (5 scans at 10 Hz)
   lost_after: 5.0            # [s] pose or scan this old: the mission fails, "sensing lost"
+link:                        # the executive's link to the robot process (docs/operations.md "Network faults")
+  grace: 3.0                 # [s] robot clock (wall clock in lockstep): an outage shorter than this pauses
+                             # the mission and the robot keeps the lease; longer: exit 3, "link lost"

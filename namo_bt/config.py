@@ -233,6 +233,19 @@ class SensingLimitsConfig:
 
 
 @dataclass(frozen=True)
+class LinkConfig:
+    """The link between the executive and the robot process: how long an outage (the robot's
+    liveliness token gone, or the executive's session cut from its router or peer) may last
+    before the mission fails, "link lost", and before the robot process lets the lease lapse.
+    On the robot clock, or on the wall clock where the robot clock cannot run (a lockstep robot
+    advances only when stepped, and nobody steps it through an outage). 0: no grace, an outage
+    ends the mission at once ("robot lost")."""
+
+    grace: float = spec(3.0, lo=0.0, hi=600.0, unit="s",
+                        doc="an outage shorter than this pauses the mission; longer ends it (link lost)")
+
+
+@dataclass(frozen=True)
 class RobotConfig:
     """``configs/robot.yaml``: the robot's geometry, limits and sensors."""
 
@@ -241,6 +254,7 @@ class RobotConfig:
     lidar: LidarConfig = field(default_factory=LidarConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     sensing: SensingLimitsConfig = field(default_factory=SensingLimitsConfig)
+    link: LinkConfig = field(default_factory=LinkConfig)
 
 
 # ---------------------------------------------------------------------- estimators.yaml

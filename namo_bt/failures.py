@@ -20,7 +20,8 @@ class Failure(str, enum.Enum):
     """The failure codes (their values are what the report and the events say)."""
 
     # the mission's own ends (the tick loop)
-    ROBOT_LOST = "ROBOT_LOST"  # the robot process died or hangs (its token went, no answer)
+    ROBOT_LOST = "ROBOT_LOST"  # the robot process was seen to die (its connection closed, its endpoint refuses)
+    LINK_LOST = "LINK_LOST"  # the robot unreachable for longer than robot.yaml link.grace (an outage, or a hang)
     TAKEN_OVER = "TAKEN_OVER"  # the robot no longer obeys this executive (taken over, lease lapsed, refused)
     CONFLICTING_SENSING = "CONFLICTING_SENSING"  # a second publisher on a robot key
     SENSING_LOST = "SENSING_LOST"  # the robot is alive but its pose or scan stopped coming
@@ -43,5 +44,6 @@ class Failure(str, enum.Enum):
     @property
     def exit_code(self) -> int:
         """``namo-mission``'s exit code for a mission that ended with this failure: 3 when the
-        robot is lost or no longer obeys (nothing more can be done with it), 1 otherwise."""
-        return EXIT_ROBOT_LOST if self in (Failure.ROBOT_LOST, Failure.TAKEN_OVER) else EXIT_FAILED
+        robot is lost, unreachable or no longer obeys (nothing more can be done with it), 1
+        otherwise."""
+        return EXIT_ROBOT_LOST if self in (Failure.ROBOT_LOST, Failure.LINK_LOST, Failure.TAKEN_OVER) else EXIT_FAILED

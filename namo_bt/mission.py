@@ -388,7 +388,8 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
         link.start_controller(1.0 / (opts.command_rate * opts.rtf), COMMAND_HOLD / opts.rtf)
     loop = TickLoop(bt, ctx, link, Perception(knowledge, robot_cfg.sensing.max_pose_age, events),
                     snapshots, builder, lockstep=opts.clock == "lockstep",
-                    rtf=opts.rtf, time_limit=mission.time_limit, console=console, groot=groot)
+                    rtf=opts.rtf, time_limit=mission.time_limit, console=console, groot=groot,
+                    grace=robot_cfg.link.grace)
     wall0 = time.perf_counter()
     with BtLogWriter(out / "tree.btlog", uids.xml) as btlog:
         track.sinks.append(btlog)
@@ -401,7 +402,7 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
                                          tree=str(tree_path)))
     # a lost robot publishes no more truth: the report is not held up for it (the kill of a
     # realtime robot between its pose and its truth of one stamp cost a whole wait)
-    if loop.failure is not Failure.ROBOT_LOST and not truth.wait_for(ctx.clock):
+    if loop.failure not in (Failure.ROBOT_LOST, Failure.LINK_LOST) and not truth.wait_for(ctx.clock):
         log.info("no truth/pose of the mission's end (%.2f s) within 1 s: the report's truth is older", ctx.clock)
     report = {
         "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
@@ -420,6 +421,7 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
         "true_mos_at_start": truth.first_mos,
         "dropped_messages": link.drop_report(),
         "wall_time": round(time.perf_counter() - wall0, 3), "ticks": loop.ticks,
+        "outages": [round(o, 3) for o in loop.outages],
     }
     if groot is not None:
         report["groot"] = {"requests": groot.requests, "errors": groot.errors}
@@ -442,14 +444,20 @@ class TickLoop:
         time_limit: robot-clock mission time limit [s]
         console: where the running leaf is said (None: quiet)
         groot: the Groot2 server, polled once a tick without blocking (None: none)
+        grace: how long the link may be down before the mission fails, "link lost"
+            (``robot.yaml`` ``link.grace`` [s robot clock; wall clock in lockstep]; 0: the
+            robot's token going ends the mission at once, "robot lost")
     """
 
     PROGRESS_EVERY = 50  # ticks between progress lines
+    REJOIN_RETRY = 0.1  # [s wall] between two re-claims of a robot whose token is back but which did not answer
 
     def __init__(self, bt, ctx: MissionContext, link: SteppedLink, perception: Perception,
                  snapshots: SnapshotLog, report: ReportBuilder, *, lockstep: bool, rtf: float, time_limit: float, console: Console | None = None,
-                 groot: Groot2Server | None = None):
+                 groot: Groot2Server | None = None, grace: float = 0.0):
         self.bt, self.ctx, self.snapshots, self.report = bt, ctx, snapshots, report
+        self.grace = float(grace)
+        self.outages: list[float] = []  # the outages ridden through [s, wall clock]
         self.link = link
         self.perception = perception
         self.groot = groot
@@ -482,10 +490,61 @@ class TickLoop:
         except AuthorityError as exc:  # a lockstep robot taken over refuses this executive's steps
             return self._end(Failure.TAKEN_OVER, f"commands refused ({exc})")
         except LinkError as exc:
+            if self._rides_out() and self.link.lost:
+                return ""  # the token went during the step: the loop rides the outage out, then steps again
             # no answer from the robot: it died or hangs (a hung one also loses its token
             # at the Zenoh lease); either way the mission cannot go on
             return self._end(Failure.ROBOT_LOST, f"robot lost ({exc})")
         return ""
+
+    def _rides_out(self) -> bool:
+        """Whether a lost token is an outage to wait for (a grace, a wire that can rejoin)."""
+        return self.grace > 0 and self.link.can_rejoin
+
+    def ride_out(self) -> str:
+        """The robot's liveliness token went: "" once the link is back (the robot re-claimed,
+        the mission goes on), else why the mission ends.
+
+        A robot seen to die is "robot lost" at once (:meth:`RobotLink.dead`). Otherwise this is
+        an outage: the executive stops commanding (the robot's watchdog has stopped the base
+        already), the tree is not ticked (its sensing would be stale and its commands would
+        not arrive), and the link gets up to the grace to come back, counted from the moment
+        the token went: on the robot clock in realtime (the wall clock times the real-time
+        factor), on the wall clock in lockstep (the robot clock stops with the link)."""
+        link = self.link
+        if not self._rides_out() or not link.lost:  # no grace; or a token that never came
+            return self._end(Failure.ROBOT_LOST, "robot lost")
+        dead = link.dead()
+        if dead:
+            return self._end(Failure.ROBOT_LOST, f"robot lost ({dead})")
+        wall_grace = self.grace if self.lockstep else self.grace / max(self.rtf, 1e-3)
+        self.ctx.emit("link_down", grace=self.grace,
+                      waiting="the robot's liveliness token went: commands stopped, waiting for the link")
+        try:
+            link.stop()  # nothing more on the last command (the controller's too)
+        except LinkError as exc:
+            log.debug("stop at link down: %s", exc)
+        while True:
+            left = wall_grace - link.down_for()
+            if left <= 0 or not link.wait_back(left):
+                break
+            try:
+                outage = link.rejoin(timeout=max(0.2, wall_grace - link.down_for()))
+            except AuthorityError as exc:  # the lease lapsed and another executive holds the robot
+                return self._end(Failure.TAKEN_OVER, f"commands refused ({exc})")
+            except LinkError as exc:
+                if link.dead():
+                    return self._end(Failure.ROBOT_LOST, f"robot lost ({link.dead()})")
+                log.info("re-claim after the outage: %s (trying again within the grace)", exc)
+                time.sleep(self.REJOIN_RETRY)
+                continue
+            self.outages.append(outage)
+            self.ctx.emit("link_up", outage=round(outage, 3), grace=self.grace)
+            return ""
+        dead = link.dead()
+        if dead:
+            return self._end(Failure.ROBOT_LOST, f"robot lost ({dead})")
+        return self._end(Failure.LINK_LOST, f"link lost for {self.grace:.1f} s (robot unreachable)")
 
     def tick(self, sensing: Sensing) -> None:
         """Tick the tree once on this tick's sensing (with a pose) and record what changed."""
@@ -549,8 +608,9 @@ class TickLoop:
                 if self.first_clock is None:
                     self.first_clock = sensing.clock
                 if not sensing.alive:
-                    self.reason = self._end(Failure.ROBOT_LOST, "robot lost")
-                elif self.authority(sensing):
+                    self.reason = self.ride_out()
+                    continue  # back: a fresh step and snapshot before the tree ticks again
+                if self.authority(sensing):
                     self.reason = self.authority(sensing)
                 elif self.sensing_lost(sensing):
                     # alive but silent (all sensing dropped): not a lost robot, not a map problem

@@ -28,7 +28,7 @@ log = logging.getLogger("namo-sim")
 
 TOKEN_QUERY_TIMEOUT = 1.0  # [s wall] asking Zenoh whether a holder's liveliness token is there
 #: what a full namo wire serves; the ROS 2 wire's own namo part serves only the mission
-SERVED = ("cmd", "claim", "step", "reset", "mission", "goal", "cancel")
+SERVED = ("cmd", "claim", "release", "step", "reset", "mission", "goal", "cancel")
 
 
 class NamoWire:
@@ -45,15 +45,20 @@ class NamoWire:
         self.server = server
         self.robot = server.robot
         self.serves, self.alive = serves, alive
-        self.authority = Authority(self._token_alive, self._on_authority_change)
+        # the grace: on the robot clock, or on the wall clock in lockstep, where the robot clock
+        # stops with the link (nobody steps it through an outage)
+        self.authority = Authority(self._token_alive, self._on_authority_change,
+                                   grace=server.robot_cfg.link.grace, clock=self._grace_clock)
         self.pubs: dict[str, Any] = {}
         self.decls: list[Any] = []
         self.token: Any = None  # the robot's liveliness token, withdrawn first at shutdown
         every = {"cmd": self._on_cmd_request, "step": self._on_step, "reset": self._on_reset,
                  "mission": self._on_mission, "goal": self._on_goal, "cancel": self._on_cancel,
-                 "claim": self._on_claim, "holder_gone": self._on_holder_gone}
+                 "claim": self._on_claim, "release": self._on_release, "holder_gone": self._on_holder_gone,
+                 "holder_back": self._on_holder_back}
         self.handlers: dict[str, Callable[[Request], None]] = {
-            kind: h for kind, h in every.items() if kind in serves or (kind == "holder_gone" and "claim" in serves)}
+            kind: h for kind, h in every.items()
+            if kind in serves or (kind in ("holder_gone", "holder_back") and "claim" in serves)}
 
     def diagnostics(self) -> dict:
         """The ``authority`` and ``published`` blocks of ``diagnostics``."""
@@ -70,8 +75,8 @@ class NamoWire:
         if "claim" in self.serves:
             self.decls.append(s.liveliness().declare_subscriber(self._key(P.HOLDER_TOKEN) + "/*",
                                                                 direct(self._on_holder_token)))
-        for kind, key in (("claim", P.AUTHORITY_CLAIM), ("step", P.SIM_STEP), ("reset", P.SIM_RESET),
-                          ("mission", P.SIM_MISSION)):
+        for kind, key in (("claim", P.AUTHORITY_CLAIM), ("release", P.AUTHORITY_RELEASE), ("step", P.SIM_STEP),
+                          ("reset", P.SIM_RESET), ("mission", P.SIM_MISSION)):
             if kind in self.serves:
                 self.decls.append(s.declare_queryable(self._key(key), direct(cb(kind, None))))
         for action in P.ACTIONS:
@@ -104,8 +109,16 @@ class NamoWire:
         self.server.q.put(Request("cmd", None, payload_of(sample), attachment_of(sample)))
 
     def _on_holder_token(self, sample: Any) -> None:
-        if sample.kind != zenoh.SampleKind.PUT:
-            self.server.q.put(Request("holder_gone", str(sample.key_expr).rsplit("/", 1)[-1], None))
+        kind = "holder_back" if sample.kind == zenoh.SampleKind.PUT else "holder_gone"
+        self.server.q.put(Request(kind, str(sample.key_expr).rsplit("/", 1)[-1], None))
+
+    def _grace_clock(self) -> float:
+        """The clock of the lease's grace [s]: the robot clock, the wall clock in lockstep."""
+        return time.monotonic() if self.server.lockstep else self.server.sim.stamp
+
+    def tick(self) -> None:
+        """Once a loop of the server: a lease kept through its grace lapses at the grace's end."""
+        self.authority.expire()
 
     def _token_alive(self, token: str) -> bool:
         """Whether the liveliness token ``authority/holder/<token>`` is there (bounded query)."""
@@ -146,11 +159,20 @@ class NamoWire:
     def _on_holder_gone(self, req: Request) -> None:
         self.authority.token_gone(req.arg)
 
+    def _on_holder_back(self, req: Request) -> None:
+        self.authority.token_back(req.arg)
+
+    def _on_release(self, req: Request) -> None:
+        req.reply = self.authority.release(req.payload or b"", req.mac)
+
     def _on_authority_change(self, what: str) -> int:
         """A lease was granted, taken over or lapsed: the robot stops (the new holder starts
         from rest, with fresh seqs), a running goal is canceled (it was the old holder's), and
         ``diagnostics`` tells every executive at once."""
         sim = self.server.sim
+        if what == "renewed":  # the same holder, back after an outage: its lease and goal go on
+            sim.publish_diagnostics()
+            return sim.seqs["diagnostics"] - 1
         sim.base.new_lease()
         running = sim.actions.server.current
         if running is not None:

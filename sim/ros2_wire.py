@@ -195,6 +195,10 @@ class Ros2Wire:
             reply = {"accepted": False, "reason": f"internal error: {exc}"}
         req.reply = R.encode_cancel_response(reply)
 
+    def tick(self) -> None:
+        """Once a loop of the server: the namo part's leases (it serves no claims here)."""
+        self.namo.tick()
+
     def close(self) -> None:
         """Withdraw the topics, services, entities and node, then the namo part."""
         for obj in [*(p for p, _, _ in self.pubs.values()), *self.decls, *reversed(self.tokens)]:

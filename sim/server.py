@@ -88,6 +88,8 @@ class Wire(Protocol):
 
     def declare(self) -> None: ...
 
+    def tick(self) -> None: ...
+
     def publication(self, name: str, msg: Any) -> tuple[bytes, Callable[[bytes], None]] | None: ...
 
     def close(self) -> None: ...
@@ -118,9 +120,10 @@ class Server:
         # (every key but the sensing the reply's ``last`` names), put right after the reply,
         # so the executive ticks while they go out. Each is byte for byte what was emitted.
         self.held: list[tuple[str, bytes, int, Callable[[bytes], None]]] | None = None
+        self.robot_cfg = load_robot_config(args.robot_config)  # ConfigError -> exit 2; the wire reads link.grace
         self.wire = wire(self)
         self.handlers: dict[str, Callable[[Request], None]] = dict(self.wire.handlers)
-        self.sim = Simulator(load_robot_config(args.robot_config), gui=args.gui, emit=self._emit)
+        self.sim = Simulator(self.robot_cfg, gui=args.gui, emit=self._emit)
         self.sim.hung_manipulator = spec["mute_actions"]
         self.sim.diagnostics_extra = self.wire.diagnostics
         self.sim.reset(args.scenario, args.seed)  # ConfigError -> exit 2 before any Zenoh
@@ -229,6 +232,7 @@ class Server:
               flush=True)
         if self.lockstep:
             while not self.stop.is_set():
+                self.wire.tick()
                 if self.deferred:
                     req = self.deferred.pop(0)
                 else:
@@ -244,6 +248,7 @@ class Server:
         rtf = self.args.rtf
         self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
         while not self.stop.is_set():
+            self.wire.tick()
             while True:
                 try:
                     self._handle(self.q.get_nowait())

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 #: events shown with their fields; the others (plans, estimates, legs) are in events.jsonl
-SHOWN = ("mo_seen", "blockage", "load", "unload", "stock", "replan", "mission_start", "mission_end")
+SHOWN = ("mo_seen", "blockage", "load", "unload", "stock", "replan", "link_down", "link_up", "mission_start",
+         "mission_end")
 #: fields never shown: the kind and node, and robot-clock stamps (the line has the mission time)
 HIDDEN = ("t", "event", "node", "stamp")
 #: [s] of mission time after which an unchanged running leaf is said again

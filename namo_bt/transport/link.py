@@ -15,6 +15,13 @@ A wire is what differs: its keys, payloads, identity checks and liveliness.
 - :class:`~namo_bt.transport.ros2_wire.Ros2Wire` (``--wire ros2``, :func:`~namo_bt.transport.ros2_wire.ros2_link`):
   rmw_zenoh's topics and services in CDR, its graph tokens, the GID checks; no lockstep.
 
+Network faults (``robot.yaml`` ``link.grace``): the robot's liveliness token going is a link
+*down*, not yet a lost robot. :meth:`RobotLink.dead` asks the wire whether the robot process was
+seen to die (its own connection closed and its endpoint refuses: a ``kill -9`` over a direct
+link); otherwise the tick loop waits (:meth:`RobotLink.wait_back`) for the token to come back
+and :meth:`RobotLink.rejoin` re-claims the robot with the same holder token, on a wire that can
+(``can_rejoin``: the namo wire; a ROS 2 robot has no claim to tell the same process from a new one).
+
 The wire feeds the link through its ``on_*`` methods, inside :meth:`RobotLink.counting`:
 malformed, non-finite, oversized, stale or duplicate messages are dropped and counted in
 :attr:`RobotLink.dropped` (by key and reason), and so are the messages that never came (gaps in
@@ -41,6 +48,11 @@ log = logging.getLogger("namo_bt.link")
 
 class LinkError(RuntimeError):
     """The robot process did not answer, refused a request, or is gone."""
+
+
+class RobotReplaced(LinkError):
+    """Another robot process answers where the claimed one was (restarted: its world and clock
+    are not this mission's)."""
 
 
 class AuthorityError(LinkError):
@@ -121,15 +133,29 @@ class Link(Protocol):
 
 
 class SteppedLink(Link, Protocol):
-    """What the mission's tick loop uses beside the leaves' part: the robot's liveliness and
-    its lockstep clock."""
+    """What the mission's tick loop uses beside the leaves' part: the robot's liveliness (and
+    riding through its loss) and its lockstep clock."""
 
     @property
     def alive(self) -> bool: ...
 
+    @property
+    def lost(self) -> bool: ...
+
+    @property
+    def can_rejoin(self) -> bool: ...
+
     def wait_alive(self, timeout: float) -> bool: ...
 
     def step(self, dt: float) -> float: ...
+
+    def dead(self) -> str: ...
+
+    def down_for(self) -> float: ...
+
+    def wait_back(self, timeout: float) -> bool: ...
+
+    def rejoin(self, timeout: float | None = None) -> float: ...
 
 
 class Lockstep(Protocol):
@@ -166,6 +192,13 @@ class Wire(Protocol):
     def call_cancel(self, action: str, goal_id: str) -> None: ...
 
     def close(self, timeout: float | None) -> None: ...
+
+    # riding through a network fault (RobotLink.dead, RobotLink.rejoin)
+    can_rejoin: bool  # whether rejoin() can tell the same robot process from a new one
+
+    def peer_dead(self) -> str: ...
+
+    def rejoin(self, timeout: float) -> None: ...
 
 
 def direct(callback: Callable[[Any], None], drop: Callable[[], None] | None = None) -> Any:
@@ -396,7 +429,10 @@ class RobotLink:
         self._clock = 0.0
         self._stepping = False
         self._alive = False
-        self._lost = False
+        self._lost = False  # the token went and the link has not rejoined since
+        self._back = False  # the token came again during an outage: rejoin() decides
+        self._down_since: float | None = None  # [s, monotonic] when the token went
+        self._dead = ""  # why the robot process is known to be gone ("" while it may come back)
         self._streams: collections.defaultdict[str, Stream] = collections.defaultdict(Stream)
         self.dropped: collections.Counter[tuple[str, str]] = collections.Counter()
         self.received: collections.Counter[str] = collections.Counter()
@@ -495,14 +531,18 @@ class RobotLink:
         self._statuses[status["goal_id"]] = status
 
     def on_alive(self, present: bool) -> None:
-        """The robot's liveliness: its token came, or went. Sticky: a robot that went and comes
-        back is a new process whose world and clock this executive cannot trust, so a lost
-        robot stays lost for this link."""
+        """The robot's liveliness: its token came, or went. A token that went is a link down;
+        one that comes back is not trusted by itself (it may be a new process, whose world and
+        clock are not this mission's): :meth:`rejoin` re-claims and checks it is the same."""
         with self._lock:
             if present and not self._lost:
                 self._alive = True
-            elif not present:
-                self._alive, self._lost = False, True
+            elif present:
+                self._back = not self._dead
+            else:
+                self._alive, self._back = False, False
+                if not self._lost:
+                    self._lost, self._down_since = True, time.monotonic()
             self._clock_cv.notify_all()
 
     def on_published(self, published: dict[str, int]) -> None:
@@ -533,9 +573,62 @@ class RobotLink:
 
     @property
     def lost(self) -> bool:
-        """The robot's token was there and has gone."""
+        """The robot's token was there and has gone (and the link has not rejoined since)."""
         with self._lock:
             return self._lost
+
+    @property
+    def can_rejoin(self) -> bool:
+        """Whether this link's wire can ride through an outage (:meth:`rejoin`)."""
+        return self.wire.can_rejoin
+
+    def dead(self) -> str:
+        """Why the robot process is known to be gone ("" while the link is merely down): asked
+        of the wire once an outage (a closed connection to a refusing endpoint), kept after."""
+        with self._lock:
+            if self._dead or not self._lost:
+                return self._dead
+        reason = self.wire.peer_dead()
+        with self._lock:
+            if reason and not self._dead:
+                self._dead, self._back = reason, False
+            return self._dead
+
+    def down_for(self) -> float:
+        """How long the link has been down [s, wall clock] (0 while it is up)."""
+        with self._lock:
+            return 0.0 if self._down_since is None or not self._lost else time.monotonic() - self._down_since
+
+    def wait_back(self, timeout: float) -> bool:
+        """Wait (wall clock, bounded by ``timeout`` [s]) for the robot's token to come back
+        during an outage; False at the timeout or once the robot is known dead."""
+        deadline = time.monotonic() + timeout
+        with self._clock_cv:
+            while self._lost and not self._back and not self._dead:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._clock_cv.wait(min(left, 0.05))
+            return not self._lost or (self._back and not self._dead)
+
+    def rejoin(self, timeout: float | None = None) -> float:
+        """Re-claim the robot whose token came back (same holder token; the wire checks it is
+        the same process) within ``timeout`` [s, default the query timeout] and trust it again;
+        returns the outage's length [s, wall clock].
+        Raises :class:`RobotReplaced` for a new process (then :meth:`dead` says so),
+        :class:`AuthorityError` when another executive holds it now, :class:`LinkError` when it
+        did not answer (the caller may try again within the grace)."""
+        try:
+            self.wire.rejoin(self.query_timeout if timeout is None else timeout)
+        except RobotReplaced as exc:
+            with self._lock:
+                self._dead, self._back = str(exc), False
+            raise
+        with self._lock:
+            outage = 0.0 if self._down_since is None else time.monotonic() - self._down_since
+            self._alive, self._lost, self._back, self._down_since = True, False, False, None
+            self._clock_cv.notify_all()
+        return outage
 
     @property
     def refused(self) -> str:

@@ -29,8 +29,8 @@ from typing import Any, Callable
 import zenoh
 
 from namo_bt.transport import protocol as P
-from namo_bt.transport.link import (AuthorityError, LinkError, Lockstep, RobotLink, await_reply,
-                                    close_session, open_session)
+from namo_bt.transport.link import (AuthorityError, LinkError, Lockstep, Replies, RobotLink, RobotReplaced,
+                                    await_reply, close_session, direct, open_session)
 
 log = logging.getLogger("namo_bt.link")
 
@@ -47,64 +47,117 @@ def _token_not_seen_yet(answer: dict) -> bool:
     return answer.get("holder") is None and "no liveliness token" in str(answer.get("error", ""))
 
 
-def claim(session: zenoh.Session, robot: str = P.DEFAULT_ROBOT, holder: str | None = None,
-          take_over: bool = False, timeout: float = 5.0) -> tuple[P.Grant, Any]:
-    """Claim the robot: declare the liveliness token ``authority/holder/<token>`` that keeps the
-    lease alive, then query ``authority/claim``. Returns the grant and the token (undeclare it,
-    or close the session, to give the robot up).
+def request_claim(session: zenoh.Session, robot: str, token_id: str, holder: str | None = None,
+                  take_over: bool = False, timeout: float = 5.0) -> tuple[P.Grant, str | None]:
+    """The ``authority/claim`` query for the holder token ``authority/holder/<token_id>``
+    (declared already); returns the grant and the Zenoh id of the robot's session (None where
+    Zenoh does not say).
 
     Every robot process on the key answers (``QueryTarget.ALL``, no consolidation): more than
     one answer means a second process pretends to be the robot, and nothing is claimed. A query
-    right after connecting may find no route yet: it is repeated until ``timeout`` [s].
+    right after connecting may find no route yet: it is repeated until ``timeout`` [s]; so is a
+    claim the robot refuses while it keeps a lease for a holder cut off by an outage (it lapses
+    at the grace's end, ``grace_left`` [s] in the refusal).
+
+    Raises :class:`AuthorityError` when another executive holds the robot, :class:`LinkError`
+    when nobody answers or two processes do.
+    """
+    payload = P.encode_claim(holder or executive_name(), token_id, take_over)
+    deadline = time.monotonic() + timeout
+    said_waiting = False
+    while True:
+        left = max(0.1, deadline - time.monotonic())
+        replies = list(session.get(P.key(P.AUTHORITY_CLAIM, robot), payload=payload,
+                                   target=zenoh.QueryTarget.ALL,
+                                   consolidation=zenoh.ConsolidationMode.NONE,
+                                   timeout=min(left, 2.0)))
+        answers = []
+        for reply in replies:
+            if reply.ok is None:
+                continue
+            try:
+                answers.append((P.decode_json(reply.ok.payload.to_bytes()), _replier_zid(reply)))
+            except P.DecodeError:
+                continue
+        if len(answers) > 1:
+            raise LinkError(f"{len(answers)} processes answer {P.AUTHORITY_CLAIM}: another session "
+                            "pretends to be the robot; nothing claimed")
+        if answers:
+            answer, zid = answers[0]
+            if answer.get("ok") is not True and _token_not_seen_yet(answer) and time.monotonic() < deadline:
+                # through a router the robot may hear of our token after our query: ask again
+                time.sleep(0.1)
+                continue
+            grace_left = answer.get("grace_left")
+            if (answer.get("ok") is not True and isinstance(grace_left, (int, float))
+                    and not isinstance(grace_left, bool) and time.monotonic() + grace_left < deadline):
+                if not said_waiting:
+                    log.warning("%s; its lease is kept %.1f s more for it (its link is down): waiting",
+                                answer.get("error"), grace_left)
+                    said_waiting = True
+                time.sleep(min(max(grace_left, 0.05), 0.5))
+                continue
+            if answer.get("ok") is not True:
+                holder_name = answer.get("holder")
+                raise AuthorityError(str(answer.get("error", "claim refused")),
+                                     holder_name if isinstance(holder_name, str) else None)
+            try:
+                return P.decode_grant(answer), zid
+            except P.DecodeError as exc:
+                raise LinkError(f"{P.AUTHORITY_CLAIM}: bad reply: {exc.reason}") from None
+        if time.monotonic() >= deadline:
+            raise LinkError(f"{P.AUTHORITY_CLAIM}: no reply (is the robot process there?)")
+        time.sleep(0.1)
+
+
+def _replier_zid(reply: Any) -> str | None:
+    """The Zenoh id of the session that sent ``reply`` (None where Zenoh does not say)."""
+    replier = getattr(reply, "replier_id", None)
+    zid = getattr(replier, "zid", None)
+    return None if zid is None else str(zid)
+
+
+def claim(session: zenoh.Session, robot: str = P.DEFAULT_ROBOT, holder: str | None = None,
+          take_over: bool = False, timeout: float = 5.0) -> tuple[P.Grant, Any]:
+    """Claim the robot: declare the liveliness token ``authority/holder/<token>`` that keeps the
+    lease alive, then query ``authority/claim`` (:func:`request_claim`). Returns the grant and
+    the token (undeclare it, or close the session, to give the robot up).
 
     Raises :class:`AuthorityError` when another executive holds the robot, :class:`LinkError`
     when nobody answers or two processes do.
     """
     token_id = secrets.token_hex(8)
     token = session.liveliness().declare_token(f"{P.key(P.HOLDER_TOKEN, robot)}/{token_id}")
-    payload = P.encode_claim(holder or executive_name(), token_id, take_over)
-    deadline = time.monotonic() + timeout
     try:
-        while True:
-            left = max(0.1, deadline - time.monotonic())
-            replies = list(session.get(P.key(P.AUTHORITY_CLAIM, robot), payload=payload,
-                                       target=zenoh.QueryTarget.ALL,
-                                       consolidation=zenoh.ConsolidationMode.NONE,
-                                       timeout=min(left, 2.0)))
-            answers = []
-            for reply in replies:
-                if reply.ok is None:
-                    continue
-                try:
-                    answers.append(P.decode_json(reply.ok.payload.to_bytes()))
-                except P.DecodeError:
-                    continue
-            if len(answers) > 1:
-                raise LinkError(f"{len(answers)} processes answer {P.AUTHORITY_CLAIM}: another session "
-                                "pretends to be the robot; nothing claimed")
-            if answers:
-                answer = answers[0]
-                if answer.get("ok") is not True and _token_not_seen_yet(answer) and time.monotonic() < deadline:
-                    # through a router the robot may hear of our token after our query: ask again
-                    time.sleep(0.1)
-                    continue
-                if answer.get("ok") is not True:
-                    holder_name = answer.get("holder")
-                    raise AuthorityError(str(answer.get("error", "claim refused")),
-                                         holder_name if isinstance(holder_name, str) else None)
-                try:
-                    return P.decode_grant(answer), token
-                except P.DecodeError as exc:
-                    raise LinkError(f"{P.AUTHORITY_CLAIM}: bad reply: {exc.reason}") from None
-            if time.monotonic() >= deadline:
-                raise LinkError(f"{P.AUTHORITY_CLAIM}: no reply (is the robot process there?)")
-            time.sleep(0.1)
+        grant, _zid = request_claim(session, robot, token_id, holder, take_over, timeout)
+        return grant, token
     except BaseException:
         try:
             token.undeclare()
         except zenoh.ZError:  # the session is closing
             pass
         raise
+
+
+def endpoint_refuses(endpoint: str | None, timeout: float = 0.5) -> bool:
+    """Whether nothing listens at ``endpoint`` (``tcp/host:port``, ``tls/...``): a TCP connect
+    refused at once. A stopped process's kernel still accepts, a cut network does not answer,
+    so only a process that is gone (on a host that is up) refuses."""
+    if not endpoint or "/" not in endpoint:
+        return False
+    proto, _, address = endpoint.partition("/")
+    address = address.split("#", 1)[0].split("?", 1)[0]
+    if proto not in ("tcp", "tls", "quic", "ws") or ":" not in address:
+        return False
+    host, _, port = address.rpartition(":")
+    host = host.strip("[]")
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            return False
+    except ConnectionRefusedError:
+        return True
+    except (OSError, ValueError):  # unreachable, timed out, a bad address: cannot tell
+        return False
 
 
 def namo_link(connect: str, robot: str = P.DEFAULT_ROBOT, lease_ms: int | None = 1000,
@@ -134,7 +187,7 @@ def namo_link(connect: str, robot: str = P.DEFAULT_ROBOT, lease_ms: int | None =
     if open_timeout_ms is None:
         open_timeout_ms = lease_ms if lease_ms is not None else ZENOH_OPEN_TIMEOUT_MS
     session = open_session(connect, lease_ms, open_timeout_ms, zenoh_file)
-    wire = NamoWire(session, robot, query_timeout, take_over)
+    wire = NamoWire(session, robot, query_timeout, take_over, endpoint=connect)
     return RobotLink(wire, query_timeout=query_timeout, claim_timeout=claim_timeout,
                      close_timeout=open_timeout_ms / 1000.0 + 0.5)
 
@@ -147,14 +200,22 @@ class NamoWire:
         robot: robot id
         query_timeout: how long a query may take [s]
         take_over: claim the robot even when another live executive holds it
+        endpoint: where the session connects (the robot, or a router): probed when the robot's
+            connection closes, to tell a dead robot from a lost link (None: never probed)
     """
 
     name = "namo"
     streams = (P.POSE, P.SCAN, P.MARKERS)
+    can_rejoin = True  # the re-claim's sensing key tells the same robot process from a new one
+    DIRECT_CLOSE_WAIT = 0.5  # [s wall] for a direct robot's connection to close after its token went
 
     def __init__(self, session: zenoh.Session, robot: str = P.DEFAULT_ROBOT, query_timeout: float = 5.0,
-                 take_over: bool = False):
+                 take_over: bool = False, endpoint: str | None = None):
         self.session = session
+        self.endpoint = endpoint
+        self.robot_zid: str | None = None  # the robot session's Zenoh id (the claim's replier)
+        self.direct = False  # whether this session connects to the robot itself (no router between)
+        self._holder_id = ""  # the last chunk of our holder token: a rejoin claims with it again
         self.robot = robot
         self.query_timeout = query_timeout
         self.take_over = take_over
@@ -204,16 +265,71 @@ class NamoWire:
         deadline = time.monotonic() + timeout
         if not self.link.wait_alive(timeout):
             raise LinkError(f"no robot {self.robot} (no liveliness token after {timeout:.0f} s)")
-        grant, holder_token = claim(self.session, self.robot, take_over=self.take_over,
-                                    timeout=max(1.0, min(self.query_timeout, deadline - time.monotonic())))
-        self._tokens.append(holder_token)
-        self._announce_seq = grant.announce_seq
-        for name, next_seq in grant.published.items():
-            self.link.expect(name, next_seq)
+        self._holder_id = secrets.token_hex(8)
+        holder_token = self.session.liveliness().declare_token(f"{self._key(P.HOLDER_TOKEN)}/{self._holder_id}")
+        self._tokens.append(holder_token)  # undeclared by close(), also when the claim fails
+        grant, self.robot_zid = request_claim(
+            self.session, self.robot, self._holder_id, take_over=self.take_over,
+            timeout=max(1.0, min(self.query_timeout, deadline - time.monotonic())))
+        self.direct = self.robot_zid is not None and self.robot_zid in self._transport_zids()
+        self._granted(grant)
         if grant.previous:
             log.warning("took the robot over from %s", grant.previous)
-        log.info("lease %s of robot %s", grant.lease, self.robot)
+        log.info("lease %s of robot %s (%s)", grant.lease, self.robot,
+                 "a direct link" if self.direct else "through a router")
         return grant
+
+    def _granted(self, grant: P.Grant) -> None:
+        """Count from the grant: its announcing diagnostics, the robot's next seqs."""
+        with self._lock:
+            self._announce_seq = grant.announce_seq
+        for name, next_seq in grant.published.items():
+            self.link.expect(name, next_seq)
+
+    def _transport_zids(self) -> set[str]:
+        """The Zenoh ids of the sessions this one has a transport to now (its router or peer)."""
+        try:
+            return {str(t.zid) for t in self.session.info.transports()}
+        except zenoh.ZError:  # the session is closed
+            return set()
+
+    # ------------------------------------------------------------ network faults
+
+    def peer_dead(self) -> str:
+        """Why the robot process is known to be gone, once its token went ("" when it may be a
+        lost link). Only a direct link can tell: the robot's own connection closed while its
+        endpoint refuses connections (``kill -9``, a crash: the kernel closed the socket and
+        nothing listens), or its token went while its connection stayed open (it withdrew it:
+        it shut down). A closed connection to a router, a hung robot (the kernel still accepts)
+        and a cut network all look the same from here: a lost link, ridden through the grace."""
+        if not self.direct or self.robot_zid is None:
+            return ""
+        deadline = time.monotonic() + self.DIRECT_CLOSE_WAIT
+        while self.robot_zid in self._transport_zids():
+            if time.monotonic() >= deadline:
+                return "it withdrew its liveliness token (it shut down)"
+            time.sleep(0.01)
+        if endpoint_refuses(self.endpoint):
+            return f"its connection closed and nothing listens at {self.endpoint} any more: the process is gone"
+        return ""
+
+    def rejoin(self, timeout: float) -> None:
+        """Claim again with the same holder token once the robot's token is back: the robot
+        renews the lease it kept through the grace (or grants a fresh one once it lapsed). The
+        grant's sensing key must be the one of the process claimed: another key is a new robot
+        process (:class:`RobotReplaced`)."""
+        assert self.grant is not None
+        grant, zid = request_claim(self.session, self.robot, self._holder_id, timeout=max(0.2, timeout))
+        if grant.sensing_key != self.grant.sensing_key:
+            raise RobotReplaced("a new robot process answers (its sensing key is not the claimed one's): "
+                                "its world and clock are not this mission's")
+        if grant.lease != self.grant.lease:
+            log.warning("the robot let the lease %s lapse during the outage: lease %s now",
+                        self.grant.lease, grant.lease)
+        self.grant = grant
+        self.robot_zid = zid or self.robot_zid
+        self.direct = self.robot_zid is not None and self.robot_zid in self._transport_zids()
+        self._granted(grant)
 
     @property
     def lease(self) -> str:
@@ -345,11 +461,31 @@ class NamoWire:
             self._announce_seq = 0  # its next diagnostics name us
         return self.query(self._key(P.SIM_RESET), P.encode_reset(scenario, seed))
 
+    RELEASE_TIMEOUT = 1.0  # [s wall] for the robot's answer to authority/release at close
+
+    def release(self) -> None:
+        """Give the robot up at once (``authority/release``): a holder token that merely goes
+        would keep the lease through the robot's grace, and refuse the next executive."""
+        if self.grant is None or self._link is None or self._link.lost:
+            return
+        payload = P.encode_json({"lease": self.grant.lease})
+        replies = Replies()
+        try:
+            self.session.get(self._key(P.AUTHORITY_RELEASE), payload=payload, attachment=self._signed(payload),
+                             timeout=self.RELEASE_TIMEOUT, handler=direct(replies.reply, replies.done))
+        except zenoh.ZError as exc:  # the session is closed
+            log.debug("release: %s", exc)
+            return
+        deadline = time.monotonic() + self.RELEASE_TIMEOUT
+        while time.monotonic() < deadline:  # the first answer, or the query's end (no robot there)
+            if replies.next(deadline - time.monotonic()) is not Replies.NONE:
+                return
+
     def close(self, timeout: float | None) -> None:
-        """Withdraw our tokens (the holder token going ends the lease at once), then close the
-        session within ``timeout`` [s]."""
+        """Release the lease, withdraw our tokens, then close the session within ``timeout`` [s]."""
         with self._lock:
             self._closing = True
+        self.release()
         for token in reversed(self._tokens):
             try:
                 token.undeclare()

@@ -56,6 +56,7 @@ DIAGNOSTICS = "diagnostics"
 ALIVE = "alive"
 EXECUTIVE_ALIVE = "executive/alive"
 AUTHORITY_CLAIM = "authority/claim"
+AUTHORITY_RELEASE = "authority/release"  # the holder gives the robot up at once (no grace kept for it)
 HOLDER_TOKEN = "authority/holder"  # liveliness: authority/holder/<token> of the claiming executive
 BT_SNAPSHOT = "bt/snapshot"
 MISSION_EVENTS = "mission/events"
@@ -120,7 +121,10 @@ def zenoh_config(
     if mode != "client":
         cfg["listen"] = {"endpoints": list(listen or [])}
     if connect:
-        cfg["connect"] = {"endpoints": list(connect)}
+        # a lost router or peer is tried again every 0.25 s at first, at most every 1 s
+        # (Zenoh's own 1 s doubling to 4 s made a 2 s outage last 3 s: beyond link.grace)
+        cfg["connect"] = {"endpoints": list(connect),
+                          "retry": {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2.0}}
     if lease_ms is not None:
         cfg["transport"] = {"link": {"tx": {"lease": int(lease_ms)}}}
     return cfg

@@ -73,6 +73,9 @@ class Ros2Wire:
     name = "ros2"
     streams = (R.POSE, R.SCAN, R.MARKERS)
     lockstep: Lockstep | None = None  # ROS 2 robots run on their own clock
+    # no claim: a node whose tokens come back cannot be told from a restarted one, so a lost
+    # token ends the mission at once, whatever link.grace says
+    can_rejoin = False
 
     def __init__(self, session: zenoh.Session, domain: int, namespace: str, robot: str = P.DEFAULT_ROBOT,
                  query_timeout: float = 5.0):
@@ -239,6 +242,14 @@ class Ros2Wire:
     def call_cancel(self, action: str, goal_id: str) -> None:
         """Call ``<action>/cancel``."""
         self.call(R.cancel_service(action), R.CANCEL_SRV, R.encode_cancel_request(goal_id))
+
+    def peer_dead(self) -> str:
+        """Nothing to tell a dead node from a lost link by here (no rejoin either)."""
+        return ""
+
+    def rejoin(self, timeout: float) -> None:
+        """Not on this wire (:attr:`can_rejoin`)."""
+        raise LinkError("the ros2 wire cannot rejoin a robot (no claim tells a restarted node from the same one)")
 
     def close(self, timeout: float | None) -> None:
         """Withdraw the node's and entities' tokens, then close the session within ``timeout`` [s]."""

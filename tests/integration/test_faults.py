@@ -34,6 +34,9 @@ MISSION = str(Path(sys.executable).with_name("namo-mission"))
 # The Zenoh lease (transport/link/tx/lease) the robot processes of these tests announce: a hung
 # robot's liveliness token goes, and its session is declared dead, after about this long.
 LEASE_S = 1.0
+# The grace of configs/robot.yaml (link.grace): how long the executive waits for a robot it
+# cannot reach before it gives up, "link lost".
+GRACE_S = 3.0
 # Beyond the lease: the executive looks at the token every millisecond during a step query and
 # every tick (0.05 s) in realtime, then writes its report; on a loaded machine a process can
 # wait its turn for a CPU for a good fraction of a second.
@@ -92,8 +95,10 @@ def test_no_robot_at_the_endpoint_exits_3(tmp_path):
     assert "cannot reach the robot" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_a_hung_robot_is_noticed_at_its_lease(tmp_path):
-    """SIGSTOP: the process lives but answers nothing; its token goes at the 1 s lease."""
+def test_a_hung_robot_is_noticed_at_its_lease_plus_the_grace(tmp_path):
+    """SIGSTOP: the process lives but answers nothing; its token goes at the 1 s lease. A hung
+    robot cannot be told from a cut link (its kernel still accepts connections): the executive
+    waits the grace (robot.yaml link.grace, 3 s) for it, then fails "link lost" (issue 29)."""
     with start_robot_process("room", seed=1, lease_ms=int(LEASE_S * 1000)) as robot:
         try:
             mission, run, noticed, exited = _signal_mid_mission(tmp_path, robot, signal.SIGSTOP)
@@ -102,9 +107,9 @@ def test_a_hung_robot_is_noticed_at_its_lease(tmp_path):
     # -6 here was the Zenoh close still running on a daemon thread when the interpreter finalised
     assert mission.returncode == 3, (mission.returncode, mission.stderr.read())
     report = json.loads((run / "report.json").read_text())
-    assert report["reason"].startswith("robot lost")
-    assert noticed < LEASE_S + NOTICE_ALLOWANCE_S, \
-        f"noticed and reported {noticed:.2f} s after the hang (lease {LEASE_S} s, exit {exited:.2f} s)"
+    assert report["reason"] == f"link lost for {GRACE_S:.1f} s (robot unreachable)", report["reason"]
+    assert GRACE_S < noticed < LEASE_S + GRACE_S + NOTICE_ALLOWANCE_S, \
+        f"noticed and reported {noticed:.2f} s after the hang (lease {LEASE_S} s, grace {GRACE_S} s, exit {exited:.2f} s)"
 
 
 def test_the_robot_stops_when_the_executive_is_killed(tmp_path):
