@@ -4,7 +4,9 @@
 [--trials N] [--workers N] [--out DIR] [--seed N]``; the experiments also take ``--strategies``,
 ``--scenarios``, ``--estimator-config`` and ``--backend local|ray [--ray-address ADDR]``;
 ``calibration`` takes ``--strategy`` and ``--scenarios``; ``legs --from DIR[,DIR]`` fits the
-legs of ``namounc_expected`` on the missions of earlier runs (:mod:`namo_bt.bench.legs`).
+legs of ``namounc_expected`` on the missions of earlier runs (:mod:`namo_bt.bench.legs`);
+``soak --missions N`` runs N consecutive lockstep missions on one robot process and samples both
+processes' memory and descriptors (:mod:`namo_bt.bench.soak`).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from namo_bt.bench.worker import one_blas_thread
 PENDING: dict[str, int] = {}
 EXPERIMENTS = ("action", "sr-bias", "blockage", "overall", "all")
 COMMANDS = ("perf", "collect", "regression", "action", "sr-bias", "blockage", "overall", "calibration", "legs",
-            "all")
+            "soak", "all")
 
 
 def _positive_int(text: str) -> int:
@@ -77,6 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scenarios", default=None,
                         help="experiments: comma-separated scenarios of the grid to run (default: all of them); "
                         "calibration: scenario names or scenario files")
+    parser.add_argument("--missions", type=_positive_int, default=200,
+                        help="soak only: consecutive lockstep missions on one robot process (default 200)")
     parser.add_argument("--backend", choices=("local", "ray"), default="local",
                         help="experiments only: where the missions run: local processes (default) or Ray tasks "
                         "(pip install -e '.[cluster]')")
@@ -265,7 +269,14 @@ def run_legs_command(args: argparse.Namespace, parser: argparse.ArgumentParser) 
     return 0
 
 
-HANDLERS = {"perf": run_perf_command, "legs": run_legs_command, "collect": run_collect_command,
+def run_soak_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``namo-bench soak``: see :mod:`namo_bt.bench.soak`."""
+    from namo_bt.bench.soak import main_soak
+
+    return main_soak(args.out, args.missions)
+
+
+HANDLERS = {"perf": run_perf_command, "soak": run_soak_command, "legs": run_legs_command, "collect": run_collect_command,
             "regression": run_regression_command, "calibration": run_calibration_command,
             **{name: run_experiment_command for name in EXPERIMENTS}}
 

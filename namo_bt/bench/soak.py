@@ -1,0 +1,126 @@
+"""``namo-bench soak --missions N``: consecutive lockstep missions on one robot process (issue 29).
+
+One robot process, started once; this process runs the missions one after another against it
+(``sim/reset`` between them, as an experiment's worker does). Mission ``i`` is the scenario's
+seed ``i mod 20``, so that every window of 20 missions is the same set and the first 20 and
+the last 20 can be compared. Every 20 missions (and after the last) it samples both processes'
+resident memory (``VmRSS``) and open file descriptors (``/proc/<pid>/fd``).
+
+Writes into ``--out`` (default ``results/soak``): ``missions.csv`` (one row a mission: its
+seed, outcome, wall time [s] and mission time [s robot clock]), ``samples.csv`` (after which
+mission, each process's RSS [MB] and descriptors) and ``summary.json``: the growth of RSS and
+descriptors from the first sample (after mission 1: imports and caches loaded) to the last,
+and the mean wall time of the first and the last 20 missions. The aim (issue 29): RSS growth
+at most 30 MB over 200 missions, no descriptor growth, the last 20 no more than 10% slower
+than the first 20. A mission's run directory is removed once its row is written (200 of them
+would only fill the disk), unless it failed.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+SAMPLE_EVERY = 20  # missions between two samples of memory and descriptors
+SEEDS = 20  # mission i runs seed i mod SEEDS: every window of 20 missions is the same set
+AIM_RSS_MB = 30.0
+AIM_SLOWDOWN = 0.10
+
+
+def rss_mb(pid: int) -> float:
+    """Resident memory of process ``pid`` [MB] (``VmRSS`` of ``/proc/<pid>/status``)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def open_fds(pid: int) -> int:
+    """How many file descriptors process ``pid`` has open."""
+    return len(os.listdir(f"/proc/{pid}/fd"))
+
+
+def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "namounc",
+             say=print) -> dict:
+    """Run ``missions`` consecutive lockstep missions on one robot process; write ``out``;
+    return the summary (see the module docstring)."""
+    from namo_bt.mission import MissionOptions, run_mission
+    from namo_bt.robot_process import start_robot_process
+
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    samples: list[dict] = []
+    with start_robot_process(scenario, 0, log_dir=out / "logs") as robot:
+        for i in range(missions):
+            seed = i % SEEDS
+            run_dir = out / "runs" / f"{i:04d}-{scenario}-{seed}"
+            t0 = time.perf_counter()
+            result = run_mission(MissionOptions(scenario=scenario, strategy=strategy, seed=seed, out=run_dir,
+                                                connect=robot.endpoint, reset=True, quiet=True))
+            wall = time.perf_counter() - t0
+            r = result.report
+            rows.append({"mission": i + 1, "seed": seed, "success": int(bool(r["success"])),
+                         "reason": r["reason"], "wall_time": round(wall, 3), "mission_time": r["mission_time"]})
+            if r["success"]:
+                shutil.rmtree(run_dir, ignore_errors=True)
+            if i == 0 or (i + 1) % SAMPLE_EVERY == 0 or i + 1 == missions:
+                sample = {"after": i + 1,
+                          "executive_rss_mb": round(rss_mb(os.getpid()), 1), "executive_fds": open_fds(os.getpid()),
+                          "robot_rss_mb": round(rss_mb(robot.pid), 1), "robot_fds": open_fds(robot.pid)}
+                samples.append(sample)
+                say(f"namo-bench soak: after mission {i + 1}/{missions}: executive RSS "
+                    f"{sample['executive_rss_mb']:.1f} MB, {sample['executive_fds']} fds; robot RSS "
+                    f"{sample['robot_rss_mb']:.1f} MB, {sample['robot_fds']} fds; this mission "
+                    f"{wall:.2f} s wall ({'ok' if r['success'] else r['reason']})")
+    _write_csv(out / "missions.csv", rows)
+    _write_csv(out / "samples.csv", samples)
+    summary = _summary(rows, samples, scenario, strategy)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["mission"])
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _summary(rows: list[dict], samples: list[dict], scenario: str, strategy: str) -> dict:
+    """Growth from the first sample to the last, and the first and last windows' wall times."""
+    first, last = samples[0], samples[-1]
+    window = min(SEEDS, len(rows))
+    head = [r["wall_time"] for r in rows[:window]]
+    tail = [r["wall_time"] for r in rows[-window:]]
+    mean_head, mean_tail = sum(head) / len(head), sum(tail) / len(tail)
+    summary = {
+        "missions": len(rows), "scenario": scenario, "strategy": strategy,
+        "succeeded": sum(r["success"] for r in rows),
+        "rss_growth_mb": {p: round(last[f"{p}_rss_mb"] - first[f"{p}_rss_mb"], 1) for p in ("executive", "robot")},
+        "fd_growth": {p: last[f"{p}_fds"] - first[f"{p}_fds"] for p in ("executive", "robot")},
+        "first_window_wall_s": round(mean_head, 3), "last_window_wall_s": round(mean_tail, 3),
+        "window": window, "slowdown": round(mean_tail / mean_head - 1.0, 3),
+        "total_wall_s": round(sum(r["wall_time"] for r in rows), 1),
+    }
+    summary["aims_met"] = {
+        "rss": all(v <= AIM_RSS_MB for v in summary["rss_growth_mb"].values()),
+        "fds": all(v <= 0 for v in summary["fd_growth"].values()),
+        "speed": summary["slowdown"] <= AIM_SLOWDOWN,
+    }
+    return summary
+
+
+def main_soak(out: str | None, missions: int) -> int:
+    """The command's body: run, print the summary."""
+    summary = run_soak(Path(out or "results/soak"), missions, say=lambda line: print(line, flush=True))
+    print(json.dumps(summary, indent=2))
+    return 0 if summary["succeeded"] == summary["missions"] else 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main_soak(None, int(sys.argv[1]) if len(sys.argv) > 1 else 200))
