@@ -121,10 +121,11 @@ def zenoh_config(
     if mode != "client":
         cfg["listen"] = {"endpoints": list(listen or [])}
     if connect:
-        # a lost router or peer is tried again every 0.25 s at first, at most every 1 s
-        # (Zenoh's own 1 s doubling to 4 s made a 2 s outage last 3 s: beyond link.grace)
+        # a lost router or peer is tried again every 0.25 s, then every 0.5 s: Zenoh's own 1 s
+        # doubling to 4 s made a 2 s outage last 3-4 s, beyond link.grace (a TCP connect a
+        # second or two on loopback or a LAN costs nothing)
         cfg["connect"] = {"endpoints": list(connect),
-                          "retry": {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2.0}}
+                          "retry": {"period_init_ms": 250, "period_max_ms": 500, "period_increase_factor": 2.0}}
     if lease_ms is not None:
         cfg["transport"] = {"link": {"tx": {"lease": int(lease_ms)}}}
     return cfg

@@ -6,7 +6,7 @@ on 127.0.0.1. Every loop here is bounded in count and in time.
   copied off the wire) does not move the robot: the mission is the one it is without the flood;
 - a second executive is refused at start (exit 3, naming the holder); ``--take-over`` takes the
   robot, and the executive it was taken from fails with that reason; a dead holder's lease
-  lapses within its Zenoh lease;
+  lapses within its Zenoh lease plus the robot's grace (``robot.yaml`` ``link.grace``);
 - a fake ``state/pose`` at the goal ends the mission with "conflicting sensing", never GOAL
   REACHED; a burst of high seqs does not make the link reject the real stream;
 - ``--faults drop=0.99``: the robot stands instead of driving blind and the mission fails with
@@ -40,6 +40,7 @@ from namo_bt.robot_process import start_robot_process
 
 MISSION = str(Path(sys.executable).with_name("namo-mission"))
 LEASE_S = 1.0  # the Zenoh lease of the sessions here (RobotLink's default, start_robot_process's)
+GRACE_S = 3.0  # configs/robot.yaml link.grace: how long the robot keeps a lease whose holder went
 RUN_TIMEOUT_S = 240.0  # a whole mission subprocess, on a loaded machine
 # compared between two runs of one seed: what the robot did and what the executive decided
 SAME = ("success", "reason", "mission_time", "distance", "true_distance", "collisions", "contacts",
@@ -252,10 +253,12 @@ def test_a_lockstep_robot_taken_over_refuses_the_old_holder():
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGSTOP], ids=["killed", "hung"])
-def test_a_dead_holders_lease_lapses_within_its_zenoh_lease(sig):
-    """The holder is another process, killed or frozen: its lease lapses when its liveliness
-    token goes (at once for a kill, at the 1 s Zenoh lease for a hang): the robot says so in
-    ``diagnostics`` unasked, and a second claim succeeds without --take-over."""
+def test_a_dead_holders_lease_lapses_within_its_zenoh_lease_plus_the_grace(sig):
+    """The holder is another process, killed or frozen: its liveliness token goes (at once for
+    a kill, at the 1 s Zenoh lease for a hang), and the robot keeps its lease for the grace
+    (robot.yaml link.grace, 3 s: the holder may only be cut off by the network, issue 29), then
+    lets it lapse: the robot says so in ``diagnostics`` unasked, and a second claim succeeds
+    without --take-over (refused before, then waiting for the lapse: the refusal says how long)."""
     code = ("import sys, time; from namo_bt.transport.namo_wire import namo_link\n"
             "link = namo_link(sys.argv[1]); print('claimed', flush=True); time.sleep(300)")
     with start_robot_process("room", seed=1) as robot:
@@ -287,7 +290,7 @@ def test_a_dead_holders_lease_lapses_within_its_zenoh_lease(sig):
             session.close()
     assert announced, "the robot did not announce the lapse"
     assert grant is not None, "the dead holder's lease never lapsed"
-    assert noticed < LEASE_S + 1.0, f"lapsed {noticed:.2f} s after the {sig.name}"
+    assert GRACE_S <= noticed < LEASE_S + GRACE_S + 1.0, f"lapsed {noticed:.2f} s after the {sig.name}"
     print(f"\nlease lapsed {noticed:.3f} s after {sig.name} of the holder (claimed again after {lapsed:.3f} s)")
 
 

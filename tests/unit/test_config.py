@@ -81,6 +81,11 @@ def test_bool_is_not_a_number(tmp_path):
         ("base", "max_linear_speed", math.inf),
         ("camera", "width", 8),
         ("lidar", "range_min", 50.0),
+        ("link", "grace", -1.0),
+        ("link", "grace", math.inf),
+        ("link", "grace", 601.0),
+        ("link", "grace", "3 s"),
+        ("link", "grace", True),
     ],
 )
 def test_out_of_range_robot_values(tmp_path, section, key, value):
