@@ -115,6 +115,11 @@ def main(argv: list[str] | None = None) -> int:
           f"{r['deliberation_time']:.2f} s (wall), distance {r['distance']:.1f} m, "
           f"{len(r['decisions'])} decisions, {r['load_attempts']} load attempts, "
           f"{r['collisions']} contacts\n  run directory: {result.out}")
+    store = r.get("belief_store") or {}
+    if store.get("unsaved_file"):  # counts at stake: the command that saves them, last
+        state = Path(store["database"]).parent
+        print(f"  {store['unsaved_attempts']} load attempts left unsaved: python -m namo_bt.belief_store merge "
+              f"{store['unsaved_file']} --state {state}")
     return result.exit_code
 
 

@@ -188,7 +188,36 @@ def load_bypass_model():
 
 
 def run_mission(opts: MissionOptions) -> MissionResult:
-    """Run one mission to its end; raises :class:`ConfigError` for bad input (exit 2)."""
+    """Run one mission to its end; raises :class:`ConfigError` for bad input (exit 2).
+
+    A signal (:class:`Interrupted`) during the start-up, before the tick loop runs, writes
+    ``report.json`` too (reason ``interrupted``, ``started`` false) and raises again with it."""
+    out = Path(opts.out) if opts.out else default_run_dir(opts.scenario, opts.strategy)
+    try:
+        return _run_mission(opts, out)
+    except Interrupted as exc:
+        if exc.result is not None:  # the tick loop's: its run directory is written
+            raise
+        raise Interrupted(exc.signum, _interrupted_at_start(opts, out, exc.signum)) from None
+
+
+def _interrupted_at_start(opts: MissionOptions, out: Path, signum: int) -> MissionResult | None:
+    """The report of a mission a signal ended before its first tick (None when even the run
+    directory cannot be written: the console line says the signal anyway)."""
+    report = {"scenario": opts.scenario, "strategy": opts.strategy, "seed": opts.seed, "success": False,
+              "reason": INTERRUPTED, "failure": Failure.INTERRUPTED.value, "mission_time": 0.0,
+              "started": False, "signal": signal.Signals(signum).name}
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    except OSError as exc:
+        log.warning("the report of the interrupted start-up: %s", exc)
+        return None
+    return MissionResult(report, 128 + signum, out)
+
+
+def _run_mission(opts: MissionOptions, out: Path) -> MissionResult:
+    """:func:`run_mission`'s body, into the run directory ``out``."""
     if opts.strategy not in STRATEGIES:
         raise ConfigError("--strategy", "strategy", opts.strategy, f"unknown; known: {sorted(STRATEGIES)}")
     tree_name, action_unc, blockage_unc = STRATEGIES[opts.strategy]
@@ -209,7 +238,6 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     trees.load_tree(tree_path, trees.node_registry(lambda: 0.0, mission_leaves(context=None)))
     py_trees.blackboard.Blackboard.clear()
     model = load_bypass_model()
-    out = Path(opts.out) if opts.out else default_run_dir(opts.scenario, opts.strategy)
     try:  # the first writes into the run directory, before any robot process starts
         out.mkdir(parents=True, exist_ok=True)
         _, map_yaml = W.write_world_map(world, out / "map")
@@ -311,7 +339,7 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
     raised again."""
     console = None if opts.quiet else Console(lambda line: print(line, flush=True))
     builder = ReportBuilder()
-    truth = TruthRecorder(link.session, link.robot)
+    truth = TruthRecorder(link.session, link.robot, link.sensing_key)
     events_pub = link.session.declare_publisher(P.key(P.MISSION_EVENTS, link.robot))
     snap_pub = link.session.declare_publisher(P.key(P.BT_SNAPSHOT, link.robot))
     with EventLog(out / "events.jsonl", builder, events_pub, console) as events, \
@@ -373,8 +401,11 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
     events.clock = lambda: ctx.clock
     py_trees.blackboard.Blackboard.clear()
     registry = trees.node_registry(lambda: ctx.clock, mission_leaves(ctx))
-    root = trees.load_tree(tree_path, registry)
-    uids = UidTree(trees.check_tree_file(tree_path, registry), root, trees.tree_nodes_model(registry))
+    # one read of the file: the tree built and the tree Groot2 and tree.btlog show are the
+    # elements that were checked (a file swapped in meanwhile is never built)
+    checked = trees.check_tree_file(tree_path, registry)
+    root = trees.build_tree(tree_path, checked, registry)
+    uids = UidTree(checked, root, trees.tree_nodes_model(registry))
     py_trees.blackboard.Blackboard.set("/max_attempts", est_cfg.max_attempts)
     py_trees.blackboard.Blackboard.set("/max_decisions", est_cfg.mission.max_decisions)
     py_trees.blackboard.Blackboard.set("/forced_choices", {str(k): v for k, v in (opts.forced or {}).items()})
@@ -419,7 +450,7 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
         "goal": list(mission.goal), "start": list(mission.start),
         "mos": {str(k): t.to_dict(ctx.estimators.confidence) for k, t in knowledge.tracks.items()},
         "true_mos_at_start": truth.first_mos,
-        "dropped_messages": link.drop_report(),
+        "dropped_messages": {**link.drop_report(), **truth.drop_report()},
         "wall_time": round(time.perf_counter() - wall0, 3), "ticks": loop.ticks,
         "outages": [round(o, 3) for o in loop.outages],
     }

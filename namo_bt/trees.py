@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any, Mapping
@@ -273,10 +274,22 @@ def load_tree(path: str | Path, registry: Mapping[str, Any],
         inputs: port values for the main tree's attributes (strings, as in XML)
     """
     path = resolve_tree_path(path)
-    check_tree_file(path, registry)
+    return build_tree(path, check_tree_file(path, registry), registry, inputs)
+
+
+def build_tree(path: str | Path, root: ET.Element, registry: Mapping[str, Any],
+               inputs: Mapping[str, str] | None = None) -> py_trees.behaviour.Behaviour:
+    """Build the main tree of ``root``, the checked XML of ``path`` (:func:`check_tree_file`),
+    with py_trees' parser. The parser reads a file by its path: it is given a private copy of
+    the checked elements, not ``path`` again, so a file swapped in after the check (bigger,
+    deeper, other nodes) is never what is built."""
+    path = Path(path)
     try:
-        return behaviour_tree_xml.parse_behaviour_tree_xml(
-            str(path), node_registry=dict(registry), input_mappings=dict(inputs or {}))
+        with tempfile.TemporaryDirectory(prefix="namo-tree-") as tmp:
+            checked = Path(tmp) / "checked.xml"
+            checked.write_bytes(ET.tostring(root, encoding="utf-8"))
+            return behaviour_tree_xml.parse_behaviour_tree_xml(
+                str(checked), node_registry=dict(registry), input_mappings=dict(inputs or {}))
     except (ValueError, KeyError, TypeError, RuntimeError, AssertionError,
             NotImplementedError, behaviour_tree_xml.XMLParserError) as exc:
         raise TreeError(path, "", f"py_trees parser: {exc}") from None

@@ -25,6 +25,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 SAMPLE_EVERY = 20  # missions between two samples of memory and descriptors
 SEEDS = 20  # mission i runs seed i mod SEEDS: every window of 20 missions is the same set
@@ -98,19 +99,18 @@ def _summary(rows: list[dict], samples: list[dict], scenario: str, strategy: str
     head = [r["wall_time"] for r in rows[:window]]
     tail = [r["wall_time"] for r in rows[-window:]]
     mean_head, mean_tail = sum(head) / len(head), sum(tail) / len(tail)
-    summary = {
+    rss = {p: round(last[f"{p}_rss_mb"] - first[f"{p}_rss_mb"], 1) for p in ("executive", "robot")}
+    fds = {p: last[f"{p}_fds"] - first[f"{p}_fds"] for p in ("executive", "robot")}
+    slowdown = round(mean_tail / mean_head - 1.0, 3)
+    summary: dict[str, Any] = {
         "missions": len(rows), "scenario": scenario, "strategy": strategy,
         "succeeded": sum(r["success"] for r in rows),
-        "rss_growth_mb": {p: round(last[f"{p}_rss_mb"] - first[f"{p}_rss_mb"], 1) for p in ("executive", "robot")},
-        "fd_growth": {p: last[f"{p}_fds"] - first[f"{p}_fds"] for p in ("executive", "robot")},
+        "rss_growth_mb": rss, "fd_growth": fds,
         "first_window_wall_s": round(mean_head, 3), "last_window_wall_s": round(mean_tail, 3),
-        "window": window, "slowdown": round(mean_tail / mean_head - 1.0, 3),
+        "window": window, "slowdown": slowdown,
         "total_wall_s": round(sum(r["wall_time"] for r in rows), 1),
-    }
-    summary["aims_met"] = {
-        "rss": all(v <= AIM_RSS_MB for v in summary["rss_growth_mb"].values()),
-        "fds": all(v <= 0 for v in summary["fd_growth"].values()),
-        "speed": summary["slowdown"] <= AIM_SLOWDOWN,
+        "aims_met": {"rss": all(v <= AIM_RSS_MB for v in rss.values()), "fds": all(v <= 0 for v in fds.values()),
+                     "speed": slowdown <= AIM_SLOWDOWN},
     }
     return summary
 

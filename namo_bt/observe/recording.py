@@ -15,6 +15,7 @@ Each writer is a context manager that closes its file on every path.
 from __future__ import annotations
 
 import bisect
+import collections
 import json
 import logging
 import math
@@ -255,10 +256,20 @@ class SnapshotLog(_RecordFile):
 
 class TruthRecorder:
     """Records ``truth/pose`` (the distance driven), ``truth/mos`` and ``truth/collisions`` for
-    evaluation only (picture, contacts)."""
+    evaluation only (picture, contacts).
 
-    def __init__(self, session, robot: str):
+    Args:
+        session: the executive's Zenoh session
+        robot: the robot id
+        sensing_key: the key the claimed robot signs its publications with: truth that does
+            not verify is another publisher's, ignored and counted in :attr:`foreign` (None:
+            a wire without signatures, everything is taken)
+    """
+
+    def __init__(self, session, robot: str, sensing_key: bytes | None = None):
         self.lock = threading.Lock()
+        self.sensing_key = sensing_key
+        self.foreign: collections.Counter[str] = collections.Counter()  # unsigned truth, by key
         self.mos: list = []
         self.first_mos: list | None = None  # the MOs as the mission found them
         self.collisions: dict = {}
@@ -277,7 +288,14 @@ class TruthRecorder:
     def _guard(self, handler):
         def cb(sample):
             try:
-                handler(P.decode_json(sample.payload.to_bytes()))
+                data = sample.payload.to_bytes()
+                if self.sensing_key is not None:
+                    mac = sample.attachment
+                    if not P.verify(self.sensing_key, data, None if mac is None else mac.to_bytes()):
+                        with self.lock:  # not the claimed robot's: a fake contact count, a fake distance
+                            self.foreign[str(sample.key_expr)] += 1
+                        return
+                handler(P.decode_json(data))
             except (P.DecodeError, KeyError, TypeError, ValueError) as exc:
                 with self.lock:  # evaluation data only: a bad sample is counted, not recorded
                     self.dropped += 1
@@ -294,6 +312,12 @@ class TruthRecorder:
                 self.localisation = score
             self.pose_stamp = max(self.pose_stamp, float(o["stamp"]))
             self._news.notify_all()
+
+    def drop_report(self) -> dict[str, int]:
+        """The truth not believed, as ``{"<key>:foreign": count}`` (merged into the report's
+        ``dropped_messages``; empty when all verified)."""
+        with self.lock:
+            return {f"{key.split('/', 2)[-1]}:foreign": n for key, n in self.foreign.items()}
 
     def wait_for(self, stamp: float, timeout: float = 1.0) -> bool:
         """Wait at most ``timeout`` [s wall] for the truth/pose of robot time ``stamp`` [s]:

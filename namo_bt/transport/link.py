@@ -193,6 +193,9 @@ class Wire(Protocol):
 
     def close(self, timeout: float | None) -> None: ...
 
+    @property
+    def sensing_key(self) -> bytes | None: ...  # what the robot signs its publications with (None: unsigned)
+
     # riding through a network fault (RobotLink.dead, RobotLink.rejoin)
     can_rejoin: bool  # whether rejoin() can tell the same robot process from a new one
 
@@ -452,6 +455,12 @@ class RobotLink:
     def session(self) -> zenoh.Session:
         """The wire's Zenoh session (ground truth and mission events are declared on it)."""
         return self.wire.session
+
+    @property
+    def sensing_key(self) -> bytes | None:
+        """The key the robot signs what it publishes with (None where the wire has none): the
+        ground truth is believed only when it verifies, like the sensing."""
+        return self.wire.sensing_key
 
     # ------------------------------------------------------- what the wire feeds
 

@@ -332,6 +332,11 @@ class NamoWire:
         self._granted(grant)
 
     @property
+    def sensing_key(self) -> bytes | None:
+        """The key the claimed robot signs everything it publishes with (the grant's)."""
+        return None if self.grant is None else self.grant.sensing_key
+
+    @property
     def lease(self) -> str:
         """This link's lease id (named in its commands)."""
         assert self.grant is not None

@@ -76,6 +76,7 @@ class Ros2Wire:
     # no claim: a node whose tokens come back cannot be told from a restarted one, so a lost
     # token ends the mission at once, whatever link.grace says
     can_rejoin = False
+    sensing_key: bytes | None = None  # ROS 2 nodes sign nothing (the truth's namo keys neither, here)
 
     def __init__(self, session: zenoh.Session, domain: int, namespace: str, robot: str = P.DEFAULT_ROBOT,
                  query_timeout: float = 5.0):
