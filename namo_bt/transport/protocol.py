@@ -117,6 +117,10 @@ def zenoh_config(
     cfg: dict[str, Any] = {
         "mode": mode,
         "scouting": {"multicast": {"enabled": False}},
+        # no shared memory: nothing here publishes into it, and each session Zenoh 1.10 opened
+        # with it left a /dev/shm segment mapped and open after its close (namo-bench soak:
+        # one descriptor and about 2.5 MB of RSS a mission in the executive)
+        "transport": {"shared_memory": {"enabled": False}},
     }
     if mode != "client":
         cfg["listen"] = {"endpoints": list(listen or [])}
@@ -127,7 +131,7 @@ def zenoh_config(
         cfg["connect"] = {"endpoints": list(connect),
                           "retry": {"period_init_ms": 250, "period_max_ms": 500, "period_increase_factor": 2.0}}
     if lease_ms is not None:
-        cfg["transport"] = {"link": {"tx": {"lease": int(lease_ms)}}}
+        cfg["transport"]["link"] = {"tx": {"lease": int(lease_ms)}}
     return cfg
 
 
