@@ -15,6 +15,7 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -284,13 +285,22 @@ def test_counts_must_be_finite_positive_numbers(alpha, beta, bad):
     assert bool(counts_problem(alpha, beta)) is bad
 
 
-def test_a_mission_on_a_locked_database_keeps_its_attempts(tmp_path):
+def test_a_mission_on_a_locked_database_keeps_its_attempts(tmp_path, capsys):
+    """... and its last console line says how to save them (``namo-mission`` itself, in this
+    process: its robot process is its own)."""
+    from namo_bt.cli import main as mission_main
+
     state = tmp_path / "state"
     learned = _seeded(state, attempts=((7, True),))
     before = _rows(state)
     with _held(state / BeliefStore.FILE, readers_too=True):
-        result = run_mission(MissionOptions(scenario="room", seed=1, out=tmp_path / "run", quiet=True,
-                                            state=state))
+        code = mission_main(["--scenario", "room", "--seed", "1", "--out", str(tmp_path / "run"), "--quiet",
+                             "--state", str(state)])
+    assert code == 0
+    result = SimpleNamespace(out=tmp_path / "run", report=json.loads((tmp_path / "run" / "report.json").read_text()))
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.strip() == (f"{result.report['load_attempts']} load attempts left unsaved: python -m "
+                            f"namo_bt.belief_store merge {result.out / UNSAVED_FILE} --state {state}"), last
     report = result.report
     attempts = report["load_attempts"]
     assert attempts >= 1

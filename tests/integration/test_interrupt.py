@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -55,3 +56,37 @@ def test_a_signal_stops_the_robot_and_writes_the_report(tmp_path, sig):
     assert after and all(abs(t["v"]) < 0.02 and abs(t["w"]) < 0.02 for t in after), after[:5]
     events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]
     assert events[-1]["event"] == "mission_end" and events[-1]["reason"] == "interrupted"
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_during_start_up_writes_the_report(tmp_path, sig):
+    """issue 29, part 6: the executive waits for a robot that is not there yet (a router, no
+    robot behind it); a signal then still leaves report.json, reason "interrupted"."""
+    from netfaults import Router
+
+    from namo_bt.robot_process import free_port
+
+    run = tmp_path / "run"
+    router = Router(f"tcp/127.0.0.1:{free_port()}")
+    try:
+        router.start()
+        mission = subprocess.Popen([MISSION, "--scenario", "room", "--seed", "1", "--connect", router.endpoint,
+                                    "--out", str(run), "--quiet", "--fresh"],
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            # the map is written before the link opens: the executive is waiting for the robot
+            wait_until(lambda: (run / "map.yaml").exists() or mission.poll() is not None, 60.0,
+                       message="the executive started")
+            time.sleep(1.0)
+            assert mission.poll() is None, mission.communicate()
+            os.kill(mission.pid, sig)
+            _, stderr = mission.communicate(timeout=EXIT_TIMEOUT_S)
+        finally:
+            mission.kill()
+    finally:
+        router.close()
+    assert mission.returncode == 128 + sig, (mission.returncode, stderr)
+    assert "Traceback" not in stderr and "interrupted" in stderr and str(run) in stderr, stderr
+    report = json.loads((run / "report.json").read_text())
+    assert report["success"] is False and report["reason"] == "interrupted" and report["started"] is False
+    assert report["failure"] == "INTERRUPTED" and report["signal"] == signal.Signals(sig).name

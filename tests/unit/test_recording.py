@@ -131,3 +131,44 @@ def test_snapshots_are_written_on_the_ticks_the_status_tracker_finds_a_change(tm
     assert written == expected == [True, False, False, True, True, True, False]
     assert (tmp_path / "snapshots.txt").read_text().count("--- tick") == 4 == len(Publisher.sent)
     assert log.running == ""  # the leaf failed: nothing runs
+
+
+class _Sample:
+    """A Zenoh sample as the truth's callback reads it."""
+
+    class _Bytes:
+        def __init__(self, data: bytes):
+            self.data = data
+
+        def to_bytes(self) -> bytes:
+            return self.data
+
+    def __init__(self, key: str, data: bytes, mac: bytes | None):
+        self.key_expr = key
+        self.payload = self._Bytes(data)
+        self.attachment = None if mac is None else self._Bytes(mac)
+
+
+def test_truth_that_the_claimed_robot_did_not_sign_is_ignored_and_counted():
+    """issue 29, part 6: a fake truth/collisions must not put contacts into the report."""
+    from namo_bt.observe.recording import TruthRecorder
+    from namo_bt.transport import protocol as P
+
+    callbacks = {}
+
+    class Session:  # declares nothing: the test calls the callbacks itself
+        def declare_subscriber(self, key, cb):
+            callbacks[key] = cb
+            return object()
+
+    key = b"k" * 32
+    truth = TruthRecorder(Session(), "robot0", sensing_key=key)
+    coll = P.key(P.TRUTH_COLLISIONS, "robot0")
+    fake = json.dumps({"stamp": 1.0, "seq": 1, "total": 5, "walls": 5, "mos": 0}).encode()
+    callbacks[coll](_Sample(coll, fake, None))
+    callbacks[coll](_Sample(coll, fake, P.sign(b"x" * 32, fake)))
+    assert truth.contacts() == 0
+    assert truth.drop_report() == {"truth/collisions:foreign": 2}
+    real = json.dumps({"stamp": 1.0, "seq": 2, "total": 1, "walls": 1, "mos": 0}).encode()
+    callbacks[coll](_Sample(coll, real, P.sign(key, real)))
+    assert truth.contacts() == 1

@@ -208,3 +208,13 @@ def test_sleep_runs_on_the_robot_clock(tmp_path):
     clock.t = 2.0
     tree.tick()
     assert tree.root.status == Status.SUCCESS and TICKS["after"] == 1
+
+
+def test_the_tree_built_is_the_one_checked_not_the_file_read_again(tmp_path):
+    """A file swapped in after the bounded check (issue 29, part 6) is never what is built."""
+    registry = trees.node_registry(Clock(), {"Scripted": Scripted})
+    path = _xml(tmp_path, '<Sequence name="seq"><Scripted name="checked" script="S"/></Sequence>')
+    checked = trees.check_tree_file(path, registry)
+    _xml(tmp_path, '<Sequence name="seq"><Scripted name="swapped" script="F"/>' + "<Sequence/>" * 3 + "</Sequence>")
+    root = trees.build_tree(path, checked, registry)
+    assert [n.name.rsplit(".", 1)[-1] for n in root.iterate()] == ["checked", "seq"]
