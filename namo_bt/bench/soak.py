@@ -74,6 +74,9 @@ def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "
                           "executive_rss_mb": round(rss_mb(os.getpid()), 1), "executive_fds": open_fds(os.getpid()),
                           "robot_rss_mb": round(rss_mb(robot.pid), 1), "robot_fds": open_fds(robot.pid)}
                 samples.append(sample)
+                # written as it goes: a soak cut short (a deadline, a signal) keeps its figures
+                _write_csv(out / "missions.csv", rows)
+                _write_csv(out / "samples.csv", samples)
                 say(f"namo-bench soak: after mission {i + 1}/{missions}: executive RSS "
                     f"{sample['executive_rss_mb']:.1f} MB, {sample['executive_fds']} fds; robot RSS "
                     f"{sample['robot_rss_mb']:.1f} MB, {sample['robot_fds']} fds; this mission "
