@@ -18,6 +18,7 @@ would only fill the disk), unless it failed.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -56,7 +57,8 @@ def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     samples: list[dict] = []
-    with start_robot_process(scenario, 0, log_dir=out / "logs") as robot:
+    with start_robot_process(scenario, 0, log_dir=out / "logs") as robot, contextlib.suppress(KeyboardInterrupt):
+        # Ctrl-C ends the soak after the missions done: their figures are summed up below
         for i in range(missions):
             seed = i % SEEDS
             run_dir = out / "runs" / f"{i:04d}-{scenario}-{seed}"
@@ -81,6 +83,8 @@ def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "
                     f"{sample['executive_rss_mb']:.1f} MB, {sample['executive_fds']} fds; robot RSS "
                     f"{sample['robot_rss_mb']:.1f} MB, {sample['robot_fds']} fds; this mission "
                     f"{wall:.2f} s wall ({'ok' if r['success'] else r['reason']})")
+    if not samples:
+        raise KeyboardInterrupt  # not even one mission: nothing to sum up
     _write_csv(out / "missions.csv", rows)
     _write_csv(out / "samples.csv", samples)
     summary = _summary(rows, samples, scenario, strategy)
