@@ -1,0 +1,30 @@
+"""``namo-bench soak`` (issue 29, part 5) with a tiny N: the command runs consecutive lockstep
+missions on one robot process and writes its figures. The 200-mission soak itself is measured,
+not asserted (docs/results.md, results/soak/)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+BENCH = str(Path(sys.executable).with_name("namo-bench"))
+
+
+def test_a_tiny_soak_writes_its_figures(tmp_path):
+    out = tmp_path / "soak"
+    r = subprocess.run([BENCH, "soak", "--missions", "3", "--out", str(out)], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, (r.stdout[-2000:], r.stderr[-3000:])
+    assert "after mission 1/3" in r.stdout and "after mission 3/3" in r.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["missions"] == summary["succeeded"] == 3
+    assert set(summary["rss_growth_mb"]) == set(summary["fd_growth"]) == {"executive", "robot"}
+    assert summary["first_window_wall_s"] > 0 and set(summary["aims_met"]) == {"rss", "fds", "speed"}
+    rows = list(csv.DictReader((out / "missions.csv").open()))
+    assert [int(row["seed"]) for row in rows] == [0, 1, 2]
+    samples = list(csv.DictReader((out / "samples.csv").open()))
+    assert [int(s["after"]) for s in samples] == [1, 3]
+    assert not list((out / "runs").glob("*")), "a mission that succeeded leaves no run directory"
