@@ -452,8 +452,9 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
         "true_mos_at_start": truth.first_mos,
         "dropped_messages": {**link.drop_report(), **truth.drop_report()},
         "wall_time": round(time.perf_counter() - wall0, 3), "ticks": loop.ticks,
-        "outages": [round(o, 3) for o in loop.outages],
     }
+    if loop.outages:  # the link's outages ridden through [s, wall clock]; absent without any
+        report["outages"] = [round(o, 3) for o in loop.outages]
     if groot is not None:
         report["groot"] = {"requests": groot.requests, "errors": groot.errors}
     return _Run(report, knowledge, loop.trajectory, loop.interrupted, track)

@@ -188,7 +188,7 @@ def test_a_cut_link_under_latency_is_ridden_through(tmp_path):
     # no contact-free claim here: 200 ms of round trip is beyond what the path follower was
     # tuned for, and it grazes walls at corners (said in the output)
     print(f"\nunder 100 ms +- 30 ms latency: mission time {report['mission_time']:.1f} s, "
-          f"{report['collisions']} contacts, outages {report['outages']}")
+          f"{report['collisions']} contacts, outages {report.get('outages')}")
     down, up = _outage(_events(run))
     assert len(down) == 1 and len(up) == 1, (down, up)
     # noticed at the lease (the cut holds bytes, no connection closes), back at the restore
