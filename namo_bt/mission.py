@@ -483,6 +483,7 @@ class TickLoop:
 
     PROGRESS_EVERY = 50  # ticks between progress lines
     REJOIN_RETRY = 0.1  # [s wall] between two re-claims of a robot whose token is back but which did not answer
+    LOST_WAIT = 1.0  # [s wall] a step unanswered as its connection closed: the token's loss follows in ms
 
     def __init__(self, bt, ctx: MissionContext, link: SteppedLink, perception: Perception,
                  snapshots: SnapshotLog, report: ReportBuilder, *, lockstep: bool, rtf: float, time_limit: float, console: Console | None = None,
@@ -522,7 +523,7 @@ class TickLoop:
         except AuthorityError as exc:  # a lockstep robot taken over refuses this executive's steps
             return self._end(Failure.TAKEN_OVER, f"commands refused ({exc})")
         except LinkError as exc:
-            if self._rides_out() and self.link.lost:
+            if self._rides_out() and self.link.wait_lost(self.LOST_WAIT):
                 return ""  # the token went during the step: the loop rides the outage out, then steps again
             # no answer from the robot: it died or hangs (a hung one also loses its token
             # at the Zenoh lease); either way the mission cannot go on

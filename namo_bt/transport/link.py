@@ -151,6 +151,8 @@ class SteppedLink(Link, Protocol):
 
     def dead(self) -> str: ...
 
+    def wait_lost(self, timeout: float) -> bool: ...
+
     def down_for(self) -> float: ...
 
     def wait_back(self, timeout: float) -> bool: ...
@@ -602,6 +604,19 @@ class RobotLink:
             if reason and not self._dead:
                 self._dead, self._back = reason, False
             return self._dead
+
+    def wait_lost(self, timeout: float) -> bool:
+        """Wait (wall clock, bounded by ``timeout`` [s]) for the robot's token to go: a query
+        that ended unanswered because the connection closed comes a moment before the token's
+        loss is delivered (another Zenoh thread)."""
+        deadline = time.monotonic() + timeout
+        with self._clock_cv:
+            while not self._lost:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                self._clock_cv.wait(min(left, 0.05))
+            return self._lost
 
     def down_for(self) -> float:
         """How long the link has been down [s, wall clock] (0 while it is up)."""
