@@ -293,9 +293,14 @@ def test_a_mission_on_a_locked_database_keeps_its_attempts(tmp_path, capsys):
     state = tmp_path / "state"
     learned = _seeded(state, attempts=((7, True),))
     before = _rows(state)
-    with _held(state / BeliefStore.FILE, readers_too=True):
-        code = mission_main(["--scenario", "room", "--seed", "1", "--out", str(tmp_path / "run"), "--quiet",
-                             "--state", str(state)])
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    try:
+        with _held(state / BeliefStore.FILE, readers_too=True):
+            code = mission_main(["--scenario", "room", "--seed", "1", "--out", str(tmp_path / "run"), "--quiet",
+                                 "--state", str(state)])
+    finally:  # namo-mission's own Ctrl-C handlers, pytest's again
+        signal.signal(signal.SIGINT, handlers[0])
+        signal.signal(signal.SIGTERM, handlers[1])
     assert code == 0
     result = SimpleNamespace(out=tmp_path / "run", report=json.loads((tmp_path / "run" / "report.json").read_text()))
     last = capsys.readouterr().out.strip().splitlines()[-1]
