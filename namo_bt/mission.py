@@ -483,6 +483,7 @@ class TickLoop:
 
     PROGRESS_EVERY = 50  # ticks between progress lines
     REJOIN_RETRY = 0.1  # [s wall] between two re-claims of a robot whose token is back but which did not answer
+    FRESH_POSE_WAIT = 1.0  # [s wall] after an outage, for a realtime robot's first pose since
     LOST_WAIT = 1.0  # [s wall] a step unanswered as its connection closed: the token's loss follows in ms
 
     def __init__(self, bt, ctx: MissionContext, link: SteppedLink, perception: Perception,
@@ -573,6 +574,8 @@ class TickLoop:
                 continue
             self.outages.append(outage)
             self.ctx.emit("link_up", outage=round(outage, 3), grace=self.grace)
+            if not self.lockstep:  # the robot clock ran on: the next tick's pose must not look an outage old
+                link.wait_pose_after(self.ctx.clock, self.FRESH_POSE_WAIT)
             return ""
         dead = link.dead()
         if dead:

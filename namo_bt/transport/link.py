@@ -153,6 +153,8 @@ class SteppedLink(Link, Protocol):
 
     def wait_lost(self, timeout: float) -> bool: ...
 
+    def wait_pose_after(self, stamp: float, timeout: float) -> bool: ...
+
     def down_for(self) -> float: ...
 
     def wait_back(self, timeout: float) -> bool: ...
@@ -617,6 +619,19 @@ class RobotLink:
                     break
                 self._clock_cv.wait(min(left, 0.05))
             return self._lost
+
+    def wait_pose_after(self, stamp: float, timeout: float) -> bool:
+        """Wait (wall clock, bounded by ``timeout`` [s]) for a pose stamped after ``stamp`` [s]
+        (a realtime robot back from an outage: its clock ran on, its first fresh pose is a
+        moment away)."""
+        deadline = time.monotonic() + timeout
+        with self._clock_cv:
+            while self._pose is None or self._pose.stamp <= stamp:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._clock_cv.wait(min(left, 0.05))
+            return True
 
     def down_for(self) -> float:
         """How long the link has been down [s, wall clock] (0 while it is up)."""
