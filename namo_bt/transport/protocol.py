@@ -135,6 +135,9 @@ def zenoh_config(
     return cfg
 
 
+WHOLE_BLOCKS = ("connect/retry",)  # zenoh_config blocks inserted whole over a file, not leaf by leaf
+
+
 def zenoh_session_config(base: Mapping[str, Any], file: str | Path | None = None):
     """A ``zenoh.Config``: ``file`` (JSON5: TLS, credentials, access control; see
     ``configs/zenoh/``) with every leaf of ``base`` (:func:`zenoh_config`) set over it.
@@ -161,7 +164,9 @@ def zenoh_session_config(base: Mapping[str, Any], file: str | Path | None = None
         raise ValueError(f"{path}: bad Zenoh configuration: {exc}") from None
 
     def leaves(prefix: str, value: Any):
-        if isinstance(value, Mapping):
+        # connect/retry is an optional block to Zenoh: set whole (its leaves are "unknown keys"
+        # until it exists)
+        if isinstance(value, Mapping) and prefix not in WHOLE_BLOCKS:
             for k, v in value.items():
                 yield from leaves(f"{prefix}/{k}" if prefix else str(k), v)
         else:
