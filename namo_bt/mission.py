@@ -201,7 +201,36 @@ def load_bypass_model():
 
 
 def run_mission(opts: MissionOptions) -> MissionResult:
-    """Run one mission to its end; raises :class:`ConfigError` for bad input (exit 2)."""
+    """Run one mission to its end; raises :class:`ConfigError` for bad input (exit 2).
+
+    A signal (:class:`Interrupted`) during the start-up, before the tick loop runs, writes
+    ``report.json`` too (reason ``interrupted``, ``started`` false) and raises again with it."""
+    out = Path(opts.out) if opts.out else default_run_dir(opts.scenario, opts.strategy)
+    try:
+        return _run_mission(opts, out)
+    except Interrupted as exc:
+        if exc.result is not None:  # the tick loop's: its run directory is written
+            raise
+        raise Interrupted(exc.signum, _interrupted_at_start(opts, out, exc.signum)) from None
+
+
+def _interrupted_at_start(opts: MissionOptions, out: Path, signum: int) -> MissionResult | None:
+    """The report of a mission a signal ended before its first tick (None when even the run
+    directory cannot be written: the console line says the signal anyway)."""
+    report = {"scenario": opts.scenario, "strategy": opts.strategy, "seed": opts.seed, "success": False,
+              "reason": INTERRUPTED, "failure": Failure.INTERRUPTED.value, "mission_time": 0.0,
+              "started": False, "signal": signal.Signals(signum).name}
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    except OSError as exc:
+        log.warning("the report of the interrupted start-up: %s", exc)
+        return None
+    return MissionResult(report, 128 + signum, out)
+
+
+def _run_mission(opts: MissionOptions, out: Path) -> MissionResult:
+    """:func:`run_mission`'s body, into the run directory ``out``."""
     if opts.strategy not in STRATEGIES:
         raise ConfigError("--strategy", "strategy", opts.strategy, f"unknown; known: {sorted(STRATEGIES)}")
     tree_name, action_unc, blockage_unc = STRATEGIES[opts.strategy]
@@ -222,7 +251,6 @@ def run_mission(opts: MissionOptions) -> MissionResult:
     trees.load_tree(tree_path, trees.node_registry(lambda: 0.0, mission_leaves(context=None)))
     py_trees.blackboard.Blackboard.clear()
     model = load_bypass_model()
-    out = Path(opts.out) if opts.out else default_run_dir(opts.scenario, opts.strategy)
     try:  # the first writes into the run directory, before any robot process starts
         out.mkdir(parents=True, exist_ok=True)
         _, map_yaml = W.write_world_map(world, out / "map")
@@ -356,7 +384,7 @@ def _record_run(link: RobotLink, opts: MissionOptions, mission: W.Mission, stati
     """:func:`_run_tree` with its recorder (None: nothing recorded)."""
     console = None if opts.quiet else Console(lambda line: print(line, flush=True))
     builder = ReportBuilder()
-    truth = TruthRecorder(link.session, link.robot)
+    truth = TruthRecorder(link.session, link.robot, link.sensing_key)
     events_pub = link.session.declare_publisher(P.key(P.MISSION_EVENTS, link.robot))
     snap_pub = link.session.declare_publisher(P.key(P.BT_SNAPSHOT, link.robot))
     with EventLog(out / "events.jsonl", builder, events_pub, console) as events, \
@@ -420,8 +448,11 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
     events.clock = lambda: ctx.clock
     py_trees.blackboard.Blackboard.clear()
     registry = trees.node_registry(lambda: ctx.clock, mission_leaves(ctx))
-    root = trees.load_tree(tree_path, registry)
-    uids = UidTree(trees.check_tree_file(tree_path, registry), root, trees.tree_nodes_model(registry))
+    # one read of the file: the tree built and the tree Groot2 and tree.btlog show are the
+    # elements that were checked (a file swapped in meanwhile is never built)
+    checked = trees.check_tree_file(tree_path, registry)
+    root = trees.build_tree(tree_path, checked, registry)
+    uids = UidTree(checked, root, trees.tree_nodes_model(registry))
     py_trees.blackboard.Blackboard.set("/max_attempts", est_cfg.max_attempts)
     py_trees.blackboard.Blackboard.set("/max_decisions", est_cfg.mission.max_decisions)
     py_trees.blackboard.Blackboard.set("/forced_choices", {str(k): v for k, v in (opts.forced or {}).items()})
@@ -439,7 +470,7 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
     loop = TickLoop(bt, ctx, link, Perception(knowledge, robot_cfg.sensing.max_pose_age, events),
                     snapshots, builder, lockstep=opts.clock == "lockstep",
                     rtf=opts.rtf, time_limit=mission.time_limit, console=console, groot=groot,
-                    recorder=recorder)
+                    recorder=recorder, grace=robot_cfg.link.grace)
     wall0 = time.perf_counter()
     with BtLogWriter(out / "tree.btlog", uids.xml) as btlog:
         track.sinks.append(btlog)
@@ -452,7 +483,7 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
                                          tree=str(tree_path)))
     # a lost robot publishes no more truth: the report is not held up for it (the kill of a
     # realtime robot between its pose and its truth of one stamp cost a whole wait)
-    if loop.failure is not Failure.ROBOT_LOST and not truth.wait_for(ctx.clock):
+    if loop.failure not in (Failure.ROBOT_LOST, Failure.LINK_LOST) and not truth.wait_for(ctx.clock):
         log.info("no truth/pose of the mission's end (%.2f s) within 1 s: the report's truth is older", ctx.clock)
     report = {
         "scenario": mission.scenario, "strategy": opts.strategy, "seed": opts.seed,
@@ -470,9 +501,11 @@ def _tick_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static
         "final_pose": loop.final_pose,
         "mos": {str(k): t.to_dict(ctx.estimators.confidence) for k, t in knowledge.tracks.items()},
         "true_mos_at_start": truth.first_mos,
-        "dropped_messages": link.drop_report(),
+        "dropped_messages": {**link.drop_report(), **truth.drop_report()},
         "wall_time": round(time.perf_counter() - wall0, 3), "ticks": loop.ticks,
     }
+    if loop.outages:  # the link's outages ridden through [s, wall clock]; absent without any
+        report["outages"] = [round(o, 3) for o in loop.outages]
     if groot is not None:
         report["groot"] = {"requests": groot.requests, "errors": groot.errors}
     return _Run(report, knowledge, loop.trajectory, loop.interrupted, track)
@@ -495,15 +528,24 @@ class TickLoop:
         console: where the running leaf is said (None: quiet)
         groot: the Groot2 server, polled once a tick without blocking (None: none)
         recorder: given what each tick saw and commanded (None: nothing recorded)
+        grace: how long the link may be down before the mission fails, "link lost"
+            (``robot.yaml`` ``link.grace`` [s robot clock; wall clock in lockstep]; 0: the
+            robot's token going ends the mission at once, "robot lost")
     """
 
     PROGRESS_EVERY = 50  # ticks between progress lines
+    REJOIN_RETRY = 0.1  # [s wall] between two re-claims of a robot whose token is back but which did not answer
+    FRESH_POSE_WAIT = 1.0  # [s wall] after an outage, for a realtime robot's first pose since
+    LOST_WAIT = 1.0  # [s wall] a step unanswered as its connection closed: the token's loss follows in ms
 
     def __init__(self, bt, ctx: MissionContext, link: SteppedLink, perception: Perception,
                  snapshots: SnapshotLog, report: ReportBuilder, *, lockstep: bool, rtf: float, time_limit: float, console: Console | None = None,
-                 groot: Groot2Server | None = None, recorder: MissionRecorder | None = None):
+                 groot: Groot2Server | None = None, recorder: MissionRecorder | None = None,
+                 grace: float = 0.0):
         self.bt, self.ctx, self.snapshots, self.report = bt, ctx, snapshots, report
         self.recorder = recorder
+        self.grace = float(grace)
+        self.outages: list[float] = []  # the outages ridden through [s, wall clock]
         self.link = link
         self.perception = perception
         self.groot = groot
@@ -538,10 +580,63 @@ class TickLoop:
         except AuthorityError as exc:  # a lockstep robot taken over refuses this executive's steps
             return self._end(Failure.TAKEN_OVER, f"commands refused ({exc})")
         except LinkError as exc:
+            if self._rides_out() and self.link.wait_lost(self.LOST_WAIT):
+                return ""  # the token went during the step: the loop rides the outage out, then steps again
             # no answer from the robot: it died or hangs (a hung one also loses its token
             # at the Zenoh lease); either way the mission cannot go on
             return self._end(Failure.ROBOT_LOST, f"robot lost ({exc})")
         return ""
+
+    def _rides_out(self) -> bool:
+        """Whether a lost token is an outage to wait for (a grace, a wire that can rejoin)."""
+        return self.grace > 0 and self.link.can_rejoin
+
+    def ride_out(self) -> str:
+        """The robot's liveliness token went: "" once the link is back (the robot re-claimed,
+        the mission goes on), else why the mission ends.
+
+        A robot seen to die is "robot lost" at once (:meth:`RobotLink.dead`). Otherwise this is
+        an outage: the executive stops commanding (the robot's watchdog has stopped the base
+        already), the tree is not ticked (its sensing would be stale and its commands would
+        not arrive), and the link gets up to the grace to come back, counted from the moment
+        the token went: on the robot clock in realtime (the wall clock times the real-time
+        factor), on the wall clock in lockstep (the robot clock stops with the link)."""
+        link = self.link
+        if not self._rides_out() or not link.lost:  # no grace; or a token that never came
+            return self._end(Failure.ROBOT_LOST, "robot lost")
+        dead = link.dead()
+        if dead:
+            return self._end(Failure.ROBOT_LOST, f"robot lost ({dead})")
+        wall_grace = self.grace if self.lockstep else self.grace / max(self.rtf, 1e-3)
+        self.ctx.emit("link_down", grace=self.grace,
+                      waiting="the robot's liveliness token went: commands stopped, waiting for the link")
+        try:
+            link.stop()  # nothing more on the last command (the controller's too)
+        except LinkError as exc:
+            log.debug("stop at link down: %s", exc)
+        while True:
+            left = wall_grace - link.down_for()
+            if left <= 0 or not link.wait_back(left):
+                break
+            try:
+                outage = link.rejoin(timeout=max(0.2, wall_grace - link.down_for()))
+            except AuthorityError as exc:  # the lease lapsed and another executive holds the robot
+                return self._end(Failure.TAKEN_OVER, f"commands refused ({exc})")
+            except LinkError as exc:
+                if link.dead():
+                    return self._end(Failure.ROBOT_LOST, f"robot lost ({link.dead()})")
+                log.info("re-claim after the outage: %s (trying again within the grace)", exc)
+                time.sleep(self.REJOIN_RETRY)
+                continue
+            self.outages.append(outage)
+            self.ctx.emit("link_up", outage=round(outage, 3), grace=self.grace)
+            if not self.lockstep:  # the robot clock ran on: the next tick's pose must not look an outage old
+                link.wait_pose_after(self.ctx.clock, self.FRESH_POSE_WAIT)
+            return ""
+        dead = link.dead()
+        if dead:
+            return self._end(Failure.ROBOT_LOST, f"robot lost ({dead})")
+        return self._end(Failure.LINK_LOST, f"link lost for {self.grace:.1f} s (robot unreachable)")
 
     def tick(self, sensing: Sensing) -> None:
         """Tick the tree once on this tick's sensing (with a pose) and record what changed."""
@@ -610,8 +705,9 @@ class TickLoop:
                 if self.first_clock is None:
                     self.first_clock = sensing.clock
                 if not sensing.alive:
-                    self.reason = self._end(Failure.ROBOT_LOST, "robot lost")
-                elif self.authority(sensing):
+                    self.reason = self.ride_out()
+                    continue  # back: a fresh step and snapshot before the tree ticks again
+                if self.authority(sensing):
                     self.reason = self.authority(sensing)
                 elif self.sensing_lost(sensing):
                     # alive but silent (all sensing dropped): not a lost robot, not a map problem

@@ -56,6 +56,7 @@ DIAGNOSTICS = "diagnostics"
 ALIVE = "alive"
 EXECUTIVE_ALIVE = "executive/alive"
 AUTHORITY_CLAIM = "authority/claim"
+AUTHORITY_RELEASE = "authority/release"  # the holder gives the robot up at once (no grace kept for it)
 HOLDER_TOKEN = "authority/holder"  # liveliness: authority/holder/<token> of the claiming executive
 BT_SNAPSHOT = "bt/snapshot"
 MISSION_EVENTS = "mission/events"
@@ -116,14 +117,25 @@ def zenoh_config(
     cfg: dict[str, Any] = {
         "mode": mode,
         "scouting": {"multicast": {"enabled": False}},
+        # no shared memory: nothing here publishes into it, and each session Zenoh 1.10 opened
+        # with it left a /dev/shm segment mapped and open after its close (namo-bench soak:
+        # one descriptor and about 2.5 MB of RSS a mission in the executive)
+        "transport": {"shared_memory": {"enabled": False}},
     }
     if mode != "client":
         cfg["listen"] = {"endpoints": list(listen or [])}
     if connect:
-        cfg["connect"] = {"endpoints": list(connect)}
+        # a lost router or peer is tried again every 0.25 s, then every 0.5 s: Zenoh's own 1 s
+        # doubling to 4 s made a 2 s outage last 3-4 s, beyond link.grace (a TCP connect a
+        # second or two on loopback or a LAN costs nothing)
+        cfg["connect"] = {"endpoints": list(connect),
+                          "retry": {"period_init_ms": 250, "period_max_ms": 500, "period_increase_factor": 2.0}}
     if lease_ms is not None:
-        cfg["transport"] = {"link": {"tx": {"lease": int(lease_ms)}}}
+        cfg["transport"]["link"] = {"tx": {"lease": int(lease_ms)}}
     return cfg
+
+
+WHOLE_BLOCKS = ("connect/retry",)  # zenoh_config blocks inserted whole over a file, not leaf by leaf
 
 
 def zenoh_session_config(base: Mapping[str, Any], file: str | Path | None = None):
@@ -152,7 +164,9 @@ def zenoh_session_config(base: Mapping[str, Any], file: str | Path | None = None
         raise ValueError(f"{path}: bad Zenoh configuration: {exc}") from None
 
     def leaves(prefix: str, value: Any):
-        if isinstance(value, Mapping):
+        # connect/retry is an optional block to Zenoh: set whole (its leaves are "unknown keys"
+        # until it exists)
+        if isinstance(value, Mapping) and prefix not in WHOLE_BLOCKS:
             for k, v in value.items():
                 yield from leaves(f"{prefix}/{k}" if prefix else str(k), v)
         else:
