@@ -18,6 +18,10 @@ class _Answer:
         return np.asarray(self.seen, dtype=int)
 
 
+def _same(got, expected):
+    assert got.shape == expected.shape and np.allclose(got, expected)
+
+
 def test_blockage_widths_are_the_passage_widths_of_the_unexplored_waypoints_in_order():
     occ = np.zeros((100, 200), bool)
     occ[:20, :] = True  # y < 1.0
@@ -25,6 +29,6 @@ def test_blockage_widths_are_the_passage_widths_of_the_unexplored_waypoints_in_o
     poses = np.array([[2.0, 1.5, 0.0], [3.0, 2.0, 0.0], [4.0, 2.5, 0.0]])  # 0.5, 1.0, 1.5 m off the wall
     each = passage_widths(g, poses, max_range=1.0)
     assert np.allclose(each, [1.5, 2.0, 2.0])
-    assert np.allclose(blockage_widths(g, poses, _Answer([0, 0, 0]), max_range=1.0), each)
-    assert np.allclose(blockage_widths(g, poses, _Answer([0, 1, 1]), max_range=1.0), each[:1])
-    assert np.allclose(blockage_widths(g, poses, _Answer([1, 0, 1]), max_range=1.0), each[1:2])
+    _same(blockage_widths(g, poses, _Answer([0, 0, 0]), max_range=1.0), each)
+    _same(blockage_widths(g, poses, _Answer([0, 1, 1]), max_range=1.0), each[:1])
+    _same(blockage_widths(g, poses, _Answer([1, 0, 1]), max_range=1.0), each[1:2])
