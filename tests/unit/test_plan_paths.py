@@ -346,9 +346,11 @@ try:
     def test_crossed_cells_are_the_traversed_cells(points):
         g = OccupancyGrid(np.zeros((30, 30), bool), 0.1, (0.0, 0.0))
         p = np.array(points, dtype=float)
-        # the two may differ on pieces shorter than a micro-cell (a point that close to a line)
+        # the two may differ on pieces shorter than crossed_cells' nudge off a grid vertex (1e-7
+        # cell along the segment): a point within 1e-4 cell of a grid line, not on it, can make
+        # one (docs/mutation.md, planning: (0, 2.0) -> (2.0, 1.19e-7) clips a corner by 6 nm)
         off = np.abs(p / g.resolution - np.round(p / g.resolution))
-        assume(not ((off > 0) & (off < 1e-6)).any())
+        assume(not ((off > 0) & (off < 1e-4)).any())
         s1, r1, c1 = traversed_cells(g, p[:-1], p[1:])
         s2, r2, c2 = crossed_cells(g, p[:-1], p[1:])
         for i in range(len(p) - 1):
