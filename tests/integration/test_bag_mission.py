@@ -109,12 +109,13 @@ def test_the_mos_are_drawn(mission_run):
     assert labels == {int(k) for k in report["mos"]}
 
 
-def test_a_room_missions_bag_is_small(mission_run):
+def test_a_bag_is_small_for_its_mission_time(mission_run):
+    # the bound: a 40 s room mission's bag <= 5 MB without images; the same rate for
+    # the warehouse mission (its mission time, not its scenario, sets how much is recorded)
     report, out, a, b = mission_run
-    if report["scenario"] != "room":
-        pytest.skip("the size bound is the room's")
-    assert 35.0 <= report["mission_time"] <= 50.0
-    assert (out / "mission.mcap").stat().st_size <= MAX_ROOM_BAG
+    if report["scenario"] == "room":
+        assert 35.0 <= report["mission_time"] <= 50.0
+    assert (out / "mission.mcap").stat().st_size <= MAX_ROOM_BAG * max(1.0, report["mission_time"] / 40.0)
 
 
 def _free_port() -> int:
