@@ -609,31 +609,32 @@ class RobotLink:
                 self._dead, self._back = reason, False
             return self._dead
 
-    def wait_lost(self, timeout: float) -> bool:
-        """Wait (wall clock, bounded by ``timeout`` [s]) for the robot's token to go: a query
-        that ended unanswered because the connection closed comes a moment before the token's
-        loss is delivered (another Zenoh thread)."""
+    def _wait(self, until: Callable[[], bool], timeout: float,
+              answer: Callable[[], bool] | None = None) -> bool:
+        """Wait (wall clock, bounded by ``timeout`` [s]: network waits, which the robot clock
+        does not measure while the link is down) until ``until()``, re-checked at each change of
+        the link's state and every 50 ms; returns ``answer()`` (default ``until()``), read
+        under the lock as the wait ends."""
         deadline = time.monotonic() + timeout
         with self._clock_cv:
-            while not self._lost:
+            while not until():
                 left = deadline - time.monotonic()
                 if left <= 0:
                     break
                 self._clock_cv.wait(min(left, 0.05))
-            return self._lost
+            return bool((answer or until)())
+
+    def wait_lost(self, timeout: float) -> bool:
+        """Wait (wall clock, bounded by ``timeout`` [s]) for the robot's token to go: a query
+        that ended unanswered because the connection closed comes a moment before the token's
+        loss is delivered (another Zenoh thread)."""
+        return self._wait(lambda: self._lost, timeout)
 
     def wait_pose_after(self, stamp: float, timeout: float) -> bool:
         """Wait (wall clock, bounded by ``timeout`` [s]) for a pose stamped after ``stamp`` [s]
         (a realtime robot back from an outage: its clock ran on, its first fresh pose is a
         moment away)."""
-        deadline = time.monotonic() + timeout
-        with self._clock_cv:
-            while self._pose is None or self._pose.stamp <= stamp:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return False
-                self._clock_cv.wait(min(left, 0.05))
-            return True
+        return self._wait(lambda: self._pose is not None and self._pose.stamp > stamp, timeout)
 
     def down_for(self) -> float:
         """How long the link has been down [s, wall clock] (0 while it is up)."""
@@ -643,14 +644,8 @@ class RobotLink:
     def wait_back(self, timeout: float) -> bool:
         """Wait (wall clock, bounded by ``timeout`` [s]) for the robot's token to come back
         during an outage; False at the timeout or once the robot is known dead."""
-        deadline = time.monotonic() + timeout
-        with self._clock_cv:
-            while self._lost and not self._back and not self._dead:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    break
-                self._clock_cv.wait(min(left, 0.05))
-            return not self._lost or (self._back and not self._dead)
+        return self._wait(lambda: not self._lost or self._back or bool(self._dead), timeout,
+                          answer=lambda: not self._lost or (self._back and not self._dead))
 
     def rejoin(self, timeout: float | None = None) -> float:
         """Re-claim the robot whose token came back (same holder token; the wire checks it is
@@ -709,14 +704,7 @@ class RobotLink:
 
     def wait_alive(self, timeout: float) -> bool:
         """Wait (wall clock, bounded by ``timeout`` [s]) for the robot's liveliness token."""
-        deadline = time.monotonic() + timeout
-        with self._clock_cv:
-            while not self._alive and not self._lost:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    break
-                self._clock_cv.wait(min(left, 0.05))
-            return self._alive
+        return self._wait(lambda: self._alive or self._lost, timeout, answer=lambda: self._alive)
 
     def wait_ready(self, timeout: float = 10.0, step: float | None = None) -> bool:
         """Wait (wall clock, bounded) until the robot is alive and a pose arrived.
