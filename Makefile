@@ -20,7 +20,7 @@ $(MUTATION_STAMP): $(STAMP)
 venv: $(STAMP)
 
 test: lint types imports
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=25
 
 # the unit tests alone (tests/unit/: no processes, no Zenoh; about 2 min)
 test-unit: $(STAMP)
