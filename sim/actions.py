@@ -33,9 +33,10 @@ import numpy as np
 
 from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
+from namo_bt.geometry import wrap_angle
 from namo_bt.world import World
 
-from .base import JOINT_FORCE, Base, wrap
+from .base import JOINT_FORCE, Base
 from .physics import BulletClient
 from .world_builder import Scene
 
@@ -204,7 +205,7 @@ class Manipulator:
         x, y, th = self.base.pose()
         mx, my, _, _ = self.scene.mo_pose(self.pb, mid)
         d = math.hypot(mx - x, my - y)
-        bearing = wrap(math.atan2(my - y, mx - x) - th)
+        bearing = wrap_angle(math.atan2(my - y, mx - x) - th)
         if d > b.load_reach:
             return f"marker {mid} is not within reach: {d:.2f} m > load_reach {b.load_reach} m"
         if abs(bearing) > b.load_bearing_tolerance:

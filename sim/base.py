@@ -23,6 +23,7 @@ import numpy as np
 
 from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
+from namo_bt.geometry import wrap_angle
 
 from .assets_gen import robot_urdf
 from .physics import DT, ROBOT_GROUP, ROBOT_MASK, BulletClient
@@ -35,11 +36,6 @@ DRIVE_ERP = 0.9  # error reduction of the drive constraint: the base lags its ta
 JOINT_FORCE = 2000  # [N] the lift's position motor
 DRIVE_STREAM = 14  # seeded stream of the drive imperfection (default_rng([seed, 14]))
 TOUCH_DISTANCE = 0.0  # [m] Bullet contact distance at or below which two bodies touch
-
-
-def wrap(a: float) -> float:
-    """``a`` [rad] wrapped to (-pi, pi]."""
-    return math.atan2(math.sin(a), math.cos(a))
 
 
 class Base:
@@ -180,7 +176,7 @@ class Base:
         mid = tth + 0.5 * w * DT
         tx += v * math.cos(mid) * DT
         ty += v * math.sin(mid) * DT
-        self.target = self._limit_windup(tx, ty, wrap(tth + w * DT))
+        self.target = self._limit_windup(tx, ty, wrap_angle(tth + w * DT))
         tx, ty, tth = self.target
         self.pb.changeConstraint(self.drive_constraint, [tx, ty, 0.0], self.pb.getQuaternionFromEuler([0, 0, tth]),
                                  maxForce=b.max_push_force, erp=DRIVE_ERP)
@@ -209,9 +205,9 @@ class Base:
         e = math.hypot(ex, ey)
         if e > WINDUP_XY:
             tx, ty = x + ex * WINDUP_XY / e, y + ey * WINDUP_XY / e
-        eth = wrap(tth - th)
+        eth = wrap_angle(tth - th)
         if abs(eth) > WINDUP_TH:
-            tth = wrap(th + math.copysign(WINDUP_TH, eth))
+            tth = wrap_angle(th + math.copysign(WINDUP_TH, eth))
         return [tx, ty, tth]
 
     def after_tick(self, scene: Scene, carried_body: int | None) -> None:

@@ -34,6 +34,7 @@ import cv2
 import numpy as np
 
 from namo_bt.config import RobotConfig
+from namo_bt.geometry import wrap_angle
 
 from .assets_gen import ARUCO_DICT, MARKER_FRACTION
 
@@ -87,7 +88,7 @@ class Localiser:
             e = phi * self.error + math.sqrt(1.0 - phi * phi) * self.sigma * xi
         self.error, self.stamp = e, stamp
         n = e + (self.rng.normal(0.0, 1.0, 3) * self.jitter if self.jitter.any() else 0.0)
-        est_th = math.atan2(math.sin(th + n[2]), math.cos(th + n[2]))
+        est_th = wrap_angle(th + float(n[2]))
         self.errors.append((float(n[0]), float(n[1]), float(n[2])))
         return x + float(n[0]), y + float(n[1]), est_th, self.cov
 
@@ -364,6 +365,6 @@ class Camera:
         sb = cc.sigma_bearing
         r = max(0.0, rng_m + float(rng.normal(0.0, sd)))
         b = bearing + float(rng.normal(0.0, sb))
-        b = math.atan2(math.sin(b), math.cos(b))
+        b = wrap_angle(b)
         cov = [[sd * sd, 0.0], [0.0, sb * sb]]
         return r, b, cov

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from namo_bt.config import ConfigError, PriorConfig, from_mapping, read_yaml, spec
+from namo_bt.geometry import wrap_angle
 from namo_bt.resources import config_path
 from namo_bt.world.model import Area, Box, World, _resolve, load_world
 
@@ -247,7 +248,7 @@ def draw_mission(scenario: Scenario | str, seed: int, world: World | None = None
     sx, sy = _draw_point(rng_s, w.area(sc.start.area), lambda x, y: free(x, y, sc.start.clearance),
                          "start", sc)
     th = float(rng_s.uniform(sc.start.theta_min, sc.start.theta_max))
-    th = math.atan2(math.sin(th), math.cos(th))
+    th = wrap_angle(th)
     rng_g = np.random.default_rng([seed, 3])
     gx, gy = _draw_point(rng_g, w.area(sc.goal.area), lambda x, y: free(x, y, sc.goal.clearance),
                          "goal", sc)
