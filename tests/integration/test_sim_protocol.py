@@ -144,8 +144,8 @@ def test_action_server_bookkeeping():
 
 def test_the_robot_process_imports_no_executive_module():
     """sim/ reads the shared contract (protocol, and the config and world file formats with
-    their bounded reader, ``inputs``) and nothing of the executive: no link, leaves, tree,
-    planner or py_trees."""
+    their bounded reader, ``inputs``; ``geometry``'s one ``wrap_angle``) and nothing of the
+    executive: no link, leaves, tree, planner or py_trees."""
     import subprocess
     import sys
 
@@ -153,6 +153,6 @@ def test_the_robot_process_imports_no_executive_module():
             "print(' '.join(sorted(m for m in sys.modules if m.startswith(('namo_bt', 'py_trees', 'skimage')))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     loaded = set(out.stdout.split())
-    shared = {"namo_bt", "namo_bt.transport", "namo_bt.transport.protocol", "namo_bt.transport.arguments", "namo_bt.config", "namo_bt.inputs", "namo_bt.resources", "namo_bt.world",
+    shared = {"namo_bt", "namo_bt.transport", "namo_bt.transport.protocol", "namo_bt.transport.arguments", "namo_bt.config", "namo_bt.geometry", "namo_bt.inputs", "namo_bt.resources", "namo_bt.world",
               "namo_bt.world.model", "namo_bt.world.scenario", "namo_bt.world.occupancy"}
     assert loaded <= shared, loaded - shared
