@@ -46,6 +46,9 @@ camera:
   horizontal_fov: 1.2        # [rad] (about 69 deg)
   range_max: 6.0             # [m]
   mount_height: 0.4          # [m]
+  mount_x: 0.31              # [m] optical centre ahead of the base centre (base_link x)
+  pitch: 0.25                # [rad] optical axis tilted down (sees a 0.45 m MO face whole from 1 m)
+  image_rate: 1.0            # [Hz] full JPEG frames on sensors/image, only with namo-sim --images
   sigma_range_base: 0.02     # [m]  sigma_d = base + per_m * d
   sigma_range_per_m: 0.01    # [m/m]
   sigma_bearing: 0.01745     # [rad] sigma_phi = 1 deg

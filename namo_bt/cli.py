@@ -55,6 +55,10 @@ def mission_parser() -> argparse.ArgumentParser:
                     help="interface the Groot2 ports bind (default %(default)s; 0.0.0.0 for all)")
     ap.add_argument("--no-record", action="store_true",
                     help="write no mission.mcap (the rosbag2 bag of the mission) into the run directory")
+    ap.add_argument("--record-images", action="store_true",
+                    help="record the camera's whole image too (sensor_msgs/CompressedImage, JPEG, 1 Hz, "
+                         "/camera/image/compressed; about 12 kB a robot second): the robot process "
+                         "started here is asked for them; with --connect start namo-sim with --images")
     ap.add_argument("--foxglove", type=int, default=None, metavar="PORT",
                     help="serve the bag's topics live to Foxglove (Foxglove WebSocket protocol) on "
                          "PORT (Foxglove's default is 8765)")
@@ -92,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
                           groot_address=args.groot_address, wire=args.wire,
                           domain_id=args.domain_id, namespace=args.namespace,
                           record=not args.no_record, foxglove=args.foxglove,
-                          foxglove_address=args.foxglove_address)
+                          foxglove_address=args.foxglove_address, record_images=args.record_images)
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, _interrupt)
     try:

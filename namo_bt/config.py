@@ -208,6 +208,10 @@ class CameraConfig:
     horizontal_fov: float = spec(1.2, lo=0.1, hi=3.0, unit="rad")
     range_max: float = spec(6.0, lo=0.5, hi=50.0, unit="m", doc="detections beyond are dropped")
     mount_height: float = spec(0.4, lo=0.0, hi=3.0, unit="m")
+    mount_x: float = spec(0.31, lo=-1.0, hi=1.0, unit="m", doc="optical centre ahead of the base centre (base_link x)")
+    pitch: float = spec(0.25, lo=-1.5, hi=1.5, unit="rad", doc="optical axis tilted down by this")
+    image_rate: float = spec(1.0, lo=0.1, hi=30.0, unit="Hz",
+                             doc="full frames on sensors/image, only with namo-sim --images")
     sigma_range_base: float = spec(0.02, lo=0.0, hi=1.0, unit="m", doc="σ_d = base + per_m·d")
     sigma_range_per_m: float = spec(0.01, lo=0.0, hi=1.0, unit="m/m")
     sigma_bearing: float = spec(0.01745, lo=0.0, hi=1.0, unit="rad", doc="σ_φ (1° default)")

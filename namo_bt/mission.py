@@ -132,6 +132,9 @@ class MissionOptions:
         foxglove: serve the bag's channels live over the Foxglove WebSocket protocol on this
             port (0: any free one); None: no server
         foxglove_address: the interface the Foxglove server binds
+        record_images: record the camera's whole image too (``--record-images``): the robot
+            process this mission starts publishes it (``namo-sim --images``); one it connects
+            to must have been started so
     """
 
     scenario: str = "warehouse-ABE"
@@ -160,6 +163,7 @@ class MissionOptions:
     record: bool = True
     foxglove: int | None = None
     foxglove_address: str = "127.0.0.1"
+    record_images: bool = False
 
 
 @dataclass
@@ -239,6 +243,9 @@ def _run_mission(opts: MissionOptions, out: Path) -> MissionResult:
     if opts.wire == "ros2" and opts.clock != "realtime":
         raise ConfigError("--clock", "clock", opts.clock, "the ros2 wire runs on the robot's own "
                           "clock: use --clock realtime (lockstep is the namo wire's)")
+    if opts.record_images and not opts.record and opts.foxglove is None:
+        raise ConfigError("--record-images", "", "--no-record", "no bag and no --foxglove: the images "
+                          "would go nowhere")
     if opts.wire == "ros2" and opts.reset:
         raise ConfigError("--wire", "wire", opts.wire, "a ROS 2 robot cannot be reset (sim/reset is the namo wire's)")
     robot_cfg = load_robot_config(opts.robot_config)
@@ -267,7 +274,7 @@ def _run_mission(opts: MissionOptions, out: Path) -> MissionResult:
     if opts.foxglove is not None:  # the same: a port in use is bad input, found before the robot starts
         from namo_bt.observe.foxglove_live import LiveServer
         try:
-            live = LiveServer(opts.foxglove, opts.foxglove_address)
+            live = LiveServer(opts.foxglove, opts.foxglove_address, images=opts.record_images)
         except (OSError, RuntimeError) as exc:
             if groot is not None:
                 groot.close()
@@ -286,7 +293,7 @@ def _run_mission(opts: MissionOptions, out: Path) -> MissionResult:
         proc = start_robot_process(str(scenario.source or opts.scenario), opts.seed, clock=opts.clock,
                                    rtf=opts.rtf if opts.clock == "realtime" else None, gui=opts.gui,
                                    log_dir=out, robot_config=opts.robot_config,
-                                   extra_args=_wire_args(opts))
+                                   extra_args=_wire_args(opts) + (["--images"] if opts.record_images else []))
     for warning in proc.startup_warnings() if proc is not None else []:
         print(warning, file=sys.stderr, flush=True)  # e.g. --gui without a display: said here too
     if opts.gui and proc is None:
@@ -369,7 +376,8 @@ def _run_tree(link: RobotLink, opts: MissionOptions, mission: W.Mission, static,
     recorder = None
     if opts.record or live is not None:
         recorder = MissionRecorder(out / BAG_FILE if opts.record else None, live,
-                                   warn=lambda line: print(line, file=sys.stderr, flush=True))
+                                   warn=lambda line: print(line, file=sys.stderr, flush=True),
+                                   images=opts.record_images)
     try:
         return _record_run(link, opts, mission, static, robot_cfg, est_cfg, costs, tree_path, out,
                            groot, recorder)
@@ -649,7 +657,7 @@ class TickLoop:
         self.final_pose = {"stamp": p.stamp, "x": p.x, "y": p.y, "theta": p.theta}
         if self.recorder is not None:  # only copies and queues: the writer thread encodes
             self.recorder.tick(sensing.clock, p, sensing.scan, getattr(self.link, "command", None),
-                               self.report.distance)
+                               self.report.distance, sensing.images)
         if self.snapshots.record(self.bt.root, self.ticks, sensing.clock, self.mission_time):
             self.report.phase(sensing.clock, self.snapshots.running.rsplit(".", 1)[-1])
         if self.console is not None and self.ticks % self.PROGRESS_EVERY == 0:

@@ -13,7 +13,8 @@ on the namo wire, CDR on the ROS 2 one) and owns the clock.
 The robot clock is ``tick * DT`` (stamps are exact multiples of 10 ms). Rates: state/pose and
 truth/pose 20 Hz (localisation.rate), lidar 10 Hz, camera 5 Hz, truth/mos and sim/clock 10 Hz,
 truth/collisions 10 Hz and at every change of contact, diagnostics 1 Hz, each published at the
-tick it falls due. MOs weigh 40 kg (scenario ``mass``) on friction 0.8: the robot cannot shove
+tick it falls due; with ``images`` (``namo-sim --images``) also the camera's whole frame on
+sensors/image at ``camera.image_rate`` (1 Hz), rendered only then. MOs weigh 40 kg (scenario ``mass``) on friction 0.8: the robot cannot shove
 them (314 N > 200 N); removing one needs ``load``.
 """
 
@@ -33,7 +34,7 @@ from .base import DRIVE_STREAM, Base
 from .physics import DT, PHYSICS_HZ
 from .sensing import Sensing
 
-SEQ_NAMES = ("pose", "scan", "markers", "truth", "mos", "collisions", "diagnostics")
+SEQ_NAMES = ("pose", "scan", "markers", "image", "truth", "mos", "collisions", "diagnostics")
 
 
 class Counters:
@@ -59,12 +60,15 @@ class Simulator:
         robot_cfg: robot.yaml
         gui: open PyBullet's window
         emit: ``emit(key, message)`` for every publication (key relative to ``namo/<robot>``)
+        images: publish the camera's whole frame (JPEG) on ``sensors/image`` at
+            ``camera.image_rate`` (off: no frame is rendered for it)
     """
 
     def __init__(self, robot_cfg: RobotConfig, gui: bool = False,
-                 emit: Callable[[str, Any], None] | None = None):
+                 emit: Callable[[str, Any], None] | None = None, images: bool = False):
         self.cfg = robot_cfg
         self.gui = gui
+        self.images = bool(images)
         self.pb = physics.connect(gui)
         self.emit = emit or (lambda name, data: None)
         self._hung = False  # fault injection: a hung manipulator (sim/faults.py mute-actions)
@@ -79,6 +83,7 @@ class Simulator:
             "pose": max(1, int(round(PHYSICS_HZ / robot_cfg.localisation.rate))),
             "scan": max(1, int(round(PHYSICS_HZ / robot_cfg.lidar.rate))),
             "camera": max(1, int(round(PHYSICS_HZ / robot_cfg.camera.rate))),
+            "image": max(1, int(round(PHYSICS_HZ / robot_cfg.camera.image_rate))),
             "diagnostics": PHYSICS_HZ,
             "truth": PHYSICS_HZ // 10,  # truth/mos, truth/collisions, sim/clock: 10 Hz
         }
@@ -185,6 +190,8 @@ class Simulator:
             self._pub_scan()
         if force or t % per["camera"] == 0:
             self._pub_markers()
+        if self.images and (force or t % per["image"] == 0):
+            self._pub_image()
         if force or t % per["truth"] == 0:
             self._pub_truth_world()
             self.emit(P.SIM_CLOCK, {"stamp": self.stamp})
@@ -218,6 +225,9 @@ class Simulator:
         dets = self.visible_detections()
         self.emit(P.MARKERS, P.Markers(self.stamp, self._next("markers"), dets))
 
+    def _pub_image(self) -> None:
+        self.emit(P.IMAGE, self.sensing.image(self.pb, self.base, self.stamp, self._next("image")))
+
     def _pub_truth_pose(self, with_score: bool = False) -> None:
         x, y, th = self.base.pose()
         # the localiser's score costs a percentile over the mission: once a second only
@@ -250,7 +260,8 @@ class Simulator:
         cam = self.sensing.camera
         self.emit(P.DIAGNOSTICS, {
             "stamp": self.stamp, "seq": self._next("diagnostics"), **self.counters.as_dict(),
-            "camera": {"frames": cam.frames, "skipped": cam.skipped, "reused": cam.reused, "pixels": cam.pixels},
+            "camera": {"frames": cam.frames, "skipped": cam.skipped, "reused": cam.reused, "pixels": cam.pixels,
+                       "images": cam.images},
             "last_cmd_age": self.base.last_cmd_age(self.stamp),
             "watchdog": self.base.watchdog(self.stamp),
             "loads": self.actions.outcomes.draws, **self.diagnostics_extra()})

@@ -80,6 +80,7 @@ class Sensing:
         self.rng_lidar = np.random.default_rng([seed, LIDAR_STREAM])
         self.rng_cam = np.random.default_rng([seed, CAMERA_STREAM])
         self.camera.frames = self.camera.skipped = self.camera.pixels = self.camera.reused = 0
+        self.camera.images = 0
         self._last_frame: tuple[tuple | None, dict] = (None, {})
 
     def pose_estimate(self, base: Base, stamp: float) -> tuple[float, float, float, list]:
@@ -130,6 +131,13 @@ class Sensing:
             r, b, cov = self.camera.noisy(self.rng_cam, rng_m, bearing)
             dets.append(P.Detection(mid, r, b, cov))
         return dets
+
+    def image(self, pb: BulletClient, base: Base, stamp: float, seq: int) -> P.Image:
+        """The camera's whole image now, JPEG (``sensors/image``): taken at robot time
+        ``stamp`` [s], message ``seq``. It draws no noise and leaves the detector's cache alone."""
+        x, y, th = base.pose()
+        cam = self.camera
+        return P.Image(stamp, seq, cam.w, cam.h, "jpeg", cam.jpeg(pb, x, y, th))
 
     @staticmethod
     def _scene_key(pb: BulletClient, base: Base, scene: Scene, carried: int | None) -> tuple:

@@ -7,8 +7,8 @@
   robot's footprint, ranges are measured from the base_link origin, + N(0, sigma^2); no
   return within ``range_max`` is ``+inf``.
 - Camera: 320x240 ER_TINY_RENDERER image (pinhole, horizontal FOV ``camera.horizontal_fov``,
-  square pixels) from ``CAMERA_X`` ahead of the base centre at ``camera.mount_height``,
-  looking along the heading, pitched down by ``CAMERA_PITCH``. The detector is OpenCV's ``ArucoDetector`` (DICT_4X4_50,
+  square pixels) from ``camera.mount_x`` ahead of the base centre at ``camera.mount_height``,
+  looking along the heading, pitched down by ``camera.pitch``. The detector is OpenCV's ``ArucoDetector`` (DICT_4X4_50,
   subpixel corner refinement) on the rendered grey image; each detected face's pose comes from
   ``solvePnP(SOLVEPNP_IPPE_SQUARE)``, refined with the rendered depth at the marker's
   corners (an RGB-D camera, like the paper's stereo camera); the MO centre is the face centre
@@ -23,6 +23,8 @@
   detector sees the same thing as on the whole image, at a fraction of the cost. An MO whose
   marker spans more than ``BIN_MARKER_PX`` pixels is rendered with 2x2 binning (its marker is
   then still over 32 rendered pixels wide, corner accuracy ~1 px of the full image).
+- The full frame (``namo-sim --images``, :meth:`Camera.jpeg`) is rendered only to be looked at:
+  the whole 320x240 image of the same camera, JPEG-encoded; the detector never sees it.
 """
 
 from __future__ import annotations
@@ -38,14 +40,13 @@ from namo_bt.geometry import wrap_angle
 
 from .assets_gen import ARUCO_DICT, MARKER_FRACTION
 
-CAMERA_X = 0.31  # [m] camera ahead of the base centre (base_link x)
-CAMERA_PITCH = 0.25  # [rad] optical axis tilted down (sees a 0.45 m MO face whole from 1 m)
 NEAR, FAR_MARGIN = 0.05, 1.0
 WINDOW_MARGIN = 6  # [px] around an MO's projection
 #: 95% quantile of chi-square with 2 degrees of freedom, -2 ln(1 - 0.95) (as in
 #: namo_bt.estimators.observation.belief_ellipse): the published 95% region's edge
 CHI2_2_95 = -2.0 * math.log(1.0 - 0.95)
 BIN_MARKER_PX = 64  # [px] a marker larger than this is rendered with 2x2 binning (>= 32 px left)
+JPEG_QUALITY = 85  # cv2.IMWRITE_JPEG_QUALITY of the full frames (about 10 kB a 320x240 frame)
 
 
 class Localiser:
@@ -150,7 +151,7 @@ class Camera:
 
     Args:
         cfg: robot.yaml (``camera`` width / height [px], horizontal_fov [rad], mount_height
-            [m], range_max [m], noise model)
+            and mount_x [m], pitch [rad], range_max [m], noise model)
     """
 
     def __init__(self, cfg: RobotConfig):
@@ -162,6 +163,7 @@ class Camera:
         self.cx, self.cy = (self.w - 1) / 2, (self.h - 1) / 2  # pixel centres at integer coordinates
         self.K = np.array([[self.fx, 0, self.cx], [0, self.fx, self.cy], [0, 0, 1]], float)
         self.far = cc.range_max + FAR_MARGIN
+        self.mount_x, self.pitch = cc.mount_x, cc.pitch
         d = cv2.aruco.getPredefinedDictionary(ARUCO_DICT)
         params = cv2.aruco.DetectorParameters()
         params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
@@ -170,10 +172,11 @@ class Camera:
         self.skipped = 0
         self.reused = 0
         self.pixels = 0
+        self.images = 0  # full frames rendered for sensors/image (namo-sim --images)
 
     def eye(self, x: float, y: float, th: float) -> tuple[float, float, float]:
         """The camera's optical centre [m] in map for the robot pose (x [m], y [m], th [rad])."""
-        return x + CAMERA_X * math.cos(th), y + CAMERA_X * math.sin(th), self.cfg.mount_height
+        return x + self.mount_x * math.cos(th), y + self.mount_x * math.sin(th), self.cfg.mount_height
 
     def to_optical(self, x: float, y: float, th: float, px: float, py: float,
                    pz: float) -> tuple[float, float, float]:
@@ -182,13 +185,13 @@ class Camera:
         c, s = math.cos(th), math.sin(th)
         dx, dy, dz = px - ex, py - ey, pz - ez
         fwd, lat = c * dx + s * dy, -s * dx + c * dy
-        cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
+        cp, sp = math.cos(self.pitch), math.sin(self.pitch)
         return -lat, -(sp * fwd + cp * dz), cp * fwd - sp * dz
 
     def _optical(self, x: float, y: float, th: float, pts: np.ndarray) -> tuple[Any, Any, Any]:
         ex, ey, ez = self.eye(x, y, th)
         c, s = math.cos(th), math.sin(th)
-        cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
+        cp, sp = math.cos(self.pitch), math.sin(self.pitch)
         d = np.asarray(pts, float) - [ex, ey, ez]
         fwd, lat = c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
         return -lat, -(sp * fwd + cp * d[..., 2]), cp * fwd - sp * d[..., 2]
@@ -261,19 +264,21 @@ class Camera:
                     break
         return [tuple(b) for b in boxes]
 
-    def render(self, pb: Any, x: float, y: float, th: float, window: Any = None) -> tuple[Any, Any, tuple]:
+    def render(self, pb: Any, x: float, y: float, th: float, window: Any = None,
+               count: bool = True) -> tuple[Any, Any, tuple]:
         """Render the pixel window (u0, v0, u1, v1[, scale]) (default: the whole image) of the
         320x240 camera; returns (rgb, depth, (u0, v0, scale)).
 
         A window is rendered with the off-axis frustum of exactly those pixels of the full
         image (same pixel grid), so the crop costs what its area costs; with scale 2 each
-        rendered pixel covers 2x2 pixels of the full image (binning)."""
+        rendered pixel covers 2x2 pixels of the full image (binning). ``count``: the frame
+        counts in the detector's work (``frames``, ``pixels`` of ``diagnostics``)."""
         u0, v0, u1, v1, *rest = window or (0, 0, self.w, self.h)
         scale = rest[0] if rest else 1
         w, h = -(-(u1 - u0) // scale), -(-(v1 - v0) // scale)
         u1, v1 = u0 + w * scale, v0 + h * scale
         ex, ey, ez = self.eye(x, y, th)
-        cp, sp = math.cos(CAMERA_PITCH), math.sin(CAMERA_PITCH)
+        cp, sp = math.cos(self.pitch), math.sin(self.pitch)
         c, s = math.cos(th), math.sin(th)
         view = pb.computeViewMatrix([ex, ey, ez], [ex + c * cp, ey + s * cp, ez - sp], [c * sp, s * sp, cp])
         k = NEAR / self.fx
@@ -283,9 +288,23 @@ class Camera:
             w, h, view, proj, renderer=pb.ER_TINY_RENDERER, flags=pb.ER_NO_SEGMENTATION_MASK, shadow=0)
         rgb = np.asarray(rgb, np.uint8).reshape(h, w, 4)
         depth = np.asarray(depth, np.float32).reshape(h, w)
-        self.frames += 1
-        self.pixels += w * h
+        if count:
+            self.frames += 1
+            self.pixels += w * h
         return rgb, depth, (u0, v0, scale)
+
+    def jpeg(self, pb: Any, x: float, y: float, th: float) -> bytes:
+        """The whole image of the camera at the robot pose (x [m], y [m], th [rad]) as JPEG
+        bytes (``JPEG_QUALITY``). Rendering reads the scene and draws no random number, so it
+        changes nothing the detector or the physics sees; it is counted in ``images``, not in
+        the detector's ``frames``."""
+        rgb, _, _ = self.render(pb, x, y, th, count=False)
+        ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb[:, :, :3], cv2.COLOR_RGB2BGR),
+                               [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+        if not ok:
+            raise RuntimeError("cv2.imencode could not encode the camera image as JPEG")
+        self.images += 1
+        return buf.tobytes()
 
     def _metric_depth(self, d: np.ndarray) -> np.ndarray:
         return self.far * NEAR / (self.far - (self.far - NEAR) * d)
@@ -329,7 +348,7 @@ class Camera:
                     centre_face = pts3.mean(axis=0)
             centre = centre_face - normal * size / 2
             # optical frame (x right, y down, z forward) -> base_link (x forward, y left)
-            xb = CAMERA_X - math.sin(CAMERA_PITCH) * centre[1] + math.cos(CAMERA_PITCH) * centre[2]
+            xb = self.mount_x - math.sin(self.pitch) * centre[1] + math.cos(self.pitch) * centre[2]
             yb = -centre[0]
             centres.setdefault(mid, []).append(np.array([xb, yb]))
         out = {}

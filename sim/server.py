@@ -123,7 +123,7 @@ class Server:
         self.robot_cfg = load_robot_config(args.robot_config)  # ConfigError -> exit 2; the wire reads link.grace
         self.wire = wire(self)
         self.handlers: dict[str, Callable[[Request], None]] = dict(self.wire.handlers)
-        self.sim = Simulator(self.robot_cfg, gui=args.gui, emit=self._emit)
+        self.sim = Simulator(self.robot_cfg, gui=args.gui, emit=self._emit, images=args.images)
         self.sim.hung_manipulator = spec["mute_actions"]
         self.sim.diagnostics_extra = self.wire.diagnostics
         self.sim.reset(args.scenario, args.seed)  # ConfigError -> exit 2 before any Zenoh
@@ -293,6 +293,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--robot-config", default=None, help="robot.yaml (default: configs/robot.yaml)")
     ap.add_argument("--lease-ms", type=int, default=None, help="Zenoh link lease [ms]")
     ap.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    ap.add_argument("--images", action="store_true",
+                    help="also publish the camera's whole frame, JPEG, on sensors/image at robot.yaml "
+                         "camera.image_rate (1 Hz; for namo-mission --record-images)")
     ap.add_argument("--zenoh-config", default=None, metavar="FILE",
                     help="Zenoh JSON5 file (TLS, credentials, access control), e.g. configs/zenoh/secure.json5")
     ap.add_argument("--faults", default=None, metavar="SPEC",

@@ -24,7 +24,10 @@ it grew), ``/scan`` and ``/pose`` (each new one), ``/cmd_vel`` (the command of e
 poses: at each change of an MO's state, else each second it changed), ``/decisions`` (each decision) and
 ``/bt/status`` (each tick that changed a node's status), JSON in ``std_msgs/String``; and
 ``/distance`` (``std_msgs/Float64``: the distance driven so far as the report counts it [m],
-each time it grew, for the layout's plot of distance against mission time).
+each time it grew, for the layout's plot of distance against mission time). With ``images``
+(``--record-images``) also ``/camera/image/compressed`` (``sensor_msgs/CompressedImage``, JPEG,
+each image the robot process published, about 1 Hz, stamped when it was taken, frame
+``camera_optical_frame``) and the camera's static frames on ``/tf_static``.
 """
 
 from __future__ import annotations
@@ -115,13 +118,19 @@ class MissionRecorder:
         live: the live server, or None
         warn: says a problem to the user (a console warning); called from any thread
         queue_items: items the writer thread may lag behind by
+        images: record the camera images too (``--record-images``: the topic
+            :data:`~namo_bt.observe.rosmsg.IMAGE_TOPIC` and the camera's static frames)
     """
 
     def __init__(self, path: Path | None, live: LiveSink | None = None,
-                 warn: Callable[[str], None] = log.warning, queue_items: int = QUEUE_ITEMS):
+                 warn: Callable[[str], None] = log.warning, queue_items: int = QUEUE_ITEMS,
+                 images: bool = False):
         self.path = path
         self.live = live
         self.warn = warn
+        self.images = bool(images)
+        self.topics = R.topics(self.images)
+        self.images_recorded = 0
         self.dropped = 0
         self.error: str | None = None
         self._bag: Any = None
@@ -164,12 +173,14 @@ class MissionRecorder:
 
     @_never_raises
     def tick(self, stamp: float, pose: Any, scan: Any, command: tuple[float, float] | None,
-             distance: float | None = None) -> None:
+             distance: float | None = None, images: tuple = ()) -> None:
         """What the tick at robot time ``stamp`` [s] saw and did: the pose estimate and scan it
         ticked on (each recorded when new), the velocity command it left set ``(v [m/s],
         w [rad/s])`` and the distance driven so far [m] (as the report counts it, recorded when
-        it grew); with them the latest true pose. The first tick also records the static
-        messages (the prior map, the static frames)."""
+        it grew); with them the latest true pose, and the camera images that came since the
+        last tick (:class:`~namo_bt.transport.protocol.Image`, each at its own stamp; recorded
+        with ``images`` only). The first tick also records the static messages (the prior map,
+        the static frames)."""
         if self._closed:
             return
         k = self._knowledge
@@ -177,7 +188,10 @@ class MissionRecorder:
             self._static_sent = True
             static = k.static
             lidar_z = float(getattr(getattr(k.robot, "lidar", None), "height", 0.0) or 0.0)
-            self._put(("static", stamp, static.occupied.copy(), static.resolution, static.origin, lidar_z))
+            cam = getattr(k.robot, "camera", None) if self.images else None
+            camera = None if cam is None else (float(cam.mount_x), float(cam.mount_height), float(cam.pitch))
+            self._put(("static", stamp, static.occupied.copy(), static.resolution, static.origin, lidar_z,
+                       camera))
         truth = getattr(self._truth, "latest_pose", None)
         new_pose = pose if pose is not None and pose.seq != self._pose_seq else None
         new_scan = scan if scan is not None and scan.seq != self._scan_seq else None
@@ -192,6 +206,9 @@ class MissionRecorder:
         if new_distance is not None:
             self._distance = distance
         self._put(("tick", stamp, new_pose, new_scan, command, new_truth, new_distance))
+        if self.images:
+            for image in images:
+                self._put(("image", image.stamp, image))
         if k is None:
             return
         key = tuple((mid, t.state) for mid, t in sorted(k.tracks.items()))
@@ -255,6 +272,9 @@ class MissionRecorder:
                       "is finished when the process exits")
         if self.dropped:
             self._say(f"{self.dropped} batches of messages were not recorded: the bag writer fell behind")
+        if self.images and self.images_recorded == 0 and self._static_sent:
+            self._say(f"no camera image came to record on {R.IMAGE_TOPIC.name}: the robot publishes "
+                      "them only when asked (namo-sim --images)")
 
     def __enter__(self) -> "MissionRecorder":
         return self
@@ -285,7 +305,7 @@ class MissionRecorder:
         from namo_bt.observe.mcap_bag import BagWriter
 
         try:
-            self._bag = BagWriter(self._file, chunk_size=CHUNK_BYTES)
+            self._bag = BagWriter(self._file, topics=self.topics, chunk_size=CHUNK_BYTES)
         except (OSError, ImportError, ValueError, RuntimeError) as exc:
             self._fail(f"cannot write {self.path} ({exc}); the mission goes on without a bag")
 
@@ -388,9 +408,11 @@ class MissionRecorder:
             if distance is not None:
                 yield "/distance", stamp, R.float64(distance)
         elif kind == "static":
-            _, _, occupied, resolution, origin, lidar_z = item
-            yield "/tf_static", stamp, R.tf([R.Frame(stamp, R.MAP, R.ODOM, 0.0, 0.0, 0.0),
-                                             R.Frame(stamp, R.BASE, R.LASER, 0.0, 0.0, 0.0, lidar_z)])
+            _, _, occupied, resolution, origin, lidar_z, camera = item
+            frames = [R.Frame(stamp, R.MAP, R.ODOM, 0.0, 0.0, 0.0), R.Frame(stamp, R.BASE, R.LASER, 0.0, 0.0, 0.0, lidar_z)]
+            if camera is not None:
+                frames += R.camera_frames(stamp, *camera)
+            yield "/tf_static", stamp, R.tf(frames)
             yield "/map", stamp, R.occupancy_grid(stamp, R.static_values(occupied), resolution, origin)
         elif kind == "explored":
             _, _, occupied, explored, resolution, origin = item
@@ -410,6 +432,10 @@ class MissionRecorder:
         elif kind == "status":
             if self._wanted("/bt/status"):
                 yield "/bt/status", stamp, R.string(item[2])
+        elif kind == "image":
+            if self._wanted(R.IMAGE_TOPIC.name):
+                self.images_recorded += 1
+                yield R.IMAGE_TOPIC.name, stamp, R.ros2.encode_image(item[2], R.OPTICAL)
 
 
 def _same_tracks(a: list, b: list) -> bool:

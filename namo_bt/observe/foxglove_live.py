@@ -3,7 +3,8 @@ protocol (``foxglove.websocket.v1``), served by the ``foxglove-sdk`` package. Th
 takes the protocol under its newer name, subprotocol ``foxglove.sdk.v1`` (the same messages;
 Foxglove and other current clients offer both names).
 
-Every topic of :data:`namo_bt.observe.rosmsg.TOPICS` is advertised as a channel with message
+Every topic of :data:`namo_bt.observe.rosmsg.TOPICS` (and with ``images`` the camera's,
+:data:`~namo_bt.observe.rosmsg.IMAGE_TOPIC`) is advertised as a channel with message
 encoding ``cdr`` and its ``ros2msg`` schema, the same bytes as in ``mission.mcap``, stamped on
 the robot clock [ns]. Foxglove (or any client of the protocol) subscribes to what it shows; a
 channel nobody subscribed to costs a flag test (:meth:`LiveServer.wants`), so with no client
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 import threading
 
-from namo_bt.observe.rosmsg import TOPICS, message_definition
+from namo_bt.observe.rosmsg import message_definition, topics
 
 SERVER_NAME = "namo-mission"
 
@@ -28,13 +29,14 @@ class LiveServer:
     Args:
         port: TCP port (0: any free one, see :attr:`port`)
         host: the address to bind (127.0.0.1: this host only)
+        images: advertise the camera image's channel too (``--record-images``)
 
     Raises:
         OSError: the port cannot be bound
         RuntimeError: ``foxglove-sdk`` is not installed
     """
 
-    def __init__(self, port: int, host: str = "127.0.0.1"):
+    def __init__(self, port: int, host: str = "127.0.0.1", images: bool = False):
         try:
             import foxglove
         except ImportError:
@@ -45,7 +47,7 @@ class LiveServer:
         self._resend: set[str] = set()
         self._fresh: set[str] = set()  # topics a client subscribed to since last asked
         self._lock = threading.Lock()
-        for t in TOPICS:
+        for t in topics(images):
             schema = foxglove.Schema(name=t.type, encoding="ros2msg", data=message_definition(t.type).encode())
             self._channels[t.name] = foxglove.Channel(t.name, schema=schema, message_encoding="cdr",
                                                       context=self._context)

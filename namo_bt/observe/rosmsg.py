@@ -2,10 +2,12 @@
 
 Every message is built with the project's one ROS 2 codec, :mod:`namo_bt.transport.ros2`
 (rosbags' Jazzy type store: the same CDR and message definitions the ``ros2`` wire uses), and
-the scan and the pose are its wire encoders themselves. Frames follow REP-103/105: ``map``
-(x east, y north, z up), ``odom`` (coincides with ``map``: the robot publishes a map-frame
-estimate and no odometry of its own), ``base_link`` (x forward, y left), ``laser`` (the
-lidar's scan plane) and ``base_link_truth`` (the robot process's true pose, evaluation only).
+the scan and the pose (and the camera image) are its wire encoders themselves. Frames follow REP-103/105:
+``map`` (x east, y north, z up), ``odom`` (coincides with ``map``: the robot publishes a
+map-frame estimate and no odometry of its own), ``base_link`` (x forward, y left), ``laser``
+(the lidar's scan plane), ``camera_link`` (the camera: x along its optical axis, pitched down)
+with ``camera_optical_frame`` (REP-103's optical convention: x right, y down, z forward; the
+image's frame), and ``base_link_truth`` (the robot process's true pose, evaluation only).
 Stamps are the robot clock [s]. Lengths in metres, angles in radians.
 
 :data:`TOPICS` is the list of topics with their types and whether they are latched (QoS
@@ -28,6 +30,7 @@ from namo_bt.transport import ros2
 
 # frames (REP-105); TRUTH is evaluation only: the executive never sees it
 MAP, ODOM, BASE, LASER, TRUTH = "map", "odom", "base_link", "laser", "base_link_truth"
+CAMERA, OPTICAL = "camera_link", "camera_optical_frame"
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 GRID_TYPE = "nav_msgs/msg/OccupancyGrid"
@@ -62,7 +65,15 @@ TOPICS: tuple[Topic, ...] = (
     # the distance driven so far [m], as report.json counts it (the layout's plot)
     Topic("/distance", FLOAT_TYPE),
 )
-TOPIC_TYPES = {t.name: t.type for t in TOPICS}
+#: the camera's whole frame, JPEG, about 1 Hz: only with ``--record-images`` (off by default)
+IMAGE_TOPIC = Topic("/camera/image/compressed", ros2.IMAGE_TYPE)
+#: every topic a recording may have
+TOPIC_TYPES = {t.name: t.type for t in (*TOPICS, IMAGE_TOPIC)}
+
+
+def topics(images: bool = False) -> tuple[Topic, ...]:
+    """The topics of a recording: :data:`TOPICS`, and :data:`IMAGE_TOPIC` with ``images``."""
+    return (*TOPICS, IMAGE_TOPIC) if images else TOPICS
 
 
 @lru_cache(maxsize=None)
@@ -81,9 +92,16 @@ def _header(stamp: float, frame_id: str) -> Any:
     return _m("std_msgs/msg/Header", stamp=ros2.to_time(stamp), frame_id=frame_id)
 
 
-def _quat(yaw: float) -> Any:
-    """The quaternion of a rotation by ``yaw`` [rad] about z."""
-    return _m("geometry_msgs/msg/Quaternion", x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+def _quat(yaw: float, pitch: float = 0.0, roll: float = 0.0) -> Any:
+    """The quaternion of a rotation by ``yaw`` [rad] about z, then ``pitch`` about the new y,
+    then ``roll`` about the newest x (ROS's RPY)."""
+    if pitch == 0.0 and roll == 0.0:  # the planar frames: exactly as before
+        return _m("geometry_msgs/msg/Quaternion", x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+    cy, sy = math.cos(yaw / 2.0), math.sin(yaw / 2.0)
+    cp, sp = math.cos(pitch / 2.0), math.sin(pitch / 2.0)
+    cr, sr = math.cos(roll / 2.0), math.sin(roll / 2.0)
+    return _m("geometry_msgs/msg/Quaternion", x=sr * cp * cy - cr * sp * sy, y=cr * sp * cy + sr * cp * sy,
+              z=cr * cp * sy - sr * sp * cy, w=cr * cp * cy + sr * sp * sy)
 
 
 def _point(x: float, y: float, z: float = 0.0) -> Any:
@@ -94,15 +112,17 @@ def _pose(x: float, y: float, yaw: float = 0.0, z: float = 0.0) -> Any:
     return _m("geometry_msgs/msg/Pose", position=_point(x, y, z), orientation=_quat(yaw))
 
 
-def _transform(stamp: float, parent: str, child: str, x: float, y: float, yaw: float, z: float = 0.0) -> Any:
+def _transform(stamp: float, parent: str, child: str, x: float, y: float, yaw: float, z: float = 0.0,
+               pitch: float = 0.0, roll: float = 0.0) -> Any:
     vec = _m("geometry_msgs/msg/Vector3", x=float(x), y=float(y), z=float(z))
     return _m("geometry_msgs/msg/TransformStamped", header=_header(stamp, parent), child_frame_id=child,
-              transform=_m("geometry_msgs/msg/Transform", translation=vec, rotation=_quat(yaw)))
+              transform=_m("geometry_msgs/msg/Transform", translation=vec, rotation=_quat(yaw, pitch, roll)))
 
 
 @dataclass(frozen=True)
 class Frame:
-    """A planar transform ``parent -> child`` at ``stamp`` [s]: (x, y) [m], z [m], yaw [rad]."""
+    """A transform ``parent -> child`` at ``stamp`` [s]: (x, y) [m], z [m], yaw [rad], and for
+    the camera's frames pitch and roll [rad] (ROS's RPY: yaw about z, then pitch, then roll)."""
 
     stamp: float
     parent: str
@@ -111,12 +131,22 @@ class Frame:
     y: float
     yaw: float
     z: float = 0.0
+    pitch: float = 0.0
+    roll: float = 0.0
 
 
 def tf(frames: Iterable[Frame]) -> bytes:
     """tf2_msgs/TFMessage of the transforms."""
     return ros2.serialise(TF_TYPE, _m(TF_TYPE, transforms=[
-        _transform(f.stamp, f.parent, f.child, f.x, f.y, f.yaw, f.z) for f in frames]))
+        _transform(f.stamp, f.parent, f.child, f.x, f.y, f.yaw, f.z, f.pitch, f.roll) for f in frames]))
+
+
+def camera_frames(stamp: float, mount_x: float, mount_height: float, pitch: float) -> list[Frame]:
+    """The camera's static frames: ``base_link -> camera_link`` (``mount_x`` [m] ahead,
+    ``mount_height`` [m] up, pitched down by ``pitch`` [rad]) and ``camera_link ->
+    camera_optical_frame`` (REP-103's fixed turn to x right, y down, z forward)."""
+    return [Frame(stamp, BASE, CAMERA, mount_x, 0.0, 0.0, mount_height, pitch=pitch),
+            Frame(stamp, CAMERA, OPTICAL, 0.0, 0.0, -math.pi / 2.0, roll=-math.pi / 2.0)]
 
 
 def occupancy_grid(stamp: float, values: np.ndarray, resolution: float, origin: Sequence[float],
@@ -264,7 +294,7 @@ def warm_up() -> None:
     thread of its own while the robot process starts, so the mission's first ticks do not pay."""
     from namo_bt.transport import protocol as P
 
-    for t in TOPICS:
+    for t in topics(images=True):
         message_definition(t.type)
     ring = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
     tf([Frame(0.0, MAP, ODOM, 0.0, 0.0, 0.0)])
@@ -276,3 +306,4 @@ def warm_up() -> None:
     mo_markers(0.0, [MoView(0, "seen", ring, ring, (0.0, 0.0), 1.0, 1.0, (0.0, 1.0))], [(0, 0.0, 0.0)])
     ros2.encode_pose(P.Pose(0.0, 0, 0.0, 0.0, 0.0), MAP)
     ros2.encode_scan(P.Scan(0.0, 0, 0.0, 0.1, 0.1, 1.0, np.ones(3)), LASER)
+    ros2.encode_image(P.Image(0.0, 0, 1, 1, "jpeg", b"\xff\xd8\xff\xd9"), OPTICAL)

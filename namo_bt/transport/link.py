@@ -1,7 +1,7 @@
 """The executive's link to one robot, over either wire: one :class:`RobotLink` over a :class:`Wire`.
 
 The link owns what does not depend on the wire, once: the sensing cache (latest pose, scan,
-marker detections, clock, goal statuses), its streams (repeats and gaps by ``seq``), the drop
+marker detections, camera images, clock, goal statuses), its streams (repeats and gaps by ``seq``), the drop
 counters, the robot's liveliness, the commands (``cmd_vel``, load, unload, cancel), the wait
 for replies and the wait for the robot. Zenoh callbacks run on Zenoh's threads: every cache
 write holds one lock, and :meth:`RobotLink.snapshot` hands the tree one consistent copy per
@@ -44,6 +44,8 @@ import zenoh
 from namo_bt.transport import protocol as P
 
 log = logging.getLogger("namo_bt.link")
+
+IMAGES_KEPT = 8  # camera images held for the next snapshot (1 Hz: eight seconds of them)
 
 
 class LinkError(RuntimeError):
@@ -100,6 +102,9 @@ class Sensing:
             (another publisher: "" while there is none)
         refused: why the robot no longer obeys this link ("" while it does): taken over,
             the lease lapsed, or commands refused
+        images: every camera image received since the previous snapshot, oldest first (only
+            a robot process asked for them publishes any: ``namo-sim --images``); recorded,
+            never looked at by the tree
     """
 
     clock: float
@@ -110,6 +115,7 @@ class Sensing:
     statuses: dict = field(default_factory=dict)
     conflict: str = ""
     refused: str = ""
+    images: tuple = ()
 
 
 class Link(Protocol):
@@ -432,6 +438,9 @@ class RobotLink:
         self._pose: P.Pose | None = None
         self._scan: P.Scan | None = None
         self._markers: collections.deque = collections.deque(maxlen=256)
+        # a few seconds of images at 1 Hz: a snapshot takes them every tick; a mission that
+        # records none (a robot publishing for someone else) keeps only the newest
+        self._images: collections.deque = collections.deque(maxlen=IMAGES_KEPT)
         self._statuses: dict[str, dict] = {}
         self._clock = 0.0
         self._stepping = False
@@ -521,6 +530,12 @@ class RobotLink:
         with self._lock:
             self._admit(name, markers.seq, markers.stamp)
             self._markers.append(markers)
+
+    def on_image(self, name: str, image: P.Image) -> None:
+        """A camera image on the stream ``name``: kept until the next snapshot."""
+        with self._lock:
+            self._admit(name, image.seq, image.stamp)
+            self._images.append(image)
 
     def on_clock(self, stamp: float) -> None:
         """The robot's clock message [s]. While stepping, the step replies drive the clock: a
@@ -673,12 +688,13 @@ class RobotLink:
             return self._refused
 
     def snapshot(self) -> Sensing:
-        """A consistent copy of the cache; marker messages are handed out once."""
+        """A consistent copy of the cache; marker messages and images are handed out once."""
         with self._lock:
-            markers = tuple(self._markers)
+            markers, images = tuple(self._markers), tuple(self._images)
             self._markers.clear()
+            self._images.clear()
             return Sensing(self._clock, self._pose, self._scan, markers, self._alive,
-                           dict(self._statuses), self._conflict, self._refused)
+                           dict(self._statuses), self._conflict, self._refused, images)
 
     def drop_report(self) -> dict[str, int]:
         """Every message dropped or never received, as ``{"<key>:<reason>": count}`` (the

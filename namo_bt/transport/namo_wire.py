@@ -249,7 +249,8 @@ class NamoWire:
         # Zenoh's receiving thread (a burst, or a realtime robot publishing while the tree
         # deliberates, would back up to the sender)
         for name, handler in ((P.POSE, self._on_pose), (P.SCAN, self._on_scan), (P.MARKERS, self._on_markers),
-                              (P.SIM_CLOCK, self._on_clock), (P.DIAGNOSTICS, self._on_diagnostics)):
+                              (P.IMAGE, self._on_image), (P.SIM_CLOCK, self._on_clock),
+                              (P.DIAGNOSTICS, self._on_diagnostics)):
             self._subs.append(self.session.declare_subscriber(self._key(name), self._verified(name, handler)))
         for action in P.ACTIONS:
             self._subs.append(self.session.declare_subscriber(
@@ -374,6 +375,9 @@ class NamoWire:
 
     def _on_markers(self, data: bytes) -> None:
         self.link.on_markers(P.MARKERS, P.decode_markers(data))
+
+    def _on_image(self, data: bytes) -> None:
+        self.link.on_image(P.IMAGE, P.decode_image(data))
 
     def _on_clock(self, data: bytes) -> None:
         stamp = P.decode_json(data).get("stamp")

@@ -44,6 +44,7 @@ MAX_SCAN_RAYS = 16384
 POSE = "state/pose"
 SCAN = "sensors/scan"
 MARKERS = "sensors/markers"
+IMAGE = "sensors/image"  # the camera's full frame, JPEG, only from ``namo-sim --images``
 CMD_VEL = "cmd/vel"
 SIM_STEP = "sim/step"
 SIM_RESET = "sim/reset"
@@ -414,6 +415,100 @@ def decode_markers(payload: Any) -> Markers:
     return Markers(_finite(o["stamp"], "stamp"), _int(o["seq"], "seq"), out)
 
 
+# ------------------------------------------------------------------------- image
+
+IMAGE_MAGIC = b"NIMG"
+#: little-endian: magic 4s, version u16, reserved u16, stamp f64, seq u32, width u16,
+#: height u16, format 4s (``jpeg``), size u32 (the bytes of the image after the header) -> 32 bytes
+IMAGE_HEADER = struct.Struct("<4sHHdIHH4sI")
+assert IMAGE_HEADER.size == 32
+IMAGE_FORMATS = ("jpeg",)
+MAX_IMAGE_SIDE = 4096  # [px], as robot.yaml's camera allows
+_JPEG_SOI, _JPEG_EOI = b"\xff\xd8", b"\xff\xd9"
+
+
+@dataclass(frozen=True)
+class Image:
+    """``sensors/image``: one full camera frame, compressed (``format`` ``jpeg``), of
+    ``width`` x ``height`` pixels, taken at ``stamp`` [s] by the forward camera (the detector's
+    own: same intrinsics and pose); ``data`` the compressed bytes."""
+
+    stamp: float
+    seq: int
+    width: int
+    height: int
+    format: str
+    data: bytes
+
+
+def encode_image(m: Image) -> bytes:
+    if m.format not in IMAGE_FORMATS:
+        raise ValueError(f"bad image format {m.format!r}; known: {IMAGE_FORMATS}")
+    head = IMAGE_HEADER.pack(IMAGE_MAGIC, SCHEMA_VERSION, 0, float(m.stamp), int(m.seq) & 0xFFFFFFFF,
+                             int(m.width), int(m.height), m.format.encode("ascii"), len(m.data))
+    return head + bytes(m.data)
+
+
+def decode_image(payload: Any) -> Image:
+    """Checks the header, the sizes and that the bytes are framed as a JPEG (start and end
+    markers); the image itself is not decoded here (the executive only records it)."""
+    data = _bytes(payload)
+    if len(data) > MAX_MESSAGE_BYTES:
+        raise DecodeError(f"image of {len(data)} bytes exceeds {MAX_MESSAGE_BYTES}", "oversized")
+    if len(data) < IMAGE_HEADER.size:
+        raise DecodeError("image shorter than its header")
+    magic, ver, _res, stamp, seq, w, h, fmt, size = IMAGE_HEADER.unpack_from(data)
+    if magic != IMAGE_MAGIC:
+        raise DecodeError(f"bad image magic {magic!r}")
+    if ver != SCHEMA_VERSION:
+        raise DecodeError(f"image schema {ver} != {SCHEMA_VERSION}", "version")
+    if not math.isfinite(stamp):
+        raise DecodeError("image stamp not finite", "nonfinite")
+    if not (0 < w <= MAX_IMAGE_SIDE and 0 < h <= MAX_IMAGE_SIDE):
+        raise DecodeError(f"image of {w}x{h} px")
+    name = fmt.rstrip(b"\0").decode("ascii", "replace")
+    if name not in IMAGE_FORMATS:
+        raise DecodeError(f"image format {name!r} unknown; known: {IMAGE_FORMATS}")
+    body = data[IMAGE_HEADER.size:]
+    if len(body) != size:
+        raise DecodeError(f"image size {size} does not match {len(body)} bytes")
+    if jpeg_size(body) != (w, h):
+        raise DecodeError(f"image header says {w}x{h} px, its JPEG {jpeg_size(body)}")
+    return Image(stamp, seq, w, h, name, body)
+
+
+_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}  # start-of-frame markers (not DHT, JPG, DAC)
+
+
+def jpeg_size(data: bytes) -> tuple[int, int]:
+    """(width, height) [px] of JPEG bytes, read from its frame header (the image is not
+    decoded); :class:`DecodeError` when the bytes are not a JPEG (start, end or frame marker
+    missing)."""
+    if not (data.startswith(_JPEG_SOI) and data.endswith(_JPEG_EOI)):
+        raise DecodeError("image bytes are not a JPEG (no start or end marker)")
+    i = 2
+    while i + 4 <= len(data):
+        if data[i] != 0xFF:
+            raise DecodeError(f"JPEG marker expected at byte {i}")
+        marker = data[i + 1]
+        if marker == 0xFF:  # fill byte
+            i += 1
+            continue
+        if 0xD0 <= marker <= 0xD7 or marker == 0x01:  # no length
+            i += 2
+            continue
+        length = int.from_bytes(data[i + 2:i + 4], "big")
+        if marker in _SOF:
+            if length < 7 or i + 9 > len(data):
+                raise DecodeError("JPEG frame header truncated")
+            h, w = int.from_bytes(data[i + 5:i + 7], "big"), int.from_bytes(data[i + 7:i + 9], "big")
+            return w, h
+        if marker == 0xDA or length < 2:  # scan data before any frame header
+            break
+        i += 2 + length
+    raise DecodeError("JPEG without a frame header")
+
+
 # ----------------------------------------------------------------------- cmd/vel
 
 
@@ -674,7 +769,7 @@ def encode_iterable_floats(values: Iterable[float]) -> list[float]:
 def encode_publication(name: str, msg: Any) -> bytes:
     """The namo wire's payload of one of the robot's publications: ``name`` relative to
     ``namo/<robot>``, ``msg`` as :class:`sim.engine.Simulator` emits it (a :class:`Pose`,
-    :class:`Scan` or :class:`Markers`; a status dict on ``actions/<name>/status``; a dict to go
+    :class:`Scan`, :class:`Markers` or :class:`Image`; a status dict on ``actions/<name>/status``; a dict to go
     as JSON on every other key)."""
     if name == POSE:
         return encode_pose(msg)
@@ -682,6 +777,8 @@ def encode_publication(name: str, msg: Any) -> bytes:
         return encode_scan(msg)
     if name == MARKERS:
         return encode_markers(msg)
+    if name == IMAGE:
+        return encode_image(msg)
     if name.startswith("actions/") and name.endswith("/status"):
         return encode_status(msg["goal_id"], msg["state"], msg["reason"], msg["stamp"])
     return encode_json(msg)

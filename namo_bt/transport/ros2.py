@@ -43,6 +43,7 @@ POSE_TYPE = "geometry_msgs/msg/PoseWithCovarianceStamped"
 TWIST_TYPE = "geometry_msgs/msg/Twist"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 MARKERS_TYPE = f"{PACKAGE}/msg/MarkerDetections"
+IMAGE_TYPE = "sensor_msgs/msg/CompressedImage"
 STATUS_TYPE = f"{PACKAGE}/msg/GoalStatus"
 LOAD_SRV = f"{PACKAGE}/srv/Load"
 UNLOAD_SRV = f"{PACKAGE}/srv/Unload"
@@ -56,6 +57,7 @@ POSE = "amcl_pose"
 CMD_VEL = "cmd_vel"
 CLOCK = "/clock"
 MARKERS = "markers"
+IMAGE = "camera/image/compressed"  # image_transport's name of a compressed image topic
 NODE_EXECUTIVE = "namo_mission"
 NODE_ROBOT = "namo_sim"
 
@@ -370,6 +372,28 @@ def decode_scan(data: bytes, seq: int) -> P.Scan:
         raise P.DecodeError("scan has negative ranges")
     return P.Scan(stamp, seq, fields["angle_min"], fields["angle_increment"], fields["range_min"],
                   fields["range_max"], ranges)
+
+
+def encode_image(image: P.Image, frame_id: str = "camera_optical_frame") -> bytes:
+    """sensor_msgs/CompressedImage of a namo image (``format`` ``jpeg``, as image_transport's
+    compressed plugin names it), in the camera's optical frame (REP-103: x right, y down,
+    z forward)."""
+    return serialise(IMAGE_TYPE, message(IMAGE_TYPE, header=_header(image.stamp, frame_id), format=image.format,
+                                         data=np.frombuffer(image.data, dtype=np.uint8)))
+
+
+def decode_image(data: bytes, seq: int) -> P.Image:
+    """A namo image of a CompressedImage: only JPEG (``format`` ``jpeg`` or image_transport's
+    ``rgb8; jpeg compressed bgr8``); its size from the JPEG's own frame header."""
+    m = deserialise(IMAGE_TYPE, data)
+    fmt = str(m.format)
+    if fmt != "jpeg" and not fmt.endswith("jpeg compressed bgr8"):
+        raise P.DecodeError(f"image format {fmt!r}: only jpeg is taken")
+    body = bytes(np.asarray(m.data, dtype=np.uint8).tobytes())
+    w, h = P.jpeg_size(body)
+    if not (0 < w <= P.MAX_IMAGE_SIDE and 0 < h <= P.MAX_IMAGE_SIDE):
+        raise P.DecodeError(f"image of {w}x{h} px")
+    return P.Image(_finite(from_time(m.header.stamp), "stamp"), seq, w, h, "jpeg", body)
 
 
 # indices of x, y, yaw in ROS 2's 6x6 pose covariance (x, y, z, rotation about x, y, z)
