@@ -4,6 +4,7 @@
 # Compare two sets with scripts/compare_reports.py OUT_A OUT_B.
 # SCENARIOS, STRATEGIES and SEEDS (space-separated) choose another set, e.g.
 #   SCENARIOS="room warehouse-AB" STRATEGIES="namounc priority_removal" SEEDS="$(seq 0 11)" ...
+# EXTRA: more namo-mission flags for every mission, e.g. EXTRA="--record-images"
 set -euo pipefail
 SRC=${1:?checkout}; OUT=${2:?output directory}
 PY=${PY:-$SRC/.venv/bin/namo-mission}
@@ -14,7 +15,7 @@ for sc in ${SCENARIOS:-room warehouse-ABC warehouse-AB warehouse-BC warehouse-AB
       d="$OUT/$sc-$st-$seed"
       [ -f "$d/report.json" ] && continue
       (cd "$SRC" && PYTHONPATH="$SRC" timeout 300 "$PY" --scenario "$sc" --strategy "$st" --seed "$seed" \
-          --quiet --fresh --out "$d" > /dev/null 2>&1) || true
+          --quiet --fresh --out "$d" ${EXTRA:-} > /dev/null 2>&1) || true
     done
   done
 done
