@@ -3,7 +3,8 @@ ROS 2 robot on rmw_zenoh's wire.
 
 A ROS 2 node ``namo_sim`` (its liveliness tokens under ``@ros2_lv/``) publishes ``scan``
 (sensor_msgs/LaserScan), ``amcl_pose`` (geometry_msgs/PoseWithCovarianceStamped), ``markers``
-(namo_interfaces/MarkerDetections), ``load/status`` and ``unload/status``
+(namo_interfaces/MarkerDetections), with ``--images`` ``camera/image/compressed``
+(sensor_msgs/CompressedImage, JPEG), ``load/status`` and ``unload/status``
 (namo_interfaces/GoalStatus) and ``/clock`` (rosgraph_msgs/Clock, for ``use_sim_time`` peers);
 it subscribes ``cmd_vel`` (geometry_msgs/Twist) and serves ``load``, ``unload``
 (namo_interfaces/Load, Unload) and ``load/cancel``, ``unload/cancel``
@@ -64,6 +65,8 @@ class Ros2Wire:
             P.MARKERS: (R.MARKERS, R.MARKERS_TYPE, R.encode_markers, R.QOS_DEFAULT),
             P.SIM_CLOCK: (R.CLOCK, R.CLOCK_TYPE, lambda m: R.encode_clock(float(m["stamp"])), R.QOS_DEFAULT),
         }
+        if getattr(server.args, "images", False):  # the topic only where it will carry images
+            self.routes[P.IMAGE] = (R.IMAGE, R.IMAGE_TYPE, R.encode_image, R.QOS_SENSOR)
         for action in P.ACTIONS:
             self.routes[f"actions/{action}/status"] = (R.status_topic(action), R.STATUS_TYPE, R.encode_status,
                                                        R.QOS_DEFAULT)

@@ -21,6 +21,8 @@ STANDARD_TYPES = {
     "/mos": "visualization_msgs/msg/MarkerArray", "/decisions": "std_msgs/msg/String",
     "/bt/status": "std_msgs/msg/String", "/distance": "std_msgs/msg/Float64",
 }
+#: the camera image's topic, recorded with ``--record-images`` only
+IMAGE_TYPES = {"/camera/image/compressed": "sensor_msgs/msg/CompressedImage"}
 
 
 def read_rosbags(path: Path) -> list[tuple[str, str, int, object]]:

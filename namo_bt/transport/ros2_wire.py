@@ -2,7 +2,8 @@
 
 :func:`ros2_link` builds the :class:`~namo_bt.transport.link.RobotLink` over a
 :class:`Ros2Wire`, whose Zenoh side is a ROS 2 node, ``namo_mission``: it subscribes ``scan``,
-``amcl_pose``, ``markers``, ``/clock`` and the goal statuses, publishes ``cmd_vel``, calls the
+``amcl_pose``, ``markers``, ``camera/image/compressed`` (only a robot asked for images
+publishes it), ``/clock`` and the goal statuses, publishes ``cmd_vel``, calls the
 ``load`` / ``unload`` / ``<action>/cancel`` services (CDR: :mod:`namo_bt.transport.ros2`), and
 declares its node's and entities' liveliness tokens, so ROS 2's graph tools list it.
 
@@ -115,6 +116,7 @@ class Ros2Wire:
             (R.POSE, R.POSE_TYPE, self._on_pose, R.QOS_DEFAULT),
             (R.SCAN, R.SCAN_TYPE, self._on_scan, R.QOS_SENSOR),
             (R.MARKERS, R.MARKERS_TYPE, self._on_markers, R.QOS_DEFAULT),
+            (R.IMAGE, R.IMAGE_TYPE, self._on_image, R.QOS_SENSOR),
             (R.CLOCK, R.CLOCK_TYPE, self._on_clock, R.QOS_DEFAULT),
         ]
         subs += [(R.status_topic(a), R.STATUS_TYPE, self._on_status, R.QOS_DEFAULT) for a in P.ACTIONS]
@@ -178,6 +180,9 @@ class Ros2Wire:
 
     def _on_markers(self, data: bytes, seq: int) -> None:
         self.link.on_markers(R.MARKERS, R.decode_markers(data, seq))
+
+    def _on_image(self, data: bytes, seq: int) -> None:
+        self.link.on_image(R.IMAGE, R.decode_image(data, seq))
 
     def _on_clock(self, data: bytes, seq: int) -> None:
         self.link.on_clock(R.decode_clock(data))

@@ -1,7 +1,8 @@
-"""``mission.mcap`` of real missions (issue 28): a room and a warehouse-ABE mission read by two
-independent readers (tests/bag_readers.py), their counts checked against the mission's own
-record; the live Foxglove server watched by a client written from the protocol's spec
-(tests/foxglove_client.py); and the bag of a mission ended by Ctrl-C or a lost robot."""
+"""``mission.mcap`` of real missions (issue 28): a room mission (with ``--record-images``) and a
+warehouse-ABE mission (without) read by two independent readers (tests/bag_readers.py), their
+counts checked against the mission's own record; the live Foxglove server watched by a client
+written from the protocol's spec (tests/foxglove_client.py); and the bag of a mission ended by
+Ctrl-C or a lost robot."""
 
 from __future__ import annotations
 
@@ -13,9 +14,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 
-from bag_readers import STANDARD_TYPES, read_mcap, read_rosbags, yaw
+from bag_readers import IMAGE_TYPES, STANDARD_TYPES, read_mcap, read_rosbags, yaw
 from waits import wait_until
 
 from namo_bt.mission import MissionOptions, run_mission
@@ -24,14 +27,17 @@ from namo_bt.robot_process import start_robot_process
 MISSION = str(Path(sys.executable).with_name("namo-mission"))
 EXIT_TIMEOUT_S = 60.0  # the picture and the interpreter's teardown on a loaded machine
 MAX_ROOM_BAG = 5 * 1024 * 1024  # [B] a 40 s room mission without images (issue 28)
+IMAGE_TOPIC = next(iter(IMAGE_TYPES))
 
 
-@pytest.fixture(scope="module", params=[("room", 1), ("warehouse-ABE", 0)], ids=["room", "warehouse-ABE"])
+@pytest.fixture(scope="module", params=[("room", 1, True), ("warehouse-ABE", 0, False)],
+                ids=["room-with-images", "warehouse-ABE"])
 def mission_run(request, tmp_path_factory):
-    """One lockstep mission with its own robot process: its run directory and both readings."""
-    scenario, seed = request.param
+    """One lockstep mission with its own robot process: its run directory and both readings.
+    The room's records the camera images too (one mission for both: CI time)."""
+    scenario, seed, images = request.param
     out = tmp_path_factory.mktemp(scenario) / "run"
-    run_mission(MissionOptions(scenario=scenario, seed=seed, out=out, quiet=True))
+    run_mission(MissionOptions(scenario=scenario, seed=seed, out=out, quiet=True, record_images=images))
     bag = out / "mission.mcap"
     report = json.loads((out / "report.json").read_text())  # as written: infinities as "inf"
     return report, out, read_rosbags(bag), read_mcap(bag)
@@ -46,8 +52,9 @@ def test_both_readers_read_every_message_on_the_standard_topics(mission_run):
     assert report["success"], report["reason"]
     assert len(a) == len(b) > 1000
     assert [(t, ns) for t, _, ns, _ in a] == [(t, ns) for t, _, ns, _ in b]
-    assert {t: ty for t, ty, _, _ in a} == STANDARD_TYPES  # every topic has messages, standard types
-    assert {t: ty for t, ty, _, _ in b} == STANDARD_TYPES
+    expected = {**STANDARD_TYPES, **(IMAGE_TYPES if report["scenario"] == "room" else {})}
+    assert {t: ty for t, ty, _, _ in a} == expected  # every topic has messages, standard types
+    assert {t: ty for t, ty, _, _ in b} == expected
 
 
 def test_counts_match_the_mission(mission_run):
@@ -111,11 +118,43 @@ def test_the_mos_are_drawn(mission_run):
 
 def test_a_bag_is_small_for_its_mission_time(mission_run):
     # the issue's bound: a 40 s room mission's bag <= 5 MB without images; the same rate for
-    # the warehouse mission (its mission time, not its scenario, sets how much is recorded)
+    # the warehouse mission (its mission time, not its scenario, sets how much is recorded),
+    # which records no images. The room's bag has its images too: they only add messages (the
+    # rest is the same, test_camera_image.py), so it meets the bound without them a fortiori.
     report, out, a, b = mission_run
     if report["scenario"] == "room":
         assert 35.0 <= report["mission_time"] <= 50.0
     assert (out / "mission.mcap").stat().st_size <= MAX_ROOM_BAG * max(1.0, report["mission_time"] / 40.0)
+
+
+def test_the_camera_images_are_recorded_only_when_asked(mission_run):
+    report, out, a, b = mission_run
+    if report["scenario"] != "room":  # recorded without --record-images: off by default
+        assert IMAGE_TOPIC not in {t for t, _, _, _ in a}
+        static = next(m for t, _, _, m in a if t == "/tf_static")
+        assert "camera_optical_frame" not in {tf.child_frame_id for tf in static.transforms}
+        return
+    start = next(e for e in _events(out) if e["event"] == "mission_start")["t"]
+    detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50))
+    for reading in (a, b):
+        images = [(ns, m) for t, _, ns, m in reading if t == IMAGE_TOPIC]
+        # 1 Hz of robot time, from the clock's start to the mission's end
+        assert abs(len(images) - (start + report["mission_time"])) <= 1.0, len(images)
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in images]
+        assert stamps == [ns for ns, _ in images] and all(x < y for x, y in zip(stamps, stamps[1:], strict=False))
+        assert {m.format for _, m in images} == {"jpeg"}
+        assert {m.header.frame_id for _, m in images} == {"camera_optical_frame"}
+        seen = set()
+        for _, m in images:
+            img = cv2.imdecode(np.frombuffer(bytes(m.data), np.uint8), cv2.IMREAD_COLOR)
+            assert img.shape == (240, 320, 3)
+            assert np.abs(img.astype(float) - img.mean()).mean() > 5  # not a blank frame
+            _, ids, _ = detector.detectMarkers(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
+            seen |= set() if ids is None else {int(i) for i in ids.ravel()}
+        assert {int(k) for k in report["mos"]} <= seen  # the scene is in them: the MO's marker
+    static = next(m for t, _, _, m in a if t == "/tf_static")
+    parents = {tf.child_frame_id: tf.header.frame_id for tf in static.transforms}
+    assert parents["camera_optical_frame"] == "camera_link" and parents["camera_link"] == "base_link"
 
 
 def _free_port() -> int:
@@ -131,13 +170,13 @@ def test_live_foxglove_during_a_mission_then_ctrl_c_leaves_a_readable_bag(tmp_pa
 
     run, port = tmp_path / "run", _free_port()
     mission = subprocess.Popen([MISSION, "--scenario", "warehouse-ABE", "--seed", "0", "--out", str(run),
-                                "--fresh", "--foxglove", str(port)],
+                                "--fresh", "--foxglove", str(port), "--record-images"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         wait_until(lambda: (run / "events.jsonl").exists() and "mission_start" in (run / "events.jsonl").read_text()
                    or mission.poll() is not None, 60.0, message="the mission did not start")
         assert mission.poll() is None, mission.communicate()
-        wanted = {"/map", "/tf", "/scan", "/pose", "/cmd_vel", "/bt/status"}
+        wanted = {"/map", "/tf", "/scan", "/pose", "/cmd_vel", "/bt/status", IMAGE_TOPIC}
 
         def enough(got) -> bool:
             return {t for t, _, _ in got.messages} >= wanted and len(got.messages) >= 40
@@ -149,7 +188,7 @@ def test_live_foxglove_during_a_mission_then_ctrl_c_leaves_a_readable_bag(tmp_pa
         mission.kill()
     assert got.server_info is not None and got.server_info["op"] == "serverInfo"
     advertised = {ch["topic"]: ch for ch in got.channels.values()}
-    assert {t: ch["schemaName"] for t, ch in advertised.items()} == STANDARD_TYPES
+    assert {t: ch["schemaName"] for t, ch in advertised.items()} == {**STANDARD_TYPES, **IMAGE_TYPES}
     assert all(ch["encoding"] == "cdr" and ch["schemaEncoding"] == "ros2msg" for ch in advertised.values())
     assert enough(got), {t for t, _, _ in got.messages}
     grid = next(m for t, _, m in got.messages if t == "/map")  # latched: sent to a late subscriber
@@ -158,6 +197,9 @@ def test_live_foxglove_during_a_mission_then_ctrl_c_leaves_a_readable_bag(tmp_pa
     assert tf.transforms[0].header.frame_id in ("odom", "map")
     scans = [(ns, m) for t, ns, m in got.messages if t == "/scan"]
     assert len(scans[-1][1].ranges) == 360 and scans[-1][0] >= scans[0][0]
+    image = next(m for t, _, m in got.messages if t == IMAGE_TOPIC)
+    assert image.format == "jpeg"
+    assert cv2.imdecode(np.frombuffer(bytes(image.data), np.uint8), cv2.IMREAD_COLOR).shape == (240, 320, 3)
     assert mission.returncode == 130, stderr
     report = json.loads((run / "report.json").read_text())
     assert report["reason"] == "interrupted"

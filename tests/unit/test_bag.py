@@ -246,6 +246,8 @@ def test_the_shipped_foxglove_layout_shows_the_bags_topics():
     assert three_d["transforms"]["frame"] == "map" and three_d["followTf"] == "base_link"
     raw = [c["topicPath"] for k, c in panels.items() if k.startswith("RawMessages!")]
     assert "/decisions.data" in raw
+    image = next(c for k, c in panels.items() if k.startswith("Image!"))
+    assert image["imageMode"]["imageTopic"] == R.IMAGE_TOPIC.name  # --record-images
     plot = next(c for k, c in panels.items() if k.startswith("Plot!"))
     assert [p["value"] for p in plot["paths"]] == ["/distance.data"] and plot["xAxisVal"] == "timestamp"
 
