@@ -144,14 +144,17 @@ def test_the_camera_images_are_recorded_only_when_asked(mission_run):
         assert stamps == [ns for ns, _ in images] and all(x < y for x, y in zip(stamps, stamps[1:], strict=False))
         assert {m.format for _, m in images} == {"jpeg"}
         assert {m.header.frame_id for _, m in images} == {"camera_optical_frame"}
-        seen = set()
+        seen, busy = set(), 0
         for _, m in images:
             img = cv2.imdecode(np.frombuffer(bytes(m.data), np.uint8), cv2.IMREAD_COLOR)
             assert img.shape == (240, 320, 3)
-            assert np.abs(img.astype(float) - img.mean()).mean() > 5  # not a blank frame
+            busy += np.abs(img.astype(float) - img.mean()).mean() > 5  # not a blank frame
             _, ids, _ = detector.detectMarkers(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY))
             seen |= set() if ids is None else {int(i) for i in ids.ravel()}
-        assert {int(k) for k in report["mos"]} <= seen  # the scene is in them: the MO's marker
+        # nearly all show walls, floor, edges (a few are one surface seen from up close: the
+        # robot standing at the MO to load it) ...
+        assert busy >= 0.9 * len(images), (busy, len(images))
+        assert {int(k) for k in report["mos"]} <= seen  # ... and the MO's marker is in some
     static = next(m for t, _, _, m in a if t == "/tf_static")
     parents = {tf.child_frame_id: tf.header.frame_id for tf in static.transforms}
     assert parents["camera_optical_frame"] == "camera_link" and parents["camera_link"] == "base_link"
