@@ -62,6 +62,11 @@ class Simulator:
         emit: ``emit(key, message)`` for every publication (key relative to ``namo/<robot>``)
         images: publish the camera's whole frame (JPEG) on ``sensors/image`` at
             ``camera.image_rate`` (off: no frame is rendered for it)
+
+    With :attr:`defer_images` (the lockstep server's), an image that falls due is rendered
+    later, by :meth:`flush_image`: at the start of the next tick, before anything moves, or
+    when the server calls it after a step's reply, so the executive ticks meanwhile. Either way
+    it shows the scene of the tick it fell due at.
     """
 
     def __init__(self, robot_cfg: RobotConfig, gui: bool = False,
@@ -69,6 +74,8 @@ class Simulator:
         self.cfg = robot_cfg
         self.gui = gui
         self.images = bool(images)
+        self.defer_images = False
+        self._image_due: tuple[float, int] | None = None  # (stamp [s], seq) of an image not rendered yet
         self.pb = physics.connect(gui)
         self.emit = emit or (lambda name, data: None)
         self._hung = False  # fault injection: a hung manipulator (sim/faults.py mute-actions)
@@ -109,6 +116,7 @@ class Simulator:
         sc = load_scenario(scenario) if not isinstance(scenario, Scenario) else scenario
         world = load_world(sc.world)
         mission = draw_mission(sc, seed, world)
+        self.flush_image()  # of the old scene, before it goes
         physics.reset_world(self.pb)
         self.scene = world_builder.build(self.pb, world, mission, floor_visual=self.gui)
         self.counters = Counters()
@@ -167,6 +175,7 @@ class Simulator:
 
     def advance(self) -> None:
         """One physics tick: MO weights, drive, physics, contacts, actions, sensing due."""
+        self.flush_image()  # an image due at the last tick: nothing has moved since
         carried = self.actions.carried
         self.scene.apply_weights(self.pb, carried)
         self.base.load_mass = self.scene.mos[carried].mass if carried is not None else 0.0
@@ -226,7 +235,16 @@ class Simulator:
         self.emit(P.MARKERS, P.Markers(self.stamp, self._next("markers"), dets))
 
     def _pub_image(self) -> None:
-        self.emit(P.IMAGE, self.sensing.image(self.pb, self.base, self.stamp, self._next("image")))
+        self._image_due = (self.stamp, self._next("image"))
+        if not self.defer_images:
+            self.flush_image()
+
+    def flush_image(self) -> None:
+        """Render and publish the image that fell due, if one waits (:attr:`defer_images`):
+        call it before the scene changes."""
+        due, self._image_due = self._image_due, None
+        if due is not None:
+            self.emit(P.IMAGE, self.sensing.image(self.pb, self.base, *due))
 
     def _pub_truth_pose(self, with_score: bool = False) -> None:
         x, y, th = self.base.pose()

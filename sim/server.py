@@ -127,6 +127,10 @@ class Server:
         self.sim.hung_manipulator = spec["mute_actions"]
         self.sim.diagnostics_extra = self.wire.diagnostics
         self.sim.reset(args.scenario, args.seed)  # ConfigError -> exit 2 before any Zenoh
+        # lockstep: an image due at a step's end is rendered after the step's reply (_handle),
+        # while the executive ticks, instead of delaying the reply (set after the first reset,
+        # whose sensing goes nowhere: no session yet)
+        self.sim.defer_images = self.lockstep
         self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
         cfg = P.zenoh_config(listen=[args.listen], connect=args.connect or None, mode=args.mode,
                              lease_ms=args.lease_ms)
@@ -202,7 +206,17 @@ class Server:
         finally:
             self._answer(req)
             self._release_held()
+            self._flush_image()
             req.done.set()
+
+    def _flush_image(self) -> None:
+        """Render and put an image the request left due (lockstep): after the reply, so the
+        executive ticks meanwhile; a failure is logged and counted, the loop goes on."""
+        try:
+            self.sim.flush_image()
+        except Exception:  # noqa: BLE001 - an image is never worth the robot process
+            self.sim.counters.queries["errors"] += 1
+            log.error("camera image not published", exc_info=True)
 
     def await_cmd(self, cmd_seq: int) -> None:
         """Apply cmd/vel messages still in flight up to ``cmd_seq`` (bounded wait); other

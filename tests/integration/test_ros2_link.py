@@ -176,11 +176,21 @@ def test_malformed_unattached_and_foreign_samples_are_dropped_and_counted():
 
 def test_room_mission_on_the_ros2_wire(tmp_path):
     """The whole room mission: namo-mission --wire ros2 against namo-sim --wire ros2 (its own
-    robot process), realtime at 4x."""
+    robot process), realtime at 4x; with the camera images (camera/image/compressed) recorded."""
+    import cv2
+    import numpy as np
+
+    from bag_readers import read_mcap
+
     result = run_mission(MissionOptions(scenario="room", strategy="namounc", seed=1, clock="realtime", rtf=4.0,
-                                        wire="ros2", out=tmp_path / "run", quiet=True))
+                                        wire="ros2", out=tmp_path / "run", quiet=True, record_images=True))
     r = result.report
     assert r["success"], r["reason"]
     assert r["load_attempts"] >= 1  # the Load service and the goal status topic were used
     assert not any(k.endswith(":malformed") or k.endswith(":foreign") for k in r["dropped_messages"])
     assert (tmp_path / "run" / "report.json").is_file()
+    images = [m for t, _, _, m in read_mcap(tmp_path / "run" / "mission.mcap") if t == "/camera/image/compressed"]
+    # 1 Hz of robot time over the mission (the realtime robot's clock also ran before it started)
+    assert len(images) >= r["mission_time"] - 2, (len(images), r["mission_time"])
+    img = cv2.imdecode(np.frombuffer(bytes(images[-1].data), np.uint8), cv2.IMREAD_COLOR)
+    assert img.shape == (240, 320, 3)

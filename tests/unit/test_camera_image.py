@@ -222,17 +222,23 @@ def test_a_frames_quaternion_is_ros_rpy(yaw, pitch, roll):
 # ---------------------------------------------------------------------- the robot
 
 
-def _publications(images: bool, seconds: float = 3.0) -> list[tuple[str, bytes]]:
+def _publications(images: bool, defer: bool = False, seconds: float = 3.0) -> list[tuple[str, bytes]]:
+    """What the robot publishes turning on the spot for ``seconds`` in steps of 0.3 s (an image
+    falls due at a step's end, at 0, 3 s, and inside a step, at 1, 2 s); ``defer``: as the
+    lockstep server renders images (after each step, or at the next tick)."""
     from namo_sim.engine import Simulator
 
     out: list[tuple[str, bytes]] = []
     sim = Simulator(load_robot_config(None), emit=lambda name, msg: out.append((name, P.encode_publication(name, msg))),
                     images=images)
+    sim.defer_images = defer
     try:
         sim.reset("room", 1)
-        for k in range(int(round(seconds / 0.2))):  # turning on the spot: the view changes
-            sim.on_cmd_vel(P.encode_cmd_vel(P.CmdVel(k, 0.0, 0.4)))
-            sim.step(0.2)
+        sim.flush_image()
+        for k in range(int(round(seconds / 0.3))):  # turning: the view changes every tick
+            sim.on_cmd_vel(P.encode_cmd_vel(P.CmdVel(k, 0.0, 0.6)))
+            sim.step(0.3)
+            sim.flush_image()
     finally:
         sim.close()
     return out
@@ -248,6 +254,10 @@ def test_the_robot_renders_images_only_when_asked_and_they_change_nothing_else()
         return [(n, d) for n, d in pubs if n not in (P.IMAGE, P.DIAGNOSTICS)]
 
     assert others(on) == others(off)  # byte for byte: same draws, same physics, same detections
+    deferred = _publications(True, defer=True)
+    assert others(deferred) == others(off)
+    # rendered later, at the step's end or the next tick: still the scene of the tick it fell due
+    assert [(n, d) for n, d in deferred if n == P.IMAGE] == [(n, d) for n, d in on if n == P.IMAGE]
     first = cv2.imdecode(np.frombuffer(images[0].data, np.uint8), cv2.IMREAD_COLOR)
     last = cv2.imdecode(np.frombuffer(images[-1].data, np.uint8), cv2.IMREAD_COLOR)
     assert first.shape == (240, 320, 3) and (images[0].width, images[0].height) == (320, 240)
