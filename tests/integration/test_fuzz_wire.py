@@ -21,13 +21,13 @@ N_PUTS, N_GETS = 8500, 1500
 ROBOT_SUBSCRIBES = [P.CMD_VEL]
 ROBOT_ANSWERS = [P.SIM_STEP, P.SIM_RESET, P.SIM_MISSION] + [
     f"actions/{a}/{part}" for a in P.ACTIONS for part in ("goal", "cancel")]
-LINK_SUBSCRIBES = [P.POSE, P.SCAN, P.MARKERS, P.SIM_CLOCK] + [f"actions/{a}/status" for a in P.ACTIONS]
+LINK_SUBSCRIBES = [P.POSE, P.SCAN, P.MARKERS, P.IMAGE, P.SIM_CLOCK] + [f"actions/{a}/status" for a in P.ACTIONS]
 
 
 def hostile(rng: np.random.Generator) -> bytes:
     """A payload no receiver may accept: garbage, wrong types, non-finite numbers, huge arrays,
-    wrong schema versions, truncated JSON, or a scan with a lying header."""
-    kind = int(rng.integers(9))
+    wrong schema versions, truncated JSON, or a scan or an image with a lying header."""
+    kind = int(rng.integers(10))
     if kind == 0:
         return rng.bytes(int(rng.integers(0, 3000)))
     if kind == 1:
@@ -51,6 +51,10 @@ def hostile(rng: np.random.Generator) -> bytes:
         head = P.SCAN_HEADER.pack(P.SCAN_MAGIC, P.SCHEMA_VERSION, 0, 1.0, 7, 0.0, 0.01, 0.1, 10.0,
                                   int(rng.integers(1, 10**6)))
         return head + rng.bytes(int(rng.integers(0, 400)))
+    if kind == 8:  # framed as a JPEG, but its header lies about its size or the JPEG is noise
+        body = b"\xff\xd8" + rng.bytes(int(rng.integers(0, 2000))) + b"\xff\xd9"
+        size = len(body) if rng.random() < 0.5 else int(rng.integers(0, 10**6))
+        return P.IMAGE_HEADER.pack(P.IMAGE_MAGIC, P.SCHEMA_VERSION, 0, 1.0, 3, 320, 240, b"jpeg", size) + body
     return json.dumps({"seq": -1, "v": 0.3, "w": 0.0, "dt": -3.0, "x": 1e308, "y": "0",
                        "stamp": -1, "marker_id": -7}).encode()
 

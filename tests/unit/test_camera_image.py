@@ -145,8 +145,8 @@ def _knowledge():
                                  clearance=0.35, explored=types.SimpleNamespace(explored=np.zeros((20, 20), bool)))
 
 
-def _record(path, images: bool, ticks: int = 30) -> list[P.Image]:
-    recorder = MissionRecorder(path, images=images)
+def _record(path, images: bool, ticks: int = 30, warn=None) -> list[P.Image]:
+    recorder = MissionRecorder(path, images=images, **({"warn": warn} if warn else {}))
     recorder.attach(_knowledge(), ["mission"])
     sent = []
     for i in range(ticks):
@@ -200,6 +200,19 @@ def test_without_images_the_bag_has_no_image_topic_and_no_camera_frames(tmp_path
     assert IMAGE_TOPIC not in {t for t, _, _, _ in a}
     static = [m for t, _, _, m in a if t == "/tf_static"][0]
     assert {tf.child_frame_id for tf in static.transforms} == {"odom", "laser"}
+
+
+def test_a_recording_asked_for_images_that_got_none_says_so(tmp_path):
+    said: list[str] = []
+    recorder = MissionRecorder(tmp_path / "mission.mcap", warn=said.append, images=True)
+    recorder.attach(_knowledge(), ["mission"])
+    for i in range(5):  # a robot process started without --images: no image comes
+        recorder.tick(0.1 * i, P.Pose(0.1 * i, i, 0.0, 0.0, 0.0), None, (0.0, 0.0))
+    recorder.close()
+    assert len(said) == 1 and "no camera image" in said[0] and "--images" in said[0], said
+    said.clear()
+    _record(tmp_path / "with.mcap", images=True, warn=said.append)  # images came: nothing to say
+    assert said == []
 
 
 @settings(max_examples=50, deadline=None)
