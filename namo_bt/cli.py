@@ -57,7 +57,7 @@ def mission_parser() -> argparse.ArgumentParser:
                     help="write no mission.mcap (the rosbag2 bag of the mission) into the run directory")
     ap.add_argument("--record-images", action="store_true",
                     help="record the camera's whole image too (sensor_msgs/CompressedImage, JPEG, 1 Hz, "
-                         "/camera/image/compressed; about 12 kB a robot second): the robot process "
+                         "/camera/image/compressed; about 3.5 kB a frame in the room): the robot process "
                          "started here is asked for them; with --connect start namo-sim with --images")
     ap.add_argument("--foxglove", type=int, default=None, metavar="PORT",
                     help="serve the bag's topics live to Foxglove (Foxglove WebSocket protocol) on "
