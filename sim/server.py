@@ -123,10 +123,14 @@ class Server:
         self.robot_cfg = load_robot_config(args.robot_config)  # ConfigError -> exit 2; the wire reads link.grace
         self.wire = wire(self)
         self.handlers: dict[str, Callable[[Request], None]] = dict(self.wire.handlers)
-        self.sim = Simulator(self.robot_cfg, gui=args.gui, emit=self._emit)
+        self.sim = Simulator(self.robot_cfg, gui=args.gui, emit=self._emit, images=args.images)
         self.sim.hung_manipulator = spec["mute_actions"]
         self.sim.diagnostics_extra = self.wire.diagnostics
         self.sim.reset(args.scenario, args.seed)  # ConfigError -> exit 2 before any Zenoh
+        # lockstep: an image due at a step's end is rendered after the step's reply (_handle),
+        # while the executive ticks, instead of delaying the reply (set after the first reset,
+        # whose sensing goes nowhere: no session yet)
+        self.sim.defer_images = self.lockstep
         self.t_wall0, self.t_sim0 = time.monotonic(), self.sim.stamp
         cfg = P.zenoh_config(listen=[args.listen], connect=args.connect or None, mode=args.mode,
                              lease_ms=args.lease_ms)
@@ -202,7 +206,17 @@ class Server:
         finally:
             self._answer(req)
             self._release_held()
+            self._flush_image()
             req.done.set()
+
+    def _flush_image(self) -> None:
+        """Render and put an image the request left due (lockstep): after the reply, so the
+        executive ticks meanwhile; a failure is logged and counted, the loop goes on."""
+        try:
+            self.sim.flush_image()
+        except Exception:  # noqa: BLE001 - an image is never worth the robot process
+            self.sim.counters.queries["errors"] += 1
+            log.error("camera image not published", exc_info=True)
 
     def await_cmd(self, cmd_seq: int) -> None:
         """Apply cmd/vel messages still in flight up to ``cmd_seq`` (bounded wait); other
@@ -293,6 +307,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--robot-config", default=None, help="robot.yaml (default: configs/robot.yaml)")
     ap.add_argument("--lease-ms", type=int, default=None, help="Zenoh link lease [ms]")
     ap.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    ap.add_argument("--images", action="store_true",
+                    help="also publish the camera's whole frame, JPEG, on sensors/image at robot.yaml "
+                         "camera.image_rate (1 Hz; for namo-mission --record-images)")
     ap.add_argument("--zenoh-config", default=None, metavar="FILE",
                     help="Zenoh JSON5 file (TLS, credentials, access control), e.g. configs/zenoh/secure.json5")
     ap.add_argument("--faults", default=None, metavar="SPEC",
