@@ -78,6 +78,20 @@ class ConfigError(ValueError):
         where = f"{self.file}: {field}" if field else self.file
         super().__init__(f"{where}: {self.problem} (got {short_repr(value)})")
 
+    def __reduce__(self):
+        """Pickled with its fields, not by calling ``__init__`` with ``args`` (which holds only the
+        message): an experiment worker's error must reach its driver, and multiprocessing's result
+        thread dies on an exception it cannot rebuild, leaving the pool waiting for good."""
+        return _rebuilt, (type(self), self.args, dict(self.__dict__))
+
+
+def _rebuilt(cls: type[BaseException], args: tuple, state: dict) -> BaseException:
+    """An exception of ``cls`` with ``args`` and the attributes ``state``, without its ``__init__``."""
+    e = cls.__new__(cls)
+    e.args = args
+    e.__dict__.update(state)
+    return e
+
 
 def _kind_of(mode: int) -> str:
     """What a non-regular file is, in words."""

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import multiprocessing
+import pickle
 import time
 from pathlib import Path
 
@@ -122,12 +123,26 @@ def _run_chunk(args: tuple[list[Cell], str, str | None]) -> list[dict]:
     from namo_bt.bench.reaper import Reaper
 
     rows = []
-    with Reaper():
-        for row in iter_cells(*args):
-            if _ROWS is not None:
-                _ROWS.put(row)
-            rows.append(row)
+    try:
+        with Reaper():
+            for row in iter_cells(*args):
+                if _ROWS is not None:
+                    _ROWS.put(row)
+                rows.append(row)
+    except Exception as e:  # noqa: BLE001 - every error goes to the driver, re-raised
+        raise sendable(e) from None
     return rows
+
+
+def sendable(e: Exception) -> Exception:
+    """``e`` if the driver can rebuild it from its pickle, else a ``RuntimeError`` with its type and
+    message: multiprocessing's result thread dies on an exception that does not unpickle (one
+    whose ``__init__`` wants more than its ``args``), and the driver would then wait for good."""
+    try:
+        pickle.loads(pickle.dumps(e))  # in memory, our own bytes: what the pool is about to do
+    except Exception:  # noqa: BLE001 - whatever stops the rebuild would stop the pool
+        return RuntimeError(f"{type(e).__name__}: {e}")
+    return e
 
 
 class Rows:
