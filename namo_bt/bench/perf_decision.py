@@ -47,7 +47,9 @@ def blockage_world(scenario: str = "warehouse-ABE", seed: int = 0, seen: tuple[s
 
 def decision_cycle_times(n: int = 30, model=None, criterion: str = "laplace") -> dict:
     """Wall time [ms] of one estimate-and-decide cycle: p50, p99 and the options seen;
-    ``criterion`` ``laplace`` (the paper's intervals) or ``expected`` (with recourse)."""
+    ``criterion`` ``laplace`` (the paper's intervals) or ``expected`` (with recourse).
+    ``cpu_p50`` [ms] is the same cycle's CPU time (``time.process_time``): on a shared machine
+    the wall time also counts the other processes' turns."""
     from namo_bt.mission import load_bypass_model
 
     model = model or load_bypass_model()
@@ -56,9 +58,9 @@ def decision_cycle_times(n: int = 30, model=None, criterion: str = "laplace") ->
     settings = CostSettings(model, est.max_attempts, est.confidence, mission.time_limit, criterion=criterion)
     blocking = min(k.tracks)  # A or B: the first id
     estimate_options(k, pose, goal, blocking, settings)  # warm-up (caches, BLAS)
-    times = []
+    times, cpu = [], []
     for _ in range(n):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         options = estimate_options(k, pose, goal, blocking, settings)
         if criterion == "expected":
             expected = {name: math.inf if o.expected is None else o.expected for name, o in options.items()}
@@ -66,6 +68,8 @@ def decision_cycle_times(n: int = 30, model=None, criterion: str = "laplace") ->
         else:
             choice = decision.decide({name: o.cost for name, o in options.items()})
         times.append(1e3 * (time.perf_counter() - t0))
+        cpu.append(1e3 * (time.process_time() - c0))
     t = np.array(times)
     return {"p50": float(np.percentile(t, 50)), "p99": float(np.percentile(t, 99)), "n": n,
+            "cpu_p50": float(np.percentile(cpu, 50)),
             "options": sorted(options), "choice": choice}

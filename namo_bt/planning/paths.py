@@ -120,15 +120,16 @@ def poses_from_points(points: Any) -> np.ndarray:
 # ---------------------------------------------------------------------- smoothing
 
 
-def shortcut(grid: OccupancyGrid, points: Any, chunk: int = 48) -> np.ndarray:
+def shortcut(grid: OccupancyGrid, points: Any, chunk: int = 48, first: int = 6) -> np.ndarray:
     """Line-of-sight shortcutting of a collision-free polyline on ``grid``.
 
     Greedy: from the anchor, walk forward along the points while the straight segment from
-    the anchor stays free (checked ``chunk`` candidates at a time, vectorised); the last point
-    before the first blocked one becomes the next anchor. If even the next point is not
-    visible (not for :class:`GridPlanner` paths, whose consecutive points are always joined
-    by free segments), step to it anyway.
-    Returns the kept points (K, 2).
+    the anchor stays free (checked in batches, vectorised: ``first`` candidates, then twice as
+    many each time up to ``chunk``); the last point before the first blocked one becomes the
+    next anchor. If even the next point is not visible (not for :class:`GridPlanner` paths,
+    whose consecutive points are always joined by free segments), step to it anyway.
+    The batch sizes change only how much is checked beyond the first blocked point, never
+    which point that is. Returns the kept points (K, 2).
     """
     p = np.asarray(points, dtype=float).reshape(-1, 2)
     n = len(p)
@@ -139,13 +140,17 @@ def shortcut(grid: OccupancyGrid, points: Any, chunk: int = 48) -> np.ndarray:
     while i < n - 1:
         j = n - 1
         pos = i + 1
+        # the first blocked point is mostly a few ahead of the anchor: a small first batch
+        # spares checking the long segments beyond it
+        size = min(first, chunk)
         while pos < n:
-            cand = np.arange(pos, min(pos + chunk, n))
+            cand = np.arange(pos, min(pos + size, n))
             free = segments_free(grid, np.repeat(p[i : i + 1], len(cand), axis=0), p[cand])
             if not free.all():
                 j = max(int(cand[np.argmin(free)]) - 1, i + 1)
                 break
-            pos += chunk
+            pos += size
+            size = min(2 * size, chunk)
         keep.append(j)
         i = j
     return p[keep]
