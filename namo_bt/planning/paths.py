@@ -23,6 +23,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -217,8 +218,13 @@ class GridPlanner:
         self.spacing = float(spacing)
         self.snap_radius = float(snap_radius)
         self.band = float(band)
-        self.costs = np.where(grid.occupied, np.inf, 1.0)
         self._mcp_instance: MCP_Geometric | None = None
+
+    @cached_property
+    def costs(self) -> np.ndarray:
+        """The search's cell costs: 1 free, inf occupied (made on first use: a planner that only
+        smooths a traced route needs none)."""
+        return np.where(self.grid.occupied, np.inf, 1.0)
 
     @property
     def _mcp(self) -> MCP_Geometric:

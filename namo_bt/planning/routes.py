@@ -34,6 +34,12 @@ class RoutesTo:
         """Cumulative cost [cells] to the goal of every cell (inf where it cannot be reached)."""
         return self._cum
 
+    def remembering(self) -> "RoutesTo":
+        """The same routes (the search is shared, not repeated), keeping each traced route in a
+        memory of their own: for routes kept without one (a whole mission's), while one
+        decision asks for the route from the same cell several times."""
+        return RoutesTo(self.planner, self._mcp, self._cum, self.goal, self._goal_in, remember=True)
+
     def _trace(self, s: np.ndarray) -> tuple[np.ndarray, float] | None:
         """Cells (K, 2) [row, col] from the free point ``s`` to the goal and their length
         [cells], or None when the goal is unreachable from it (kept per start cell: an option

@@ -250,8 +250,10 @@ def paper_options(k: Knowledge, pose: tuple[float, float, float], goal: tuple[fl
     prediction for all their legs and the interval arithmetic."""
     here = np.array(pose[:2], dtype=float)
     # every option's routes are first read off the static map's (cached per goal), searched
-    # on the option's own grid only when the static route is blocked there
+    # on the option's own grid only when the static route is blocked there; each option's
+    # routes trace the static route from here again, so this decision keeps the traces
     static = k.static_routes_to(goal)
+    static = static.remembering() if static is not None else None
     routes = routes_to(GridPlanner(k.planning_grid(), spacing=k.estimators.blockage.waypoint_spacing),
                        goal, base=static)
     by_path = routes.path_from(here) if routes is not None else None

@@ -126,8 +126,9 @@ def unseen_removal_time(k: Knowledge, est: OptionEstimate, alpha: float, beta: f
 
 
 def removal_with_recourse(k: Knowledge, est: OptionEstimate, s: CostSettings,
-                          give_up: TimeDistribution) -> tuple[TimeDistribution, dict]:
-    """A removal option's time with recourse (module docstring) and its terms."""
+                          give_up: TimeDistribution, unseen: TimeDistribution) -> tuple[TimeDistribution, dict]:
+    """A removal option's time with recourse (module docstring) and its terms; ``unseen`` is
+    the removal of an unseen MO met on its way on (:func:`unseen_removal_time` of this option)."""
     assert est.removal is not None
     p = est.removal.predicted
     belief = k.tracks[est.removal.marker_id].belief
@@ -137,10 +138,7 @@ def removal_with_recourse(k: Knowledge, est: OptionEstimate, s: CostSettings,
     detour = (leg_time(est.fallback, legs.bypass) if est.fallback is not None and est.fallback.is_finite
               else give_up)
     after, blocked = along_path(leg_time(p["after"], legs.after), est.path,
-                                _hazards(est), s.stop_before,
-                                unseen_removal_time(k, est, belief.alpha, belief.beta, s.max_attempts,
-                                                    s.stop_before),
-                                detour, turn_around_time(k))
+                                _hazards(est), s.stop_before, unseen, detour, turn_around_time(k))
     on = Gauss(p["backout"]).then(leg_time(p["carry"], legs.carry)).then(Gauss(p["unload"])).then(after)
     loads, terms = loads_then(alpha, beta, m, p["load"].mid, on, detour)
     d = leg_time(p["approach"], legs.approach).then(loads)
@@ -162,19 +160,21 @@ def price_with_recourse(k: Knowledge, options: dict[str, OptionEstimate], s: Cos
     times: dict[str, TimeDistribution] = {}
     removals = [e for e in options.values() if e.removal is not None and e.c_mo is not None
                 and e.c_mo.is_finite and e.nav.is_finite]
+    # an unseen MO is priced like each removal's own MO (on its way on), and like the best
+    # removal's on the detour: made once per removal
+    unseen: dict[str, TimeDistribution] = {}
     for est in removals:
-        times[est.name], est.recourse = removal_with_recourse(k, est, s, give_up)
+        belief = k.tracks[est.removal.marker_id].belief  # type: ignore[union-attr]
+        unseen[est.name] = unseen_removal_time(k, est, belief.alpha, belief.beta, s.max_attempts,
+                                               s.stop_before)
+        times[est.name], est.recourse = removal_with_recourse(k, est, s, give_up, unseen[est.name])
     bypass = options[BYPASS]
     best = min(removals, key=lambda e: times[e.name].mean, default=None)
     if bypass.nav.is_finite:
-        if best is not None:
-            belief = k.tracks[best.removal.marker_id].belief  # type: ignore[union-attr]
-            unseen = unseen_removal_time(k, best, belief.alpha, belief.beta, s.max_attempts, s.stop_before)
-        else:
-            unseen = give_up
         times[BYPASS], bypass.recourse = along_path(
             leg_time(bypass.nav, k.estimators.expected.bypass), bypass.path, _hazards(bypass),
-            s.stop_before, unseen, times[best.name] if best is not None else None, turn_around_time(k))
+            s.stop_before, unseen[best.name] if best is not None else give_up,
+            times[best.name] if best is not None else None, turn_around_time(k))
     for name, est in options.items():
         d = times.get(name)
         if d is None:
