@@ -127,9 +127,14 @@ class TimeDistribution:
     def cdf(self, t):
         """``P(duration <= t)``, for a number or an array of times."""
         t_arr = np.asarray(t, dtype=float)[..., None]
+        spread = self.stds > 0.0
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-            z = np.where(self.stds > 0.0, (t_arr - self.means) / np.where(self.stds > 0.0, self.stds, 1.0),
-                         np.where(t_arr >= self.means, np.inf, -np.inf))
+            z = (t_arr - self.means) / np.where(spread, self.stds, 1.0)
+        if not spread.all():
+            # a fixed time is a step: only its own columns are overwritten (the quantile search
+            # asks for hundreds of times against thousands of components)
+            fixed = ~spread
+            z[..., fixed] = np.where(t_arr >= self.means[fixed], np.inf, -np.inf)
         p = ndtr(z) @ self.weights
         return float(p) if np.ndim(p) == 0 else p
 

@@ -174,7 +174,10 @@ def _sample(vertices: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
     """Points (N, 2) every ``step`` [m] along the polyline and its end, and their arc lengths [m]."""
     seg = np.hypot(*np.diff(vertices, axis=0).T)
     cum = np.concatenate([[0.0], np.cumsum(seg)])
-    s = np.unique(np.concatenate([np.arange(0.0, float(cum[-1]), step), cum[-1:]]))
+    s = np.arange(0.0, float(cum[-1]), step)
+    # the stations rise and stay below the end, which then follows them (no sort needed); a
+    # last station rounded onto or past the end is left to np.unique
+    s = np.append(s, cum[-1]) if len(s) and s[-1] < cum[-1] else np.unique(np.append(s, cum[-1]))
     return np.column_stack([np.interp(s, cum, vertices[:, 0]), np.interp(s, cum, vertices[:, 1])]), s
 
 
