@@ -30,7 +30,6 @@ from functools import cached_property
 
 import numpy as np
 from scipy import ndimage
-from skimage.measure import approximate_polygon
 
 from namo_bt.planning.collision import polyline_free
 from namo_bt.planning.grid import OccupancyGrid, occupied_box
@@ -201,6 +200,58 @@ def tapered(need: np.ndarray, s: np.ndarray, taper: float) -> np.ndarray:
     return out
 
 
+def simplify(points: np.ndarray, tolerance: float) -> np.ndarray:
+    """Douglas-Peucker: the points (N, 2) [m] of a polyline that keep every dropped point within
+    ``tolerance`` [m] of the simplified one (its ends always kept).
+
+    The same points as ``skimage.measure.approximate_polygon`` (a test compares them), with
+    every segment of one level of the recursion split at once: a point is kept or dropped by
+    its own segment alone, so the order the segments are taken in does not matter, and a path
+    of hundreds of samples costs a few levels instead of a loop step per kept point. Each
+    distance is the same expression as skimage's (perpendicular inside the segment's span,
+    else to the nearer end)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    n = len(p)
+    if tolerance <= 0 or n <= 2:
+        return p
+    keep = np.zeros(n, dtype=bool)
+    keep[[0, -1]] = True
+    starts, ends = np.array([0]), np.array([n - 1])
+    while len(starts):
+        inner = ends - starts - 1
+        live = inner > 0
+        starts, ends, inner = starts[live], ends[live], inner[live]
+        if not len(starts):
+            break
+        # every interior point with its segment's ends (segment k owns points starts[k]+1 ..)
+        seg = np.repeat(np.arange(len(starts)), inner)
+        idx = np.repeat(starts + 1, inner) + np.arange(int(inner.sum())) - np.repeat(np.cumsum(inner) - inner, inner)
+        r0, c0 = p[starts, 0], p[starts, 1]
+        r1, c1 = p[ends, 0], p[ends, 1]
+        dr, dc = r1 - r0, c1 - c0
+        angle = -np.arctan2(dr, dc)
+        cos, sin = np.cos(angle), np.sin(angle)
+        line = c0 * sin + r0 * cos
+        pr, pc = p[idx, 0], p[idx, 1]
+        dr0, dc0 = pr - r0[seg], pc - c0[seg]
+        dr1, dc1 = pr - r1[seg], pc - c1[seg]
+        perp = ((dr0 * dr[seg] + dc0 * dc[seg]) > 0) & ((-dr1 * dr[seg] - dc1 * dc[seg]) > 0)
+        d = np.where(perp, np.abs(pr * cos[seg] + pc * sin[seg] - line[seg]),
+                     np.minimum(np.sqrt(dc0 ** 2 + dr0 ** 2), np.sqrt(dc1 ** 2 + dr1 ** 2)))
+        first = np.cumsum(inner) - inner  # each segment's first entry in d
+        worst = np.maximum.reduceat(d, first)
+        split = worst > tolerance
+        if not split.any():
+            break
+        # the first point of largest distance, as np.argmax takes it
+        at = np.flatnonzero(d == worst[seg])
+        at = at[np.unique(seg[at], return_index=True)[1]]
+        new = idx[at][split]
+        keep[new] = True
+        starts, ends = (np.concatenate([starts[split], new]), np.concatenate([new, ends[split]]))
+    return p[keep]
+
+
 def keep_clear(grid: OccupancyGrid, vertices: np.ndarray, band: float = DEFAULT_BAND,
                step: float | None = None, end_keep: float = 0.15) -> np.ndarray:
     """The path (N, 2) [m] moved up to ``band`` [m] away from the free space's edge where it
@@ -234,5 +285,5 @@ def keep_clear(grid: OccupancyGrid, vertices: np.ndarray, band: float = DEFAULT_
     if not changed or not polyline_free(grid, out):
         return v
     # Douglas-Peucker: the samples of straight stretches go, the bends stay
-    simple = approximate_polygon(out, tolerance=SIMPLIFY_TOLERANCE)
+    simple = simplify(out, SIMPLIFY_TOLERANCE)
     return simple if polyline_free(grid, simple) else out
