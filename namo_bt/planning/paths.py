@@ -121,7 +121,7 @@ def poses_from_points(points: Any) -> np.ndarray:
 # ---------------------------------------------------------------------- smoothing
 
 
-def shortcut(grid: OccupancyGrid, points: Any, chunk: int = 48, first: int = 6) -> np.ndarray:
+def shortcut(grid: OccupancyGrid, points: Any, chunk: int = 48, first: int = 12) -> np.ndarray:
     """Line-of-sight shortcutting of a collision-free polyline on ``grid``.
 
     Greedy: from the anchor, walk forward along the points while the straight segment from
@@ -142,7 +142,8 @@ def shortcut(grid: OccupancyGrid, points: Any, chunk: int = 48, first: int = 6) 
         j = n - 1
         pos = i + 1
         # the first blocked point is mostly a few ahead of the anchor: a small first batch
-        # spares checking the long segments beyond it
+        # spares checking the long segments beyond it (12: the fastest of 4-48 on the
+        # warehouse decision's paths, where a call's fixed cost outweighs its cells)
         size = min(first, chunk)
         while pos < n:
             cand = np.arange(pos, min(pos + size, n))
