@@ -61,12 +61,17 @@ class Authority:
         grace: how long a lease outlives its holder's token [s on ``clock``] (0: it lapses at once)
         clock: the grace's clock [s]: the robot clock, or the wall clock where the robot clock
             stops with the link (lockstep)
+        statuses: the latest action status of the robot's last few goals, told in every grant
+            (read after ``on_change``, which may cancel a goal): a holder that re-claims after
+            an outage missed the statuses published meanwhile
     """
 
     def __init__(self, token_alive: Callable[[str], bool], on_change: Callable[[str], int],
-                 grace: float = 0.0, clock: Callable[[], float] = time.monotonic):
+                 grace: float = 0.0, clock: Callable[[], float] = time.monotonic,
+                 statuses: Callable[[], list[dict]] = list):
         self.token_alive = token_alive
         self.on_change = on_change
+        self.statuses = statuses
         self.grace, self.clock = float(grace), clock
         self.sensing_key = secrets.token_bytes(KEY_BYTES)
         self.current: Lease | None = None
@@ -116,16 +121,17 @@ class Authority:
                     f" (taken over from {previous})" if previous else "")
         announce = self.on_change("taken over" if previous else "granted")
         return P.encode_grant(P.Grant(self.current.lease, self.current.key, self.sensing_key,
-                                      stamp, previous, announce, dict(published or {})))
+                                      stamp, previous, announce, dict(published or {}), self.statuses()))
 
     def _renew(self, cur: Lease, published: dict[str, int] | None) -> bytes:
-        """The holder claims again with its own token (back after an outage): the same lease."""
+        """The holder claims again with its own token (back after an outage): the same lease,
+        and the statuses of the goals it may have missed (its goal ran on meanwhile)."""
         cur.gone_since = None
         self.counts["renewed"] += 1
         log.warning("lease %s renewed to %s (its token is back)", cur.lease, cur.holder)
         announce = self.on_change("renewed")
         return P.encode_grant(P.Grant(cur.lease, cur.key, self.sensing_key, cur.since, "", announce,
-                                      dict(published or {})))
+                                      dict(published or {}), self.statuses()))
 
     def release(self, payload: bytes, mac: bytes | None) -> bytes:
         """``authority/release`` (signed by the holder): the holder gives the robot up, and the

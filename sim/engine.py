@@ -20,6 +20,7 @@ them (314 N > 200 N); removing one needs ``load``.
 
 from __future__ import annotations
 
+import collections
 from typing import Any, Callable
 
 import numpy as np
@@ -34,6 +35,7 @@ from .base import DRIVE_STREAM, Base
 from .physics import DT, PHYSICS_HZ
 from .sensing import Sensing
 
+STATUSES_KEPT = 8  # goals whose latest status a re-claim is told (one mission runs one goal at a time)
 SEQ_NAMES = ("pose", "scan", "markers", "image", "truth", "mos", "collisions", "diagnostics")
 
 
@@ -80,6 +82,9 @@ class Simulator:
         self.emit = emit or (lambda name, data: None)
         self._hung = False  # fault injection: a hung manipulator (sim/faults.py mute-actions)
         self.step_statuses: list[dict] = []  # action statuses published during the current step
+        # the latest status of the last few goals, told again to a holder that re-claims the
+        # robot after an outage (it missed what was published meanwhile)
+        self.statuses: collections.OrderedDict[str, dict] = collections.OrderedDict()
         self.diagnostics_extra: Callable[[], dict] = dict  # more diagnostics blocks (the server's authority)
         self.sensing = Sensing(robot_cfg)
         self.counters = Counters()
@@ -127,6 +132,7 @@ class Simulator:
         self.actions = Manipulator(self.pb, self.cfg, world, self.scene, self.base, self.seed,
                                    self._report_status, hung=self._hung)
         self.seqs = {k: 0 for k in SEQ_NAMES}
+        self.statuses.clear()
         self.sensing.reset(self.seed)
         self._publish_due(force=True)
         return mission
@@ -163,7 +169,15 @@ class Simulator:
     def _report_status(self, g: Goal) -> None:
         status = P.decode_status(P.encode_status(g.goal_id, g.state, g.reason, self.stamp))  # as a client reads it
         self.step_statuses.append(status)
+        self.statuses[g.goal_id] = status
+        self.statuses.move_to_end(g.goal_id)
+        while len(self.statuses) > STATUSES_KEPT:
+            self.statuses.popitem(last=False)
         self.emit(f"actions/{g.action}/status", status)
+
+    def recent_statuses(self) -> list[dict]:
+        """The latest status of each of the last :data:`STATUSES_KEPT` goals, oldest first."""
+        return [dict(s) for s in self.statuses.values()]
 
     # ------------------------------------------------------------------- step
 

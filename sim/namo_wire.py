@@ -48,7 +48,8 @@ class NamoWire:
         # the grace: on the robot clock, or on the wall clock in lockstep, where the robot clock
         # stops with the link (nobody steps it through an outage)
         self.authority = Authority(self._token_alive, self._on_authority_change,
-                                   grace=server.robot_cfg.link.grace, clock=self._grace_clock)
+                                   grace=server.robot_cfg.link.grace, clock=self._grace_clock,
+                                   statuses=self._recent_statuses)
         self.pubs: dict[str, Any] = {}
         self.decls: list[Any] = []
         self.token: Any = None  # the robot's liveliness token, withdrawn first at shutdown
@@ -115,6 +116,10 @@ class NamoWire:
     def _grace_clock(self) -> float:
         """The clock of the lease's grace [s]: the robot clock, the wall clock in lockstep."""
         return time.monotonic() if self.server.lockstep else self.server.sim.stamp
+
+    def _recent_statuses(self) -> list[dict]:
+        """What a grant tells of the robot's last goals."""
+        return self.server.sim.recent_statuses()
 
     def tick(self) -> None:
         """Once a loop of the server: a lease kept through its grace lapses at the grace's end."""

@@ -560,6 +560,21 @@ class RobotLink:
             return
         self._statuses[status["goal_id"]] = status
 
+    def on_statuses(self, name: str, statuses: Any) -> None:
+        """The action statuses a reply carries (a step's, a grant's: ``name`` counts its
+        drops), each as an ``actions/<name>/status`` payload; a malformed one is dropped and
+        counted."""
+        if not isinstance(statuses, list):
+            return
+        for item in statuses:
+            try:
+                status = P.decode_status(P.encode_json(item) if isinstance(item, dict) else b"")
+            except (P.DecodeError, TypeError, ValueError) as exc:
+                self.dropped[(name, getattr(exc, "kind", "malformed"))] += 1
+                continue
+            with self._lock:
+                self._keep_status(status)
+
     def on_alive(self, present: bool) -> None:
         """The robot's liveliness: its token came, or went. A token that went is a link down;
         one that comes back is not trusted by itself (it may be a new process, whose world and
@@ -830,7 +845,7 @@ class RobotLink:
         if isinstance(stamp, bool) or not isinstance(stamp, (int, float)):
             raise LinkError(f"sim/step reply without stamp: {answer}")
         last = answer.get("last") if isinstance(answer.get("last"), dict) else None
-        self._step_statuses(answer.get("statuses"))
+        self.on_statuses("step status", answer.get("statuses"))
         deadline = time.monotonic() + self.query_timeout
         with self._clock_cv:
             while self._alive and not self._step_complete(stamp, last):
@@ -841,18 +856,6 @@ class RobotLink:
             self._clock = max(self._clock, float(stamp))
         return float(stamp)
 
-    def _step_statuses(self, statuses) -> None:
-        """The action statuses a step reply carries; a malformed one is dropped and counted."""
-        if not isinstance(statuses, list):
-            return
-        for item in statuses:
-            try:
-                status = P.decode_status(P.encode_json(item) if isinstance(item, dict) else b"")
-            except (P.DecodeError, TypeError, ValueError) as exc:
-                self.dropped[("step status", getattr(exc, "kind", "malformed"))] += 1
-                continue
-            with self._lock:
-                self._keep_status(status)
 
     def _step_complete(self, stamp: float, last: dict | None) -> bool:
         if last is not None:

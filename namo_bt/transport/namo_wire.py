@@ -281,11 +281,14 @@ class NamoWire:
         return grant
 
     def _granted(self, grant: P.Grant) -> None:
-        """Count from the grant: its announcing diagnostics, the robot's next seqs."""
+        """Count from the grant: its announcing diagnostics, the robot's next seqs; and keep
+        the statuses it tells (after an outage: how the goal that ran meanwhile ended, whose
+        status put was lost with the link)."""
         with self._lock:
             self._announce_seq = grant.announce_seq
         for name, next_seq in grant.published.items():
             self.link.expect(name, next_seq)
+        self.link.on_statuses("claim status", grant.statuses)
 
     def _transport_zids(self) -> set[str]:
         """The Zenoh ids of the sessions this one has a transport to now (its router or peer)."""

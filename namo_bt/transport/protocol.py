@@ -601,8 +601,11 @@ class Grant:
     """A granted claim: the lease id, the secret that signs its commands, the secret that signs
     everything the robot publishes, the robot clock at the grant [s], who held it before (a
     take-over; "" otherwise), the seq of the ``diagnostics`` that announced the grant (the
-    ones before it say nothing about this lease), and per sensing key the seq its next message
-    will have (what the claimant never receives from there on was lost)."""
+    ones before it say nothing about this lease), per sensing key the seq its next message
+    will have (what the claimant never receives from there on was lost), and the latest
+    action status of the robot's last few goals, as published on ``actions/<name>/status``
+    (a holder back from an outage learns at once how the goal it missed ended; each item is
+    decoded, and a malformed one dropped and counted, by the claimant)."""
 
     lease: str
     command_key: bytes
@@ -611,12 +614,14 @@ class Grant:
     previous: str = ""
     announce_seq: int = 0
     published: dict = field(default_factory=dict)
+    statuses: list = field(default_factory=list)
 
 
 def encode_grant(g: Grant) -> bytes:
     return encode_json({"ok": True, "lease": g.lease, "command_key": g.command_key.hex(),
                         "sensing_key": g.sensing_key.hex(), "stamp": g.stamp, "previous": g.previous,
-                        "announce_seq": g.announce_seq, "published": dict(g.published)})
+                        "announce_seq": g.announce_seq, "published": dict(g.published),
+                        "statuses": list(g.statuses)})
 
 
 def decode_published(value: Any) -> dict[str, int]:
@@ -638,7 +643,8 @@ def decode_grant(obj: Mapping[str, Any]) -> Grant:
         raise DecodeError("keys shorter than 16 bytes")
     return Grant(_str(obj["lease"], "lease", LEASE_ID_MAX), ck, sk, _finite(obj["stamp"], "stamp"),
                  str(obj.get("previous", "")), _int(obj.get("announce_seq", 0), "announce_seq"),
-                 decode_published(obj.get("published")))
+                 decode_published(obj.get("published")),
+                 list(obj["statuses"]) if isinstance(obj.get("statuses"), list) else [])
 
 
 # ----------------------------------------------------------------------- actions

@@ -5,6 +5,8 @@
   its goal without contact; a longer one ends it, exit 3, "link lost", the robot stopped.
 - A TCP proxy between the executive and the robot adds 100 ms of latency with jitter and cuts
   the link for a while: the realtime mission still reaches its goal.
+- A load that ends during an outage: its status put is lost with the link, and the re-claim
+  tells the executive at once how it ended (not at the leaf's own timeout).
 
 These tests must fail without the grace: ``NAMO_TEST_LINK_GRACE=0`` runs them with
 ``link.grace: 0`` in both processes' robot.yaml (then every outage ends the mission, "robot
@@ -21,13 +23,16 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 import zenoh
 
 from netfaults import LinkProxy, Router, robot_yaml
 from waits import wait_until
 
 from namo_bt.robot_process import free_port, start_robot_process
+from namo_bt.transport.link import LinkError
 from namo_bt.transport import protocol as P
+from namo_bt.transport.namo_wire import namo_link
 
 MISSION = str(Path(sys.executable).with_name("namo-mission"))
 GRACE_S = float(os.environ.get("NAMO_TEST_LINK_GRACE", "3.0"))
@@ -193,3 +198,66 @@ def test_a_cut_link_under_latency_is_ridden_through(tmp_path):
     assert len(down) == 1 and len(up) == 1, (down, up)
     # noticed at the lease (the cut holds bytes, no connection closes), back at the restore
     assert up[0]["outage"] < GRACE_S, up
+
+
+def _in_front_of_an_mo(tmp_path: Path) -> Path:
+    """The room with its MO moved into the open west part and the start 0.75 m west of it,
+    facing it: a load can start at once. Success rate 1: the load succeeds."""
+    root = Path(__file__).resolve().parents[2] / "configs"
+    world = yaml.safe_load((root / "worlds" / "room.yaml").read_text())
+    world["regions"] = [{"name": "MO", "x": 1.5, "y": 1.5, "yaw": 0.0}]
+    world["areas"].append({"name": "front", "x_min": 0.74, "x_max": 0.76, "y_min": 1.49, "y_max": 1.51})
+    (tmp_path / "front.yaml").write_text(yaml.safe_dump(world))
+    scenario = yaml.safe_load((root / "scenarios" / "room.yaml").read_text())
+    scenario.update(name="room-front", world=str(tmp_path / "front.yaml"),
+                    start={"area": "front", "theta_min": 0.0, "theta_max": 0.0, "clearance": 0.45})
+    scenario["mos"] = [{**scenario["mos"][0], "success_rate": 1.0, "jitter_xy": 0.0, "jitter_yaw": 0.0}]
+    out = tmp_path / "room-front.yaml"
+    out.write_text(yaml.safe_dump(scenario))
+    return out
+
+
+def test_a_load_that_ends_during_an_outage_is_known_at_the_re_claim(tmp_path):
+    """The load (1 s) ends while the router is down: the status put is lost; the re-claim's
+    grant tells the status, so the executive knows "succeeded" as soon as it is back."""
+    cfg = robot_yaml(tmp_path, GRACE_S)
+    robot_cfg = yaml.safe_load(cfg.read_text())
+    robot_cfg["base"]["load_duration"] = 1.0
+    cfg.write_text(yaml.safe_dump(robot_cfg))
+    router = Router(f"tcp/127.0.0.1:{free_port()}")
+    robot = link = None
+    try:
+        router.start()
+        robot = start_robot_process(str(_in_front_of_an_mo(tmp_path)), seed=0, clock="realtime", rtf=1.0,
+                                    lease_ms=int(LEASE_S * 1000), robot_config=cfg,
+                                    extra_args=["--connect", router.endpoint], log_dir=tmp_path / "robot")
+        link = namo_link(router.endpoint, lease_ms=int(LEASE_S * 1000))
+        assert link.wait_ready(START_TIMEOUT_S)
+        handle = link.load(7)
+        assert handle.accepted, handle.reason
+        router.kill()  # at once: the load runs on, its end is published to nobody
+        wait_until(lambda: link.lost, 10.0, interval=0.01, message="the link saw the router go")
+        assert (link.goal_status(handle) or {}).get("state", "pending") in ("pending", "running")
+        time.sleep(1.5)  # the load (1 s of robot time) ends in the outage
+        router.start()
+        assert link.wait_back(GRACE_S + 5.0), "the robot's token did not come back"
+        wait_until(lambda: _rejoined(link), 10.0, interval=0.05, message="the re-claim")
+        status = link.goal_status(handle)  # right after the re-claim: nothing else told it
+        assert status is not None and status["state"] == "succeeded", status
+        assert "lapsed" not in robot.log_tail(200)  # the lease was kept: the goal was not canceled
+    finally:
+        if link is not None:
+            link.close()
+        if robot is not None:
+            robot.stop()
+        router.close()
+
+
+def _rejoined(link) -> bool:
+    """One re-claim attempt (the robot's token may be back before its claim queryable is
+    reachable again): True once it went through."""
+    try:
+        link.rejoin(timeout=2.0)
+    except LinkError:
+        return False
+    return True

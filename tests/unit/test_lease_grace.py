@@ -103,3 +103,54 @@ def test_a_release_by_the_holder_lapses_at_once_and_a_stranger_cannot_release():
     assert json.loads(auth.release(body, P.sign(grant.command_key, body)))["ok"] is True
     assert auth.current is None
     assert _claim(auth, alive, "tok-b")["ok"]
+
+
+def test_every_grant_tells_the_latest_goal_statuses_read_after_the_change():
+    """A holder back from an outage learns how its goal ended (its status put was lost with
+    the link); the statuses are read after ``on_change``, which may have canceled the goal."""
+    alive: set[str] = set()
+    clock = Clock()
+    told = [{"goal_id": "load-1", "state": "running", "reason": "", "stamp": 1.0}]
+
+    def on_change(what: str) -> int:
+        if what != "renewed":  # a new lease cancels the goal running (sim/namo_wire.py)
+            told[-1] = {**told[-1], "state": "canceled", "reason": "canceled by request", "stamp": 2.0}
+        return 1
+
+    auth = Authority(lambda t: t in alive, on_change, grace=3.0, clock=clock, statuses=lambda: list(told))
+    first = _claim(auth, alive, "tok-a")
+    assert first["statuses"][-1]["state"] == "canceled"
+    told.append({"goal_id": "load-2", "state": "running", "reason": "", "stamp": 3.0})
+    auth.token_gone("tok-a")
+    told[-1] = {**told[-1], "state": "succeeded", "stamp": 4.0}  # ended in the outage
+    again = _claim(auth, alive, "tok-a")
+    assert again["lease"] == first["lease"]
+    assert P.decode_grant(again).statuses[-1] == {"goal_id": "load-2", "state": "succeeded", "reason": "",
+                                                  "stamp": 4.0}
+
+
+class _QuietWire:
+    """A wire that opens nothing: the link's own handling of what a wire feeds it."""
+
+    name, robot, streams, lockstep, can_rejoin, sensing_key = "fake", "robot0", ("pose", "scan", "markers"), None, False, None
+
+    def open(self, link, claim_timeout: float) -> None:
+        """Nothing to declare."""
+
+    def close(self, timeout) -> None:
+        """Nothing to close."""
+
+
+def test_the_link_keeps_told_statuses_newest_and_drops_malformed_ones():
+    from namo_bt.transport.link import GoalHandle, RobotLink
+
+    link = RobotLink(_QuietWire())
+    handle = GoalHandle("load", "load-2", True)
+    link.on_status({"goal_id": "load-2", "state": "running", "reason": "", "stamp": 3.0})
+    link.on_statuses("claim status", [{"goal_id": "load-2", "state": "succeeded", "reason": "", "stamp": 4.0},
+                                      {"goal_id": "load-3", "state": "lost"}, "junk"])
+    assert link.goal_status(handle)["state"] == "succeeded"
+    assert link.dropped[("claim status", "malformed")] == 2
+    # an older status told later does not undo the newer one
+    link.on_statuses("claim status", [{"goal_id": "load-2", "state": "running", "reason": "", "stamp": 3.5}])
+    assert link.goal_status(handle)["state"] == "succeeded"
