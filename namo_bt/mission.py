@@ -616,6 +616,7 @@ class TickLoop:
         if dead:
             return self._end(Failure.ROBOT_LOST, f"robot lost ({dead})")
         wall_grace = self.grace if self.lockstep else self.grace / max(self.rtf, 1e-3)
+        clock_down = link.clock()  # the robot clock as last heard
         self.ctx.emit("link_down", grace=self.grace,
                       waiting="the robot's liveliness token went: commands stopped, waiting for the link")
         try:
@@ -637,9 +638,13 @@ class TickLoop:
                 time.sleep(self.REJOIN_RETRY)
                 continue
             self.outages.append(outage)
-            self.ctx.emit("link_up", outage=round(outage, 3), grace=self.grace)
             if not self.lockstep:  # the robot clock ran on: the next tick's pose must not look an outage old
                 link.wait_pose_after(self.ctx.clock, self.FRESH_POSE_WAIT)
+            # the robot time the tree stood paused (realtime; 0 in lockstep): it counts towards
+            # the mission's time limit (the robot clock ran), not towards the stuck timers
+            paused = max(0.0, link.clock() - clock_down)
+            self.ctx.paused += paused
+            self.ctx.emit("link_up", outage=round(outage, 3), paused=round(paused, 3), grace=self.grace)
             return ""
         dead = link.dead()
         if dead:

@@ -94,6 +94,13 @@ class DriveLeaf(MissionLeaf):
     PROGRESS_STEP = 0.05  # [m] progress that resets the stuck timer
     FACE_PROGRESS = 0.05  # [rad] of the turn in place to face the target that resets it
 
+    @property
+    def stuck_clock(self) -> float:
+        """The stuck timer's clock [s]: the robot clock without the time the tree stood paused
+        through link outages (``MissionContext.paused``: the robot stood meanwhile, stopped
+        by its watchdog, which is not being stuck)."""
+        return self.ctx.clock - self.ctx.paused
+
     def start_drive(self, waypoints: np.ndarray, choose_turn: Callable[[float], float] | None = None) -> None:
         """Begin following ``waypoints`` (N, 2) [m]; ``choose_turn`` picks the way round of each
         turn in place, the final one to face the target too (see :class:`PurePursuit`)."""
@@ -102,7 +109,7 @@ class DriveLeaf(MissionLeaf):
         self._facing, self._face_way = False, 0.0
         self._arrived = False
         self._best = -1.0
-        self._best_at = self.ctx.clock
+        self._best_at = self.stuck_clock
         self._face_best = math.inf  # [rad] least turn left to face the target so far
         self._waiting_since: float | None = None
 
@@ -111,24 +118,24 @@ class DriveLeaf(MissionLeaf):
         self._choose_turn = None
         self._facing, self._face_way = False, 0.0
         self._arrived = True
-        self._best, self._best_at = -1.0, self.ctx.clock
+        self._best, self._best_at = -1.0, self.stuck_clock
         self._face_best = math.inf
         self._waiting_since = None
 
     def start_manoeuvre(self) -> None:
         """Begin a drive of the leaf's own that follows no path (a straight back-out or nudge):
         the stuck timer and the stale-sensing wait start now."""
-        self._best_at = self.ctx.clock
+        self._best_at = self.stuck_clock
         self._waiting_since = None
 
     def progressed(self) -> None:
         """The drive made progress: the stuck timer starts again."""
-        self._best_at = self.ctx.clock
+        self._best_at = self.stuck_clock
 
     def stuck(self) -> bool:
         """True once the drive made no progress for ``base.stuck_time`` (a wait for fresh
         sensing does not count)."""
-        return self.ctx.clock - self._best_at > self.ctx.robot.base.stuck_time
+        return self.stuck_clock - self._best_at > self.ctx.robot.base.stuck_time
 
     def stale_sensing(self) -> bool:
         """True when this tick's pose or scan is too old to drive on: the robot is stopped,
@@ -138,12 +145,12 @@ class DriveLeaf(MissionLeaf):
         pose_age, scan_age = self.ctx.sensing_ages()
         if pose_age <= limits.max_pose_age and scan_age <= limits.max_scan_age:
             if self._waiting_since is not None:
-                self._best_at += self.ctx.clock - self._waiting_since  # waiting is not being stuck
+                self._best_at += self.stuck_clock - self._waiting_since  # waiting is not being stuck
                 self._waiting_since = None
             return False
         self.ctx.link.stop()
         if self._waiting_since is None:
-            self._waiting_since = self.ctx.clock
+            self._waiting_since = self.stuck_clock
             self.emit("sensing_stale", pose_age=round(pose_age, 3), scan_age=round(scan_age, 3))
         old = P.POSE if pose_age > limits.max_pose_age else P.SCAN
         age = pose_age if old == P.POSE else scan_age
@@ -155,8 +162,8 @@ class DriveLeaf(MissionLeaf):
         """Send this tick's command; None when the robot made no progress for too long."""
         cmd = self.follower.command(self.ctx.pose_tuple(), self.ctx.dt)
         if cmd.progress > self._best + self.PROGRESS_STEP:
-            self._best, self._best_at = cmd.progress, self.ctx.clock
-        elif self.ctx.clock - self._best_at > self.ctx.robot.base.stuck_time:
+            self._best, self._best_at = cmd.progress, self.stuck_clock
+        elif self.stuck_clock - self._best_at > self.ctx.robot.base.stuck_time:
             self.ctx.link.stop()
             return None
         self.ctx.link.cmd_vel(cmd.v, cmd.w)
@@ -202,8 +209,8 @@ class DriveLeaf(MissionLeaf):
         err = turn_remaining(err, self._face_way)
         base = self.ctx.robot.base
         if abs(err) < self._face_best - self.FACE_PROGRESS:
-            self._face_best, self._best_at = abs(err), self.ctx.clock
-        elif self.ctx.clock - self._best_at > base.stuck_time:
+            self._face_best, self._best_at = abs(err), self.stuck_clock
+        elif self.stuck_clock - self._best_at > base.stuck_time:
             self.ctx.link.stop()
             return None
         # proportional turn, slow enough to stop within one tick at the angular acceleration

@@ -71,6 +71,9 @@ class MissionContext:
         rng: the executive's seeded random stream (random choice baseline)
         dt: tick period [s]
         truth: the scenario's true MOs, given to the informed reference only (``RevealTruth``)
+        paused: robot time the tree stood paused through link outages so far [s] (realtime:
+            the robot clock ran on meanwhile; lockstep: 0, the robot clock stops with the
+            link); set by the tick loop, skipped by the drive leaves' stuck timers
     """
 
     link: Link
@@ -84,6 +87,7 @@ class MissionContext:
     rng: np.random.Generator
     dt: float = CONTROL_DT
     truth: Sequence[Any] | None = None
+    paused: float = 0.0
     sensing: Sensing | None = None
     _deliberation: Stopwatch = field(default_factory=Stopwatch)
 

@@ -123,6 +123,8 @@ def test_a_short_router_outage_pauses_the_mission(tmp_path, router_and_robot, ou
     # the outage as the executive saw it: from the token's loss to the re-claim
     assert outage_s * 0.8 <= up[0]["outage"] < GRACE_S, up
     assert report["outages"] == [up[0]["outage"]]
+    # the robot clock ran on through it (the mission time counts it; the stuck timers skip it)
+    assert up[0]["paused"] >= outage_s * 0.8, up
     assert not _contacts_near(report, down[0]["t"], up[0]["outage"]), report["contacts"]
     print(f"\n{outage_s:.0f} s router outage: {up[0]['outage']:.2f} s without the robot, mission time "
           f"{report['mission_time']:.1f} s, {report['collisions']} contacts in all")
