@@ -19,8 +19,10 @@ Network faults (``robot.yaml`` ``link.grace``): the robot's liveliness token goi
 *down*, not yet a lost robot. :meth:`RobotLink.dead` asks the wire whether the robot process was
 seen to die (its own connection closed and its endpoint refuses: a ``kill -9`` over a direct
 link); otherwise the tick loop waits (:meth:`RobotLink.wait_back`) for the token to come back
-and :meth:`RobotLink.rejoin` re-claims the robot with the same holder token, on a wire that can
-(``can_rejoin``: the namo wire; a ROS 2 robot has no claim to tell the same process from a new one).
+and :meth:`RobotLink.rejoin` trusts it again once the wire has told the same robot process from
+a new one (``can_rejoin``): the namo wire re-claims with the same holder token (the grant's
+sensing key names the process), the ROS 2 wire checks that the pose publisher's token is back
+with the key it had (the key names its Zenoh session).
 
 The wire feeds the link through its ``on_*`` methods, inside :meth:`RobotLink.counting`:
 malformed, non-finite, oversized, stale or duplicate messages are dropped and counted in

@@ -160,6 +160,31 @@ def endpoint_refuses(endpoint: str | None, timeout: float = 0.5) -> bool:
         return False
 
 
+def transport_zids(session: zenoh.Session) -> set[str]:
+    """The Zenoh ids of the sessions ``session`` has a transport to now (its router or peer)."""
+    try:
+        return {str(t.zid) for t in session.info.transports()}
+    except zenoh.ZError:  # the session is closed
+        return set()
+
+
+def direct_peer_dead(session: zenoh.Session, zid: str, endpoint: str | None, close_wait: float) -> str:
+    """Why the robot process whose session ``zid`` is ``session``'s direct peer is known to be
+    gone, once its liveliness token went ("" when it may be a lost link): its connection closed
+    (within ``close_wait`` [s wall]) while its ``endpoint`` refuses connections (``kill -9``, a
+    crash: the kernel closed the socket and nothing listens), or its token went while its
+    connection stayed open (it withdrew it: it shut down). A hung robot (the kernel still
+    accepts) and a cut network look the same from here: a lost link, ridden through the grace."""
+    deadline = time.monotonic() + close_wait
+    while zid in transport_zids(session):
+        if time.monotonic() >= deadline:
+            return "it withdrew its liveliness token (it shut down)"
+        time.sleep(0.01)
+    if endpoint_refuses(endpoint):
+        return f"its connection closed and nothing listens at {endpoint} any more: the process is gone"
+    return ""
+
+
 def namo_link(connect: str, robot: str = P.DEFAULT_ROBOT, lease_ms: int | None = 1000,
               query_timeout: float = 5.0, zenoh_file: str | None = None,
               open_timeout_ms: int | None = None, take_over: bool = False,
@@ -272,7 +297,7 @@ class NamoWire:
         grant, self.robot_zid = request_claim(
             self.session, self.robot, self._holder_id, take_over=self.take_over,
             timeout=max(1.0, min(self.query_timeout, deadline - time.monotonic())))
-        self.direct = self.robot_zid is not None and self.robot_zid in self._transport_zids()
+        self.direct = self.robot_zid is not None and self.robot_zid in transport_zids(self.session)
         self._granted(grant)
         if grant.previous:
             log.warning("took the robot over from %s", grant.previous)
@@ -290,32 +315,15 @@ class NamoWire:
             self.link.expect(name, next_seq)
         self.link.on_statuses("claim status", grant.statuses)
 
-    def _transport_zids(self) -> set[str]:
-        """The Zenoh ids of the sessions this one has a transport to now (its router or peer)."""
-        try:
-            return {str(t.zid) for t in self.session.info.transports()}
-        except zenoh.ZError:  # the session is closed
-            return set()
-
     # ------------------------------------------------------------ network faults
 
     def peer_dead(self) -> str:
         """Why the robot process is known to be gone, once its token went ("" when it may be a
-        lost link). Only a direct link can tell: the robot's own connection closed while its
-        endpoint refuses connections (``kill -9``, a crash: the kernel closed the socket and
-        nothing listens), or its token went while its connection stayed open (it withdrew it:
-        it shut down). A closed connection to a router, a hung robot (the kernel still accepts)
-        and a cut network all look the same from here: a lost link, ridden through the grace."""
+        lost link). Only a direct link can tell (:func:`direct_peer_dead`); a closed connection
+        to a router looks like a lost link."""
         if not self.direct or self.robot_zid is None:
             return ""
-        deadline = time.monotonic() + self.DIRECT_CLOSE_WAIT
-        while self.robot_zid in self._transport_zids():
-            if time.monotonic() >= deadline:
-                return "it withdrew its liveliness token (it shut down)"
-            time.sleep(0.01)
-        if endpoint_refuses(self.endpoint):
-            return f"its connection closed and nothing listens at {self.endpoint} any more: the process is gone"
-        return ""
+        return direct_peer_dead(self.session, self.robot_zid, self.endpoint, self.DIRECT_CLOSE_WAIT)
 
     def rejoin(self, timeout: float) -> None:
         """Claim again with the same holder token once the robot's token is back: the robot
@@ -332,7 +340,7 @@ class NamoWire:
                         self.grant.lease, grant.lease)
         self.grant = grant
         self.robot_zid = zid or self.robot_zid
-        self.direct = self.robot_zid is not None and self.robot_zid in self._transport_zids()
+        self.direct = self.robot_zid is not None and self.robot_zid in transport_zids(self.session)
         self._granted(grant)
 
     @property

@@ -164,6 +164,12 @@ def entity_token(domain_id: int, session_id: str, node_id: int, entity_id: int, 
             f"{type_hash or rihs01(ros_type)}/{qos}")
 
 
+def token_session(token: str) -> str:
+    """The Zenoh session id a node's or entity's liveliness token names (its third chunk)."""
+    parts = token.split("/")
+    return parts[2] if len(parts) > 2 else ""
+
+
 def gid(token: str) -> bytes:
     """An entity's 16-byte GID, derived from its liveliness token as rmw_zenoh does (it uses
     XXH3-128; any stable 16-byte hash of the token serves: a GID only has to be unique)."""

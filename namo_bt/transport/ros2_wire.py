@@ -8,8 +8,12 @@ publishes it), ``/clock`` and the goal statuses, publishes ``cmd_vel``, calls th
 declares its node's and entities' liveliness tokens, so ROS 2's graph tools list it.
 
 The robot is alive while a publisher of ``amcl_pose`` has its liveliness token; once the last
-one goes the robot is lost (for good, as on the namo wire). ROS 2 has no leases: nothing is
-claimed, nothing is signed, and there is no lockstep clock. What stands in for the authority of
+one goes the link is down. A network outage is ridden through ``robot.yaml`` ``link.grace`` as
+on the namo wire (:meth:`Ros2Wire.rejoin`): an rmw_zenoh token names its Zenoh session and
+entity, so the publisher's token coming back with the key it had is the same node in the same
+process, and one with another key is a restarted node (:class:`RobotReplaced`); over a direct
+link a robot seen to die is lost at once (:func:`~namo_bt.transport.namo_wire.direct_peer_dead`).
+ROS 2 has no leases: nothing is claimed, nothing is signed, and there is no lockstep clock. What stands in for the authority of
 the namo wire is the GID in every sample's attachment: the first publisher heard on a topic is
 the robot's, and a sample from another one is dropped, counted ``foreign`` and named in
 :attr:`Sensing.conflict` (the mission fails on "conflicting sensing"). Samples without
@@ -27,8 +31,9 @@ import zenoh
 
 from namo_bt.transport import protocol as P
 from namo_bt.transport import ros2 as R
-from namo_bt.transport.link import LinkError, Lockstep, RobotLink, await_reply, close_session, open_session
-from namo_bt.transport.namo_wire import ZENOH_OPEN_TIMEOUT_MS
+from namo_bt.transport.link import (LinkError, Lockstep, RobotLink, RobotReplaced, await_reply, close_session,
+                                    open_session)
+from namo_bt.transport.namo_wire import ZENOH_OPEN_TIMEOUT_MS, NamoWire, direct_peer_dead, transport_zids
 
 log = logging.getLogger("namo_bt.ros2_link")
 
@@ -55,7 +60,7 @@ def ros2_link(connect: str, domain_id: int = 0, namespace: str = "", robot: str 
     if open_timeout_ms is None:
         open_timeout_ms = lease_ms if lease_ms is not None else ZENOH_OPEN_TIMEOUT_MS
     session = open_session(connect, lease_ms, open_timeout_ms, zenoh_file)
-    wire = Ros2Wire(session, domain, namespace, robot, query_timeout)
+    wire = Ros2Wire(session, domain, namespace, robot, query_timeout, endpoint=connect)
     return RobotLink(wire, query_timeout=query_timeout, claim_timeout=claim_timeout,
                      close_timeout=open_timeout_ms / 1000.0 + 0.5)
 
@@ -69,19 +74,24 @@ class Ros2Wire:
         namespace: the robot's ROS namespace (checked)
         robot: the namo robot id
         query_timeout: how long a service call may take [s]
+        endpoint: where the session connects (the robot, or a router): probed when the robot's
+            connection closes, to tell a dead robot from a lost link (None: never probed)
     """
 
     name = "ros2"
     streams = (R.POSE, R.SCAN, R.MARKERS)
     lockstep: Lockstep | None = None  # ROS 2 robots run on their own clock
-    # no claim: a node whose tokens come back cannot be told from a restarted one, so a lost
-    # token ends the mission at once, whatever link.grace says
-    can_rejoin = False
+    # no claim, but the publisher's token key names its session: the same key back is the same node
+    can_rejoin = True
     sensing_key: bytes | None = None  # ROS 2 nodes sign nothing (the truth's namo keys neither, here)
 
     def __init__(self, session: zenoh.Session, domain: int, namespace: str, robot: str = P.DEFAULT_ROBOT,
-                 query_timeout: float = 5.0):
+                 query_timeout: float = 5.0, endpoint: str | None = None):
         self.session = session
+        self.endpoint = endpoint
+        self.robot_zid: str | None = None  # the Zenoh id of the robot's session (its first pose publisher's token)
+        self.direct = False  # whether this session connects to the robot itself (no router between)
+        self._known_tokens: set[str] = set()  # the robot's pose publishers' tokens seen while the link was up
         self.domain, self.namespace = domain, namespace
         self.robot = robot
         self.query_timeout = query_timeout
@@ -133,6 +143,8 @@ class Ros2Wire:
         if not link.wait_alive(claim_timeout):
             raise LinkError(f"no ROS 2 robot: no publisher of {R.qualified(R.POSE, ns)} "
                             f"({R.POSE_TYPE}) in domain {dom} after {claim_timeout:.0f} s")
+        with self._lock:
+            self.direct = self.robot_zid is not None and self.robot_zid in transport_zids(s)
 
     def _entity(self, kind: str, name: str, typ: str, qos: str) -> str:
         """Declare one entity's liveliness token; returns its key (its GID is hashed from it)."""
@@ -149,6 +161,10 @@ class Ros2Wire:
         with self._lock:
             if sample.kind == zenoh.SampleKind.PUT:
                 self._robot_tokens.add(key)
+                if not self.link.lost:  # the robot's own; one that comes during an outage is judged by rejoin()
+                    self._known_tokens.add(key)
+                    if self.robot_zid is None:
+                        self.robot_zid = R.token_session(key)
                 present: bool | None = True
             else:
                 self._robot_tokens.discard(key)
@@ -250,12 +266,32 @@ class Ros2Wire:
         self.call(R.cancel_service(action), R.CANCEL_SRV, R.encode_cancel_request(goal_id))
 
     def peer_dead(self) -> str:
-        """Nothing to tell a dead node from a lost link by here (no rejoin either)."""
-        return ""
+        """Why the robot process is known to be gone, once its token went ("" when it may be a
+        lost link): only a direct link can tell (:func:`direct_peer_dead`)."""
+        if not self.direct or self.robot_zid is None:
+            return ""
+        return direct_peer_dead(self.session, self.robot_zid, self.endpoint, NamoWire.DIRECT_CLOSE_WAIT)
 
     def rejoin(self, timeout: float) -> None:
-        """Not on this wire (:attr:`can_rejoin`)."""
-        raise LinkError("the ros2 wire cannot rejoin a robot (no claim tells a restarted node from the same one)")
+        """Trust the robot again once its pose publisher's token is back (``timeout`` [s]: how
+        long to wait for it): the same token key is the same node in the same Zenoh session
+        (its topics' GIDs, hashed from their tokens, are the ones pinned); only other keys are a
+        restarted node (:class:`RobotReplaced`: its clock and odometry are not this mission's).
+        Nothing to re-claim: ROS 2 has no leases."""
+        deadline = time.monotonic() + timeout
+        while True:
+            with self._lock:
+                present = set(self._robot_tokens)
+                same = bool(present & self._known_tokens)
+            if same:
+                return
+            if present:
+                raise RobotReplaced(f"a new {R.qualified(R.POSE, self.namespace)} publisher answers (its liveliness "
+                                    "token is not the one before the outage: a restarted node), whose clock and "
+                                    "odometry are not this mission's")
+            if time.monotonic() >= deadline:
+                raise LinkError(f"no {R.qualified(R.POSE, self.namespace)} publisher is back")
+            time.sleep(0.01)
 
     def close(self, timeout: float | None) -> None:
         """Withdraw the node's and entities' tokens, then close the session within ``timeout`` [s]."""

@@ -1,6 +1,7 @@
 """The ros2 wire between real processes: an independent rmw_zenoh-wire peer (zenoh-ros2-sdk)
 sees the executive's node, topics and cmd_vel; malformed and foreign samples are dropped and
-counted; a whole room mission runs on the ros2 wire against ``namo-sim --wire ros2``."""
+counted; a cut link is ridden through and a restarted node is not trusted (issue 29); a whole
+room mission runs on the ros2 wire against ``namo-sim --wire ros2``."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import threading
 import time
 from pathlib import Path
 
+import pytest
 import zenoh
 from rosbags.typesys import Stores, get_typestore
 
@@ -17,7 +19,9 @@ from namo_bt.transport import protocol as P
 from namo_bt.transport import ros2 as R
 from namo_bt.mission import MissionOptions, run_mission
 from namo_bt.robot_process import free_port
+from namo_bt.transport.link import RobotReplaced
 from namo_bt.transport.ros2_wire import ros2_link
+from netfaults import LinkProxy
 from peers import msg_definitions, wait_ready
 
 
@@ -113,9 +117,10 @@ class FakeRobot:
     """A ROS 2 robot in this process: a Zenoh peer on loopback with an ``amcl_pose`` publisher
     (its liveliness token and rmw_zenoh's attachment), to feed the link exact bytes."""
 
-    def __init__(self):
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
-        self.session = zenoh.open(P.zenoh_session_config(P.zenoh_config(listen=[self.endpoint])))
+    def __init__(self, endpoint: str | None = None, lease_ms: int | None = None):
+        self.endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
+        self.session = zenoh.open(P.zenoh_session_config(P.zenoh_config(listen=[self.endpoint],
+                                                                        lease_ms=lease_ms)))
         zid = str(self.session.info.zid())
         self.token_key = R.entity_token(0, zid, 0, 1, "MP", "fake_robot", R.POSE, R.POSE_TYPE)
         self.gid = R.gid(self.token_key)
@@ -172,6 +177,55 @@ def test_malformed_unattached_and_foreign_samples_are_dropped_and_counted():
         if link is not None:
             link.close()
         robot.close()
+
+
+def test_a_cut_link_is_ridden_through_and_a_restarted_node_is_not_trusted():
+    """Through a TCP proxy that cuts the link (both sides with a 1 s Zenoh lease): the pose
+    publisher's token goes at the lease; back after the cut with the key it had, it is the
+    same node, and the link trusts it again. A new node answering after a second cut (its
+    session, so its token key, is another) is a replaced robot."""
+    robot = FakeRobot(lease_ms=1000)
+    proxy = LinkProxy(int(robot.endpoint.rsplit(":", 1)[1]))
+    link = None
+
+    def pose_after(seq: int, x: float) -> bool:
+        """Put poses from ``seq`` on until one at ``x`` [m] is read (bounded)."""
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            robot.put(R.encode_pose(P.Pose(float(seq), 0, x, 0.0, 0.0)), seq)
+            seq += 1
+            if _wait(lambda: (link.snapshot().pose or P.Pose(0, 0, -1, 0, 0)).x == x, 0.1):
+                return True
+        return False
+
+    try:
+        link = ros2_link(proxy.endpoint, lease_ms=1000, claim_timeout=10.0)
+        assert link.can_rejoin
+        assert pose_after(1, 1.0)
+        proxy.cut()
+        assert _wait(lambda: link.lost, 10.0), "the cut was not noticed at the lease"
+        assert link.dead() == "", "a cut link is not a dead robot (the proxy still accepts)"
+        time.sleep(0.5)
+        proxy.restore()
+        assert link.wait_back(15.0), "the pose publisher's token did not come back"
+        outage = link.rejoin(5.0)
+        assert 0.5 < outage < 15.0 and link.alive and not link.lost
+        assert pose_after(1000, 2.0), "no pose read after the rejoin"
+
+        proxy.cut()  # a second outage, in which the robot process is replaced
+        assert _wait(lambda: link.lost, 10.0)
+        robot.close()
+        robot = FakeRobot(endpoint=robot.endpoint, lease_ms=1000)
+        proxy.restore()
+        assert link.wait_back(15.0), "the new node's token did not come"
+        with pytest.raises(RobotReplaced):
+            link.rejoin(5.0)
+        assert "new /amcl_pose publisher" in link.dead() and link.lost
+    finally:
+        if link is not None:
+            link.close()
+        robot.close()
+        proxy.close()
 
 
 def test_room_mission_on_the_ros2_wire(tmp_path):
