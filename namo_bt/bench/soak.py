@@ -10,9 +10,16 @@ Writes into ``--out`` (default ``results/soak``): ``missions.csv`` (one row a mi
 seed, outcome, wall time [s] and mission time [s robot clock]), ``samples.csv`` (after which
 mission, each process's RSS [MB] and descriptors) and ``summary.json``: the growth of RSS and
 descriptors from the first sample (after mission 1: imports and caches loaded) to the last,
+the RSS growth after the warm-up (from the sample after mission :data:`WARMUP` to the last),
 and the mean wall time of the first and the last 20 missions. The aim (issue 29): RSS growth
 at most 30 MB over 200 missions, no descriptor growth, the last 20 no more than 10% slower
-than the first 20. A mission's run directory is removed once its row is written (200 of them
+than the first 20.
+
+Why a warm-up (``scripts/soak_memory.py`` measured it, docs/results.md): after mission 1 the
+Python heap stays flat (``tracemalloc``: 0.7 MB more kept after mission 20 than after mission
+1), but every mission allocates and frees tens of MB at once (``trajectory.png``'s savefig),
+and glibc keeps freed heap in its arenas, fragmented (``malloc_trim(0)`` gives 15-57 MB of it
+back): the executive's RSS rises over the first window of 20 missions, then has no trend. A mission's run directory is removed once its row is written (200 of them
 would only fill the disk), unless it failed.
 """
 
@@ -30,6 +37,7 @@ from typing import Any
 
 SAMPLE_EVERY = 20  # missions between two samples of memory and descriptors
 SEEDS = 20  # mission i runs seed i mod SEEDS: every window of 20 missions is the same set
+WARMUP = SEEDS  # missions before the second growth figure counts: every seed's peak met once
 AIM_RSS_MB = 30.0
 AIM_SLOWDOWN = 0.10
 
@@ -107,17 +115,23 @@ def _summary(rows: list[dict], samples: list[dict], scenario: str, strategy: str
     tail = [r["wall_time"] for r in rows[-window:]]
     mean_head, mean_tail = sum(head) / len(head), sum(tail) / len(tail)
     rss = {p: round(last[f"{p}_rss_mb"] - first[f"{p}_rss_mb"], 1) for p in ("executive", "robot")}
+    warm = next((x for x in samples if x["after"] >= WARMUP), None)
+    rss_warm = None if warm is None or warm is last else \
+        {p: round(last[f"{p}_rss_mb"] - warm[f"{p}_rss_mb"], 1) for p in ("executive", "robot")}
     fds = {p: last[f"{p}_fds"] - first[f"{p}_fds"] for p in ("executive", "robot")}
     slowdown = round(mean_tail / mean_head - 1.0, 3)
     summary: dict[str, Any] = {
         "missions": len(rows), "scenario": scenario, "strategy": strategy,
         "succeeded": sum(r["success"] for r in rows),
         "rss_growth_mb": rss, "fd_growth": fds,
+        # None until a sample after the warm-up and a later one exist
+        "warmup_missions": WARMUP, "rss_growth_after_warmup_mb": rss_warm,
         "first_window_wall_s": round(mean_head, 3), "last_window_wall_s": round(mean_tail, 3),
         "window": window, "slowdown": slowdown,
         "total_wall_s": round(sum(r["wall_time"] for r in rows), 1),
         "aims_met": {"rss": all(v <= AIM_RSS_MB for v in rss.values()), "fds": all(v <= 0 for v in fds.values()),
-                     "speed": slowdown <= AIM_SLOWDOWN},
+                     "speed": slowdown <= AIM_SLOWDOWN,
+                     "rss_after_warmup": None if rss_warm is None else all(v <= AIM_RSS_MB for v in rss_warm.values())},
     }
     return summary
 

@@ -171,9 +171,12 @@ def _draw_map(ax, knowledge, legend: _Legend) -> None:
     h, w = grid.shape
     ox, oy = grid.origin
     extent = (ox, ox + w * grid.resolution, oy, oy + h * grid.resolution)
-    img = np.ones((h, w, 3))
-    img[knowledge.explored.explored] = (0.85, 0.92, 1.0)
-    img[grid.occupied] = (0.35, 0.35, 0.35)
+    # RGBA bytes, not floats: matplotlib resamples an image to the figure's pixels in the
+    # image's own dtype, and float RGB made that a 63 MB transient at every savefig (measured,
+    # scripts/soak_memory.py), which glibc then kept in the executive's heap mission after mission
+    img = np.full((h, w, 4), 255, dtype=np.uint8)
+    img[knowledge.explored.explored, :3] = (217, 235, 255)  # (0.85, 0.92, 1.0)
+    img[grid.occupied, :3] = (89, 89, 89)  # 0.35 grey
     ax.imshow(img, origin="lower", extent=extent, interpolation="nearest")
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])

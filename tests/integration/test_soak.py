@@ -22,7 +22,8 @@ def test_a_tiny_soak_writes_its_figures(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["missions"] == summary["succeeded"] == 3
     assert set(summary["rss_growth_mb"]) == set(summary["fd_growth"]) == {"executive", "robot"}
-    assert summary["first_window_wall_s"] > 0 and set(summary["aims_met"]) == {"rss", "fds", "speed"}
+    assert summary["first_window_wall_s"] > 0 and set(summary["aims_met"]) == {"rss", "fds", "speed", "rss_after_warmup"}
+    assert summary["rss_growth_after_warmup_mb"] is None  # 3 missions: no sample after the warm-up
     rows = list(csv.DictReader((out / "missions.csv").open()))
     assert [int(row["seed"]) for row in rows] == [0, 1, 2]
     samples = list(csv.DictReader((out / "samples.csv").open()))
