@@ -283,7 +283,9 @@ class ActionLeaf(MissionLeaf):
         assert status is not None  # a final state was read from it
         ok = state == "succeeded"
         message = f"{self.ACTION} {state}: {status.get('reason', '')}".rstrip(": ")
-        done = self.finished(ok, status.get("reason", state))
+        # a canceled goal is told to the hook as "canceled", whatever words the robot used
+        # ("canceled by request"): it is no attempt (a lease that lapsed in an outage cancels it)
+        done = self.finished(ok, "canceled" if state == "canceled" else status.get("reason", state))
         return self.fail(self.FAILED, message) if done == Status.FAILURE else self._said(message, done)
 
     def _said(self, message: str, status: Status) -> Status:

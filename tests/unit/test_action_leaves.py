@@ -376,14 +376,16 @@ def test_a_load_with_a_belief_store_persists_the_attempt_and_takes_its_counts(tm
     store.close()
 
 
-def test_a_cancelled_load_is_no_attempt(tmp_path):
+@pytest.mark.parametrize("words", ["canceled", "canceled by request"])  # the second: sim/actions.py's
+def test_a_cancelled_load_is_no_attempt(tmp_path, words):
+    # e.g. the robot's lease lapsed in an outage, and the re-claim's grant tells the cancel
     robot = ScriptedRobot(STAND)
     root, ctx, k, events = _load(tmp_path, robot)
     alpha, beta = k.tracks[1].belief.alpha, k.tracks[1].belief.beta
     root.tick_once()
-    robot.answer("canceled", "canceled")
+    robot.answer("canceled", words)
     assert _tick(root, ctx, robot) == Status.FAILURE
-    assert root.feedback_message == "load canceled: canceled"
+    assert root.feedback_message == f"load canceled: {words}"
     track = k.tracks[1]
     assert track.attempts == 0 and (track.belief.alpha, track.belief.beta) == (alpha, beta)
     [load] = _of(events, "load")
