@@ -237,10 +237,17 @@ def test_a_load_that_ends_during_an_outage_is_known_at_the_re_claim(tmp_path):
         assert link.wait_ready(START_TIMEOUT_S)
         handle = link.load(7)
         assert handle.accepted, handle.reason
-        router.kill()  # at once: the load runs on, its end is published to nobody
+        # a witness on the robot's own endpoint (not through the router) sees the load end
+        ended: list[str] = []
+        witness = zenoh.open(P.zenoh_session_config(P.zenoh_config(listen=[], connect=[robot.endpoint],
+                                                                   mode="client")))
+        witness.declare_subscriber(P.action_key("load", "status"),
+                                   lambda s: ended.append(json.loads(s.payload.to_bytes())["state"]))
+        router.kill()  # at once: the load runs on, its end is published to nobody on the router
         wait_until(lambda: link.lost, 10.0, interval=0.01, message="the link saw the router go")
         assert (link.goal_status(handle) or {}).get("state", "pending") in ("pending", "running")
-        time.sleep(1.5)  # the load (1 s of robot time) ends in the outage
+        wait_until(lambda: "succeeded" in ended, 30.0, interval=0.02, message="the load ended in the outage")
+        witness.close()
         router.start()
         assert link.wait_back(GRACE_S + 5.0), "the robot's token did not come back"
         wait_until(lambda: _rejoined(link), 10.0, interval=0.05, message="the re-claim")
