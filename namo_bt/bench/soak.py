@@ -17,9 +17,9 @@ than the first 20.
 
 Why a warm-up (``scripts/soak_memory.py`` measured it, docs/results.md): after mission 1 the
 Python heap stays flat (``tracemalloc``: 0.7 MB more kept after mission 20 than after mission
-1), but every mission allocates and frees tens of MB at once (``trajectory.png``'s savefig),
-and glibc keeps freed heap in its arenas, fragmented (``malloc_trim(0)`` gives 15-57 MB of it
-back): the executive's RSS rises over the first window of 20 missions, then has no trend. A mission's run directory is removed once its row is written (200 of them
+1), but native memory outside it grows over the first window of 20 missions (glibc's kept
+heap, 15-57 MB of which ``malloc_trim(0)`` gives back, and more whose holder was not found),
+then has no trend: the growth after the window says whether anything keeps growing. A mission's run directory is removed once its row is written (200 of them
 would only fill the disk), unless it failed.
 """
 

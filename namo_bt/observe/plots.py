@@ -171,9 +171,8 @@ def _draw_map(ax, knowledge, legend: _Legend) -> None:
     h, w = grid.shape
     ox, oy = grid.origin
     extent = (ox, ox + w * grid.resolution, oy, oy + h * grid.resolution)
-    # RGBA bytes, not floats: matplotlib resamples an image to the figure's pixels in the
-    # image's own dtype, and float RGB made that a 63 MB transient at every savefig (measured,
-    # scripts/soak_memory.py), which glibc then kept in the executive's heap mission after mission
+    # RGBA bytes, not float RGB: savefig resamples the image to the figure's pixels, which
+    # from float RGB was a 63 MB transient (traced), from bytes 35 MB (docs/results.md, the soak)
     img = np.full((h, w, 4), 255, dtype=np.uint8)
     img[knowledge.explored.explored, :3] = (217, 235, 255)  # (0.85, 0.92, 1.0)
     img[grid.occupied, :3] = (89, 89, 89)  # 0.35 grey
