@@ -60,3 +60,13 @@ def test_a_path_of_turns_only_or_of_one_state():
     assert seg.face == float(HEADINGS[2]) and seg.vertices.tolist() == [_xy(5, 5)] and seg.index == (0, 2)
     (one,) = L.segments(LAT, [_s(5, 5, 3)])
     assert one.face is None and one.vertices.tolist() == [_xy(5, 5)] and one.index == (0, 0)
+
+
+def test_a_glance_one_step_aside_and_back_turns_there_and_back():
+    # between two moves: left one heading step and straight back (a reversal at the first
+    # and last turn of the run)
+    states = [_s(5, 5, 0), _s(5, 6, 0), _s(5, 6, 1), _s(5, 6, 0), _s(5, 7, 0)]
+    segs = L.segments(LAT, states)
+    assert [s.face for s in segs] == [float(HEADINGS[1]), float(HEADINGS[0]), None]
+    assert segs[0].vertices.tolist() == [_xy(5, 5), _xy(5, 6)] and segs[0].index == (0, 3)
+    assert segs[2].vertices.tolist() == [_xy(5, 6), _xy(5, 7)] and segs[2].index == (3, 4)
