@@ -37,7 +37,9 @@ import functools
 import logging
 import math
 import queue
+import sys
 import threading
+import traceback
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable, Protocol
@@ -268,6 +270,11 @@ class MissionRecorder:
         self._thread.join(CLOSE_TIMEOUT)
         if self._thread.is_alive():  # a slow disk: waited for once more when the process exits
             atexit.register(self._thread.join, CLOSE_TIMEOUT)
+            # where it waits, for the one who reads the log: seen once on a loaded machine after
+            # a Ctrl-C, not reproduced
+            frame = sys._current_frames().get(self._thread.ident or -1)
+            log.warning("recording: the bag writer thread is still at:\n%s",
+                        "".join(traceback.format_stack(frame)) if frame is not None else "(no frame)")
             self._say(f"the bag writer did not finish within {CLOSE_TIMEOUT:.0f} s: {self.path} "
                       "is finished when the process exits")
         if self.dropped:
