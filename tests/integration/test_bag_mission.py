@@ -207,7 +207,8 @@ def test_live_foxglove_during_a_mission_then_ctrl_c_leaves_a_readable_bag(tmp_pa
     report = json.loads((run / "report.json").read_text())
     assert report["reason"] == "interrupted"
     a, b = read_rosbags(run / "mission.mcap"), read_mcap(run / "mission.mcap")
-    assert len(a) == len(b) > 100
+    # the bag holds every message the live client got (and more): the SIGINT may come a few ticks in
+    assert len(a) == len(b) >= len(got.messages)
     assert [t for t, _, _, _ in a].count("/tf") == report["ticks"]
 
 
