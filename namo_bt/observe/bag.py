@@ -59,6 +59,8 @@ EXPLORED_PERIOD = 1.0  # [s robot clock] /explored at most this often (when it g
 BELIEF_POINTS = 32  # points of an outline (1.3 mm off the true ellipse of a 10 cm semi-axis)
 STATUS_NAMES = {0: "IDLE", 1: "RUNNING", 2: "SUCCESS", 3: "FAILURE", 4: "SKIPPED"}
 _STOP = ("stop",)
+WARM_UP_TIMEOUT = 30.0  # [s wall] a recorder waits for the codec's warm-up at most this long
+_warm_up_thread: threading.Thread | None = None  # the last warm_up(), waited for by a recorder
 
 
 class LiveSink(Protocol):
@@ -76,19 +78,41 @@ class LiveSink(Protocol):
 
 
 def warm_up() -> threading.Thread:
-    """Prepare the bag's codec (:func:`namo_bt.observe.rosmsg.warm_up`) in a daemon thread,
-    started now; the mission calls it before its robot process starts, which the main thread
-    waits for anyway. A failure here is met again, and said, when the bag is written."""
+    """Prepare the bag's codec (:func:`namo_bt.observe.rosmsg.warm_up`) and import the bag
+    writer's modules, in a daemon thread started now; the mission calls it before its robot
+    process starts, which the main thread waits for anyway. A :class:`MissionRecorder` made
+    after it waits for it (:data:`WARM_UP_TIMEOUT`). A failure here is met again, and said,
+    when the bag is written."""
 
     def run() -> None:
         try:
             R.warm_up()
+            import mcap.writer  # noqa: F401 - with zstandard: the writer thread then imports nothing
+
+            from namo_bt.observe import mcap_bag  # noqa: F401
         except Exception as exc:  # noqa: BLE001 - only a head start: the recorder says what fails
             log.info("recording: warm-up failed: %s: %s", type(exc).__name__, exc)
 
+    global _warm_up_thread
     thread = threading.Thread(target=run, name="mission-recorder-warm-up", daemon=True)
     thread.start()
+    _warm_up_thread = thread
     return thread
+
+
+def _wait_for_warm_up() -> None:
+    """Let the warm-up thread (if one runs) finish before the writer thread starts and the
+    tick loop encodes, so that no thread of the recorder imports a module while the mission
+    runs. Why: Ctrl-C and SIGTERM raise in the main thread wherever it is, and Python 3.11's
+    import locks are not safe against an exception raised while two threads import (CPython
+    gh-91351 fixed races of that code in 3.12). A Ctrl-C once left the writer thread waiting
+    for more than 30 s on a loaded machine (not reproduced); this is the likeliest cause the
+    code shows, and the writer's stack is logged if it happens again (:meth:`close`)."""
+    thread = _warm_up_thread
+    if thread is not None and thread.is_alive():
+        thread.join(WARM_UP_TIMEOUT)
+        if thread.is_alive():
+            log.warning("recording: the codec's warm-up still runs after %.0f s", WARM_UP_TIMEOUT)
 
 
 def _never_raises(method):
@@ -156,6 +180,7 @@ class MissionRecorder:
         self._stock: list[tuple[int, float, float]] = []
         if path is not None:
             self._open(path)
+        _wait_for_warm_up()
         # a daemon, finished by close() or at the latest when the interpreter exits (atexit
         # runs before daemon threads are stopped): a recorder never keeps a process alive
         self._thread = threading.Thread(target=self._run, name="mission-recorder", daemon=True)

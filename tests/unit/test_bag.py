@@ -276,3 +276,30 @@ def test_a_recorder_that_breaks_is_a_warning_not_a_failed_mission(tmp_path):
         recorder.tick(0.1 * i, None, None, (0.0, 0.0))  # raises inside: said once, nothing raised
     recorder.close()
     assert len(said) == 1 and "tick failed" in said[0] and "the mission goes on" in said[0], said
+
+
+def test_a_recorder_starts_writing_only_after_the_codecs_warm_up(tmp_path, monkeypatch):
+    """The writer thread and the tick loop import nothing while the mission runs: a recorder
+    made while the warm-up thread still works waits for it (a Ctrl-C beside two threads'
+    imports once left the writer waiting for ever)."""
+    from namo_bt.observe import bag
+
+    release = threading.Event()
+    slow = R.warm_up
+
+    def held_warm_up():
+        release.wait(5.0)
+        slow()
+
+    monkeypatch.setattr(R, "warm_up", held_warm_up)
+    thread = bag.warm_up()
+    timer = threading.Timer(0.3, release.set)
+    timer.start()
+    try:
+        recorder = MissionRecorder(tmp_path / "m.mcap")
+        assert not thread.is_alive(), "the recorder started before the warm-up finished"
+        recorder.close()
+    finally:
+        release.set()
+        timer.cancel()
+        thread.join(10.0)
