@@ -87,15 +87,14 @@ def markdown(summary: dict) -> str:
 
 def rows(run_dirs: list[Path]) -> list[dict]:
     """The missions' rows as ``namo-bench overall`` writes them (trial = seed; ``decisions``:
-    LaMB's plans)."""
+    the report's bypass-or-remove decisions, which LaMB does not make: its plans are counted
+    in :func:`summarise`)."""
     out = []
     for d in sorted(run_dirs):
         r = json.loads((d / "report.json").read_text())
         c = SimpleNamespace(experiment="overall", scenario=r["scenario"], strategy=r["strategy"],
                             seed=r["seed"], trial=r["seed"])
-        row = mission_row(c, r, d)
-        row["decisions"] = len(decisions(d))  # LaMB's decisions are its plans (no ``decision`` events)
-        out.append(row)
+        out.append(mission_row(c, r, d))
     return out
 
 
