@@ -56,10 +56,13 @@ def test_room_namounc_removes_the_mo_and_arrives(tmp_path):
 
 
 def test_room_priority_bypass_fails_by_the_time_limit(tmp_path):
-    result, events = _run(tmp_path, "room", strategy="priority_bypass", seed=1)
+    # the room with a 60 s limit (300 s in the shipped file): the same failure in a fifth of the run
+    scenario = tmp_path / "room-60s.yaml"
+    scenario.write_text("extends: room\nname: room-60s\ntime_limit: 60.0\n")
+    result, events = _run(tmp_path, str(scenario), strategy="priority_bypass", seed=1)
     assert result.exit_code == EXIT_FAILED
     assert not result.report["success"] and result.report["reason"] == "time limit"
-    assert result.report["mission_time"] == pytest.approx(300.0, abs=0.2)
+    assert result.report["mission_time"] == pytest.approx(60.0, abs=0.2)
     assert not _loads(events)
 
 
