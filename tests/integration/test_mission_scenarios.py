@@ -168,8 +168,13 @@ def test_warehouse_abde_blocks_every_way_so_bypassing_alone_fails_and_namounc_ar
     result, _ = _run(tmp_path, "warehouse-ABDE", seed=0, name="namounc")
     assert result.exit_code == EXIT_SUCCESS, result.report["reason"]
     assert any(d["choice"].startswith("remove:") for d in result.report["decisions"])
-    bypass, events = _run(tmp_path, "warehouse-ABDE", strategy="priority_bypass", seed=0, name="bypass")
+    # bypassing alone: every way is tried and found blocked until the limit (120 s here, not the
+    # shipped 300 s: NAMOUnc arrived in 75 s, and the failure is the same)
+    limited = tmp_path / "abde-120s.yaml"
+    limited.write_text("extends: warehouse-ABDE\nname: warehouse-ABDE-120s\ntime_limit: 120.0\n")
+    bypass, events = _run(tmp_path, str(limited), strategy="priority_bypass", seed=0, name="bypass")
     assert bypass.exit_code == EXIT_FAILED and not _loads(events)
+    assert bypass.report["reason"] == "time limit" and result.report["mission_time"] < 120.0
 
 
 def test_namounc_expected_removes_b_where_the_paper_bypasses_into_e(tmp_path):
