@@ -19,8 +19,11 @@ from __future__ import annotations
 import argparse
 import ctypes
 import gc
+import logging
+import os
 import shutil
 import sys
+import threading
 import time
 import tracemalloc
 from collections import Counter
@@ -59,6 +62,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="start tracemalloc after this mission (0: before the imports; tracing slows every allocation)")
     ap.add_argument("--frames", type=int, default=1, help="tracemalloc's frames a trace keeps")
     ap.add_argument("--no-trim", action="store_true", help="only measure what malloc_trim would free at the end")
+    ap.add_argument("--no-record", action="store_true", help="no mission.mcap (namo-mission --no-record)")
+    ap.add_argument("--trim-each", action="store_true",
+                    help="malloc_trim(0) after every mission, not only at the looks (what it does to the RSS)")
     args = ap.parse_args(argv)
     at = {int(a) for a in args.at.split(",") if a}
     out = Path(args.out)
@@ -77,14 +83,20 @@ def main(argv: list[str] | None = None) -> int:
             run_dir = out / "runs" / f"{i:04d}"
             t0 = time.perf_counter(), time.process_time()
             result = run_mission(MissionOptions(scenario=args.scenario, strategy="namounc", seed=seed, out=run_dir,
-                                                connect=robot.endpoint, reset=True, quiet=True))
+                                                connect=robot.endpoint, reset=True, quiet=True,
+                                                record=not args.no_record))
             wall, cpu = time.perf_counter() - t0[0], time.process_time() - t0[1]
             shutil.rmtree(run_dir, ignore_errors=True)
             n = i + 1
+            trimmed = trim() if args.trim_each and n not in at else None
             r = rollup()
             line = (f"after mission {n} (seed {seed}, {'ok' if result.report['success'] else result.report['reason']}, "
                     f"{wall:.1f} s wall, {cpu:.1f} s cpu): rss {r['Rss']:.1f} MB, anon {r.get('Anonymous', 0):.1f} MB, "
-                    f"file {r['Rss'] - r.get('Anonymous', 0):.1f} MB")
+                    f"file {r['Rss'] - r.get('Anonymous', 0):.1f} MB, {threading.active_count()} threads "
+                    f"({len(os.listdir('/proc/self/task'))} tasks), {len(logging.getLogger().handlers)} root handlers, "
+                    f"{len(os.listdir('/proc/self/fd'))} fds")
+            if trimmed is not None:
+                line += f", malloc_trim gave back {trimmed:.1f} MB before this rss"
             if n == args.trace_from and not args.no_trace and not tracemalloc.is_tracing():
                 tracemalloc.start(args.frames)  # what is allocated from now on and kept shows below
                 prev = tracemalloc.take_snapshot()

@@ -5,7 +5,7 @@
 ``--scenarios``, ``--estimator-config`` and ``--backend local|ray [--ray-address ADDR]``;
 ``calibration`` takes ``--strategy`` and ``--scenarios``; ``legs --from DIR[,DIR]`` fits the
 legs of ``namounc_expected`` on the missions of earlier runs (:mod:`namo_bt.bench.legs`);
-``soak --missions N`` runs N consecutive lockstep missions on one robot process and samples both
+``soak --missions N [--no-record]`` runs N consecutive lockstep missions on one robot process and samples both
 processes' memory and descriptors (:mod:`namo_bt.bench.soak`).
 """
 
@@ -81,6 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "calibration: scenario names or scenario files")
     parser.add_argument("--missions", type=_positive_int, default=200,
                         help="soak only: consecutive lockstep missions on one robot process (default 200)")
+    parser.add_argument("--no-record", action="store_true",
+                        help="soak only: no mission.mcap in the missions' run directories (as namo-mission "
+                        "--no-record), to tell the bag writer's share of the memory")
     parser.add_argument("--backend", choices=("local", "ray"), default="local",
                         help="experiments only: where the missions run: local processes (default) or Ray tasks "
                         "(pip install -e '.[cluster]')")
@@ -273,7 +276,7 @@ def run_soak_command(args: argparse.Namespace, parser: argparse.ArgumentParser) 
     """``namo-bench soak``: see :mod:`namo_bt.bench.soak`."""
     from namo_bt.bench.soak import main_soak
 
-    return main_soak(args.out, args.missions)
+    return main_soak(args.out, args.missions, record=not args.no_record)
 
 
 HANDLERS = {"perf": run_perf_command, "soak": run_soak_command, "legs": run_legs_command, "collect": run_collect_command,

@@ -56,9 +56,10 @@ def open_fds(pid: int) -> int:
 
 
 def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "namounc",
-             say=print) -> dict:
+             say=print, record: bool = True) -> dict:
     """Run ``missions`` consecutive lockstep missions on one robot process; write ``out``;
-    return the summary (see the module docstring)."""
+    return the summary (see the module docstring). ``record``: each mission writes its
+    ``mission.mcap`` (``--no-record``: none)."""
     from namo_bt.mission import MissionOptions, run_mission
     from namo_bt.robot_process import start_robot_process
 
@@ -72,7 +73,8 @@ def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "
             run_dir = out / "runs" / f"{i:04d}-{scenario}-{seed}"
             t0 = time.perf_counter()
             result = run_mission(MissionOptions(scenario=scenario, strategy=strategy, seed=seed, out=run_dir,
-                                                connect=robot.endpoint, reset=True, quiet=True))
+                                                connect=robot.endpoint, reset=True, quiet=True,
+                                                record=record))
             wall = time.perf_counter() - t0
             r = result.report
             rows.append({"mission": i + 1, "seed": seed, "success": int(bool(r["success"])),
@@ -96,6 +98,7 @@ def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "
     _write_csv(out / "missions.csv", rows)
     _write_csv(out / "samples.csv", samples)
     summary = _summary(rows, samples, scenario, strategy)
+    summary["record"] = record
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
@@ -136,9 +139,10 @@ def _summary(rows: list[dict], samples: list[dict], scenario: str, strategy: str
     return summary
 
 
-def main_soak(out: str | None, missions: int) -> int:
+def main_soak(out: str | None, missions: int, record: bool = True) -> int:
     """The command's body: run, print the summary."""
-    summary = run_soak(Path(out or "results/soak"), missions, say=lambda line: print(line, flush=True))
+    summary = run_soak(Path(out or "results/soak"), missions, say=lambda line: print(line, flush=True),
+                       record=record)
     print(json.dumps(summary, indent=2))
     return 0 if summary["succeeded"] == summary["missions"] else 1
 
