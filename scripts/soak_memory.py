@@ -41,6 +41,51 @@ def rollup() -> dict[str, float]:
     return out
 
 
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [(name, ctypes.c_size_t) for name in
+                ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks", "fordblks",
+                 "keepcost")]
+
+
+def mallinfo() -> dict[str, float]:
+    """glibc's ``mallinfo2()`` over all arenas [MB]: ``in_use`` (malloc'd blocks not freed,
+    mmapped ones too: what C code holds), ``free_kept`` (freed blocks glibc keeps in its heaps),
+    ``mmapped``; empty where there is no ``mallinfo2`` (glibc before 2.33)."""
+    try:
+        fn = ctypes.CDLL(None).mallinfo2
+    except AttributeError:
+        return {}
+    fn.restype = _MallInfo2
+    m = fn()
+    mb = 2.0 ** 20
+    return {"in_use": (m.uordblks + m.hblkhd) / mb, "free_kept": m.fordblks / mb, "mmapped": m.hblkhd / mb}
+
+
+def pymalloc_arenas() -> tuple[int, float]:
+    """Python's small-object allocator: its arenas now and the bytes in its used blocks [MB]
+    (``sys._debugmallocstats``, which writes to the C stderr: read back from a file)."""
+    import tempfile
+
+    with tempfile.TemporaryFile() as f:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(f.fileno(), 2)
+        try:
+            sys._debugmallocstats()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        f.seek(0)
+        text = f.read().decode(errors="replace")
+    arenas, used = 0, 0.0
+    for line in text.splitlines():
+        if line.startswith("# arenas allocated current"):
+            arenas = int(line.split("=")[-1].replace(",", ""))
+        elif line.startswith("# bytes in allocated blocks"):
+            used = int(line.split("=")[-1].replace(",", "")) / 2.0 ** 20
+    return arenas, used
+
+
 def trim() -> float:
     """RSS given back by glibc's ``malloc_trim(0)`` [MB] (freed heap kept in its arenas)."""
     before = rollup()["Rss"]
@@ -63,6 +108,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--frames", type=int, default=1, help="tracemalloc's frames a trace keeps")
     ap.add_argument("--no-trim", action="store_true", help="only measure what malloc_trim would free at the end")
     ap.add_argument("--no-record", action="store_true", help="no mission.mcap (namo-mission --no-record)")
+    ap.add_argument("--garbage", action="store_true",
+                    help="at each look, first what the cyclic garbage collector frees (by type; the bytes of "
+                    "the numpy arrays in it): what a mission left in reference cycles")
+    ap.add_argument("--collect-each", action="store_true",
+                    help="gc.collect() after every mission (before --trim-each's malloc_trim)")
     ap.add_argument("--trim-each", action="store_true",
                     help="malloc_trim(0) after every mission, not only at the looks (what it does to the RSS)")
     args = ap.parse_args(argv)
@@ -88,6 +138,8 @@ def main(argv: list[str] | None = None) -> int:
             wall, cpu = time.perf_counter() - t0[0], time.process_time() - t0[1]
             shutil.rmtree(run_dir, ignore_errors=True)
             n = i + 1
+            if args.collect_each:
+                gc.collect()
             trimmed = trim() if args.trim_each and n not in at else None
             r = rollup()
             line = (f"after mission {n} (seed {seed}, {'ok' if result.report['success'] else result.report['reason']}, "
@@ -103,7 +155,27 @@ def main(argv: list[str] | None = None) -> int:
             if n not in at:
                 print(line, flush=True)
                 continue
+            if args.garbage:
+                rss_before = rollup()["Rss"]
+                gc.set_debug(gc.DEBUG_SAVEALL)
+                found = gc.collect()
+                gc.set_debug(0)
+                kinds = Counter(type(o).__name__ for o in gc.garbage)
+                arrays = sum(o.nbytes for o in gc.garbage if type(o).__name__ == "ndarray" and o.base is None)
+                owners = Counter(type(o).__qualname__ for o in gc.garbage
+                                 if hasattr(o, "__dict__") and type(o).__module__.startswith("namo_bt"))
+                gc.garbage.clear()
+                gc.collect()
+                print(f"   cyclic garbage: {found} objects, numpy arrays owning {arrays / 2**20:.1f} MB; "
+                      f"rss {rss_before:.1f} -> {rollup()['Rss']:.1f} MB once freed; by type "
+                      f"{dict(kinds.most_common(10))}; namo_bt objects {dict(owners.most_common(15))}", flush=True)
             gc.collect()
+            mi = mallinfo()
+            if mi:
+                line += (f", malloc: in use {mi['in_use']:.1f} MB (mmapped {mi['mmapped']:.1f}), "
+                         f"freed but kept {mi['free_kept']:.1f} MB")
+            n_arenas, py_used = pymalloc_arenas()
+            line += f", pymalloc: {n_arenas} arenas, {py_used:.1f} MB in used blocks"
             new_mods = sorted(set(sys.modules) - mods)
             mods = set(sys.modules)
             line += f", {len(sys.modules)} modules (+{len(new_mods)})"

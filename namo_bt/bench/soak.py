@@ -31,6 +31,7 @@ import json
 import os
 import shutil
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -60,6 +61,7 @@ def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "
     """Run ``missions`` consecutive lockstep missions on one robot process; write ``out``;
     return the summary (see the module docstring). ``record``: each mission writes its
     ``mission.mcap`` (``--no-record``: none)."""
+    from namo_bt.bench.worker import release_mission_memory
     from namo_bt.mission import MissionOptions, run_mission
     from namo_bt.robot_process import start_robot_process
 
@@ -76,6 +78,7 @@ def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "
                                                 connect=robot.endpoint, reset=True, quiet=True,
                                                 record=record))
             wall = time.perf_counter() - t0
+            release_mission_memory()  # as an experiment's worker does between its missions
             r = result.report
             rows.append({"mission": i + 1, "seed": seed, "success": int(bool(r["success"])),
                          "reason": r["reason"], "wall_time": round(wall, 3), "mission_time": r["mission_time"]})
@@ -84,6 +87,8 @@ def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "
             if i == 0 or (i + 1) % SAMPLE_EVERY == 0 or i + 1 == missions:
                 sample = {"after": i + 1,
                           "executive_rss_mb": round(rss_mb(os.getpid()), 1), "executive_fds": open_fds(os.getpid()),
+                          # Python threads alive between missions: the bag writer's is joined
+                          "executive_threads": threading.active_count(),
                           "robot_rss_mb": round(rss_mb(robot.pid), 1), "robot_fds": open_fds(robot.pid)}
                 samples.append(sample)
                 # written as it goes: a soak cut short (a deadline, a signal) keeps its figures

@@ -7,6 +7,9 @@ The same body runs in a local pool process (``--backend local``) and in a Ray ta
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import gc
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +27,34 @@ def one_blas_thread() -> None:
     except ImportError:  # comes with scikit-learn; without it, BLAS keeps its default
         return
     threadpool_limits(1)
+
+
+@functools.lru_cache(maxsize=1)
+def _malloc_trim():
+    """glibc's ``malloc_trim``, or None where the C library has none (musl, macOS)."""
+    try:  # the C library the interpreter itself was linked with (no ldconfig to ask)
+        return getattr(ctypes.CDLL(None), "malloc_trim", None)
+    except OSError:
+        return None
+
+
+def release_mission_memory() -> None:
+    """Between two missions of one process: free what the mission left in reference cycles
+    (``gc.collect()``), then return to the system the C heap freed but kept by glibc
+    (``malloc_trim(0)``, where the C library has it).
+
+    Why (issue 29, docs/results.md "Network faults and the soak"): a mission ends with about
+    8000 objects in reference cycles (py_trees' parent and child links, matplotlib's figure
+    and its callbacks, the grids the leaves hold) and 40-45 MB of memory behind them, which
+    only the collector's rare full collection frees: several missions' worth piled up between
+    two. And a mission allocates and frees tens of MB of native memory at its peaks (the
+    trajectory picture's ``savefig``, the planners' grids, the bag's zstd chunks), which glibc
+    keeps. Both are done after a mission's report is written: no mission's figure changes.
+    Costs about 0.1 s a mission."""
+    gc.collect()
+    trim = _malloc_trim()
+    if trim is not None:
+        trim(0)
 
 
 @dataclass(frozen=True)
@@ -54,6 +85,7 @@ def iter_cells(cells: list[Cell], out_dir: str, estimator_config: str | None):
             r = run_mission(MissionOptions(scenario=c.scenario, strategy=c.strategy, seed=c.seed,
                                            out=run_dir, connect=robot.endpoint, reset=True, quiet=True,
                                            estimator_config=estimator_config)).report
+            release_mission_memory()
             yield mission_row(c, r, run_dir)
 
 
