@@ -11,7 +11,16 @@ seed ``i mod 20``, as in the soak.
     nice -n 10 .venv/bin/python scripts/soak_memory.py --missions 20 --at 1,5,20 --out /tmp/soakmem
 
 The look itself costs memory (tracemalloc's own tables: reported beside, not inside, the
-figures); ``--no-trace`` leaves tracemalloc off, for the RSS alone.
+figures); ``--no-trace`` leaves tracemalloc off, for the RSS alone. Each look runs
+``gc.collect()`` first: the Python heap it reports is what is still referenced, not what waits
+in reference cycles for the collector (``--garbage`` shows that: the objects and the RSS the
+collection frees). Each look also gives glibc's ``mallinfo2`` (blocks in use, freed but kept)
+and pymalloc's arenas. ``--collect-each`` / ``--trim-each``: ``gc.collect()`` /
+``malloc_trim(0)`` after every mission (what each does to the RSS). The soak itself calls
+:func:`namo_bt.bench.worker.release_mission_memory` between missions; this script does not,
+unless asked with both.
+
+    nice -n 10 .venv/bin/python scripts/soak_memory.py --missions 5 --at 2,3,4,5 --no-trace --no-trim --garbage
 """
 
 from __future__ import annotations

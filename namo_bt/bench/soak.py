@@ -8,18 +8,20 @@ resident memory (``VmRSS``) and open file descriptors (``/proc/<pid>/fd``).
 
 Writes into ``--out`` (default ``results/soak``): ``missions.csv`` (one row a mission: its
 seed, outcome, wall time [s] and mission time [s robot clock]), ``samples.csv`` (after which
-mission, each process's RSS [MB] and descriptors) and ``summary.json``: the growth of RSS and
+mission, each process's RSS [MB] and descriptors, the executive's Python threads) and ``summary.json``: the growth of RSS and
 descriptors from the first sample (after mission 1: imports and caches loaded) to the last,
 the RSS growth after the warm-up (from the sample after mission :data:`WARMUP` to the last),
 and the mean wall time of the first and the last 20 missions. The aim (issue 29): RSS growth
 at most 30 MB over 200 missions, no descriptor growth, the last 20 no more than 10% slower
 than the first 20.
 
-Why a warm-up (``scripts/soak_memory.py`` measured it, docs/results.md): after mission 1 the
-Python heap stays flat (``tracemalloc``: 0.7 MB more kept after mission 20 than after mission
-1), but native memory outside it grows over the first window of 20 missions (glibc's kept
-heap, 15-57 MB of which ``malloc_trim(0)`` gives back, and more whose holder was not found),
-then has no trend: the growth after the window says whether anything keeps growing. A mission's run directory is removed once its row is written (200 of them
+Between two missions it calls :func:`~namo_bt.bench.worker.release_mission_memory`, as an
+experiment's worker does: a mission ends with 40-45 MB in reference cycles (py_trees' links,
+matplotlib's figure) that only the collector's rare full collection frees, and glibc keeps the
+native heap a mission freed; without it the executive's RSS climbed by the garbage of several
+missions at a time (``scripts/soak_memory.py`` measured it, docs/results.md). The growth after
+a warm-up (every seed once) is reported beside the growth from mission 1, which includes the
+allocator's first fill. A mission's run directory is removed once its row is written (200 of them
 would only fill the disk), unless it failed.
 """
 

@@ -1,5 +1,6 @@
 """``namo-bench soak`` (issue 29, part 5) with a tiny N: the command runs consecutive lockstep
-missions on one robot process and writes its figures. The 200-mission soak itself is measured,
+missions on one robot process and writes its figures; a mission leaves no descriptor and no
+thread behind. The 200-mission soak itself is measured,
 not asserted (docs/results.md, results/soak/)."""
 
 from __future__ import annotations
@@ -28,4 +29,8 @@ def test_a_tiny_soak_writes_its_figures(tmp_path):
     assert [int(row["seed"]) for row in rows] == [0, 1, 2]
     samples = list(csv.DictReader((out / "samples.csv").open()))
     assert [int(s["after"]) for s in samples] == [1, 3]
+    # what a mission opens it closes: the Zenoh session's sockets, the bag file and its writer
+    # thread (each mission records mission.mcap), on both sides of the link
+    assert summary["fd_growth"] == {"executive": 0, "robot": 0}, samples
+    assert [int(s["executive_threads"]) for s in samples] == [1, 1], samples
     assert not list((out / "runs").glob("*")), "a mission that succeeded leaves no run directory"
