@@ -59,6 +59,9 @@ class MoTrack:
     attempts: int = 0
     moved_at: float = -math.inf
     cov_camera: np.ndarray | None = None  # the camera's part of ``cov``, fused (shared pose error)
+    # (mean bytes, cov bytes, confidence) -> Ellipse: the path check asks for every track's
+    # ellipse at every tick, and a belief changes only when a sighting is fused
+    _ellipses: dict = field(default_factory=dict, repr=False, compare=False)
 
     def moved(self, stamp: float) -> None:
         """The MO was picked up or put down at ``stamp``: older observations no longer apply."""
@@ -66,7 +69,13 @@ class MoTrack:
 
     def ellipse(self, confidence: float) -> observation.Ellipse:
         """The belief region at ``confidence`` (before dilation)."""
-        return observation.belief_ellipse(self.mean, self.cov, confidence)
+        key = (self.mean.tobytes(), self.cov.tobytes(), confidence)
+        ellipse = self._ellipses.get(key)
+        if ellipse is None:
+            if len(self._ellipses) > 8:
+                self._ellipses.clear()
+            ellipse = self._ellipses[key] = observation.belief_ellipse(self.mean, self.cov, confidence)
+        return ellipse
 
     def to_dict(self, confidence: float) -> dict:
         e = self.ellipse(confidence)

@@ -14,6 +14,7 @@ Minkowski sum of the ellipse and a disc (enlarging the semi-axes instead is not 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -27,6 +28,16 @@ __all__ = ["observe", "fuse", "belief_ellipse", "Ellipse", "check_covariance"]
 # bisection steps of the point-to-ellipse distance: the bracket [0, a·|y|] shrinks by 2^-64,
 # below the resolution of a float64 for every scale
 _BISECTION_STEPS = 64
+# [m per m of scale] how far a lower bound of a point's distance must clear a region's limit for
+# Ellipse.contains to decide the point without the bisection (its rounding is ~1e-15 relative)
+_DECIDED_SLACK = 1e-9
+
+
+@functools.lru_cache(maxsize=64)
+def _chi2_scale(confidence: float) -> float:
+    """``χ²₂(confidence)``: scipy's quantile, computed once per confidence (it costs ~0.3 ms,
+    and the world model asks for every MO's ellipse at every tick)."""
+    return float(chi2.ppf(confidence, 2))
 
 
 def _vector(name: str, value: object, n: int) -> np.ndarray:
@@ -164,32 +175,46 @@ class Ellipse:
         the root is bracketed in ``[0, a |y|]`` and found by a fixed number of vectorised
         bisection steps. Degenerate axes are the limit ``t → 0+`` and need no special case.
         """
-        y = self._local(points)
+        return self._distance_local(self._local(points))
+
+    def _distance_local(self, y: np.ndarray) -> np.ndarray:
+        """:meth:`distance` of points ``y`` (N, 2) already in the folded ellipse frame; each
+        row's value depends on that row alone (every operation is elementwise), so a subset of
+        rows gives the same bits as the whole."""
         a, b = self.semi_axes
         if a == 0.0:  # a point (the t → 0+ limit below, without the bisection's 64 passes)
             return np.hypot(y[:, 0], y[:, 1])
-        axes = np.array([a, b])
+        # the two axes as columns of their own, without broadcasting or a reduction: each step
+        # is a handful of elementwise operations (the same ones, in the same order, as the
+        # formulas above), and a step's numpy calls, not its arithmetic, are the cost
+        y0, y1 = y[:, 0].copy(), y[:, 1].copy()
+        a2, b2 = a * a, b * b
+        ay0, ay1 = a * y0, b * y1  # a_i y_i
+        # t >= 0, so a denominator t + a_i² can be 0 only where a_i² is (b = 0, a segment)
+        guard0, guard1 = not a2 > 0.0, not b2 > 0.0
+        lo = np.zeros(len(y0))
+        hi = a * np.hypot(y0, y1)
+        # one errstate for the whole bisection: entering it costs more than a step's arithmetic
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-            q = np.where(axes > 0.0, y / np.where(axes > 0.0, axes, 1.0), np.where(y > 0.0, np.inf, 0.0))
-            inside = np.sum(q * q, axis=1) <= 1.0
-        a2 = axes * axes
-        lo = np.zeros(len(y))
-        hi = a * np.hypot(y[:, 0], y[:, 1])
-        ay = axes * y  # a_i y_i
-        for _ in range(_BISECTION_STEPS):
+            q0 = y0 / a
+            q1 = y1 / b if b > 0.0 else np.where(y1 > 0.0, np.inf, 0.0)
+            inside = q0 * q0 + q1 * q1 <= 1.0
+            for _ in range(_BISECTION_STEPS):
+                t = 0.5 * (lo + hi)
+                r0 = ay0 / (t + a2)
+                if guard0:
+                    r0 = np.where(t + a2 > 0.0, r0, 0.0)
+                r1 = ay1 / (t + b2)
+                if guard1:
+                    r1 = np.where(t + b2 > 0.0, r1, 0.0)
+                positive = r0 * r0 + r1 * r1 - 1.0 > 0.0
+                lo = np.where(positive, t, lo)
+                hi = np.where(positive, hi, t)
             t = 0.5 * (lo + hi)
-            denom = t[:, None] + a2
-            with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-                r = np.where(denom > 0.0, ay / denom, 0.0)
-                f = np.sum(r * r, axis=1) - 1.0
-            lo = np.where(f > 0.0, t, lo)
-            hi = np.where(f > 0.0, hi, t)
-        t = 0.5 * (lo + hi)
-        denom = t[:, None] + a2
-        with np.errstate(divide="ignore", invalid="ignore"):
-            closest = np.where(denom > 0.0, a2 * y / denom, 0.0)
-        dist = np.hypot(y[:, 0] - closest[:, 0], y[:, 1] - closest[:, 1])
-        return np.where(inside, 0.0, dist)
+            d0, d1 = t + a2, t + b2
+            c0 = np.where(d0 > 0.0, a2 * y0 / d0, 0.0)
+            c1 = np.where(d1 > 0.0, b2 * y1 / d1, 0.0)
+        return np.where(inside, 0.0, np.hypot(y0 - c0, y1 - c1))
 
     def contains(self, points, margin: float = 0.0) -> np.ndarray:
         """Whether each point (N, 2) [m] lies in the ellipse dilated by ``margin`` [m].
@@ -201,7 +226,21 @@ class Ellipse:
         """
         margin = check_real("margin", margin, lo=0.0)
         tol = 1e-12 * max(1.0, margin, self.semi_axes[0])
-        return self.distance(points) <= margin + tol
+        limit = margin + tol
+        y = self._local(points)
+        a, b = self.semi_axes
+        # Points that are decided without the bisection (the same answer, far cheaper: a path
+        # check meets most points far from every region). The filled ellipse lies in the box
+        # |x| <= a, |y| <= b and in the disc |.| <= a, so the larger of the distances to those
+        # is a lower bound of the distance; a point whose bound exceeds the limit by far more
+        # than the bisection's rounding (1e-9 m against ~1e-15 relative) is outside.
+        box = np.hypot(np.maximum(y[:, 0] - a, 0.0), np.maximum(y[:, 1] - b, 0.0))
+        disc = np.hypot(y[:, 0], y[:, 1]) - a
+        undecided = np.maximum(box, disc) <= limit + _DECIDED_SLACK * (1.0 + a + limit)
+        out = np.zeros(len(y), dtype=bool)
+        if undecided.any():
+            out[undecided] = self._distance_local(y[undecided]) <= limit
+        return out
 
     def boundary(self, n: int = 64, margin: float = 0.0) -> np.ndarray:
         """``n`` points (n, 2) [m] on the boundary of the ellipse dilated by ``margin`` [m]
@@ -238,7 +277,7 @@ def belief_ellipse(mean, cov, confidence: float = 0.95) -> Ellipse:
     mu = _vector("mean", mean, 2)
     sigma = check_covariance("cov", cov, 2)
     conf = check_confidence("confidence", confidence)
-    scale = float(chi2.ppf(conf, 2))
+    scale = _chi2_scale(conf)
     evals, evecs = np.linalg.eigh(sigma)  # ascending
     evals = np.clip(evals, 0.0, None)
     major = evecs[:, 1]

@@ -155,6 +155,31 @@ def test_contains_matches_brute_force_dilation(a, ratio, angle, margin, seed):
     assert np.all(e.distance(pts)[inside] == 0.0)
 
 
+@settings(max_examples=80, deadline=None)
+@given(
+    st.one_of(st.just(0.0), st.floats(1e-6, 3.0)),
+    st.one_of(st.just(0.0), st.just(1.0), st.floats(1e-6, 1.0)),
+    st.floats(-math.pi / 2, math.pi / 2),
+    st.one_of(st.just(0.0), st.floats(0.0, 1.5)),
+    st.integers(0, 2**31),
+)
+def test_contains_is_the_distance_threshold_exactly(a, ratio, angle, margin, seed):
+    # contains decides far points by a bound, without the bisection: the answer must be the
+    # bisection's own, bit for bit, also for points at the limit (the world model's path check
+    # and the planning grid's regions are made from it, and lockstep missions repeat exactly)
+    e = Ellipse(np.array([0.3, -0.7]), (a, a * ratio), angle)
+    rng = np.random.default_rng(seed)
+    ext = a + margin + 0.5
+    pts = e.center + rng.uniform(-ext, ext, (300, 2))
+    rim = e.boundary(64, margin) + rng.normal(0.0, 1e-6, (64, 2))  # within 1 µm of the limit
+    pts = np.vstack([pts, rim, e.boundary(64, margin)])
+    tol = 1e-12 * max(1.0, margin, a)
+    assert np.array_equal(e.contains(pts, margin), e.distance(pts) <= margin + tol)
+    # a subset of the points gets the same distances, bit for bit (the bisection is per row)
+    d = e.distance(pts)
+    assert np.array_equal(e.distance(pts[::3]).view(np.int64), d[::3].view(np.int64))
+
+
 def test_enlarged_semi_axes_miss_points_of_the_dilation():
     e = Ellipse(np.zeros(2), (2.0, 0.5), 0.0)
     margin = 1.0
