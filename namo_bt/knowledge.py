@@ -183,14 +183,16 @@ class Knowledge:
         res = self.static.resolution
         steps = np.arange(0.0, UNKNOWN_RANGE, res)
         free = steps[None, :] < reach[:, None] - 2 * res
-        px = pose.x + np.cos(ang)[:, None] * steps[None, :]
-        py = pose.y + np.sin(ang)[:, None] * steps[None, :]
-        rows, cols = self.static.world_to_cell(np.stack([px[free], py[free]], axis=1))
+        cos, sin = np.cos(ang), np.sin(ang)
+        px = pose.x + cos[:, None] * steps[None, :]
+        py = pose.y + sin[:, None] * steps[None, :]
+        rows, cols = self.static.cells_of(px[free], py[free])
         inside = self.static.in_bounds(rows, cols)
-        self.unknown[rows[inside], cols[inside]] = False
+        # one flat index per cell: a 1-D put is far cheaper than two index arrays into the grid
+        np.put(self.unknown, rows[inside] * self.static.shape[1] + cols[inside], False)
         self._grown.clear()
         hit = np.isfinite(r) & (r < UNKNOWN_RANGE)
-        ends = np.stack([pose.x + r[hit] * np.cos(ang[hit]), pose.y + r[hit] * np.sin(ang[hit])], axis=1)
+        ends = np.stack([pose.x + r[hit] * cos[hit], pose.y + r[hit] * sin[hit]], axis=1)
         rows, cols = self.static.world_to_cell(ends)
         ok = self.static.in_bounds(rows, cols)
         rows, cols, ends = rows[ok], cols[ok], ends[ok]

@@ -64,6 +64,12 @@ class ExploredMap:
 
         ``occluders``: optional extra bool array of the grid's shape (e.g. known MOs).
         """
+        rows, cols, _flat, seen = self._samples(pose, occluders)
+        return rows[seen], cols[seen]
+
+    def _samples(self, pose: Any, occluders: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """The view's samples (rays x steps): their rows, cols, flat cell indices (0 outside
+        the grid) and whether each is seen."""
         x, y, th = (float(v) for v in np.asarray(pose, dtype=float).reshape(3))
         grid = self.grid
         half = 0.5 * self.horizontal_fov
@@ -71,26 +77,27 @@ class ExploredMap:
         s = self._s
         px = x + np.cos(ang)[:, None] * s[None, :]
         py = y + np.sin(ang)[:, None] * s[None, :]
-        rows, cols = grid.world_to_cell(np.stack([px.ravel(), py.ravel()], axis=1))
-        rows = rows.reshape(px.shape)
-        cols = cols.reshape(px.shape)
-        inside = grid.in_bounds(rows, cols)
-        rc = np.where(inside, rows, 0)
-        cc = np.where(inside, cols, 0)
-        block = grid.occupied[rc, cc]
+        rows, cols = grid.cells_of(px, py)
+        n_rows, n_cols = grid.shape
+        inside = (rows >= 0) & (rows < n_rows) & (cols >= 0) & (cols < n_cols)  # in_bounds
+        # flat indices (outside cells read cell 0, then count as blocked): a 1-D take is far
+        # cheaper than indexing the 2-D grid with two index arrays
+        flat = rows * n_cols + cols
+        flat[~inside] = 0
+        block = grid.occupied.ravel().take(flat)
         if occluders is not None:
-            block = block | np.asarray(occluders, dtype=bool)[rc, cc]
+            block |= np.asarray(occluders, dtype=bool).ravel().take(flat)
         block |= ~inside
         # a sample is seen when no earlier sample on its ray was blocked (the blocker is seen)
         before = np.zeros_like(block)
         before[:, 1:] = np.logical_or.accumulate(block, axis=1)[:, :-1]
         seen = ~before & inside
-        return rows[seen], cols[seen]
+        return rows, cols, flat, seen
 
     def update(self, pose: Any, occluders: np.ndarray | None = None) -> None:
         """Mark the cells in view from ``pose`` explored."""
-        rows, cols = self.visible_cells(pose, occluders)
-        self.explored[rows, cols] = True
+        _rows, _cols, flat, seen = self._samples(pose, occluders)
+        np.put(self.explored, flat[seen], True)
 
     def is_explored(self, points: Any) -> np.ndarray:
         """bool (N,): world points (N, 2) [m] in explored cells (outside the map: False)."""

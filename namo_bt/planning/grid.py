@@ -83,8 +83,14 @@ class OccupancyGrid:
     def world_to_cell(self, xy: Any) -> tuple[np.ndarray, np.ndarray]:
         """World points (N, 2) [m] -> (rows, cols) int arrays (may be out of bounds)."""
         p = np.asarray(xy, dtype=float).reshape(-1, 2)
-        cols = np.floor((p[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
-        rows = np.floor((p[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
+        return self.cells_of(p[:, 0], p[:, 1])
+
+    def cells_of(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World coordinates ``x``, ``y`` [m] (float arrays of one shape, any shape) -> (rows,
+        cols) int arrays of that shape (may be out of bounds); for a fan of rays, without
+        stacking them into points first."""
+        cols = np.floor((x - self.origin[0]) / self.resolution).astype(np.int64)
+        rows = np.floor((y - self.origin[1]) / self.resolution).astype(np.int64)
         return rows, cols
 
     def cell_to_world(self, rows: Any, cols: Any) -> np.ndarray:
