@@ -100,6 +100,11 @@ class _Legend:
         self.add(name, Patch(**style))
 
 
+#: a label's alignment by the sign of its offset: x (1 right of its point, -1 left), y (1 above)
+_ALIGN_X = {1: "left", -1: "right", 0: "center"}
+_ALIGN_Y = {1: "bottom", -1: "top", 0: "center"}
+
+
 @dataclass
 class _Labels:
     """Places text boxes near their point where they overlap the fewest boxes placed before
@@ -119,23 +124,39 @@ class _Labels:
     def place(self, text: str, xy, **style):
         """Annotate ``xy`` (data coordinates) with ``text`` at the least covered offset."""
         inside = self.ax.get_window_extent(self.renderer)  # type: ignore[attr-defined]
+        # the candidates are measured on two probe annotations (with and without the leader
+        # line) moved from offset to offset, then the one chosen is made afresh: the same boxes
+        # and the same picture as an annotation made and removed per candidate, at a fraction
+        # of the cost (making one is most of a candidate's cost)
+        probes: dict[bool, object] = {}
         best = None
         for r in self.DISTANCES:
             for dx, dy in self.DIRECTIONS:
-                ann = self._annotation(text, xy, (dx * r, dy * r), r, style)
-                box = ann.get_window_extent(self.renderer)
+                box = self._measure(probes, text, xy, (dx * r, dy * r), r, style)
                 score = sum(_overlap(box, b) for b in self.boxes) + 4 * _outside(box, inside) + r
                 if best is None or score < best[0]:
-                    if best is not None:
-                        best[1].remove()
-                    best = (score, ann, box)
-                else:
-                    ann.remove()
+                    best = (score, (dx * r, dy * r), r, box)
             if best is not None and best[0] <= r:  # nothing covered at this distance
                 break
         assert best is not None
-        self.boxes.append(best[2].expanded(1.05, 1.1))
-        return best[1]
+        for probe in probes.values():
+            probe.remove()  # type: ignore[attr-defined]
+        self.boxes.append(best[3].expanded(1.05, 1.1))
+        return self._annotation(text, xy, best[1], best[2], style)
+
+    def _measure(self, probes: dict, text, xy, offset, r, style):
+        """The window extent of ``text`` annotated at ``offset`` [points] (a probe annotation
+        moved there: the same box as a new one)."""
+        arrow = r > 8
+        ann = probes.get(arrow)
+        if ann is None:
+            ann = probes[arrow] = self._annotation(text, xy, offset, r, style)
+        else:
+            dx, dy = offset
+            ann.xyann = offset
+            ann.set_horizontalalignment(_ALIGN_X[(dx > 0) - (dx < 0)])
+            ann.set_verticalalignment(_ALIGN_Y[(dy > 0) - (dy < 0)])
+        return ann.get_window_extent(self.renderer)
 
     def avoid(self, xy, size: float = 12.0) -> None:
         """Keep labels off a marker at ``xy`` (data coordinates), ``size`` points across."""
@@ -147,8 +168,7 @@ class _Labels:
 
     def _annotation(self, text, xy, offset, r, style):
         dx, dy = offset
-        ha = "left" if dx > 0 else "right" if dx < 0 else "center"
-        va = "bottom" if dy > 0 else "top" if dy < 0 else "center"
+        ha, va = _ALIGN_X[(dx > 0) - (dx < 0)], _ALIGN_Y[(dy > 0) - (dy < 0)]
         arrow = dict(arrowstyle="-", color="0.3", lw=0.6) if r > 8 else None
         style = {"bbox": dict(boxstyle="square,pad=0.15", fc="white", ec="none", alpha=0.75), **style}
         return self.ax.annotate(text, xy, xytext=offset, textcoords="offset points",  # type: ignore[attr-defined]
