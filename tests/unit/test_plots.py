@@ -90,3 +90,24 @@ def test_the_picture_has_a_legend_entry_for_every_symbol(tmp_path, monkeypatch):
                    "MO at the end", "belief region (95%), seen", "belief region (95%), removed",
                    "kept out of", "stock pose", "load attempt failed", "contact", "decision"):
         assert any(n.startswith(symbol) for n in names), (symbol, names)
+
+
+def test_labels_leave_one_annotation_each_with_the_box_they_were_placed_by():
+    # the candidates of a label are measured on probe annotations: none may stay on the axes,
+    # and the box a label is placed by (that later labels avoid) is its annotation's own
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from namo_bt.observe.plots import _Labels
+
+    fig, ax = plt.subplots(figsize=(6, 6))
+    ax.set_xlim(0, 10)
+    ax.set_ylim(0, 10)
+    labels = _Labels(fig, ax)
+    anns = [labels.place(f"label number {i}", (5.0, 5.0), fontsize=7) for i in range(10)]
+    assert list(ax.texts) == anns
+    for ann, box in zip(anns, labels.boxes, strict=True):
+        assert ann.get_window_extent(labels.renderer).expanded(1.05, 1.1).bounds == box.bounds
+    plt.close(fig)
