@@ -59,6 +59,9 @@ class MoTrack:
     attempts: int = 0
     moved_at: float = -math.inf
     cov_camera: np.ndarray | None = None  # the camera's part of ``cov``, fused (shared pose error)
+    # (mean bytes, cov bytes, confidence) -> Ellipse: the path check asks for every track's
+    # ellipse at every tick, and a belief changes only when a sighting is fused
+    _ellipses: dict = field(default_factory=dict, repr=False, compare=False)
 
     def moved(self, stamp: float) -> None:
         """The MO was picked up or put down at ``stamp``: older observations no longer apply."""
@@ -66,7 +69,13 @@ class MoTrack:
 
     def ellipse(self, confidence: float) -> observation.Ellipse:
         """The belief region at ``confidence`` (before dilation)."""
-        return observation.belief_ellipse(self.mean, self.cov, confidence)
+        key = (self.mean.tobytes(), self.cov.tobytes(), confidence)
+        ellipse = self._ellipses.get(key)
+        if ellipse is None:
+            if len(self._ellipses) > 8:
+                self._ellipses.clear()
+            ellipse = self._ellipses[key] = observation.belief_ellipse(self.mean, self.cov, confidence)
+        return ellipse
 
     def to_dict(self, confidence: float) -> dict:
         e = self.ellipse(confidence)
@@ -174,14 +183,16 @@ class Knowledge:
         res = self.static.resolution
         steps = np.arange(0.0, UNKNOWN_RANGE, res)
         free = steps[None, :] < reach[:, None] - 2 * res
-        px = pose.x + np.cos(ang)[:, None] * steps[None, :]
-        py = pose.y + np.sin(ang)[:, None] * steps[None, :]
-        rows, cols = self.static.world_to_cell(np.stack([px[free], py[free]], axis=1))
+        cos, sin = np.cos(ang), np.sin(ang)
+        px = pose.x + cos[:, None] * steps[None, :]
+        py = pose.y + sin[:, None] * steps[None, :]
+        rows, cols = self.static.cells_of(px[free], py[free])
         inside = self.static.in_bounds(rows, cols)
-        self.unknown[rows[inside], cols[inside]] = False
+        # one flat index per cell: a 1-D put is far cheaper than two index arrays into the grid
+        np.put(self.unknown, rows[inside] * self.static.shape[1] + cols[inside], False)
         self._grown.clear()
         hit = np.isfinite(r) & (r < UNKNOWN_RANGE)
-        ends = np.stack([pose.x + r[hit] * np.cos(ang[hit]), pose.y + r[hit] * np.sin(ang[hit])], axis=1)
+        ends = np.stack([pose.x + r[hit] * cos[hit], pose.y + r[hit] * sin[hit]], axis=1)
         rows, cols = self.static.world_to_cell(ends)
         ok = self.static.in_bounds(rows, cols)
         rows, cols, ends = rows[ok], cols[ok], ends[ok]
