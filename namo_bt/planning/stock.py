@@ -137,14 +137,17 @@ def path_distance_field(window: OccupancyGrid, path_points: Any) -> np.ndarray:
 
 def clearance_field(static_grid: OccupancyGrid, r0: int, c0: int, shape: tuple[int, int], pad: int) -> np.ndarray:
     """Distance [m] from the cells [r0, r0+shape[0]) x [c0, c0+shape[1]) of ``static_grid`` to
-    its nearest occupied cell (the map edge counts as occupied), looking ``pad`` cells beyond.
+    its nearest occupied cell (the map edge counts as occupied), looking ``pad`` cells beyond:
+    a distance over ``pad`` cells is reported as ``pad`` cells (nothing nearer was seen).
 
     Centre-to-centre distance minus half a cell (to the obstacle cell's near side, roughly).
     """
     padded = np.pad(static_grid.occupied, pad + 1, constant_values=True)
     big = padded[r0 + 1 : r0 + shape[0] + 2 * pad + 1, c0 + 1 : c0 + shape[1] + 2 * pad + 1]
     dist = cv2.distanceTransform((~big).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    out = dist[pad : pad + shape[0], pad : pad + shape[1]].astype(float)
+    # the cap: with no occupied cell in sight OpenCV gives about 9.2e17 cells, and beyond pad
+    # cells an obstacle outside the looked-at square may be nearer than the one seen
+    out = np.minimum(dist[pad : pad + shape[0], pad : pad + shape[1]].astype(float), float(pad))
     return np.maximum(out - 0.5, 0.0) * static_grid.resolution
 
 
