@@ -233,7 +233,10 @@ class Lattice:
         o = self.static.origin
         a0, a1 = int((y - radius - o[1]) // self.vres), int((y + radius - o[1]) // self.vres)
         b0, b1 = int((x - radius - o[0]) // self.vres), int((x + radius - o[0]) // self.vres)
-        aa, bb = np.mgrid[max(a0, 0):min(a1, self.na - 1) + 1, max(b0, 0):min(b1, self.nb - 1) + 1]
+        a0, a1, b0, b1 = max(a0, 0), min(a1, self.na - 1), max(b0, 0), min(b1, self.nb - 1)
+        if a0 > a1 or b0 > b1:  # wholly off the map (np.mgrid refuses the negative extent)
+            return 0
+        aa, bb = np.mgrid[a0:a1 + 1, b0:b1 + 1]
         lox, loy = o[0] + bb * self.vres, o[1] + aa * self.vres
         nx = np.clip(x, lox, lox + self.vres)
         ny = np.clip(y, loy, loy + self.vres)

@@ -167,9 +167,9 @@ def test_the_cells_of_points_drop_those_off_the_map():
 
 
 @settings(max_examples=120, deadline=None)
-@given(st.floats(0.0, 1.999), st.floats(0.0, 1.999), st.floats(0.01, 0.7))
+@given(st.floats(-1.5, 3.5), st.floats(-1.5, 3.5), st.floats(0.01, 0.7))
 def test_a_disc_overlaps_the_cells_nearer_to_its_centre_than_its_radius(x, y, r):
-    # centres on the map (a footprint's are); a disc wholly off the map raises in np.mgrid
+    # centres on and off the 2 m map: a disc wholly off it overlaps no cell
     lat = _lattice()
     got = _cells(lat.disc(x, y, r), lat)
     want = set()
@@ -251,3 +251,9 @@ def test_cells_are_seen_once_the_explored_map_entered_their_free_space():
     quarter = np.zeros((40, 40), bool)
     quarter[0:1, 0:4] = True  # a quarter: neither
     assert not _lattice(static=quarter).occluder.any()
+
+
+def test_a_disc_wholly_off_the_map_overlaps_no_cell():
+    lat = _lattice()
+    assert lat.disc(-1.0, 1.0, 0.3) == lat.disc(1.0, 3.0, 0.5) == lat.disc(-1.0, -1.0, 0.2) == 0
+    assert lat.disc(-0.1, 1.0, 0.3) != 0  # reaching onto the map: the cells it overlaps
