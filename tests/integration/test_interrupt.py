@@ -40,7 +40,11 @@ def test_a_signal_stops_the_robot_and_writes_the_report(tmp_path, sig):
             wait_until(lambda: truth and abs(truth[-1]["v"]) > 0.2, 60.0, interval=0.02,
                        message="the robot drives")
             os.kill(mission.pid, sig)
-            _, stderr = mission.communicate(timeout=EXIT_TIMEOUT_S)
+            try:
+                _, stderr = mission.communicate(timeout=EXIT_TIMEOUT_S)
+            except subprocess.TimeoutExpired:  # say all it said: where the bag writer waits, if it logged that
+                mission.kill()
+                pytest.fail(f"no exit {EXIT_TIMEOUT_S:.0f} s after the signal; its stderr:\n{mission.communicate()[1]}")
             stopped_at = truth[-1]["stamp"]
             wait_until(lambda: truth[-1]["stamp"] >= stopped_at + 1.0, 30.0, interval=0.02,
                        message="truth keeps coming for 1 s of robot time")
