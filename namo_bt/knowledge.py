@@ -188,8 +188,7 @@ class Knowledge:
         py = pose.y + sin[:, None] * steps[None, :]
         rows, cols = self.static.cells_of(px[free], py[free])
         inside = self.static.in_bounds(rows, cols)
-        # one flat index per cell: a 1-D put is far cheaper than two index arrays into the grid
-        np.put(self.unknown, rows[inside] * self.static.shape[1] + cols[inside], False)
+        np.put(self.unknown, self.static.flat_index(rows[inside], cols[inside]), False)
         self._grown.clear()
         hit = np.isfinite(r) & (r < UNKNOWN_RANGE)
         ends = np.stack([pose.x + r[hit] * cos[hit], pose.y + r[hit] * sin[hit]], axis=1)

@@ -78,12 +78,9 @@ class ExploredMap:
         px = x + np.cos(ang)[:, None] * s[None, :]
         py = y + np.sin(ang)[:, None] * s[None, :]
         rows, cols = grid.cells_of(px, py)
-        n_rows, n_cols = grid.shape
-        inside = (rows >= 0) & (rows < n_rows) & (cols >= 0) & (cols < n_cols)  # in_bounds
-        # flat indices (outside cells read cell 0, then count as blocked): a 1-D take is far
-        # cheaper than indexing the 2-D grid with two index arrays
-        flat = rows * n_cols + cols
-        flat[~inside] = 0
+        inside = grid.in_bounds(rows, cols)
+        flat = grid.flat_index(rows, cols)
+        flat[~inside] = 0  # outside cells read cell 0, then count as blocked
         block = grid.occupied.ravel().take(flat)
         if occluders is not None:
             block |= np.asarray(occluders, dtype=bool).ravel().take(flat)

@@ -101,6 +101,11 @@ class OccupancyGrid:
         y = self.origin[1] + (r + 0.5) * self.resolution
         return np.stack([x, y], axis=1)
 
+    def flat_index(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Row-major cell numbers of (rows, cols) in bounds: one 1-D index into ``occupied``
+        (``ravel``, ``take``, ``np.put``) is far cheaper than two index arrays into the grid."""
+        return rows * self.shape[1] + cols
+
     def in_bounds(self, rows: Any, cols: Any) -> np.ndarray:
         r = np.asarray(rows)
         c = np.asarray(cols)
