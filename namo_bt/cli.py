@@ -12,6 +12,7 @@ from namo_bt.transport import protocol as P
 from namo_bt.transport.arguments import add_clock_arguments, add_wire_arguments
 from namo_bt.belief_store import default_state_dir
 from namo_bt.config import ConfigError
+from namo_bt import interrupts
 
 EXIT_BAD_INPUT = 2
 
@@ -69,9 +70,10 @@ def mission_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _interrupt(signum, frame) -> None:
+def _interrupt(signum: int) -> None:
     """Ctrl-C and SIGTERM end a mission alike: the tree is stopped, the robot stopped, the run
-    directory written with reason ``interrupted``; the exit code tells which (130, 143)."""
+    directory written with reason ``interrupted``; the exit code tells which (130, 143). Raised
+    where the tick loop can stop cleanly (:mod:`namo_bt.interrupts`)."""
     from namo_bt.mission import Interrupted
 
     raise Interrupted(signum)
@@ -97,8 +99,7 @@ def main(argv: list[str] | None = None) -> int:
                           domain_id=args.domain_id, namespace=args.namespace,
                           record=not args.no_record, foxglove=args.foxglove,
                           foxglove_address=args.foxglove_address, record_images=args.record_images)
-    signal.signal(signal.SIGTERM, _interrupt)
-    signal.signal(signal.SIGINT, _interrupt)
+    interrupts.install(_interrupt)
     try:
         result = run_mission(opts)
     except ConfigError as err:

@@ -53,7 +53,7 @@ from namo_bt.planning.grid import load_map
 from namo_bt.observe.recording import EventLog, ReportBuilder, SnapshotLog, TruthRecorder, jsonable
 from namo_bt.robot_process import RobotProcess, start_robot_process
 from namo_bt.belief_store import UNSAVED_FILE, BeliefStore
-from namo_bt import trees
+from namo_bt import interrupts, trees
 
 log = logging.getLogger("namo_bt.mission")
 
@@ -711,33 +711,35 @@ class TickLoop:
         self.link.wait_alive(TOKEN_TIMEOUT)  # the robot process's token, before its clock runs
         try:
             while not self.reason:
-                self.reason = self.advance()
-                if self.reason:
-                    break
-                sensing = self.ctx.refresh()
-                if self.first_clock is None:
-                    self.first_clock = sensing.clock
-                if not sensing.alive:
-                    self.reason = self.ride_out()
-                    continue  # back: a fresh step and snapshot before the tree ticks again
-                if self.authority(sensing):
-                    self.reason = self.authority(sensing)
-                elif self.sensing_lost(sensing):
-                    # alive but silent (all sensing dropped): not a lost robot, not a map problem
-                    self.reason = self.sensing_lost(sensing)
-                elif sensing.pose is None:
-                    if time.perf_counter() > deadline:
-                        self.reason = self._end(Failure.ROBOT_LOST, "robot lost")
-                else:
-                    if self.start_clock is None:
-                        self.start_clock = sensing.clock
-                        on_start()
-                    with self.ctx.deliberate():  # perception outside the tree, before it ticks
-                        self.perception.update(sensing)
-                    self.tick(sensing)
-                    self.reason = self.outcome()
-                if self.groot is not None:
-                    self.groot.poll()  # never blocks: answers what is waiting, with this tick's statuses
+                interrupts.raise_pending()  # a signal of the last tick, raised between two ticks
+                with interrupts.deferred():  # a signal now is only recorded (namo_bt.interrupts)
+                    self.reason = self.advance()
+                    if self.reason:
+                        break
+                    sensing = self.ctx.refresh()
+                    if self.first_clock is None:
+                        self.first_clock = sensing.clock
+                    if not sensing.alive:
+                        self.reason = self.ride_out()
+                        continue  # back: a fresh step and snapshot before the tree ticks again
+                    if self.authority(sensing):
+                        self.reason = self.authority(sensing)
+                    elif self.sensing_lost(sensing):
+                        # alive but silent (all sensing dropped): not a lost robot, not a map problem
+                        self.reason = self.sensing_lost(sensing)
+                    elif sensing.pose is None:
+                        if time.perf_counter() > deadline:
+                            self.reason = self._end(Failure.ROBOT_LOST, "robot lost")
+                    else:
+                        if self.start_clock is None:
+                            self.start_clock = sensing.clock
+                            on_start()
+                        with self.ctx.deliberate():  # perception outside the tree, before it ticks
+                            self.perception.update(sensing)
+                        self.tick(sensing)
+                        self.reason = self.outcome()
+                    if self.groot is not None:
+                        self.groot.poll()  # never blocks: answers what is waiting, with this tick's statuses
         except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: the run directory is still written
             self.interrupted = getattr(exc, "signum", signal.SIGINT)
             self.reason = self._end(Failure.INTERRUPTED, INTERRUPTED)

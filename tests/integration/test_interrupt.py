@@ -9,6 +9,7 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -94,3 +95,27 @@ def test_a_signal_during_start_up_writes_the_report(tmp_path, sig):
     report = json.loads((run / "report.json").read_text())
     assert report["success"] is False and report["reason"] == "interrupted" and report["started"] is False
     assert report["failure"] == "INTERRUPTED" and report["signal"] == signal.Signals(sig).name
+
+
+def test_a_process_that_hangs_after_a_signal_exits_with_every_threads_stack(tmp_path):
+    """namo_bt.interrupts' watchdog: whatever still hangs after a signal, the process exits
+    (1, faulthandler's) with every thread's stack on stderr."""
+    script = tmp_path / "hang.py"
+    script.write_text(textwrap.dedent("""
+        import signal, threading
+        from namo_bt import interrupts
+        interrupts.EXIT_WATCHDOG_S = 1.0
+        def raiser(signum):
+            raise KeyboardInterrupt(signum)
+        def stuck_for_ever():
+            lock = threading.Lock()
+            lock.acquire()
+            lock.acquire()
+        interrupts.install(raiser)
+        with interrupts.deferred():
+            signal.raise_signal(signal.SIGTERM)
+            stuck_for_ever()
+    """))
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1, done
+    assert "Timeout" in done.stderr and "stuck_for_ever" in done.stderr, done.stderr
