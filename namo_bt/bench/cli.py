@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from namo_bt.bench.worker import one_blas_thread
+from namo_bt.bench.worker import limit_malloc_arenas, one_blas_thread
 
 # subcommand -> the issue that implements it
 PENDING: dict[str, int] = {}
@@ -287,6 +287,7 @@ HANDLERS = {"perf": run_perf_command, "soak": run_soak_command, "legs": run_legs
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    limit_malloc_arenas()  # before any thread: this process's heaps and its workers' and robots'
     one_blas_thread()
     if args.command not in EXPERIMENTS:
         for flag, given in (("--backend ray", args.backend == "ray"), ("--ray-address", args.ray_address),

@@ -11,6 +11,7 @@ import ctypes
 import functools
 import gc
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,13 +30,34 @@ def one_blas_thread() -> None:
     threadpool_limits(1)
 
 
-@functools.lru_cache(maxsize=1)
-def _malloc_trim():
-    """glibc's ``malloc_trim``, or None where the C library has none (musl, macOS)."""
+#: glibc heaps (arenas) a process of an experiment may have, and mallopt's name for the limit
+MALLOC_ARENAS, M_ARENA_MAX = 2, -8
+
+
+@functools.lru_cache(maxsize=None)
+def _libc(name: str):
+    """The C library's function ``name``, or None where it has none (musl, macOS: no
+    ``malloc_trim``, no ``mallopt``'s glibc options)."""
     try:  # the C library the interpreter itself was linked with (no ldconfig to ask)
-        return getattr(ctypes.CDLL(None), "malloc_trim", None)
+        return getattr(ctypes.CDLL(None), name, None)
     except OSError:
         return None
+
+
+def limit_malloc_arenas() -> bool:
+    """At most :data:`MALLOC_ARENAS` glibc heaps in this process (``mallopt``) and in every
+    process it starts from now on (``MALLOC_ARENA_MAX``, unless the environment sets it).
+
+    Why (issue 29, docs/results.md "Network faults and the soak"): glibc gives a thread its own
+    heap while the others' are busy, up to 8 a core, and keeps what is freed in each. A
+    mission's Zenoh session and recorder run threads of their own, so an executive running
+    missions one after another spread its memory over ever more heaps: +42.7 MB of RSS over a
+    40-mission soak, against +3.1 MB with two heaps (the same missions, no slower). Call it
+    before threads start: a limit set later stops new heaps only. Returns whether this
+    process's C library took the limit (False without glibc)."""
+    os.environ.setdefault("MALLOC_ARENA_MAX", str(MALLOC_ARENAS))
+    mallopt = _libc("mallopt")
+    return mallopt is not None and mallopt(M_ARENA_MAX, MALLOC_ARENAS) == 1
 
 
 def release_mission_memory() -> None:
@@ -52,7 +74,7 @@ def release_mission_memory() -> None:
     keeps. Both are done after a mission's report is written: no mission's figure changes.
     Costs about 0.1 s a mission."""
     gc.collect()
-    trim = _malloc_trim()
+    trim = _libc("malloc_trim")
     if trim is not None:
         trim(0)
 
@@ -78,6 +100,7 @@ def iter_cells(cells: list[Cell], out_dir: str, estimator_config: str | None):
     from namo_bt.mission import MissionOptions, run_mission
     from namo_bt.robot_process import start_robot_process
 
+    limit_malloc_arenas()  # a Ray worker was not started by namo-bench; a local one inherits it
     out = Path(out_dir)
     with start_robot_process(cells[0].scenario, cells[0].seed, log_dir=out / "logs") as robot:
         for c in cells:

@@ -1,17 +1,20 @@
 """``release_mission_memory`` (issue 29's soak): between two missions of one process it frees
 what the mission left in reference cycles and returns to the system the C heap that glibc kept,
-and touches nothing still in use."""
+and touches nothing still in use; ``limit_malloc_arenas`` keeps new threads from making heaps
+of their own."""
 
 from __future__ import annotations
 
 import ctypes
 import gc
+import os
+import threading
 import weakref
 from pathlib import Path
 
 import numpy as np
 
-from namo_bt.bench.worker import release_mission_memory
+from namo_bt.bench.worker import MALLOC_ARENAS, limit_malloc_arenas, release_mission_memory
 
 
 def _rss_mb() -> float:
@@ -67,3 +70,52 @@ def test_freed_heap_is_given_back_and_live_blocks_kept():
         assert ctypes.string_at(blocks[-1], size) == b"\x01" * size  # the block in use untouched
     finally:
         libc.free(blocks[-1])
+
+
+def _heaps(libc, tmp_path: Path) -> int:
+    """glibc's arenas in this process, as ``malloc_info`` lists them."""
+    libc.fopen.restype = ctypes.c_void_p
+    libc.fopen.argtypes = [ctypes.c_char_p, ctypes.c_char_p]
+    libc.malloc_info.argtypes = [ctypes.c_int, ctypes.c_void_p]
+    libc.fclose.argtypes = [ctypes.c_void_p]
+    path = tmp_path / "malloc_info.xml"
+    fp = libc.fopen(str(path).encode(), b"w")
+    assert fp and libc.malloc_info(0, fp) == 0
+    libc.fclose(fp)
+    return path.read_text().count("<heap nr=")
+
+
+def test_threads_started_after_the_limit_make_no_new_heaps(tmp_path, monkeypatch):
+    """Each new thread's first malloc makes a heap of its own, up to 8 a core; after
+    ``limit_malloc_arenas`` they share at most two, and processes started from here are told so."""
+    monkeypatch.delenv("MALLOC_ARENA_MAX", raising=False)
+    libc = ctypes.CDLL("libc.so.6")
+    libc.malloc.restype = ctypes.c_void_p
+    libc.malloc.argtypes = [ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+    assert limit_malloc_arenas()
+    assert os.environ["MALLOC_ARENA_MAX"] == str(MALLOC_ARENAS)
+    before = _heaps(libc, tmp_path)
+    together = threading.Barrier(7)
+
+    def allocate():
+        block = libc.malloc(4096)
+        together.wait(10.0)  # all six hold a block at once: none can take over another's heap
+        together.wait(10.0)
+        libc.free(block)
+
+    threads = [threading.Thread(target=allocate) for _ in range(6)]
+    for t in threads:
+        t.start()
+    together.wait(10.0)
+    during = _heaps(libc, tmp_path)
+    together.wait(10.0)
+    for t in threads:
+        t.join(10.0)
+    assert during <= max(before, MALLOC_ARENAS), (before, during)
+
+
+def test_a_limit_the_environment_sets_is_kept(monkeypatch):
+    monkeypatch.setenv("MALLOC_ARENA_MAX", "4")
+    limit_malloc_arenas()
+    assert os.environ["MALLOC_ARENA_MAX"] == "4"
