@@ -7,11 +7,13 @@ the last 20 can be compared. Every 20 missions (and after the last) it samples b
 resident memory (``VmRSS``) and open file descriptors (``/proc/<pid>/fd``).
 
 Writes into ``--out`` (default ``results/soak``): ``missions.csv`` (one row a mission: its
-seed, outcome, wall time [s] and mission time [s robot clock]), ``samples.csv`` (after which
+seed, outcome, wall time [s], mission time [s robot clock] and the CPU seconds of the executive
+and of the robot process), ``samples.csv`` (after which
 mission, each process's RSS [MB] and descriptors, the executive's Python threads) and ``summary.json``: the growth of RSS and
 descriptors from the first sample (after mission 1: imports and caches loaded) to the last,
 the RSS growth after the warm-up (from the sample after mission :data:`WARMUP` to the last),
-and the mean wall time of the first and the last 20 missions. The aim (issue 29): RSS growth
+and the mean wall and CPU time of the first and the last 20 missions (the wall time of a
+shared machine moves with its load; the CPU time with the missions' work). The aim (issue 29): RSS growth
 at most 30 MB over 200 missions, no descriptor growth, the last 20 no more than 10% slower
 than the first 20.
 
@@ -53,6 +55,13 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
+def cpu_s(pid: int) -> float:
+    """CPU time process ``pid`` has used [s], all its threads, user and system
+    (``/proc/<pid>/stat`` fields 14 and 15)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def open_fds(pid: int) -> int:
     """How many file descriptors process ``pid`` has open."""
     return len(os.listdir(f"/proc/{pid}/fd"))
@@ -75,15 +84,17 @@ def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "
         for i in range(missions):
             seed = i % SEEDS
             run_dir = out / "runs" / f"{i:04d}-{scenario}-{seed}"
-            t0 = time.perf_counter()
+            t0, cpu0 = time.perf_counter(), (cpu_s(os.getpid()), cpu_s(robot.pid))
             result = run_mission(MissionOptions(scenario=scenario, strategy=strategy, seed=seed, out=run_dir,
                                                 connect=robot.endpoint, reset=True, quiet=True,
                                                 record=record))
             wall = time.perf_counter() - t0
+            cpu = (cpu_s(os.getpid()) - cpu0[0], cpu_s(robot.pid) - cpu0[1])
             release_mission_memory()  # as an experiment's worker does between its missions
             r = result.report
             rows.append({"mission": i + 1, "seed": seed, "success": int(bool(r["success"])),
-                         "reason": r["reason"], "wall_time": round(wall, 3), "mission_time": r["mission_time"]})
+                         "reason": r["reason"], "wall_time": round(wall, 3), "mission_time": r["mission_time"],
+                         "cpu_executive_s": round(cpu[0], 2), "cpu_robot_s": round(cpu[1], 2)})
             if r["success"]:
                 shutil.rmtree(run_dir, ignore_errors=True)
             if i == 0 or (i + 1) % SAMPLE_EVERY == 0 or i + 1 == missions:
@@ -117,19 +128,29 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
         writer.writerows(rows)
 
 
+def _window_means(rows: list[dict], window: int, *fields: str) -> tuple[float, float]:
+    """Mean over the first and over the last ``window`` missions of the sum of ``fields``."""
+    def mean(part: list[dict]) -> float:
+        return sum(sum(r[f] for f in fields) for r in part) / len(part)
+    return mean(rows[:window]), mean(rows[-window:])
+
+
 def _summary(rows: list[dict], samples: list[dict], scenario: str, strategy: str) -> dict:
-    """Growth from the first sample to the last, and the first and last windows' wall times."""
+    """Growth from the first sample to the last, and the first and last windows' wall and CPU
+    times."""
     first, last = samples[0], samples[-1]
     window = min(SEEDS, len(rows))
-    head = [r["wall_time"] for r in rows[:window]]
-    tail = [r["wall_time"] for r in rows[-window:]]
-    mean_head, mean_tail = sum(head) / len(head), sum(tail) / len(tail)
+    mean_head, mean_tail = _window_means(rows, window, "wall_time")
+    # on a shared machine the wall time also counts the other processes' turns; the CPU
+    # seconds of both processes are what a mission costs
+    cpu_head, cpu_tail = _window_means(rows, window, "cpu_executive_s", "cpu_robot_s")
     rss = {p: round(last[f"{p}_rss_mb"] - first[f"{p}_rss_mb"], 1) for p in ("executive", "robot")}
     warm = next((x for x in samples if x["after"] >= WARMUP), None)
     rss_warm = None if warm is None or warm is last else \
         {p: round(last[f"{p}_rss_mb"] - warm[f"{p}_rss_mb"], 1) for p in ("executive", "robot")}
     fds = {p: last[f"{p}_fds"] - first[f"{p}_fds"] for p in ("executive", "robot")}
     slowdown = round(mean_tail / mean_head - 1.0, 3)
+    cpu_slowdown = round(cpu_tail / cpu_head - 1.0, 3) if cpu_head > 0 else None
     summary: dict[str, Any] = {
         "missions": len(rows), "scenario": scenario, "strategy": strategy,
         "succeeded": sum(r["success"] for r in rows),
@@ -138,9 +159,12 @@ def _summary(rows: list[dict], samples: list[dict], scenario: str, strategy: str
         "warmup_missions": WARMUP, "rss_growth_after_warmup_mb": rss_warm,
         "first_window_wall_s": round(mean_head, 3), "last_window_wall_s": round(mean_tail, 3),
         "window": window, "slowdown": slowdown,
+        "first_window_cpu_s": round(cpu_head, 3), "last_window_cpu_s": round(cpu_tail, 3),
+        "cpu_slowdown": cpu_slowdown,
         "total_wall_s": round(sum(r["wall_time"] for r in rows), 1),
         "aims_met": {"rss": all(v <= AIM_RSS_MB for v in rss.values()), "fds": all(v <= 0 for v in fds.values()),
                      "speed": slowdown <= AIM_SLOWDOWN,
+                     "speed_cpu": None if cpu_slowdown is None else cpu_slowdown <= AIM_SLOWDOWN,
                      "rss_after_warmup": None if rss_warm is None else all(v <= AIM_RSS_MB for v in rss_warm.values())},
     }
     return summary

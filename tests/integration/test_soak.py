@@ -23,10 +23,14 @@ def test_a_tiny_soak_writes_its_figures(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["missions"] == summary["succeeded"] == 3
     assert set(summary["rss_growth_mb"]) == set(summary["fd_growth"]) == {"executive", "robot"}
-    assert summary["first_window_wall_s"] > 0 and set(summary["aims_met"]) == {"rss", "fds", "speed", "rss_after_warmup"}
+    assert summary["first_window_wall_s"] > 0 and set(summary["aims_met"]) == {"rss", "fds", "speed", "speed_cpu",
+                                                                                   "rss_after_warmup"}
     assert summary["rss_growth_after_warmup_mb"] is None  # 3 missions: no sample after the warm-up
     rows = list(csv.DictReader((out / "missions.csv").open()))
     assert [int(row["seed"]) for row in rows] == [0, 1, 2]
+    # a lockstep mission costs both processes CPU, and no more than its wall time allows
+    assert all(0.0 < float(row["cpu_robot_s"]) and 0.0 < float(row["cpu_executive_s"]) for row in rows), rows
+    assert all(float(row["cpu_executive_s"]) < 2.5 * float(row["wall_time"]) for row in rows), rows
     samples = list(csv.DictReader((out / "samples.csv").open()))
     assert [int(s["after"]) for s in samples] == [1, 3]
     # what a mission opens it closes: the Zenoh session's sockets, the bag file and its writer
