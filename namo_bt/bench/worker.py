@@ -48,8 +48,9 @@ def limit_malloc_arenas() -> bool:
     """At most :data:`MALLOC_ARENAS` glibc heaps in this process (``mallopt``) and in every
     process it starts from now on (``MALLOC_ARENA_MAX``, unless the environment sets it).
 
-    Why (issue 29, docs/results.md "Network faults and the soak"): glibc gives a thread its own
-    heap while the others' are busy, up to 8 a core, and keeps what is freed in each. A
+    Why (issue 29, docs/results.md "Network faults and the soak"): glibc gives a new thread a
+    heap of its own, up to 8 a core, unless a finished thread's heap is free, and keeps what is
+    freed in each. A
     mission's Zenoh session and recorder run threads of their own, so an executive running
     missions one after another spread its memory over ever more heaps: +42.7 MB of RSS over a
     40-mission soak, against +3.1 MB with two heaps (the same missions, no slower). Call it
