@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from namo_bt.bench.coverage import belief_holds_truth
+from namo_bt.bench.worker import limit_malloc_arenas
 
 FIELDS = ["experiment", "scenario", "seed", "trial", "option", "lo", "hi", "realised", "covered",
           "chosen", "success", "decision_t", "blocked_lo", "blocked_hi", "later_decisions"]
@@ -263,7 +264,7 @@ def run_calibration(out: Path, trials: int, workers: int, scenarios: list[str], 
     if todo:
         chunks = [todo[i::workers] for i in range(workers) if todo[i::workers]]
         ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(len(chunks)) as pool:
+        with ctx.Pool(len(chunks), initializer=limit_malloc_arenas) as pool:
             pool.map(_run_chunk, [(c, str(out), estimator_config, strategy) for c in chunks])
     draws = [json.loads(p.read_text()) for p in sorted((out / "draws").glob("*.json"))]
     summary = write_results(out, draws)

@@ -287,7 +287,7 @@ HANDLERS = {"perf": run_perf_command, "soak": run_soak_command, "legs": run_legs
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    limit_malloc_arenas()  # before any thread: this process's heaps and its workers' and robots'
+    limit_malloc_arenas()  # before any thread: the soak's missions run in this process
     one_blas_thread()
     if args.command not in EXPERIMENTS:
         for flag, given in (("--backend ray", args.backend == "ray"), ("--ray-address", args.ray_address),

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from namo_bt.bench.worker import Cell, iter_cells
+from namo_bt.bench.worker import Cell, iter_cells, limit_malloc_arenas
 
 FIELDS = ["experiment", "scenario", "strategy", "seed", "trial", "success", "mission_time",
           "deliberation_time", "decisions", "load_attempts", "collisions", "reason",
@@ -114,6 +114,7 @@ _ROWS = None
 
 def _init_worker(rows) -> None:
     global _ROWS
+    limit_malloc_arenas()  # before the worker's threads: its missions run one after another
     _ROWS = rows
 
 

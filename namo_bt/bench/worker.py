@@ -11,7 +11,6 @@ import ctypes
 import functools
 import gc
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,18 +44,17 @@ def _libc(name: str):
 
 
 def limit_malloc_arenas() -> bool:
-    """At most :data:`MALLOC_ARENAS` glibc heaps in this process (``mallopt``) and in every
-    process it starts from now on (``MALLOC_ARENA_MAX``, unless the environment sets it).
+    """At most :data:`MALLOC_ARENAS` glibc heaps in this process (``mallopt``).
 
     Why (issue 29, docs/results.md "Network faults and the soak"): glibc gives a new thread a
     heap of its own, up to 8 a core, unless a finished thread's heap is free, and keeps what is
-    freed in each. A
-    mission's Zenoh session and recorder run threads of their own, so an executive running
-    missions one after another spread its memory over ever more heaps: +42.7 MB of RSS over a
-    40-mission soak, against +3.1 MB with two heaps (the same missions, no slower). Call it
-    before threads start: a limit set later stops new heaps only. Returns whether this
-    process's C library took the limit (False without glibc)."""
-    os.environ.setdefault("MALLOC_ARENA_MAX", str(MALLOC_ARENAS))
+    freed in each. A mission's Zenoh session and recorder run threads of their own, so an
+    executive running missions one after another spread its memory over ever more heaps:
+    +42.7 MB of RSS over a 40-mission soak, against +3.1 MB with two heaps (the same missions,
+    no slower). Called first in each process that runs missions one after another:
+    ``namo-bench`` itself (the soak) and its local pool workers; a limit set later stops new
+    heaps only. Not in a Ray cluster's processes, whose environment is the cluster's. Returns
+    whether this process's C library took the limit (False without glibc)."""
     mallopt = _libc("mallopt")
     return mallopt is not None and mallopt(M_ARENA_MAX, MALLOC_ARENAS) == 1
 
@@ -101,7 +99,6 @@ def iter_cells(cells: list[Cell], out_dir: str, estimator_config: str | None):
     from namo_bt.mission import MissionOptions, run_mission
     from namo_bt.robot_process import start_robot_process
 
-    limit_malloc_arenas()  # a Ray worker was not started by namo-bench; a local one inherits it
     out = Path(out_dir)
     with start_robot_process(cells[0].scenario, cells[0].seed, log_dir=out / "logs") as robot:
         for c in cells:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import ctypes
 import gc
-import os
 import threading
 import weakref
 from pathlib import Path
@@ -85,16 +84,14 @@ def _heaps(libc, tmp_path: Path) -> int:
     return path.read_text().count("<heap nr=")
 
 
-def test_threads_started_after_the_limit_make_no_new_heaps(tmp_path, monkeypatch):
+def test_threads_started_after_the_limit_make_no_new_heaps(tmp_path):
     """Each new thread's first malloc makes a heap of its own, up to 8 a core; after
-    ``limit_malloc_arenas`` they share at most two, and processes started from here are told so."""
-    monkeypatch.delenv("MALLOC_ARENA_MAX", raising=False)
+    ``limit_malloc_arenas`` they share at most two."""
     libc = ctypes.CDLL("libc.so.6")
     libc.malloc.restype = ctypes.c_void_p
     libc.malloc.argtypes = [ctypes.c_size_t]
     libc.free.argtypes = [ctypes.c_void_p]
     assert limit_malloc_arenas()
-    assert os.environ["MALLOC_ARENA_MAX"] == str(MALLOC_ARENAS)
     before = _heaps(libc, tmp_path)
     together = threading.Barrier(7)
 
@@ -114,8 +111,3 @@ def test_threads_started_after_the_limit_make_no_new_heaps(tmp_path, monkeypatch
         t.join(10.0)
     assert during <= max(before, MALLOC_ARENAS), (before, during)
 
-
-def test_a_limit_the_environment_sets_is_kept(monkeypatch):
-    monkeypatch.setenv("MALLOC_ARENA_MAX", "4")
-    limit_malloc_arenas()
-    assert os.environ["MALLOC_ARENA_MAX"] == "4"
