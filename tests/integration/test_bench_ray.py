@@ -69,11 +69,18 @@ def test_both_backends_give_the_same_rows_and_ray_resumes(tmp_path, ray_tmp, cap
     assert "0 missions to run (2 already" in capsys.readouterr().out
 
 
+def _as_a_terminal_starts_it() -> None:
+    """Ctrl-C reaches a foreground command: SIGINT as Python's default. A suite started in the
+    background of a non-interactive shell inherits SIGINT ignored (POSIX), and a Python started
+    so keeps ignoring it: the Ctrl-C test would then test the shell, not namo-bench."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @contextlib.contextmanager
 def _streamed(cmd: list[str]) -> Iterator[tuple[subprocess.Popen, list[str]]]:
     """``cmd`` running, its output lines gathered as they come; killed on the way out if it runs on."""
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env=dict(os.environ, PYTHONUNBUFFERED="1"))
+                            env=dict(os.environ, PYTHONUNBUFFERED="1"), preexec_fn=_as_a_terminal_starts_it)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
     reader.start()
