@@ -20,11 +20,12 @@ contacts) and its run directory is ``OUT/runs/<scenario>-<strategy>-<seed>``, th
 from __future__ import annotations
 
 import json
-import os
 import time
 from pathlib import Path
 
 import numpy as np
+
+from namo_bt.bench.soak import cpu_seconds
 
 #: (scenario, strategy, seed): the fixed mission set, 20 missions
 MISSION_SET: list[tuple[str, str, int]] = [
@@ -34,15 +35,6 @@ MISSION_SET: list[tuple[str, str, int]] = [
     for strategy in ("namounc", "priority_removal")
     for seed in seeds
 ]
-
-
-def _cpu_seconds(pid: int) -> float:
-    """User + system CPU time [s] of process ``pid`` so far (Linux ``/proc``; 0 elsewhere)."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return 0.0
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def warm_up() -> None:
@@ -79,7 +71,7 @@ def run_mission_set(out: str | Path, missions: list[tuple[str, str, int]] | None
     t_start = time.perf_counter()
     with start_robot_process(missions[0][0], missions[0][2], log_dir=out / "logs") as robot:
         start_s = time.perf_counter() - t_start
-        cpu_exec0, cpu_robot0 = time.process_time(), _cpu_seconds(robot.pid)
+        cpu_exec0, cpu_robot0 = time.process_time(), cpu_seconds(robot.pid)
         t_set = time.perf_counter()
         for scenario, strategy, seed in missions:
             t0 = time.perf_counter()
@@ -96,7 +88,7 @@ def run_mission_set(out: str | Path, missions: list[tuple[str, str, int]] | None
                      f"in {wall:.2f} s wall, RTF {row['rtf']:.1f}x")
         wall_total = time.perf_counter() - t_set
         cpu = {"executive": round(time.process_time() - cpu_exec0, 2),
-               "robot": round(_cpu_seconds(robot.pid) - cpu_robot0, 2)}
+               "robot": round(cpu_seconds(robot.pid) - cpu_robot0, 2)}
     rtf = np.array([r["rtf"] for r in rows])
     robot_time = float(sum(r["mission_time"] for r in rows))
     return {"mission": {

@@ -55,10 +55,13 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
-def cpu_s(pid: int) -> float:
+def cpu_seconds(pid: int) -> float:
     """CPU time process ``pid`` has used [s], all its threads, user and system
-    (``/proc/<pid>/stat`` fields 14 and 15)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    (``/proc/<pid>/stat`` fields 14 and 15; 0 where it cannot be read)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
@@ -84,12 +87,12 @@ def run_soak(out: Path, missions: int, scenario: str = "room", strategy: str = "
         for i in range(missions):
             seed = i % SEEDS
             run_dir = out / "runs" / f"{i:04d}-{scenario}-{seed}"
-            t0, cpu0 = time.perf_counter(), (cpu_s(os.getpid()), cpu_s(robot.pid))
+            t0, cpu0 = time.perf_counter(), (cpu_seconds(os.getpid()), cpu_seconds(robot.pid))
             result = run_mission(MissionOptions(scenario=scenario, strategy=strategy, seed=seed, out=run_dir,
                                                 connect=robot.endpoint, reset=True, quiet=True,
                                                 record=record))
             wall = time.perf_counter() - t0
-            cpu = (cpu_s(os.getpid()) - cpu0[0], cpu_s(robot.pid) - cpu0[1])
+            cpu = (cpu_seconds(os.getpid()) - cpu0[0], cpu_seconds(robot.pid) - cpu0[1])
             release_mission_memory()  # as an experiment's worker does between its missions
             r = result.report
             rows.append({"mission": i + 1, "seed": seed, "success": int(bool(r["success"])),
