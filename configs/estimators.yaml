@@ -7,7 +7,6 @@ blockage:
 mo_size:                     # MO diameter l_MO ~ N(mu, sigma)
   mu: 0.45                   # [m]
   sigma: 0.05                # [m]
-mo_mass: 40.0               # [kg] nominal MO mass: loaded legs (back-out, carry) are slower by robot.yaml slip_per_kg per kg
 prior:                       # Beta(alpha, beta) counts of load outcomes from prior trials
   alpha: 7.0
   beta: 3.0

@@ -1,4 +1,14 @@
-# The robot: geometry, limits and sensors. SI units, REP-103 frames (x forward, y left, z up).
+# The robot's spec: what the executive may know of its robot, the figures a datasheet, a
+# drawing or a configuration would give. SI units, REP-103 frames (x forward, y left, z up).
+#
+# Where the line is drawn: a figure is spec when it is set or designed (geometry, limits,
+# commanded speeds, how long an action is allowed to take, sensor rates, resolutions and mounts,
+# the executive's own limits on the age of what it drives on, the link's grace). A figure is the
+# simulator's truth (configs/robot-truth.yaml, read by namo-sim only) when a real robot would
+# only show it by being measured: how far the localiser errs and how it drifts, the lidar's and
+# the camera's noise, how a drive misses its commanded speed and heading, how much a load slows
+# it. What the executive needs of those it gets on the wire (each pose and marker carries its
+# covariance) or measures (namo-bench collect --drives loaded: namo_bt/models/drive_model.json).
 base:
   radius: 0.30               # [m] footprint radius (Jackal-like)
   max_linear_speed: 0.5      # [m/s]
@@ -17,27 +27,13 @@ base:
   carry_offset: -0.08        # [m] a carried MO sits on the lift above the base, its centre this far along x
   reverse_speed: 0.2         # [m/s] backing out with a loaded MO
   stuck_time: 15.0           # [s] robot time without 5 cm (or 0.05 rad turning in place) of progress before a drive gives up
-  speed_scale_sigma: 0.06    # std of the per-drive ratio of true to commanded speed (0: exact drive)
-  yaw_rate_bias_sigma: 0.02  # [rad/s] std of the per-drive yaw-rate bias while moving
-  slip_per_kg: 0.004         # [1/kg] speed lost per kg carried (a 40 kg MO: 16% slower)
-# The localiser's error drifts like AMCL's: correlated over seconds (tau 2.5 s), stationary
-# sigma 2.5 cm per axis and 0.8 deg, so that its 95th percentile is about 6 cm and 1.6 deg, inside
-# the 5-15 cm and 1-3 deg that laser Monte Carlo localisation gives on a warehouse floor without
-# scan matching at taught-in spots (Rowekamper et al., IROS 2012). configs/robot-ideal.yaml is the
-# white-noise localiser and exact drive for tests that need them.
-localisation:
+localisation:                # its error, drift and covariance: configs/robot-truth.yaml
   rate: 20.0                 # [Hz] state/pose
-  sigma_xy: 0.025            # [m] stationary, per axis
-  sigma_theta: 0.014         # [rad] stationary
-  correlation_time: 2.5      # [s] of the drifting error; 0: white noise (the ideal localiser)
-  jitter_xy: 0.005           # [m] white noise on top of the drift
-  jitter_theta: 0.002        # [rad]
 lidar:
   rate: 10.0                 # [Hz]
   rays: 360
   range_min: 0.1             # [m]
   range_max: 10.0            # [m]
-  sigma: 0.01                # [m]
   height: 0.2                # [m] scan plane above the floor
 camera:
   rate: 5.0                  # [Hz]
@@ -49,9 +45,6 @@ camera:
   mount_x: 0.31              # [m] optical centre ahead of the base centre (base_link x)
   pitch: 0.25                # [rad] optical axis tilted down (sees a 0.45 m MO face whole from 1 m)
   image_rate: 1.0            # [Hz] full JPEG frames on sensors/image, only with namo-sim --images
-  sigma_range_base: 0.02     # [m]  sigma_d = base + per_m * d
-  sigma_range_per_m: 0.01    # [m/m]
-  sigma_bearing: 0.01745     # [rad] sigma_phi = 1 deg
 sensing:                     # the executive's limits on the age of what it drives on (robot clock)
   max_pose_age: 0.25         # [s] older state/pose: the robot stops and waits (5 poses at 20 Hz)
   max_scan_age: 0.5          # [s] older sensors/scan: the robot stops and waits (5 scans at 10 Hz)

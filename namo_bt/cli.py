@@ -40,7 +40,12 @@ def mission_parser() -> argparse.ArgumentParser:
                     help="Zenoh JSON5 file of the executive's session (TLS, credentials), "
                          "e.g. certs/executive.json5 from scripts/make_certs.sh")
     ap.add_argument("--tree", default=None, help="tree file overriding the strategy's trees/*.xml")
-    ap.add_argument("--robot-config", default=None, help="robot.yaml (default configs/robot.yaml)")
+    ap.add_argument("--robot-config", default=None,
+                    help="robot.yaml, the robot's spec, read by both processes (default configs/robot.yaml)")
+    ap.add_argument("--truth-config", default=None, metavar="FILE",
+                    help="the simulated robot's noise, drift and slip, handed to the robot process "
+                         "this command starts and never read here (default configs/robot-truth.yaml; "
+                         "configs/robot-truth-ideal.yaml: the ideal robot)")
     ap.add_argument("--estimator-config", default=None, help="estimators.yaml (default configs/estimators.yaml)")
     ap.add_argument("--state", type=Path, default=default_state_dir(),
                     help="folder of the success rates learned in earlier missions (default %(default)s)")
@@ -92,6 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     opts = MissionOptions(scenario=args.scenario, strategy=args.strategy, seed=args.seed, out=args.out,
                           connect=args.connect, clock=args.clock, rtf=args.rtf, gui=args.gui,
                           tree=args.tree, quiet=args.quiet, robot_config=args.robot_config,
+                          truth_config=args.truth_config,
                           estimator_config=args.estimator_config,
                           state=None if args.fresh else args.state, zenoh_config=args.zenoh_config,
                           take_over=args.take_over, groot=args.groot,
@@ -107,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except RobotProcessError as err:
         print(f"namo-mission: the robot process did not start: {err}", file=sys.stderr)
-        return 3
+        # its own bad input (e.g. a --truth-config only it reads) is bad input of this command
+        return EXIT_BAD_INPUT if err.returncode == 2 else 3
     except AuthorityError as err:
         print(f"namo-mission: refused: {err}; --take-over takes the robot from its holder",
               file=sys.stderr)

@@ -18,12 +18,16 @@ import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, TypeVar
+from typing import Any, ClassVar, Mapping, TypeVar
 
 from namo_bt.inputs import ConfigError, load_yaml
 from namo_bt.resources import config_path
 
 T = TypeVar("T")
+
+#: the error an old robot.yaml's truth field gets: where it went
+TRUTH_HINT = ("the simulator's truth, not the robot's spec: it moved to configs/robot-truth.yaml, "
+              "which only namo-sim reads (--truth-config)")
 
 
 def spec(
@@ -102,9 +106,12 @@ def from_mapping(cls: type[T], data: Any, file: str | Path = "<memory>", prefix:
         raise ConfigError(file, prefix, data, f"expected a mapping for {cls.__name__}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]  # T is a dataclass by contract
+    moved = getattr(cls, "MOVED", {})
     for key in data:
         if key not in fields:
             where = f"{prefix}.{key}" if prefix else str(key)
+            if key in moved:
+                raise ConfigError(file, where, data[key], f"unknown key: {moved[key]}")
             raise ConfigError(file, where, data[key], f"unknown key; known: {sorted(fields)}")
     kwargs = {}
     for name, f in fields.items():
@@ -137,7 +144,8 @@ def load(cls: type[T], path: str | Path) -> T:
 
 @dataclass(frozen=True)
 class BaseConfig:
-    """Differential-drive base and lift."""
+    """Differential-drive base and lift: the datasheet's figures (the drive's true imperfection
+    is the simulator's, :mod:`sim.truth`)."""
 
     radius: float = spec(0.30, lo=0.05, hi=2.0, lo_open=True, unit="m", doc="footprint radius")
     max_linear_speed: float = spec(0.5, lo=0.0, hi=5.0, lo_open=True, unit="m/s")
@@ -158,28 +166,20 @@ class BaseConfig:
                                 doc="speed of backing out with a loaded MO")
     stuck_time: float = spec(15.0, lo=0.1, hi=600.0, unit="s",
                              doc="robot time without 5 cm (or 0.05 rad turning in place) of progress before a drive gives up")
-    speed_scale_sigma: float = spec(0.06, lo=0.0, hi=0.5,
-                                    doc="std of the per-drive ratio of true to commanded speed")
-    yaw_rate_bias_sigma: float = spec(0.02, lo=0.0, hi=1.0, unit="rad/s",
-                                      doc="std of the per-drive yaw-rate bias while moving")
-    slip_per_kg: float = spec(0.004, lo=0.0, hi=0.02, unit="1/kg",
-                              doc="speed lost per kg of the carried MO")
+
+    MOVED: ClassVar[dict[str, str]] = {
+        "speed_scale_sigma": TRUTH_HINT, "yaw_rate_bias_sigma": TRUTH_HINT, "slip_per_kg": TRUTH_HINT}
 
 
 @dataclass(frozen=True)
 class LocalisationConfig:
-    """Localisation estimate: truth plus an error that is a first-order Gauss-Markov process
-    of stationary standard deviations ``sigma_xy``, ``sigma_theta`` and correlation time
-    ``correlation_time`` (0: white, a fresh error every message), plus white jitter; the
-    covariance it reports is the error's stationary covariance."""
+    """The localiser's output: its rate. How large its error is, and how it drifts, is the
+    simulator's truth (:mod:`sim.truth`); the executive reads the covariance each pose carries."""
 
     rate: float = spec(20.0, lo=1.0, hi=200.0, unit="Hz")
-    sigma_xy: float = spec(0.025, lo=0.0, hi=1.0, unit="m")
-    sigma_theta: float = spec(0.014, lo=0.0, hi=1.0, unit="rad")
-    correlation_time: float = spec(2.5, lo=0.0, hi=600.0, unit="s",
-                                   doc="of the drifting error (0: white noise, the ideal localiser)")
-    jitter_xy: float = spec(0.005, lo=0.0, hi=1.0, unit="m", doc="white noise on top of the drift")
-    jitter_theta: float = spec(0.002, lo=0.0, hi=1.0, unit="rad")
+
+    MOVED: ClassVar[dict[str, str]] = {k: TRUTH_HINT for k in (
+        "sigma_xy", "sigma_theta", "correlation_time", "jitter_xy", "jitter_theta")}
 
 
 @dataclass(frozen=True)
@@ -190,8 +190,9 @@ class LidarConfig:
     rays: int = spec(360, lo=8, hi=4096)
     range_min: float = spec(0.1, lo=0.0, hi=10.0, unit="m")
     range_max: float = spec(10.0, lo=0.5, hi=100.0, unit="m")
-    sigma: float = spec(0.01, lo=0.0, hi=1.0, unit="m")
     height: float = spec(0.2, lo=0.0, hi=3.0, unit="m", doc="scan plane above the floor")
+
+    MOVED: ClassVar[dict[str, str]] = {"sigma": TRUTH_HINT}
 
     def validate(self, file: str, prefix: str) -> None:
         if self.range_min >= self.range_max:
@@ -200,7 +201,8 @@ class LidarConfig:
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """Forward camera used for ArUco marker detection, and its stated noise model."""
+    """Forward camera used for ArUco marker detection: geometry and rates (its noise is the
+    simulator's truth, :mod:`sim.truth`; each detection carries the covariance it states)."""
 
     rate: float = spec(5.0, lo=0.1, hi=60.0, unit="Hz")
     width: int = spec(320, lo=32, hi=4096, unit="px")
@@ -212,9 +214,9 @@ class CameraConfig:
     pitch: float = spec(0.25, lo=-1.5, hi=1.5, unit="rad", doc="optical axis tilted down by this")
     image_rate: float = spec(1.0, lo=0.1, hi=30.0, unit="Hz",
                              doc="full frames on sensors/image, only with namo-sim --images")
-    sigma_range_base: float = spec(0.02, lo=0.0, hi=1.0, unit="m", doc="σ_d = base + per_m·d")
-    sigma_range_per_m: float = spec(0.01, lo=0.0, hi=1.0, unit="m/m")
-    sigma_bearing: float = spec(0.01745, lo=0.0, hi=1.0, unit="rad", doc="σ_φ (1° default)")
+
+    MOVED: ClassVar[dict[str, str]] = {k: TRUTH_HINT for k in (
+        "sigma_range_base", "sigma_range_per_m", "sigma_bearing")}
 
 
 @dataclass(frozen=True)
@@ -251,7 +253,11 @@ class LinkConfig:
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """``configs/robot.yaml``: the robot's geometry, limits and sensors."""
+    """``configs/robot.yaml``: the robot's spec, what the executive may know of it (geometry,
+    limits, nominal speeds, action durations, sensor rates and geometry, sensing limits, the
+    link). The simulated robot's noise, drift and slip are :mod:`sim.truth`'s, which only the
+    robot process reads; what the executive needs of them it measures
+    (:mod:`namo_bt.pricing.drive_model`)."""
 
     base: BaseConfig = field(default_factory=BaseConfig)
     localisation: LocalisationConfig = field(default_factory=LocalisationConfig)
@@ -356,13 +362,15 @@ class EstimatorConfig:
     max_attempts: int = spec(5, lo=1, hi=100, doc="M, load attempts before bypassing")
     blockage: BlockageConfig = field(default_factory=BlockageConfig)
     mo_size: MoSizeConfig = field(default_factory=MoSizeConfig)
-    mo_mass: float = spec(40.0, lo=0.0, hi=1e4, unit="kg",
-                          doc="nominal MO mass: a loaded leg is slower by robot.yaml's slip_per_kg per kg")
     prior: PriorConfig = field(default_factory=PriorConfig)
     mission: MissionConfig = field(default_factory=MissionConfig)
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     expected: ExpectedConfig = field(default_factory=ExpectedConfig)
     lamb: LambConfig = field(default_factory=LambConfig)
+
+    MOVED: ClassVar[dict[str, str]] = {"mo_mass": (
+        "the loaded slowdown is measured (namo-bench collect --drives loaded, "
+        "namo_bt/models/drive_model.json, which names the MO mass it carried)")}
 
     def validate(self, file: str, prefix: str) -> None:
         if self.confidence >= 1.0:

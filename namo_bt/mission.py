@@ -36,6 +36,7 @@ from namo_bt.transport import protocol as P
 from namo_bt import world as W
 from namo_bt.behaviours.context import MissionContext
 from namo_bt.pricing.costs import CostSettings
+from namo_bt.pricing.drive_model import load_drive_model
 from namo_bt.behaviours.registry import mission_leaves
 from namo_bt.observe.bag import BAG_FILE, MissionRecorder
 from namo_bt.observe.bag import warm_up as warm_up_recording
@@ -149,6 +150,7 @@ class MissionOptions:
     tree: str | None = None
     quiet: bool = False
     robot_config: str | None = None
+    truth_config: str | None = None  # handed to the robot process this mission starts, never read here
     estimator_config: str | None = None
     state: Path | None = None
     zenoh_config: str | None = None
@@ -258,6 +260,7 @@ def _run_mission(opts: MissionOptions, out: Path) -> MissionResult:
     trees.load_tree(tree_path, trees.node_registry(lambda: 0.0, mission_leaves(context=None)))
     py_trees.blackboard.Blackboard.clear()
     model = load_bypass_model()
+    drive = load_drive_model()  # what was measured of the loaded drive; ConfigError -> exit 2
     try:  # the first writes into the run directory, before any robot process starts
         out.mkdir(parents=True, exist_ok=True)
         _, map_yaml = W.write_world_map(world, out / "map")
@@ -284,7 +287,7 @@ def _run_mission(opts: MissionOptions, out: Path) -> MissionResult:
                   "(Foxglove: Open connection, Foxglove WebSocket)", flush=True)
     costs = CostSettings(model, est_cfg.max_attempts, est_cfg.confidence, mission.time_limit,
                          action_unc, blockage_unc,
-                         criterion="expected" if tree_name == "namounc_expected" else "laplace")
+                         criterion="expected" if tree_name == "namounc_expected" else "laplace", drive=drive)
 
     if opts.record or live is not None:  # the bag's codec loads while the robot process starts
         warm_up_recording()
@@ -293,12 +296,16 @@ def _run_mission(opts: MissionOptions, out: Path) -> MissionResult:
         proc = start_robot_process(str(scenario.source or opts.scenario), opts.seed, clock=opts.clock,
                                    rtf=opts.rtf if opts.clock == "realtime" else None, gui=opts.gui,
                                    log_dir=out, robot_config=opts.robot_config,
+                                   truth_config=opts.truth_config,
                                    extra_args=_wire_args(opts) + (["--images"] if opts.record_images else []))
     for warning in proc.startup_warnings() if proc is not None else []:
         print(warning, file=sys.stderr, flush=True)  # e.g. --gui without a display: said here too
     if opts.gui and proc is None:
         print("namo-mission: warning: --gui has no effect with --connect: the robot process "
               "elsewhere decides whether it shows a window", file=sys.stderr, flush=True)
+    if opts.truth_config is not None and proc is None:
+        print("namo-mission: warning: --truth-config has no effect with --connect: the robot "
+              "process elsewhere simulates its own truth", file=sys.stderr, flush=True)
     endpoint = proc.endpoint if proc is not None else str(opts.connect)
     link = None
     try:

@@ -24,7 +24,17 @@ READY_MARK = "namo-sim ready"
 
 
 class RobotProcessError(RuntimeError):
-    """The robot process did not start, or died while starting."""
+    """The robot process did not start, or died while starting.
+
+    Args:
+        message: what happened, with the child's log tail
+        returncode: the child's exit code when it exited (2: bad input, e.g. its
+            ``--truth-config``), None when it hung
+    """
+
+    def __init__(self, message: str, returncode: int | None = None):
+        super().__init__(message)
+        self.returncode = returncode
 
 
 def free_port() -> int:
@@ -124,7 +134,8 @@ def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", r
                         robot: str = "robot0", gui: bool = False, extra_args: list[str] | None = None,
                         log_dir: str | Path | None = None, timeout: float = 60.0,
                         lease_ms: int = 1000, robot_config: str | Path | None = None,
-                        env: dict[str, str] | None = None) -> RobotProcess:
+                        env: dict[str, str] | None = None,
+                        truth_config: str | Path | None = None) -> RobotProcess:
     """Start ``namo-sim`` on a free loopback port and wait for its ready line.
 
     Args:
@@ -141,6 +152,8 @@ def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", r
             after about this long [ms]
         robot_config: the robot.yaml the robot process simulates (default configs/robot.yaml);
             the executive must read the same file
+        truth_config: the simulated robot's noise, drift and slip (default
+            configs/robot-truth.yaml): only its path is handed on, the caller never reads it
         env: more environment variables of the child (e.g. ``NAMO_SIM_PROFILE``)
     """
     port = free_port()
@@ -151,6 +164,8 @@ def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", r
         cmd += ["--rtf", str(rtf)]
     if robot_config is not None:
         cmd += ["--robot-config", str(robot_config)]
+    if truth_config is not None:
+        cmd += ["--truth-config", str(truth_config)]
     if gui:
         cmd.append("--gui")
     cmd += list(extra_args or [])
@@ -168,7 +183,8 @@ def start_robot_process(scenario: str, seed: int = 0, clock: str = "lockstep", r
             return child
         if proc.poll() is not None:
             raise RobotProcessError(
-                f"namo-sim exited with code {proc.returncode} while starting:\n{child.log_tail()}")
+                f"namo-sim exited with code {proc.returncode} while starting:\n{child.log_tail()}",
+                proc.returncode)
         time.sleep(0.05)
     child.stop()
     raise RobotProcessError(f"namo-sim not ready after {timeout:.0f} s:\n{child.log_tail()}")

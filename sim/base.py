@@ -23,6 +23,7 @@ import numpy as np
 
 from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
+from .truth import BaseTruth
 from namo_bt.geometry import wrap_angle
 
 from .assets_gen import robot_urdf
@@ -46,14 +47,18 @@ class Base:
         cfg: robot.yaml
         start: start pose ``(x [m], y [m], theta [rad])`` in map
         counts: the ``cmd/vel`` counters (accepted, stale, clamped, malformed, ...) to update
-        rng: the seeded stream of the drive's imperfection (``base.speed_scale_sigma``,
-            ``yaw_rate_bias_sigma``): each drive, from rest to rest, tracks its commands with
-            its own speed scale and yaw-rate bias; a carried MO slows it by ``slip_per_kg``
+        rng: the seeded stream of the drive's imperfection (robot-truth.yaml
+            ``base.speed_scale_sigma``, ``yaw_rate_bias_sigma``): each drive, from rest to rest,
+            tracks its commands with its own speed scale and yaw-rate bias; a carried MO slows
+            it by ``slip_per_kg``
+        truth: robot-truth.yaml (``base``; default: an exact drive)
     """
 
     def __init__(self, pb: BulletClient, cfg: RobotConfig, start: tuple[float, float, float],
-                 counts: dict[str, int], rng: np.random.Generator | None = None):
+                 counts: dict[str, int], rng: np.random.Generator | None = None,
+                 truth: BaseTruth | None = None):
         self.pb, self.cfg, self.counts = pb, cfg, counts
+        self.truth = truth or BaseTruth(speed_scale_sigma=0.0, yaw_rate_bias_sigma=0.0, slip_per_kg=0.0)
         self.rng = rng
         self.speed_scale, self.yaw_rate_bias = 1.0, 0.0  # of the current drive
         self.load_mass = 0.0  # [kg] carried now
@@ -183,7 +188,7 @@ class Base:
 
     def _new_drive(self) -> None:
         """The robot sets off from rest: this drive's speed scale and yaw-rate bias."""
-        b = self.cfg.base
+        b = self.truth
         if self.rng is None or (b.speed_scale_sigma == 0.0 and b.yaw_rate_bias_sigma == 0.0):
             return
         scale, bias = self.rng.normal(0.0, 1.0, 2)
@@ -195,7 +200,7 @@ class Base:
         profile: scaled, slowed by the load, with the drive's yaw-rate bias while moving."""
         if v == 0.0 and w == 0.0:
             return v, w
-        slip = max(1.0 - self.cfg.base.slip_per_kg * self.load_mass, 0.2)
+        slip = max(1.0 - self.truth.slip_per_kg * self.load_mass, 0.2)
         return v * self.speed_scale * slip, w + self.yaw_rate_bias
 
     def _limit_windup(self, tx: float, ty: float, tth: float) -> list[float]:

@@ -27,6 +27,7 @@ import numpy as np
 
 from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
+from .truth import RobotTruth, load_truth_config
 from namo_bt.world import Mission, Scenario, World, draw_mission, load_scenario, load_world
 
 from . import physics, world_builder
@@ -59,7 +60,8 @@ class Simulator:
     """The robot process's world, robot, sensors and actions; one scenario at a time.
 
     Args:
-        robot_cfg: robot.yaml
+        robot_cfg: robot.yaml (the spec)
+        truth: robot-truth.yaml (noise, drift, slip; default: the shipped file)
         gui: open PyBullet's window
         emit: ``emit(key, message)`` for every publication (key relative to ``namo/<robot>``)
         images: publish the camera's whole frame (JPEG) on ``sensors/image`` at
@@ -72,8 +74,10 @@ class Simulator:
     """
 
     def __init__(self, robot_cfg: RobotConfig, gui: bool = False,
-                 emit: Callable[[str, Any], None] | None = None, images: bool = False):
+                 emit: Callable[[str, Any], None] | None = None, images: bool = False,
+                 truth: RobotTruth | None = None):
         self.cfg = robot_cfg
+        self.truth = truth if truth is not None else load_truth_config()
         self.gui = gui
         self.images = bool(images)
         self.defer_images = False
@@ -86,7 +90,7 @@ class Simulator:
         # robot after an outage (it missed what was published meanwhile)
         self.statuses: collections.OrderedDict[str, dict] = collections.OrderedDict()
         self.diagnostics_extra: Callable[[], dict] = dict  # more diagnostics blocks (the server's authority)
-        self.sensing = Sensing(robot_cfg)
+        self.sensing = Sensing(robot_cfg, self.truth)
         self.counters = Counters()
         self.scenario: Scenario | None = None
         self.world: World | None = None
@@ -126,7 +130,7 @@ class Simulator:
         self.scene = world_builder.build(self.pb, world, mission, floor_visual=self.gui)
         self.counters = Counters()
         self.base = Base(self.pb, self.cfg, mission.start, self.counters.cmd_vel,
-                         rng=np.random.default_rng([int(seed), DRIVE_STREAM]))
+                         rng=np.random.default_rng([int(seed), DRIVE_STREAM]), truth=self.truth.base)
         self.scenario, self.world, self.mission, self.seed = sc, world, mission, int(seed)
         self.tick = 0
         self.actions = Manipulator(self.pb, self.cfg, world, self.scene, self.base, self.seed,

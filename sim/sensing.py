@@ -14,6 +14,7 @@ import numpy as np
 
 from namo_bt.transport import protocol as P
 from namo_bt.config import RobotConfig
+from .truth import RobotTruth
 
 from .assets_gen import MARKER_FRACTION
 from .base import Base
@@ -64,19 +65,20 @@ class Sensing:
     """The robot's sensors in one scene, with their seeded noise.
 
     Args:
-        cfg: robot.yaml (rates, noise, lidar and camera geometry)
+        cfg: robot.yaml (rates, lidar and camera geometry)
+        truth: robot-truth.yaml (the localisation, lidar and camera noise)
     """
 
-    def __init__(self, cfg: RobotConfig):
-        self.cfg = cfg
-        self.lidar = Lidar(cfg)
-        self.camera = Camera(cfg)
+    def __init__(self, cfg: RobotConfig, truth: RobotTruth):
+        self.cfg, self.truth = cfg, truth
+        self.lidar = Lidar(cfg, truth)
+        self.camera = Camera(cfg, truth)
         self.reset(0)
 
     def reset(self, seed: int) -> None:
         """A new mission: restart the noise streams and the camera's counters and cache."""
         self.rng_loc = np.random.default_rng([seed, LOC_STREAM])
-        self.localiser = Localiser(self.cfg, self.rng_loc)
+        self.localiser = Localiser(self.truth, self.rng_loc)
         self.rng_lidar = np.random.default_rng([seed, LIDAR_STREAM])
         self.rng_cam = np.random.default_rng([seed, CAMERA_STREAM])
         self.camera.frames = self.camera.skipped = self.camera.pixels = self.camera.reused = 0

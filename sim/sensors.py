@@ -36,6 +36,7 @@ import cv2
 import numpy as np
 
 from namo_bt.config import RobotConfig
+from .truth import RobotTruth
 from namo_bt.geometry import wrap_angle
 
 from .assets_gen import ARUCO_DICT, MARKER_FRACTION
@@ -61,12 +62,12 @@ class Localiser:
     error really has: the truth lies in the reported 95% region 95% of the time.
 
     Args:
-        cfg: robot.yaml (``localisation``)
+        truth: robot-truth.yaml (``localisation``)
         rng: the seeded localisation stream
     """
 
-    def __init__(self, cfg: RobotConfig, rng: np.random.Generator):
-        self.cfg = cfg.localisation
+    def __init__(self, truth: RobotTruth, rng: np.random.Generator):
+        self.cfg = truth.localisation
         self.rng = rng
         lc = self.cfg
         self.sigma = np.array([lc.sigma_xy, lc.sigma_xy, lc.sigma_theta])
@@ -111,12 +112,14 @@ class Lidar:
     """The 360-ray planar lidar at ``lidar.height`` [m], centred on base_link.
 
     Args:
-        cfg: robot.yaml (``lidar`` rays, range_min / range_max [m], sigma [m]; ``base.radius``)
+        cfg: robot.yaml (``lidar`` rays, range_min / range_max [m]; ``base.radius``)
+        truth: robot-truth.yaml (``lidar.sigma`` [m], the range noise)
     """
 
-    def __init__(self, cfg: RobotConfig):
+    def __init__(self, cfg: RobotConfig, truth: RobotTruth):
         lc = cfg.lidar
         self.cfg = lc
+        self.sigma = truth.lidar.sigma
         self.n = lc.rays
         self.angle_min = -math.pi
         self.angle_increment = 2 * math.pi / lc.rays
@@ -140,7 +143,7 @@ class Lidar:
                               parentLinkIndex=-1, numThreads=1)
         frac = np.fromiter((r[2] if r[0] >= 0 else np.inf for r in res), float, self.n)
         rng_m = self.r0 + frac * (R - self.r0)
-        noise = rng.normal(0.0, self.cfg.sigma, self.n) if self.cfg.sigma > 0 else 0.0
+        noise = rng.normal(0.0, self.sigma, self.n) if self.sigma > 0 else 0.0
         out = np.where(np.isfinite(rng_m), np.maximum(rng_m + noise, self.cfg.range_min), np.inf)
         out[out > R] = np.inf
         return out.astype(np.float32)
@@ -151,12 +154,14 @@ class Camera:
 
     Args:
         cfg: robot.yaml (``camera`` width / height [px], horizontal_fov [rad], mount_height
-            and mount_x [m], pitch [rad], range_max [m], noise model)
+            and mount_x [m], pitch [rad], range_max [m])
+        truth: robot-truth.yaml (``camera``: the range and bearing noise the detections have and state)
     """
 
-    def __init__(self, cfg: RobotConfig):
+    def __init__(self, cfg: RobotConfig, truth: RobotTruth):
         cc = cfg.camera
         self.cfg = cc
+        self.noise = truth.camera
         self.w, self.h = cc.width, cc.height
         self.fx = (self.w / 2) / math.tan(cc.horizontal_fov / 2)
         self.fovy = 2 * math.atan((self.h / 2) / self.fx)
@@ -379,7 +384,7 @@ class Camera:
               bearing: float) -> tuple[float, float, list[list[float]]]:
         """The stated noise model on a noise-free (range [m], bearing [rad]): returns
         ``(range, bearing, cov)`` with cov = diag(sigma_d^2 [m^2], sigma_phi^2 [rad^2])."""
-        cc = self.cfg
+        cc = self.noise
         sd = cc.sigma_range_base + cc.sigma_range_per_m * rng_m
         sb = cc.sigma_bearing
         r = max(0.0, rng_m + float(rng.normal(0.0, sd)))

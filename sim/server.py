@@ -28,6 +28,7 @@ import zenoh
 from namo_bt.transport import protocol as P
 from namo_bt.transport.arguments import add_clock_arguments, add_wire_arguments
 from namo_bt.config import load_robot_config
+from .truth import load_truth_config
 from .faults import FaultInjector, parse_faults
 from .physics import DT
 
@@ -121,9 +122,10 @@ class Server:
         # so the executive ticks while they go out. Each is byte for byte what was emitted.
         self.held: list[tuple[str, bytes, int, Callable[[bytes], None]]] | None = None
         self.robot_cfg = load_robot_config(args.robot_config)  # ConfigError -> exit 2; the wire reads link.grace
+        truth = load_truth_config(args.truth_config)  # ConfigError -> exit 2
         self.wire = wire(self)
         self.handlers: dict[str, Callable[[Request], None]] = dict(self.wire.handlers)
-        self.sim = Simulator(self.robot_cfg, gui=args.gui, emit=self._emit, images=args.images)
+        self.sim = Simulator(self.robot_cfg, gui=args.gui, emit=self._emit, images=args.images, truth=truth)
         self.sim.hung_manipulator = spec["mute_actions"]
         self.sim.diagnostics_extra = self.wire.diagnostics
         self.sim.reset(args.scenario, args.seed)  # ConfigError -> exit 2 before any Zenoh
@@ -304,7 +306,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--connect", action="append", default=[], help="Zenoh endpoint to connect to (repeatable)")
     ap.add_argument("--mode", choices=["peer", "router"], default="peer")
     ap.add_argument("--robot", default=P.DEFAULT_ROBOT, help="robot id: keys are namo/<robot>/...")
-    ap.add_argument("--robot-config", default=None, help="robot.yaml (default: configs/robot.yaml)")
+    ap.add_argument("--robot-config", default=None, help="robot.yaml, the spec (default: configs/robot.yaml)")
+    ap.add_argument("--truth-config", default=None, metavar="FILE",
+                    help="the simulated robot's noise, drift and slip, which only the robot process "
+                         "reads (default: configs/robot-truth.yaml; configs/robot-truth-ideal.yaml: "
+                         "the exact drive and white-noise localiser)")
     ap.add_argument("--lease-ms", type=int, default=None, help="Zenoh link lease [ms]")
     ap.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
     ap.add_argument("--images", action="store_true",

@@ -63,11 +63,12 @@ def knowledge(grid: OccupancyGrid, mos: dict[int, tuple[float, float]] | None = 
     return k
 
 
-def settings(k: Knowledge, action: bool = True, blockage: bool = True) -> CostSettings:
-    """Cost settings with the linear model."""
+def settings(k: Knowledge, action: bool = True, blockage: bool = True, drive=None) -> CostSettings:
+    """Cost settings with the linear model (and ``drive``, default the shipped drive model)."""
     e = k.estimators
+    extra = {} if drive is None else {"drive": drive}
     return CostSettings(LinearModel(), e.max_attempts, e.confidence, e.mission.time_limit,
-                        action_uncertainty=action, blockage_uncertainty=blockage)
+                        action_uncertainty=action, blockage_uncertainty=blockage, **extra)
 
 
 @dataclass

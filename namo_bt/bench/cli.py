@@ -58,6 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
         "configuration and 70 in the room in the overall comparison); for perf, timed calls per "
         "measure (default: per measure)",
     )
+    parser.add_argument("--drives", choices=("bypass", "loaded"), default="bypass",
+                        help="collect only: bypass (the GLR model's drives, default) or loaded (paired "
+                             "loaded and unloaded drives: namo_bt/models/drive_model.json; --seed >= 1000, "
+                             "--trials pairs, default 40)")
     parser.add_argument("--workers", type=_positive_int, default=1, help="parallel robot processes (default 1)")
     parser.add_argument("--out", default=None, help="output directory (default results/<command>)")
     parser.add_argument("--seed", type=_non_negative_int, default=0, help="base seed (default 0)")
@@ -116,6 +120,18 @@ def run_collect_command(args: argparse.Namespace, parser: argparse.ArgumentParse
 
     from namo_bt.bench.collect import run_collect
 
+    if args.drives == "loaded":  # the loaded slowdown and back-out spread, beside the GLR model
+        from namo_bt.bench.collect_loaded import MIN_SEED, run_collect_loaded
+
+        if args.seed < MIN_SEED:
+            parser.print_usage(sys.stderr)
+            print(f"namo-bench: error: --seed: {args.seed}: collect --drives loaded uses seeds >= {MIN_SEED} "
+                  "(the protocol's are 0-69)", file=sys.stderr)
+            return 2
+        n = 40 if args.trials is None else args.trials
+        command = f"namo-bench collect --drives loaded --seed {args.seed} --trials {n}"
+        run_collect_loaded(Path(args.out or "data"), list(range(args.seed, args.seed + n)), command)
+        return 0
     legs = 50
     train = 1500 if args.trials is None else args.trials
     run_collect(Path(args.out or "data"), train=train, test=max(legs, (train * 2) // 5), legs=legs,

@@ -23,23 +23,29 @@ from namo_bt.estimators import decision
 from namo_bt.knowledge import Knowledge
 
 
+#: the covariances of a pose and of a marker sighting like those the shipped robot publishes
+#: (the executive reads them off the wire; their source, robot-truth.yaml, is the robot process's):
+#: pose σ 2.5 cm per axis and 0.8°; sighting σ_d = 2 cm + 1 cm/m, σ_φ = 1°
+POSE_SIGMA_XY, POSE_SIGMA_THETA = 0.025, 0.014  # [m], [rad]
+SIGHTING_SIGMA_RANGE, SIGHTING_SIGMA_PER_M, SIGHTING_SIGMA_BEARING = 0.02, 0.01, 0.01745  # [m], [m/m], [rad]
+
+
 def blockage_world(scenario: str = "warehouse-ABE", seed: int = 0, seen: tuple[str, ...] = ("A", "B")):
     """(knowledge, pose, goal) as at the first blockage of ``scenario``."""
     robot, est = load_robot_config(), load_estimator_config()
     mission = W.draw_mission(scenario, seed)
     k = Knowledge(W.rasterise(mission.world), robot, est, mission.prior)
     x, y, th = mission.start
-    cov = np.diag([robot.localisation.sigma_xy ** 2] * 2 + [robot.localisation.sigma_theta ** 2])
+    cov = np.diag([POSE_SIGMA_XY ** 2] * 2 + [POSE_SIGMA_THETA ** 2])
     pose = P.Pose(0.0, 0, x, y, th, cov.tolist())
-    cam = robot.camera
     detections = []
     for mo in mission.mos:
         if mo.region not in seen:
             continue
         d = math.hypot(mo.x - x, mo.y - y)
-        s_d = cam.sigma_range_base + cam.sigma_range_per_m * d
+        s_d = SIGHTING_SIGMA_RANGE + SIGHTING_SIGMA_PER_M * d
         detections.append(P.Detection(mo.marker_id, d, math.atan2(mo.y - y, mo.x - x) - th,
-                                      [[s_d ** 2, 0.0], [0.0, cam.sigma_bearing ** 2]]))
+                                      [[s_d ** 2, 0.0], [0.0, SIGHTING_SIGMA_BEARING ** 2]]))
     k.observe(pose, detections, 0.0)
     k.look(pose)
     return k, (x, y, th), mission.goal, mission

@@ -37,6 +37,7 @@ from namo_bt.knowledge import Knowledge, MoTrack
 from namo_bt.planning.paths import GridPlanner, Path
 from namo_bt.planning.routes import RoutesTo, routes_to
 from namo_bt.planning.widths import passage_widths
+from namo_bt.pricing.drive_model import DriveModel, load_drive_model
 from namo_bt.pricing.removal_plan import RemovalPlan, plan_removal
 
 BYPASS = "bypass"
@@ -103,6 +104,8 @@ class CostSettings:
             :mod:`namo_bt.pricing.recourse_costs`)
         stop_before: how far before an obstacle on its path the robot stops to decide [m]
             (DetectMOs' horizon), for the ``expected`` criterion
+        drive: the loaded slowdown and back-out spread measured on the robot
+            (default: the shipped ``namo_bt/models/drive_model.json``)
     """
 
     model: Any
@@ -113,6 +116,7 @@ class CostSettings:
     blockage_uncertainty: bool = True
     criterion: str = "laplace"
     stop_before: float = 2.0
+    drive: DriveModel = field(default_factory=load_drive_model)
 
 
 def path_poses(path: Path, heading: float) -> np.ndarray:
@@ -174,19 +178,6 @@ def _blocked(p_block: float, c_mo: Interval) -> Interval:
     if p_block <= 0.0:
         return Interval(0.0, 0.0)
     return blockage.blockage_cost(p_block, c_mo)
-
-
-def loaded_slowdown(slip_per_kg: float, mass: float) -> float:
-    """How much longer a leg takes with an MO of ``mass`` [kg] on the lift (robot.yaml
-    ``base.slip_per_kg``: the speed lost per kg carried)."""
-    return 1.0 / max(1.0 - slip_per_kg * mass, 0.2)
-
-
-def backout_interval(reverse_time: float, speed_scale_sigma: float) -> Interval:
-    """The back-out's duration [s] for a drive whose true speed is the commanded one times a
-    scale of std ``speed_scale_sigma`` (within two of them), unloaded."""
-    fast, slow = 1.0 + 2.0 * speed_scale_sigma, max(1.0 - 2.0 * speed_scale_sigma, 0.2)
-    return Interval(reverse_time / fast, reverse_time / slow)
 
 
 def removal_time(plan: RemovalPlan) -> Interval:
@@ -317,10 +308,11 @@ def _removal_estimate(k: Knowledge, plan: RemovalPlan, leg_prices: list[Interval
     """One removal option priced on its plan, without its blockage term yet."""
     to_mo, carry, after = leg_prices
     base = k.robot.base
-    loaded = loaded_slowdown(base.slip_per_kg, k.estimators.mo_mass)
+    # the loaded legs as measured on this robot (namo-bench collect --drives loaded), never the
+    # simulator's slip or drive noise: the back-out's spread is of loaded back-outs already
     plan = plan.priced({"approach": to_mo, "load": Interval.point(base.load_duration),
-                        "backout": backout_interval(plan.reverse_time, base.speed_scale_sigma) * loaded,
-                        "carry": carry * loaded,
+                        "backout": s.drive.backout(plan.reverse_time),
+                        "carry": carry * s.drive.loaded_slowdown,
                         "unload": Interval.point(base.unload_duration), "after": after})
     t_mo = removal_time(plan)
     c_mo, success = removal_cost(t_mo, k.tracks[plan.marker_id], by_nav, s)

@@ -212,7 +212,12 @@ def backout_point(mo_xy: Any, approach: np.ndarray, grid, robot_grid=None) -> np
 
 def backout_time(k: Knowledge, distance: float) -> float:
     """Time to reverse ``distance`` metres from rest to rest at the reverse speed [s]."""
-    b = k.robot.base
+    return reverse_time(k.robot.base, distance)
+
+
+def reverse_time(b: Any, distance: float) -> float:
+    """The spec's rest-to-rest time [s] to reverse ``distance`` [m] at ``b.reverse_speed``
+    within ``b.max_linear_accel`` (``b``: a :class:`namo_bt.config.BaseConfig`)."""
     v, a = min(b.max_linear_speed, b.reverse_speed), b.max_linear_accel
     if distance <= v * v / a:
         return 2.0 * math.sqrt(distance / a)

@@ -22,10 +22,12 @@ from namo_bt.transport import protocol as P
 from namo_bt.config import config_path, load_robot_config
 from namo_bt.robot_process import RobotProcessError, sim_command, start_robot_process
 from namo_sim.actions import LoadOutcomes
+from namo_sim.truth import load_truth_config
 
 pytestmark = pytest.mark.timeout(120)
 
-CFG = load_robot_config(config_path("robot-ideal.yaml"))  # what the module's robot process simulates
+CFG = load_robot_config()  # the spec the module's robot process simulates
+TRUTH = load_truth_config(config_path("robot-truth-ideal.yaml"))  # and its truth: the ideal robot
 B = CFG.base
 WALL_FACE = 9.9
 
@@ -82,7 +84,7 @@ def scenes(tmp_path_factory):
 def sim(scenes):
     # the ideal robot: these tests compare the motion with the commands (the imperfect drive
     # and the drifting localiser have their own tests in test_sim_realism.py)
-    proc = start_robot_process(scenes["empty"], 0, timeout=60, robot_config=config_path("robot-ideal.yaml"))
+    proc = start_robot_process(scenes["empty"], 0, timeout=60, truth_config=config_path("robot-truth-ideal.yaml"))
     client = SimClient(proc.endpoint)
     yield proc, client
     client.close()
@@ -127,7 +129,7 @@ def test_drive_and_turn_match_commanded_motion(sim, scenes):
     assert est.stamp == p["stamp"]
     sx = math.sqrt(est.cov[0][0])
     assert abs(est.x - p["x"]) < 5 * sx and abs(est.y - p["y"]) < 5 * sx
-    assert est.cov[0][0] == pytest.approx(CFG.localisation.sigma_xy ** 2)
+    assert est.cov[0][0] == pytest.approx(TRUTH.localisation.sigma_xy ** 2)
 
 
 def test_speed_is_clamped_and_walls_stop_the_robot(sim, scenes):
@@ -158,11 +160,11 @@ def test_lidar_range_to_known_wall(sim, scenes):
     ang = scan.angles()
     ahead = int(np.argmin(np.abs(ang)))
     assert abs(ang[ahead]) < 1e-6
-    assert scan.ranges[ahead] == pytest.approx(WALL_FACE, abs=4 * CFG.lidar.sigma + 0.01)
+    assert scan.ranges[ahead] == pytest.approx(WALL_FACE, abs=4 * TRUTH.lidar.sigma + 0.01)
     left = int(np.argmin(np.abs(ang - math.pi / 2)))
-    assert scan.ranges[left] == pytest.approx(4.9, abs=4 * CFG.lidar.sigma + 0.01)
+    assert scan.ranges[left] == pytest.approx(4.9, abs=4 * TRUTH.lidar.sigma + 0.01)
     behind = int(np.argmin(np.abs(np.abs(ang) - math.pi)))
-    assert scan.ranges[behind] == pytest.approx(2.9, abs=4 * CFG.lidar.sigma + 0.01)
+    assert scan.ranges[behind] == pytest.approx(2.9, abs=4 * TRUTH.lidar.sigma + 0.01)
     # 45 degrees: the north wall's face at y = 4.9
     diag45 = int(np.argmin(np.abs(ang - math.pi / 4)))
     assert scan.ranges[diag45] == pytest.approx(4.9 * math.sqrt(2), abs=0.05)
@@ -170,7 +172,7 @@ def test_lidar_range_to_known_wall(sim, scenes):
 
 def test_marker_range_and_bearing_within_stated_noise(sim, scenes):
     _, c = sim
-    cc = CFG.camera
+    cc = TRUTH.camera
     z_r, z_b, seen, frames = [], [], 0, 0
     for name in [k for k in scenes if k.startswith("m")]:
         c.reset(scenes[name], 1)

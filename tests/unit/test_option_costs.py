@@ -21,15 +21,20 @@ from namo_bt.pricing.costs import (BYPASS, OptionEstimate, blockage_reference, o
 from namo_bt.pricing.options import estimate_options
 from namo_bt.estimators import blockage, removal
 from namo_bt.estimators.interval import Interval
+from namo_bt.pricing.drive_model import DriveModel
 from namo_bt.pricing.removal_plan import backout_time
 
 START, GOAL, MO = (1.0, 0.7, 0.0), (9.0, 0.7), (3.6, 0.7)
 ABS = 1e-9
 
 
+#: a measured drive model of made-up figures, so that the loaded legs' arithmetic shows
+DRIVE = DriveModel(loaded_slowdown=1.25, backout_ratio_lo=1.05, backout_ratio_hi=1.6, backout_ratio_mean=1.3)
+
+
 def _world(**kw):
     k = knowledge(corridor_grid(10.0, 5.0, wall=(3.0, 7.0, 1.4, 3.6)), {1: MO})
-    return k, estimate_options(k, START, GOAL, 1, settings(k, **kw))
+    return k, estimate_options(k, START, GOAL, 1, settings(k, drive=DRIVE, **kw))
 
 
 def _same(iv: Interval, lo: float, hi: float) -> None:
@@ -55,16 +60,14 @@ def test_each_leg_of_the_removal_plan_is_priced_from_its_own_path():
     # each driven leg from the heading the robot sets off with: now, facing the MO, facing the drop
     _same(p["approach"], *hand_interval(path_poses(plan.to_mo, START[2])))
     to_mo = np.asarray(plan.mo) - np.asarray(plan.approach)
-    loaded = 1.0 / (1.0 - base.slip_per_kg * k.estimators.mo_mass)  # a loaded leg is slower
-    assert loaded > 1.1  # the shipped robot slows by 16% under a 40 kg MO
+    loaded = DRIVE.loaded_slowdown  # a loaded leg is slower, as measured
     lo, hi = hand_interval(path_poses(plan.carry, math.atan2(to_mo[1], to_mo[0])))
     _same(p["carry"], lo * loaded, hi * loaded)
     _same(p["after"], *hand_interval(path_poses(plan.after, plan.stock.theta)))
     _same(p["load"], base.load_duration, base.load_duration)
     _same(p["unload"], base.unload_duration, base.unload_duration)
     reverse = backout_time(k, math.dist(plan.backout, plan.approach))
-    s = base.speed_scale_sigma
-    _same(p["backout"], reverse / (1 + 2 * s) * loaded, reverse / (1 - 2 * s) * loaded)
+    _same(p["backout"], reverse * DRIVE.backout_ratio_lo, reverse * DRIVE.backout_ratio_hi)  # loaded, measured
     assert p["approach"].hi > 0 and p["carry"].hi > 0 and p["after"].hi > 0
 
 

@@ -1,7 +1,7 @@
 """The robot's imperfections: a drifting localisation with an honest covariance, and a drive
 that does not track its commands exactly (``robot.yaml`` localisation and base sections).
 
-Both are on in the shipped robot.yaml; ``configs/robot-ideal.yaml`` is the white-noise
+Both are on in the shipped robot-truth.yaml; ``configs/robot-truth-ideal.yaml`` is the white-noise
 localiser and exact drive, which these tests also pin.
 """
 
@@ -17,6 +17,7 @@ from namo_bt.transport import protocol as P
 from namo_bt.config import config_path, load_robot_config
 from namo_bt.world import load_scenario
 from namo_sim.sensors import Localiser
+from namo_sim.truth import load_truth_config
 
 CHI2_2_95 = 5.991  # 95% quantile of chi-square with 2 degrees of freedom
 
@@ -35,7 +36,7 @@ def _autocorrelation(e: np.ndarray, lag: int) -> float:
 
 
 def _drifting(tau: float = 2.0, sigma: float = 0.04, sigma_theta: float = 0.02):
-    cfg = load_robot_config()
+    cfg = load_truth_config()
     loc = replace(cfg.localisation, correlation_time=tau, sigma_xy=sigma, sigma_theta=sigma_theta)
     return replace(cfg, localisation=loc)
 
@@ -49,13 +50,13 @@ def test_the_drifting_error_is_correlated_over_its_correlation_time():
 
 
 def _ideal():
-    return load_robot_config(config_path("robot-ideal.yaml"))
+    return load_truth_config(config_path("robot-truth-ideal.yaml"))
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_the_shipped_localiser_errs_like_a_real_one_over_a_mission(seed):
-    # a 300 s mission at 20 Hz: the issue's bands, on the shipped robot.yaml
-    e, cov = _errors(load_robot_config(), 6000, seed=seed)
+    # a 300 s mission at 20 Hz: the issue's bands, on the shipped robot-truth.yaml
+    e, cov = _errors(load_truth_config(), 6000, seed=seed)
     p95 = float(np.percentile(np.hypot(e[:, 0], e[:, 1]), 95))
     assert 0.05 <= p95 <= 0.15  # [m]
     p95_th = math.degrees(float(np.percentile(np.abs(e[:, 2]), 95)))
@@ -66,7 +67,7 @@ def test_the_shipped_localiser_errs_like_a_real_one_over_a_mission(seed):
 
 
 def test_the_localisers_score_is_what_it_published():
-    loc = Localiser(load_robot_config(), np.random.default_rng(4))
+    loc = Localiser(load_truth_config(), np.random.default_rng(4))
     for k in range(400):
         loc.estimate(1.0, 2.0, 0.5, k * 0.05)
     e = np.array(loc.errors)
@@ -76,7 +77,7 @@ def test_the_localisers_score_is_what_it_published():
     assert score["p95_heading_error"] == pytest.approx(np.percentile(np.abs(e[:, 2]), 95), abs=1e-5)
     d2 = np.einsum("ij,jk,ik->i", e[:, :2], np.linalg.inv(np.array(loc.cov)[:2, :2]), e[:, :2])
     assert score["inside_95"] == pytest.approx(np.mean(d2 <= CHI2_2_95), abs=1e-4)
-    assert Localiser(load_robot_config(), np.random.default_rng(4)).score()["n"] == 0
+    assert Localiser(load_truth_config(), np.random.default_rng(4)).score()["n"] == 0
 
 
 def test_the_ideal_localiser_draws_a_fresh_error_every_message():
@@ -96,11 +97,11 @@ def test_the_published_covariance_is_honest_about_the_drift():
     assert 0.05 <= p95 <= 0.15  # 5-15 cm, the issue's band for sigma 4 cm
 
 
-def _drive(cfg, seed: int, ticks: int = 40, v: float = 0.3) -> float:
+def _drive(truth, seed: int, ticks: int = 40, v: float = 0.3) -> float:
     """Distance [m] the true base covers in ``ticks`` physics ticks of a constant command."""
     from namo_sim.engine import Simulator
 
-    sim = Simulator(cfg)
+    sim = Simulator(load_robot_config(), truth=truth)
     try:
         sim.reset(replace(load_scenario("warehouse-ABC"), mos=[]), seed)
         x0, y0, _ = sim.base.pose()
@@ -128,7 +129,7 @@ def test_a_carried_mo_slows_the_robot_by_its_mass():
     from namo_sim.engine import Simulator
 
     cfg = _ideal()
-    sim = Simulator(replace(cfg, base=replace(cfg.base, slip_per_kg=0.004)))
+    sim = Simulator(load_robot_config(), truth=replace(cfg, base=replace(cfg.base, slip_per_kg=0.004)))
     try:
         sim.reset(replace(load_scenario("warehouse-ABC"), mos=[]), 1)
         assert sim.base._tracked(0.3, 0.1) == pytest.approx((0.3, 0.1))  # nothing carried
