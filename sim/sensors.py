@@ -2,9 +2,9 @@
 
 - Localisation: truth + a drifting (Gauss-Markov) error of stationary covariance
   diag(sigma_xy^2, sigma_xy^2, sigma_theta^2) and correlation time ``correlation_time`` (0: white
-  noise), the covariance it reports (``localisation`` of robot.yaml); :class:`Localiser`.
+  noise), the covariance it reports (``localisation`` of robot-truth.yaml); :class:`Localiser`.
 - Lidar: ``rayTestBatch`` in the plane z = ``lidar.height``; rays start just outside the
-  robot's footprint, ranges are measured from the base_link origin, + N(0, sigma^2); no
+  robot's footprint, ranges are measured from the base_link origin, + N(0, sigma^2) (robot-truth.yaml); no
   return within ``range_max`` is ``+inf``.
 - Camera: 320x240 ER_TINY_RENDERER image (pinhole, horizontal FOV ``camera.horizontal_fov``,
   square pixels) from ``camera.mount_x`` ahead of the base centre at ``camera.mount_height``,
@@ -13,7 +13,7 @@
   ``solvePnP(SOLVEPNP_IPPE_SQUARE)``, refined with the rendered depth at the marker's
   corners (an RGB-D camera, like the paper's stereo camera); the MO centre is the face centre
   pushed half an edge along the inward normal, averaged over the faces seen. Then the stated
-  noise model is added: range + N(0, σ_d²) with σ_d = sigma_range_base + sigma_range_per_m·d,
+  noise model (robot-truth.yaml ``camera``) is added: range + N(0, σ_d²) with σ_d = sigma_range_base + sigma_range_per_m·d,
   bearing + N(0, σ_φ²), and reported as cov = diag(σ_d², σ_φ²). Detections beyond
   ``camera.range_max`` are dropped.
 - Only the pixel window of the 320x240 image that holds each MO

@@ -31,6 +31,8 @@ def _no_sim_left() -> bool:
         (["--strategy", "clever"], "strategy"),
         (["--tree", "/nonexistent/tree.xml"], "no such tree file"),
         (["--robot-config", "/nonexistent/robot.yaml"], "robot.yaml"),
+        # only the robot process reads it: its exit 2 is namo-mission's, naming the file
+        (["--truth-config", "/nonexistent/robot-truth.yaml"], "/nonexistent/robot-truth.yaml"),
         (["--seed", "minus-one"], "seed"),
     ],
 )
@@ -63,6 +65,34 @@ def test_bad_config_values_name_the_field(tmp_path):
     r = _run("namo-mission", "--estimator-config", str(bad), "--out", str(tmp_path / "run"))
     assert r.returncode == 2
     assert "max_attempts" in r.stderr and str(bad) in r.stderr
+
+
+def test_a_bad_truth_value_names_file_field_and_value(tmp_path):
+    bad = tmp_path / "robot-truth.yaml"
+    bad.write_text("base:\n  slip_per_kg: 0.5\n")
+    r = _run("namo-mission", "--truth-config", str(bad), "--out", str(tmp_path / "run"))
+    assert r.returncode == 2, r.stderr
+    assert str(bad) in r.stderr and "base.slip_per_kg" in r.stderr and "0.5" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_an_old_robot_yaml_with_a_truth_field_exits_2_saying_where_it_went(tmp_path):
+    import yaml
+
+    from namo_bt.config import config_path
+
+    data = yaml.safe_load(config_path("robot.yaml").read_text())
+    data["base"]["slip_per_kg"] = 0.004
+    old = tmp_path / "robot.yaml"
+    old.write_text(yaml.safe_dump(data))
+    r = _run("namo-mission", "--robot-config", str(old), "--out", str(tmp_path / "run"))
+    assert r.returncode == 2, r.stderr
+    assert str(old) in r.stderr and "base.slip_per_kg" in r.stderr and "robot-truth.yaml" in r.stderr
+
+
+def test_collect_of_loaded_drives_refuses_the_protocols_seeds():
+    r = _run("namo-bench", "collect", "--drives", "loaded", "--seed", "5")
+    assert r.returncode == 2 and "--seed" in r.stderr and "1000" in r.stderr
 
 
 def test_namo_bench_unknown_command_exits_2():

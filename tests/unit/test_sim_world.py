@@ -159,7 +159,7 @@ def test_pybullet_world_agrees_with_the_map(world):
         errors = np.abs(errors)
         # cell-centre rasterisation: a wall face lies within one cell diagonal of the map's edge
         assert len(errors) > 50
-        assert errors.max() < om.resolution * math.sqrt(2) + 4 * cfg.lidar.sigma
+        assert errors.max() < om.resolution * math.sqrt(2) + 4 * sim.truth.lidar.sigma
         assert np.median(errors) < om.resolution
     finally:
         sim.close()
