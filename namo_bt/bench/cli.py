@@ -74,8 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--strategies", default=None,
                         help="experiments only: comma-separated strategies to run (default: the experiment's)")
     parser.add_argument("--from", dest="from_dirs", default=None,
-                        help="legs only: comma-separated folders of earlier runs (calibration or experiment "
-                        "--out) whose missions' legs are fitted")
+                        help="legs: comma-separated folders of earlier runs (calibration or experiment "
+                        "--out) whose missions' legs are fitted; collect --drives loaded: the folder of "
+                        "an earlier run of the same seeds, whose drive_pairs.csv is estimated again")
     parser.add_argument("--strategy", default=None,
                         help="calibration only: the strategy whose first decisions are calibrated (default namounc)")
     parser.add_argument("--estimator-config", default=None,
@@ -130,7 +131,8 @@ def run_collect_command(args: argparse.Namespace, parser: argparse.ArgumentParse
             return 2
         n = 40 if args.trials is None else args.trials
         command = f"namo-bench collect --drives loaded --seed {args.seed} --trials {n}"
-        run_collect_loaded(Path(args.out or "data"), list(range(args.seed, args.seed + n)), command)
+        reuse = Path(args.from_dirs) if args.from_dirs else None  # re-estimate an earlier run's pairs
+        run_collect_loaded(Path(args.out or "data"), list(range(args.seed, args.seed + n)), command, reuse=reuse)
         return 0
     legs = 50
     train = 1500 if args.trials is None else args.trials

@@ -16,8 +16,8 @@ in lockstep, reset between them so that both start from the same state:
   robot at rest at its end (as ``namo-bench collect`` times a bypass drive);
 - **unloaded**: the same without the load: the same ``d``, the same path.
 
-So each pair differs only by the load. The **loaded slowdown** is the mean loaded drive over the
-mean unloaded drive (with a bootstrap 95% CI over pairs); the **back-out ratio** is each loaded
+So each pair differs only by the load. The **loaded slowdown** is the median over pairs of the
+loaded drive's duration over the unloaded one's (with a bootstrap 95% CI over pairs); the **back-out ratio** is each loaded
 back-out over the spec's rest-to-rest reverse time of ``d``
 (:func:`namo_bt.pricing.removal_plan.reverse_time`), kept as mean -+ 2 sd. Written to
 ``namo_bt/models/drive_model.json`` (:mod:`namo_bt.pricing.drive_model`) with its source, and
@@ -194,14 +194,19 @@ def estimate(pairs: list[Pair], boot: int = 2000) -> dict:
         raise RuntimeError(f"{len(ok)} complete pairs: too few to estimate")
     u = np.array([p.drive_unloaded for p in ok])
     lo_ = np.array([p.drive_loaded for p in ok])
+    # the median of the paired ratios: a follower that loops once in one run of a pair (seen on
+    # dev seed 1016: 6.5 s unloaded against 3.7 s loaded on a 0.8 m path) is not the load's doing,
+    # and moves a ratio of means by a third of the effect
+    paired = lo_ / u
     rng = np.random.default_rng(0)  # the bootstrap's own stream: the figures repeat
     idx = rng.integers(0, len(ok), size=(boot, len(ok)))
-    ratios = lo_[idx].mean(axis=1) / u[idx].mean(axis=1)
+    ratios = np.median(paired[idx], axis=1)
     back = np.array([p.backout_loaded / p.backout_spec for p in ok])
     straight = np.array([p.backout_loaded for p in ok]).mean() / np.array([p.backout_unloaded for p in ok]).mean()
     mean, sd = float(back.mean()), float(back.std(ddof=1))
     return {
-        "loaded_slowdown": round(float(lo_.mean() / u.mean()), 4),
+        "loaded_slowdown": round(float(np.median(paired)), 4),
+        "ratio_of_means": round(float(lo_.mean() / u.mean()), 4),
         "loaded_slowdown_ci": [round(float(np.percentile(ratios, 2.5)), 4),
                                round(float(np.percentile(ratios, 97.5)), 4)],
         "backout_ratio_lo": round(max(mean - 2.0 * sd, 0.1), 4),
@@ -232,14 +237,30 @@ def write_pairs(path: Path, pairs: list[Pair]) -> None:
             w.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in asdict(p).items()})
 
 
+def read_pairs(path: Path) -> list[Pair]:
+    """The pairs of a ``drive_pairs.csv``."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return [Pair(int(r["seed"]), float(r["backout_distance"]), float(r["backout_spec"]),
+                 float(r["backout_unloaded"]), float(r["backout_loaded"]), float(r["path_length"]),
+                 float(r["drive_unloaded"]), float(r["drive_loaded"]), r["arrived"] == "True") for r in rows]
+
+
 def run_collect_loaded(out: Path, seeds: list[int], command: str,
-                       model_path: Path = DEFAULT_DRIVE_MODEL) -> dict:
-    """Measure ``seeds`` (each >= 1000), write ``drive_pairs.csv`` into ``out`` and the drive model."""
+                       model_path: Path = DEFAULT_DRIVE_MODEL, reuse: Path | None = None) -> dict:
+    """Measure ``seeds`` (each >= 1000), write ``drive_pairs.csv`` into ``out`` and the drive model;
+    with ``reuse`` (a folder of an earlier run of the same seeds) its pairs are estimated again
+    instead of driven (lockstep and seeded: driving them again gives the same pairs)."""
     if not seeds or min(seeds) < MIN_SEED:
         raise ValueError(f"collect --drives loaded uses seeds >= {MIN_SEED}, got {min(seeds or [0])}")
     started = time.monotonic()
     print(f"collect --drives loaded: {len(seeds)} pairs, seeds {seeds[0]}-{seeds[-1]}", flush=True)
-    pairs = collect_pairs(seeds)
+    if reuse is not None:
+        pairs = [p for p in read_pairs(reuse / "drive_pairs.csv") if p.seed in set(seeds)]
+        if sorted(p.seed for p in pairs) != sorted(seeds):
+            raise ValueError(f"{reuse / 'drive_pairs.csv'}: holds other seeds than {seeds[0]}-{seeds[-1]}")
+    else:
+        pairs = collect_pairs(seeds)
     write_pairs(out / "drive_pairs.csv", pairs)
     fig = estimate(pairs)
     scenario = W.load_scenario(CARRY_SCENARIO)

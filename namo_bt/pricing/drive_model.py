@@ -37,7 +37,8 @@ class DriveSource:
 class DriveModel:
     """The loaded slowdown and the loaded back-out's spread, as measured.
 
-    ``loaded_slowdown``: mean loaded / mean unloaded duration of the same path (>= 1: slower);
+    ``loaded_slowdown``: the median over paired drives of the same path of the loaded duration
+    over the unloaded one (> 1: slower);
     the back-out's duration is ``backout_ratio_lo``..``backout_ratio_hi`` times the spec's
     rest-to-rest reverse time (mean -+ 2 sd of the measured ratios, loaded)."""
 
