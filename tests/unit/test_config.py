@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from pathlib import Path
 
@@ -37,14 +39,19 @@ def test_shipped_files_load_with_the_papers_values():
 
 def test_shipped_files_state_every_field():
     """The YAML files are the reference: each dataclass field appears in them explicitly."""
-    for name, cls in (("robot.yaml", RobotConfig), ("estimators.yaml", EstimatorConfig)):
+    from namo_sim.truth import RobotTruth
+
+    for name, cls in (("robot.yaml", RobotConfig), ("estimators.yaml", EstimatorConfig),
+                      ("robot-truth.yaml", RobotTruth)):
         loaded = config.from_mapping(cls, _shipped(name), name)
         assert loaded == config.load(cls, config.config_path(name))
         data = _shipped(name)
+        assert set(data) == {f.name for f in dataclasses.fields(cls)}, name
         for section, value in data.items():
             if isinstance(value, dict):
                 sub = getattr(loaded, section)
-                assert set(value) == set(type(sub).__dataclass_fields__), (name, section)
+                # fields only: a schema's MOVED (ClassVar) names where an old key went
+                assert set(value) == {f.name for f in dataclasses.fields(type(sub))}, (name, section)
 
 
 def test_unknown_key_names_file_field_and_value(tmp_path):
