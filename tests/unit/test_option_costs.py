@@ -71,6 +71,23 @@ def test_each_leg_of_the_removal_plan_is_priced_from_its_own_path():
     assert p["approach"].hi > 0 and p["carry"].hi > 0 and p["after"].hi > 0
 
 
+def test_a_back_out_is_priced_from_the_measured_drive_model_and_the_spec_reverse_time():
+    # the fixture's MO needs no back-out (its plan reverses 0 m): give the plan one of 3 s
+    from namo_bt.pricing.costs import _removal_estimate
+
+    k, opts = _world()
+    plan = replace(opts[removal_option(1)].removal, reverse_time=3.0)
+    legs = [Interval(5.0, 7.0), Interval(4.0, 6.0), Interval(8.0, 9.0)]
+    est = _removal_estimate(k, plan, legs, Interval(20.0, 30.0), settings(k, drive=DRIVE))
+    p = est.removal.predicted
+    _same(p["backout"], 3.0 * DRIVE.backout_ratio_lo, 3.0 * DRIVE.backout_ratio_hi)
+    _same(p["carry"], 4.0 * DRIVE.loaded_slowdown, 6.0 * DRIVE.loaded_slowdown)
+    _same(est.t_mo, 5.0 + 4.0 * DRIVE.loaded_slowdown + k.robot.base.load_duration + k.robot.base.unload_duration
+          + 3.0 * DRIVE.backout_ratio_lo,
+          7.0 + 6.0 * DRIVE.loaded_slowdown + k.robot.base.load_duration + k.robot.base.unload_duration
+          + 3.0 * DRIVE.backout_ratio_hi)
+
+
 def test_the_removal_costs_expected_removal_plus_route_plus_blockage():
     k, opts = _world()
     by, re = opts[BYPASS], opts[removal_option(1)]
