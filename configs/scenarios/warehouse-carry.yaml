@@ -9,4 +9,4 @@ prior: {alpha: 7.0, beta: 3.0}
 start: {area: carry, theta_min: -0.05, theta_max: 0.05, clearance: 0.4}
 goal: {area: G, clearance: 0.35, tolerance: 0.3}
 mos:
-  - {region: K, marker_id: 9, size: 0.45, success_rate: 1.0, jitter_xy: 0.0, jitter_yaw: 0.0, mass: 40.0}
+  - {region: CARRY, marker_id: 9, size: 0.45, success_rate: 1.0, jitter_xy: 0.0, jitter_yaw: 0.0, mass: 40.0}

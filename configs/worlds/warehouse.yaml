@@ -28,8 +28,8 @@ regions:
   - {name: C, x: 4.625, y: 0.35, yaw: 0.0}
   - {name: D, x: -0.865, y: 3.55, yaw: 0.0}
   - {name: E, x: 4.625, y: 4.45, yaw: 0.0}  # in the mouth of aisle 3-4, closing the north passage there too
-  - {name: K, x: 3.0, y: -2.0, yaw: 0.0}  # namo-bench collect --drives loaded: an MO to carry on the open floor
+  - {name: CARRY, x: 3.0, y: -2.0, yaw: 0.0}  # namo-bench collect --drives loaded: an MO to carry on the open floor
 areas:
   - {name: south, x_min: -0.5, x_max: 6.0, y_min: -3.3, y_max: -1.0}
   - {name: G, x_min: 2.70, x_max: 2.85, y_min: 1.6, y_max: 2.6}
-  - {name: carry, x_min: 2.26, x_max: 2.31, y_min: -2.03, y_max: -1.97}  # facing K, within load reach
+  - {name: carry, x_min: 2.26, x_max: 2.31, y_min: -2.03, y_max: -1.97}  # facing CARRY, within load reach
