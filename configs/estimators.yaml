@@ -16,11 +16,11 @@ mission:
 observation:
   shared_pose_error: true    # with a drifting localiser: the pose error of successive sightings is one
 expected:                    # strategy namounc_expected only: its legs as this robot drives them, fitted by
-                             # `namo-bench legs --from results/dev/calibration-expected-k3` on dev seeds 1000-1003
+                             # `namo-bench legs --from results/dev/calibration-expected-spec` on dev seeds 1000-1003
                              # (actual = scale x GLR mean, GLR sigma scaled plus extra_sd [s]); docs/results.md
-  approach: {scale: 1.1674, extra_sd: 0.115}
-  carry: {scale: 0.8256, extra_sd: 0.0}
-  after: {scale: 0.9275, extra_sd: 0.0}
+  approach: {scale: 1.1517, extra_sd: 0.3532}
+  carry: {scale: 0.8981, extra_sd: 0.0}
+  after: {scale: 0.9298, extra_sd: 0.0}
   bypass: {scale: 0.997, extra_sd: 0.2601}
 lamb:                        # strategy lamb only (Muguira-Iturralde et al. 2023), values of the authors' code
                              # (aidan-curtis/movo_manipulation planners/lamb.py, environments/environment.py)
