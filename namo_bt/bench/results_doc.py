@@ -508,8 +508,15 @@ def fusion_section(rows: list[dict], independent: Path) -> list[str]:
     return out + [""]
 
 
-def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bool = False, cols: int = 0) -> None:
-    """One box plot per panel (name -> {series: values}), failures at 300 s visible as outliers."""
+FAILED_AT = 300.0  # [s] a failed mission's time in results.csv (the paper's time limit)
+
+
+def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bool = False,
+          cols: int = 0) -> dict[str, tuple[float, float]]:
+    """One box plot per panel (name -> {series: values}) of the missions that reached the goal;
+    each series' failures (at 300 s) are counted above its box instead, so that a strategy that
+    always fails does not squash the others' boxes into a band. Returns each drawn panel's
+    y range [s]."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -518,19 +525,30 @@ def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bo
     panels = {k: v for k, v in panels.items() if any(len(x) for x in v.values())}
     n = len(panels)
     if n == 0:
-        return
+        return {}
     cols = min(cols or n, n)
     rows_ = math.ceil(n / cols)
     # a panel widens with its boxes, so that its labels and the figure's title fit
-    heading = title + " (failures at 300 s)"
+    heading = title + " (missions that reached the goal; failures counted above)"
     width = max(3.4, 0.45 * max(len(v) for v in panels.values()) + 1.2, (0.09 * len(heading) - 0.5) / cols)
     fig, axes = plt.subplots(rows_, cols, figsize=(width * cols + 0.5, 3.4 * rows_ + 0.6), squeeze=False)
+    ranges = {}
     for ax, (name, series) in zip(axes.ravel(), panels.items(), strict=False):  # spare axes stay empty
         labels = [k for k, v in series.items() if len(v)]
-        ax.boxplot([series[k] for k in labels], tick_labels=labels)
+        values = [np.asarray(series[k], dtype=float) for k in labels]
+        ax.boxplot([v[v < FAILED_AT] for v in values], tick_labels=labels)
+        if any((v >= FAILED_AT).any() for v in values):  # headroom for the counts
+            lo, hi = ax.get_ylim()
+            ax.set_ylim(lo, hi + 0.12 * (hi - lo))
+        for i, v in enumerate(values, start=1):
+            failed = int((v >= FAILED_AT).sum())
+            if failed:  # in data x, axes y: above the box whatever the y range
+                ax.text(i, 0.97, f"{failed} failed", transform=ax.get_xaxis_transform(), ha="center",
+                        va="top", fontsize=7, color="tab:red")
         ax.set_title(name)
         ax.set_ylabel("mission time [s]")
         ax.grid(axis="y", alpha=0.3)
+        ranges[name] = ax.get_ylim()
         if rotate:
             # anchored at their right end under the tick: long neighbours do not run into each other
             plt.setp(ax.get_xticklabels(), rotation=40, ha="right", rotation_mode="anchor", fontsize=8)
@@ -540,6 +558,7 @@ def boxes(path: Path, title: str, panels: dict[str, dict[str, list]], rotate: bo
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+    return ranges
 
 
 def generated_block(rows: list[dict], img: Path, elapsed_min: float | None, command: str,
