@@ -78,9 +78,10 @@ def test_a_bad_truth_file_names_file_field_and_value(tmp_path):
     assert str(path) in str(err.value) and "base.slip_per_kg" in str(err.value) and "0.5" in str(err.value)
 
 
-def _named_truth_fields(source: str) -> list[tuple[int, str]]:
+def _named_truth_fields(source: str, names: set[str] = DISTINCT) -> list[tuple[int, str]]:
     """(line, name) of every attribute access or string constant in ``source``'s code that
-    names a distinct truth field (docstrings and comments are prose, not code)."""
+    names one of ``names`` (by default the distinct truth fields; docstrings and comments are
+    prose, not code)."""
     tree = ast.parse(source)
     docstrings = {id(node.body[0].value) for node in ast.walk(tree)
                   if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
@@ -88,10 +89,10 @@ def _named_truth_fields(source: str) -> list[tuple[int, str]]:
                   and isinstance(node.body[0].value, ast.Constant)}
     found = []
     for node in ast.walk(tree):
-        if isinstance(node, ast.Attribute) and node.attr in DISTINCT:
+        if isinstance(node, ast.Attribute) and node.attr in names:
             found.append((node.lineno, node.attr))
         elif (isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings
-              and (node.value in DISTINCT or (node.value.endswith("robot-truth.yaml") and " " not in node.value))):
+              and (node.value in names or (node.value.endswith("robot-truth.yaml") and " " not in node.value))):
             found.append((node.lineno, node.value))
     return found
 
@@ -102,6 +103,19 @@ def test_the_executive_names_no_truth_field():
     hits = {str(p.relative_to(ROOT)): found for p in sorted((ROOT / "namo_bt").rglob("*.py"))
             if p not in allowed and (found := _named_truth_fields(p.read_text(encoding="utf-8")))}
     assert hits == {}
+
+
+def test_only_the_informed_reference_and_the_evaluation_read_an_mos_true_success_rate():
+    # A scenario file holds each MO's true SR, and the executive loads the scenario (for its map,
+    # start and goal). The SR it decides with is its Beta belief; the true one may be read only
+    # where the scenario draws it, by the informed reference (told the truth by definition) and
+    # by the evaluation's picture of the report's truth block.
+    allowed = {ROOT / "namo_bt" / p for p in ("world/scenario.py", "behaviours/reveal_truth.py",
+                                               "observe/plots.py")}
+    hits = {str(p.relative_to(ROOT)): found for p in sorted((ROOT / "namo_bt").rglob("*.py"))
+            if p not in allowed and (found := _named_truth_fields(p.read_text(encoding="utf-8"), {"success_rate"}))}
+    assert hits == {}
+    assert _named_truth_fields("p = mo.success_rate\n", {"success_rate"}) == [(1, "success_rate")]
 
 
 def test_the_scan_sees_a_truth_field_read():
