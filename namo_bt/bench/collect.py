@@ -21,10 +21,12 @@ duration) and the fitted GLR model ``namo_bt/models/bypass_glr.json`` (the execu
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import logging
 import multiprocessing
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,7 +41,7 @@ from namo_bt.estimators import bypass
 from namo_bt.transport.link import LinkError, RobotLink
 from namo_bt.transport.namo_wire import namo_link
 from namo_bt.planning.paths import GridPlanner
-from namo_bt.robot_process import start_robot_process
+from namo_bt.robot_process import RobotProcess, start_robot_process
 
 log = logging.getLogger("namo_bt.bench.collect")
 
@@ -71,6 +73,23 @@ class Drive:
         return {"seed": self.seed, "leg": self.leg, "x0": self.poses[0, 0], "y0": self.poses[0, 1],
                 "theta0": self.poses[0, 2], "x1": self.poses[-1, 0], "y1": self.poses[-1, 1],
                 "F_l": f_l, "F_s": f_s, "F_v": f_v, "duration": self.duration}
+
+
+@contextlib.contextmanager
+def collect_robot(scenario: str, seed: int) -> Iterator[tuple[RobotProcess, RobotLink]]:
+    """A lockstep robot process of ``scenario`` at ``seed`` and a link to it that has the robot's
+    first pose; raises with the process's log tail if none comes within 30 s."""
+    with start_robot_process(scenario, seed) as proc, namo_link(proc.endpoint) as link:
+        if not link.wait_ready(30.0, step=CONTROL_DT):
+            raise RuntimeError(f"robot process not ready:\n{proc.log_tail()}")
+        yield proc, link
+
+
+def reset_robot(proc: RobotProcess, link: RobotLink, scenario: str, seed: int) -> None:
+    """Reset the robot process to ``scenario`` at ``seed`` and wait (10 s at most) for its pose."""
+    link.reset(scenario, seed)
+    if not link.wait_ready(10.0, step=CONTROL_DT):
+        raise RuntimeError(f"no pose after reset to seed {seed}:\n{proc.log_tail()}")
 
 
 def _pose(link: RobotLink) -> P.Pose:
@@ -110,13 +129,9 @@ def collect_drives(seeds: list[int], legs_per_seed: int, spacing: float = 0.25,
     params = FollowerParams.from_robot(robot.base)
     drives: list[Drive] = []
     started = time.monotonic()
-    with start_robot_process(COLLECT_SCENARIO, seeds[0]) as proc, namo_link(proc.endpoint) as link:
-        if not link.wait_ready(30.0, step=CONTROL_DT):
-            raise RuntimeError(f"robot process not ready:\n{proc.log_tail()}")
+    with collect_robot(COLLECT_SCENARIO, seeds[0]) as (proc, link):
         for seed in seeds:
-            link.reset(COLLECT_SCENARIO, seed)
-            if not link.wait_ready(10.0, step=CONTROL_DT):
-                raise RuntimeError(f"no pose after reset to seed {seed}:\n{proc.log_tail()}")
+            reset_robot(proc, link, COLLECT_SCENARIO, seed)
             rng = np.random.default_rng([seed, 17])
             for leg in range(legs_per_seed):
                 pose = _pose(link)

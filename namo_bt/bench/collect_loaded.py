@@ -38,16 +38,14 @@ from pathlib import Path
 import numpy as np
 
 from namo_bt import world as W
-from namo_bt.bench.collect import CONTROL_DT, _pose, drive_path
+from namo_bt.bench.collect import CONTROL_DT, _pose, collect_robot, drive_path, reset_robot
 from namo_bt.config import load_estimator_config, load_robot_config
 from namo_bt.control import FollowerParams
 from namo_bt.knowledge import Knowledge
 from namo_bt.planning.paths import GridPlanner
 from namo_bt.pricing.drive_model import DEFAULT_DRIVE_MODEL
 from namo_bt.pricing.removal_plan import BACKOUT_MAX, carried_radius, reverse_time
-from namo_bt.robot_process import start_robot_process
 from namo_bt.transport.link import RobotLink
-from namo_bt.transport.namo_wire import namo_link
 
 CARRY_SCENARIO = "warehouse-carry"
 MIN_SEED = 1000  # the protocol's seeds are 0-69: these figures are made on others
@@ -154,9 +152,7 @@ def collect_pairs(seeds: list[int]) -> list[Pair]:
     params = FollowerParams.from_robot(base)
     pairs: list[Pair] = []
     started = time.monotonic()
-    with start_robot_process(CARRY_SCENARIO, seeds[0]) as proc, namo_link(proc.endpoint) as link:
-        if not link.wait_ready(30.0, step=CONTROL_DT):
-            raise RuntimeError(f"robot process not ready:\n{proc.log_tail()}")
+    with collect_robot(CARRY_SCENARIO, seeds[0]) as (proc, link):
         for seed in seeds:
             mission = W.draw_mission(scenario, seed)
             mo = np.array([mission.mos[0].x, mission.mos[0].y])
@@ -170,9 +166,7 @@ def collect_pairs(seeds: list[int]) -> list[Pair]:
                 continue
             runs = {}
             for loaded in (False, True):
-                link.reset(CARRY_SCENARIO, seed)
-                if not link.wait_ready(10.0, step=CONTROL_DT):
-                    raise RuntimeError(f"no pose after reset to seed {seed}:\n{proc.log_tail()}")
+                reset_robot(proc, link, CARRY_SCENARIO, seed)
                 if loaded:
                     _load(link, mo_spec.marker_id)
                 t_back = _back_out(link, d, base.reverse_speed)
