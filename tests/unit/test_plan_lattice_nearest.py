@@ -40,7 +40,9 @@ def test_a_free_point_four_steps_away_within_the_radius_is_found(query, target):
     assert math.hypot(tx - x, ty - y) <= 0.39  # within the radius asked for
     s = lat.nearest_free(x, y, 0.0, radius=0.39)
     assert s is not None and lat.ijk(s) == (*target, 0)
-    assert lat.nearest_free(x, y, 0.0, radius=math.hypot(tx - x, ty - y) - 1e-6) is None  # just beyond
+    d = math.hypot(tx - x, ty - y)
+    assert lat.ijk(lat.nearest_free(x, y, 0.0, radius=d)) == (*target, 0)  # at the radius: within it
+    assert lat.nearest_free(x, y, 0.0, radius=d - 1e-6) is None  # just beyond
 
 
 def test_the_first_row_and_column_of_the_lattice_are_candidates():
