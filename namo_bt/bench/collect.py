@@ -92,6 +92,18 @@ def reset_robot(proc: RobotProcess, link: RobotLink, scenario: str, seed: int) -
         raise RuntimeError(f"no pose after reset to seed {seed}:\n{proc.log_tail()}")
 
 
+def goal_candidates(planner: GridPlanner, start: np.ndarray, lo: float, hi: float) -> np.ndarray | None:
+    """The free cells' centres (N, 2) [m] that ``planner`` reaches from ``start`` within
+    [``lo``, ``hi``] [m] of path length; None when ``start`` reaches nothing."""
+    dist = planner.distances_from(start)
+    if dist is None:
+        return None
+    rows, cols = np.nonzero(~planner.grid.occupied)
+    d = dist[rows, cols]
+    keep = np.isfinite(d) & (d >= lo) & (d <= hi)
+    return planner.grid.cell_to_world(rows[keep], cols[keep])
+
+
 def _pose(link: RobotLink) -> P.Pose:
     """The robot's latest pose (there is one once ``wait_ready`` returned True)."""
     pose = link.snapshot().pose
@@ -124,8 +136,6 @@ def collect_drives(seeds: list[int], legs_per_seed: int, spacing: float = 0.25,
     robot = load_robot_config()
     grid = W.rasterise(W.load_scenario(COLLECT_SCENARIO).world)
     planner = GridPlanner(grid.inflate(robot.base.radius + robot.base.inflation_margin), spacing=spacing)
-    rows, cols = np.nonzero(~planner.grid.occupied)
-    free_xy = grid.cell_to_world(rows, cols)
     params = FollowerParams.from_robot(robot.base)
     drives: list[Drive] = []
     started = time.monotonic()
@@ -136,12 +146,8 @@ def collect_drives(seeds: list[int], legs_per_seed: int, spacing: float = 0.25,
             for leg in range(legs_per_seed):
                 pose = _pose(link)
                 here = np.array([pose.x, pose.y])
-                dist = planner.distances_from(here)
-                if dist is None:
-                    break
-                d = dist[rows, cols]
-                candidates = free_xy[np.isfinite(d) & (d >= min_length) & (d <= max_length)]
-                if len(candidates) == 0:
+                candidates = goal_candidates(planner, here, min_length, max_length)
+                if candidates is None or len(candidates) == 0:
                     break
                 path = planner.plan(here, candidates[int(rng.integers(len(candidates)))])
                 if path is None or len(path.waypoints) < 2:

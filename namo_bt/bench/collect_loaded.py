@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from namo_bt import world as W
-from namo_bt.bench.collect import CONTROL_DT, _pose, collect_robot, drive_path, reset_robot
+from namo_bt.bench.collect import CONTROL_DT, _pose, collect_robot, drive_path, goal_candidates, reset_robot
 from namo_bt.config import load_estimator_config, load_robot_config
 from namo_bt.control import FollowerParams
 from namo_bt.knowledge import Knowledge
@@ -117,17 +117,12 @@ def _back_out(link: RobotLink, distance: float, speed: float, time_limit: float 
     return duration
 
 
-def _path(planner: GridPlanner, start: np.ndarray, mo: np.ndarray, rng: np.random.Generator,
-          free_xy: np.ndarray, rows: np.ndarray, cols: np.ndarray):
+def _path(planner: GridPlanner, start: np.ndarray, mo: np.ndarray, rng: np.random.Generator):
     """A planned path from ``start`` to a random free point 0.5-8 m away that keeps off the
     MO's stand (None when none is found in 50 draws)."""
-    dist = planner.distances_from(start)
-    if dist is None:
-        return None
-    d = dist[rows, cols]
-    candidates = free_xy[np.isfinite(d) & (d >= 0.5) & (d <= 8.0)]
+    candidates = goal_candidates(planner, start, 0.5, 8.0)
     for _ in range(50):
-        if len(candidates) == 0:
+        if candidates is None or len(candidates) == 0:
             return None
         path = planner.plan(start, candidates[int(rng.integers(len(candidates)))])
         if path is None or len(path.waypoints) < 2:
@@ -147,8 +142,6 @@ def collect_pairs(seeds: list[int]) -> list[Pair]:
     k = Knowledge(grid, robot, est, (1.0, 1.0))
     # the executive's carry grid: the loaded footprint, both runs on the same path
     planner = GridPlanner(k.planning_grid(extra_radius=carried_radius(k) - k.robot_radius), spacing=0.25)
-    rows, cols = np.nonzero(~planner.grid.occupied)
-    free_xy = grid.cell_to_world(rows, cols)
     params = FollowerParams.from_robot(base)
     pairs: list[Pair] = []
     started = time.monotonic()
@@ -160,7 +153,7 @@ def collect_pairs(seeds: list[int]) -> list[Pair]:
             d = float(rng.uniform(*BACKOUT_RANGE))
             sx, sy, sth = mission.start
             stand = np.array([sx, sy]) - d * np.array([math.cos(sth), math.sin(sth)])
-            path = _path(planner, stand, mo, rng, free_xy, rows, cols)
+            path = _path(planner, stand, mo, rng)
             if path is None:
                 print(f"  seed {seed}: no path, skipped", flush=True)
                 continue
